@@ -11,7 +11,8 @@ import time
 
 from bifs.codec import encode_scene
 from mp4fba.compositor.avatar import default_body, default_face
-from mp4fba.compositor.scene import COLOR_BITS, POSITION_BITS, avatar_document
+from mp4fba.compositor.scene_document import avatar_document
+from mp4fba.compositor.scene_nodes import COLOR_BITS, POSITION_BITS
 
 
 def main() -> None:

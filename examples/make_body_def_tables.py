@@ -18,10 +18,10 @@ from lxml import etree
 
 from bifs.xmt import write_xmt
 from mp4fba.body.skeleton import SKELETON
-from mp4fba.compositor.avatar import SHIRT, SKIN, solid_mesh
+from mp4fba.compositor.avatar_proportions import SHIRT, SKIN
 from mp4fba.compositor.model import BodyDefTable, BodyModel, Segment
-from mp4fba.compositor.scene import avatar_document
-from mp4fba.compositor.shapes import orient_outward
+from mp4fba.compositor.scene_document import avatar_document
+from mp4fba.compositor.shapes import orient_outward, solid_mesh
 
 COMMANDS = (  # (time in s, BAP field, value): the scene animates itself
     (1.0, "extensionBap188", 1000),

@@ -9,7 +9,7 @@ import pytest
 from bifs.codec import decode_scene, encode_scene
 from mp4fba.compositor.avatar import default_body, default_face
 from mp4fba.compositor.framing import camera_box
-from mp4fba.compositor.scene import avatar_document
+from mp4fba.compositor.scene_document import avatar_document
 from mp4fba.compositor.sources import Presentation, _first_root, models_from_scene
 from mp4fba.params import fap_by_name
 

@@ -181,7 +181,7 @@ def test_the_committed_avatar_scene_is_what_the_generator_writes() -> None:
     from importlib import resources
 
     from bifs.xmt import write_xmt
-    from mp4fba.compositor.scene import avatar_document
+    from mp4fba.compositor.scene_document import avatar_document
 
     committed = resources.files("mp4fba.compositor").joinpath("data/avatar.xmt").read_bytes()
     assert committed == write_xmt(avatar_document(default_face(), default_body())), (

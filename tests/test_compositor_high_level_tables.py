@@ -12,7 +12,8 @@ from mp4fba.compositor.avatar import default_face
 from mp4fba.compositor.face import FaceDeformer
 from mp4fba.compositor.highlevel import viseme_faps
 from mp4fba.compositor.model import FaceDefMesh, FaceDefTable, FaceModel
-from mp4fba.compositor.scene import face_model_from_node, face_node
+from mp4fba.compositor.scene import face_model_from_node
+from mp4fba.compositor.scene_nodes import face_node
 from mp4fba.compositor.timeline import FaceSchedule
 
 VISEME = 3  # an ordinary viseme of the built-in table

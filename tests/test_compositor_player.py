@@ -316,7 +316,7 @@ def test_the_avatar_body_survives_bifs_coding_in_an_mp4(tmp_path: Path) -> None:
     made = {s.mesh.name: s for s in default_body().segments}
     assert sorted(read) == sorted(made)
     # positions are quantised in POSITION_BITS over the scene's box: within one step
-    from mp4fba.compositor.scene import POSITION_BITS
+    from mp4fba.compositor.scene_nodes import POSITION_BITS
 
     every = np.concatenate([s.mesh.points for s in made.values()])
     step = 1.01 * float(np.ptp(every, axis=0).max()) / (2**POSITION_BITS - 1)

@@ -9,13 +9,8 @@ import pytest
 from bifs.xmt import read_xmt
 from mp4fba.animation import FaceTrack, Track
 from mp4fba.compositor.avatar import write_avatar_scenes
-from mp4fba.compositor.scene import (
-    FBA_ES_ID,
-    OD_ES_ID,
-    SCENE_ES_ID,
-    TTS_ES_ID,
-    find_nodes,
-)
+from mp4fba.compositor.scene import find_nodes
+from mp4fba.compositor.scene_document import FBA_ES_ID, OD_ES_ID, SCENE_ES_ID, TTS_ES_ID
 from mp4fba.compositor.sources import object_descriptor_streams
 from mp4fba.fba.encoder import encode
 from mp4fba.systems.demux import open_mp4

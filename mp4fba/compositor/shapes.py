@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+
+from mp4fba.compositor.model import Mesh
 
 
 def smoothstep(edge0: float | np.ndarray, edge1: float | np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -169,3 +173,10 @@ def loft(
     flip = np.einsum("ij,ij->i", normal, radial) < 0
     tris[flip] = tris[flip][:, [0, 2, 1]]
     return points, tris
+
+
+def solid_mesh(name: str, points: np.ndarray, tris: np.ndarray,
+               color: Sequence[float] | np.ndarray, parent: str) -> Mesh:
+    """A mesh of one colour (every vertex the same RGB), attached to `parent`."""
+    colors = np.tile(np.asarray(color, np.float32), (len(points), 1))
+    return Mesh(name, points, tris, colors, parent)
