@@ -144,7 +144,16 @@ def test_l_elbow_flexion_157080_bends_the_left_forearm_90_degrees_about_the_elbo
     joint, axis = SKELETON.bap_joint(bap_by_name("l_elbow_flexion").number)
     assert joint == "l_elbow"
     rotation = axis_rotation(axis, 157080e-5)
-    assert np.allclose(bent - elbow, (rest - elbow) @ rotation.T, atol=1e-9)
+    # the forearm's vertices bound to the elbow alone turn rigidly; those by the elbow and the
+    # wrist blend (smooth skinning) and lie between
+    influences = figure.influences
+    only_elbow = (influences.weights[forearm_points, 0] == 1.0) & (
+        influences.joints[forearm_points, 0] == figure.joint_slots["l_elbow"]
+    )
+    assert only_elbow.sum() > len(rest) / 3
+    assert np.allclose(
+        bent[only_elbow] - elbow, (rest[only_elbow] - elbow) @ rotation.T, atol=1e-9
+    )
     # the forearm's own direction (elbow to wrist) turns by 90 degrees about the flexion axis
     forearm = SKELETON.joint("l_wrist").center - elbow
     across = forearm - axis * (forearm @ axis)
@@ -152,9 +161,13 @@ def test_l_elbow_flexion_157080_bends_the_left_forearm_90_degrees_about_the_elbo
     assert np.degrees(np.arccos(across @ turned / (across @ across))) == pytest.approx(
         90.0, abs=1e-3
     )
-    # the upper arm stays where it was
+    # the upper arm stays where it was, but for its end by the elbow, which follows the forearm
     upper = figure.mesh_slice("lUpperArm")
-    assert np.allclose(figure.points(None, baps)[upper], figure.points(None, np.zeros(296))[upper])
+    still = np.linalg.norm(figure.points(None, np.zeros(296))[upper] - elbow, axis=1) > 0.1
+    assert still.sum() > (upper.stop - upper.start) / 2
+    assert np.allclose(
+        figure.points(None, baps)[upper][still], figure.points(None, np.zeros(296))[upper][still]
+    )
 
 
 def test_the_face_sits_on_the_skullbase_and_turns_with_it() -> None:

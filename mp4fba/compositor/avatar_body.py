@@ -69,6 +69,7 @@ def default_body() -> BodyModel:
                     0.052,
                     20,
                     5,
+                    0,
                 ),
                 SHIRT,
             )
@@ -77,7 +78,7 @@ def default_body() -> BodyModel:
             _segment(
                 f"{s}_shoulder",
                 f"{s}UpperArm",
-                *capsule(c[f"{s}_shoulder"], c[f"{s}_elbow"], 0.047, 0.039, 20, 5),
+                *capsule(c[f"{s}_shoulder"], c[f"{s}_elbow"], 0.047, 0.038, 16, 3, LIMB_RINGS),
                 SHIRT,
             )
         )
@@ -85,7 +86,7 @@ def default_body() -> BodyModel:
             _segment(
                 f"{s}_elbow",
                 f"{s}Forearm",
-                *capsule(c[f"{s}_elbow"], c[f"{s}_wrist"], 0.037, 0.028, 20, 5),
+                *capsule(c[f"{s}_elbow"], c[f"{s}_wrist"], 0.038, 0.028, 16, 3, LIMB_RINGS),
                 SHIRT,
             )
         )
@@ -94,7 +95,7 @@ def default_body() -> BodyModel:
             _segment(
                 f"{s}_hip",
                 f"{s}Thigh",
-                *capsule(c[f"{s}_hip"], c[f"{s}_knee"], 0.075, 0.055, 20, 5),
+                *capsule(c[f"{s}_hip"], c[f"{s}_knee"], 0.075, 0.054, 16, 3, LIMB_RINGS),
                 TROUSERS,
             )
         )
@@ -102,19 +103,22 @@ def default_body() -> BodyModel:
             _segment(
                 f"{s}_knee",
                 f"{s}Shin",
-                *capsule(c[f"{s}_knee"], c[f"{s}_ankle"], 0.052, 0.04, 20, 5),
+                *capsule(c[f"{s}_knee"], c[f"{s}_ankle"], 0.054, 0.04, 16, 3, LIMB_RINGS),
                 TROUSERS,
             )
         )
         toe = c[f"{s}_metatarsal"] + [0.0, 0.02, 0.06]
         foot_points, foot_tris = capsule(
-            c[f"{s}_ankle"] + [0.0, -0.02, -0.05], toe, 0.04, 0.035, 16, 4
+            c[f"{s}_ankle"] + [0.0, -0.02, -0.05], toe, 0.04, 0.035, 16, 4, 1
         )
         parts.append(_segment(f"{s}_ankle", f"{s}Foot", foot_points, foot_tris, SHOES))
     return BodyModel(parts, {name: center.copy() for name, center in c.items()})
 
 
 FINGERS = ("index", "middle", "ring", "pinky")
+# rings along each limb and finger segment between its caps: where the skin bends
+LIMB_RINGS = 5
+FINGER_RINGS = 0
 # segment radii (m): metacarpal, proximal, middle, distal phalanx; thumb1, thumb2, thumb3
 FINGER_RADII: tuple[float, ...] = (0.0105, 0.0098, 0.009, 0.0082)
 THUMB_RADII: tuple[float, ...] = (0.0125, 0.0112, 0.0100)
@@ -138,6 +142,6 @@ def _hand(s: str, c: dict[str, np.ndarray]) -> list[Segment]:
             tip_radius = radius * (0.8 if joint == joints[-1] else 0.95)
             name = f"{s}{joint[2:].capitalize()}"
             # few sides and rings: the avatar scene stays within 1 MB (tests/test_avatar_scene_size)
-            mesh = capsule(start, end, radius, tip_radius, 5, 1)
+            mesh = capsule(start, end, radius, tip_radius, 5, 1, FINGER_RINGS)
             parts.append(_segment(joint, name, *mesh, SKIN))
     return parts

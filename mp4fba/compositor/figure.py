@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -11,9 +12,20 @@ from mp4fba.compositor.body import BodyPoser
 from mp4fba.compositor.face import FaceDeformer, FacePose
 from mp4fba.compositor.model import BodyModel, FaceModel, Mesh
 from mp4fba.compositor.render import vertex_normals
+from mp4fba.compositor.skinning import Influences, blend, smooth_weights
 from mp4fba.errors import Mp4fbaError
 
 FACE_ON_BODY_JOINT = "skullbase"
+
+
+@dataclass(eq=False)
+class FigurePose:
+    """One frame before skinning: points and normals in their rest place, and the palette of
+    4x4 matrices (body joints, then face transforms) that ``Figure.influences`` blend."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    palette: np.ndarray
 
 
 def has_head(body: BodyModel) -> bool:
@@ -55,6 +67,28 @@ class Figure:
                     self._touching[id(fdm)] = np.nonzero(moving[tris].any(axis=1))[0]
         self.face_offset = np.zeros(3)
         self._rest_face_points: np.ndarray | None = None
+        # the palette: the body's joints, then the face's root and transforms
+        self.joint_slots = (
+            {j.name: k for k, j in enumerate(self.poser.skeleton.joints)} if self.poser else {}
+        )
+        face_names = ["", *(t.name for t in face.transforms)] if face is not None else []
+        self.face_slots = {name: len(self.joint_slots) + k for k, name in enumerate(face_names)}
+        self.palette_size = max(len(self.joint_slots) + len(self.face_slots), 1)
+        self.body_influences = (
+            smooth_weights(body, self.poser.skeleton, self.joint_slots)
+            if body is not None and self.poser is not None
+            else None
+        )
+        parts = [
+            Influences.rigid(np.full(len(m.points), self.face_slots[m.parent]))
+            for m in meshes[: self.n_face_meshes]
+        ]
+        self.influences = Influences.concatenate(
+            parts + ([self.body_influences] if self.body_influences is not None else [])
+        )
+        self._points = np.concatenate([m.points for m in meshes])
+        self._point_normals = np.concatenate(self.rest_normals)
+        self._changed: set[int] = set()
         if face is not None and body is not None:
             skull = self.poser.skeleton.joint(FACE_ON_BODY_JOINT).center  # type: ignore[union-attr]
             self.face_offset = skull - face.feature_points.get("7.1", skull)
@@ -87,48 +121,79 @@ class Figure:
         bap_mask: np.ndarray | None = None,
         high_level: Sequence[tuple[int, int, float]] = (),
     ) -> tuple[np.ndarray, np.ndarray]:
-        """All points and vertex normals for one frame (normals recomputed only where deformed);
-        `high_level`: visemes/expressions shown through the face's own tables
-        (``FaceDeformer.deform``)."""
-        points: list[np.ndarray] = []
-        normals: list[np.ndarray] = []
+        """All points and vertex normals for one frame, posed on the CPU (the renderer poses
+        ``pose`` on the GPU the same way); `high_level`: visemes/expressions shown through the
+        face's own tables (``FaceDeformer.deform``)."""
+        return self.posed(self.pose(fap_amplitudes, bap_values, bap_mask, high_level))
+
+    def pose(
+        self,
+        fap_amplitudes: np.ndarray | None,
+        bap_values: np.ndarray | None,
+        bap_mask: np.ndarray | None = None,
+        high_level: Sequence[tuple[int, int, float]] = (),
+    ) -> FigurePose:
+        """One frame before skinning: every point and normal in its rest place (face meshes
+        deformed by their FaceDefTables in the face frame, body segments displaced by their
+        BodyDefTables) and the palette that poses them (normals recomputed only where
+        deformed). The arrays are the figure's own, overwritten by the next frame."""
+        palette = np.tile(np.eye(4), (self.palette_size, 1, 1))
         matrices = None
         if self.poser is not None:
             values = np.zeros(296) if bap_values is None else bap_values
             matrices = self.poser.matrices(values, bap_mask)
+            for name, slot in self.joint_slots.items():
+                palette[slot] = matrices[name]
+        changed: set[int] = set()
         if self.face is not None and self.deformer is not None:
-            pose: FacePose = self.deformer.deform(
+            face_pose: FacePose = self.deformer.deform(
                 np.zeros(68) if fap_amplitudes is None else fap_amplitudes, high_level
             )
             place = np.eye(4)
             place[:3, 3] = self.face_offset
             if matrices is not None:
                 place = matrices[FACE_ON_BODY_JOINT] @ place
+            palette[self.face_slots[""]] = place
+            for name, matrix in face_pose.matrices.items():
+                palette[self.face_slots[name]] = place @ matrix
             for k, mesh in enumerate(self.face.meshes):
-                local = pose.points[mesh.name]
-                m = place @ pose.matrices[mesh.parent] if mesh.parent else place
-                normal = (
-                    self._normals(mesh, local, pose, k)
-                    if mesh.name in pose.moved
-                    else self.rest_normals[k]
-                )
-                points.append(local @ m[:3, :3].T + m[:3, 3])
-                normals.append(normal @ m[:3, :3].T)
-        if self.poser is not None and matrices is not None:
+                if mesh.name in face_pose.moved:
+                    local = face_pose.points[mesh.name]
+                    self._write(k, local, self._normals(mesh, local, face_pose, k))
+                    changed.add(k)
+        if self.poser is not None and self.poser.deformed_meshes:
             first = self.n_face_meshes
             local_points = self.poser.local_points(bap_values, bap_mask)
-            deformed = self.poser.deformed_meshes
             for k, segment in enumerate(self.body.segments):  # type: ignore[union-attr]
-                m = matrices[segment.joint]
-                local = local_points[k]
-                normal = (
-                    vertex_normals(local, segment.mesh.triangles)
-                    if segment.mesh.name in deformed
-                    else self.rest_normals[first + k]
-                )
-                points.append(local @ m[:3, :3].T + m[:3, 3])
-                normals.append(normal @ m[:3, :3].T)
-        return np.concatenate(points), np.concatenate(normals)
+                if segment.mesh.name in self.poser.deformed_meshes:
+                    local = local_points[k]
+                    self._write(first + k, local, vertex_normals(local, segment.mesh.triangles))
+                    changed.add(first + k)
+        for k in self._changed - changed:  # back to rest
+            self._write(k, self.meshes[k].points, self.rest_normals[k])
+        self._changed = changed
+        return FigurePose(self._points, self._point_normals, palette)
+
+    def _write(self, k: int, points: np.ndarray, normals: np.ndarray) -> None:
+        where = slice(int(self.offsets[k]), int(self.offsets[k + 1]))
+        self._points[where], self._point_normals[where] = points, normals
+
+    def posed(self, pose: FigurePose) -> tuple[np.ndarray, np.ndarray]:
+        """The points and normals of a frame after skinning, on the CPU: face meshes follow
+        their transform, body vertices blend their joints (``skinning.blend``)."""
+        points = np.empty_like(pose.points)
+        normals = np.empty_like(pose.normals)
+        for k, mesh in enumerate(self.meshes[: self.n_face_meshes]):
+            where = slice(int(self.offsets[k]), int(self.offsets[k + 1]))
+            m = pose.palette[self.face_slots[mesh.parent]]
+            points[where] = pose.points[where] @ m[:3, :3].T + m[:3, 3]
+            normals[where] = pose.normals[where] @ m[:3, :3].T
+        if self.body_influences is not None:
+            body = slice(int(self.offsets[self.n_face_meshes]), None)
+            points[body], normals[body] = blend(
+                pose.points[body], pose.normals[body], self.body_influences, pose.palette
+            )
+        return points, normals
 
     def _normals(self, mesh: Mesh, points: np.ndarray, pose: FacePose, k: int) -> np.ndarray:
         """Vertex normals after a deformation, recomputed only for the vertices that moved."""
@@ -168,8 +233,12 @@ class Figure:
             if matrices is not None:
                 place = matrices[FACE_ON_BODY_JOINT] @ place
             parts.append(self._rest_face() @ place[:3, :3].T + place[:3, 3])
-        if self.poser is not None and matrices is not None:
-            parts.extend(self.poser.segment_points(matrices, bap_values, bap_mask))
+        if self.poser is not None and matrices is not None and self.body_influences is not None:
+            palette = np.tile(np.eye(4), (self.palette_size, 1, 1))
+            for name, slot in self.joint_slots.items():
+                palette[slot] = matrices[name]
+            rest = np.concatenate(self.poser.local_points(bap_values, bap_mask))
+            parts.append(blend(rest, rest, self.body_influences, palette)[0])
         return np.concatenate(parts)
 
     def _rest_face(self) -> np.ndarray:

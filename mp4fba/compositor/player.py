@@ -90,7 +90,13 @@ class Player:
         """The GL renderer (made on first use)."""
         if self._renderer is None:
             self._renderer = Renderer(
-                self.figure.triangles, self.figure.colors, self.size, self.camera, self.msaa
+                self.figure.triangles,
+                self.figure.colors,
+                self.size,
+                self.camera,
+                self.msaa,
+                self.figure.influences,
+                self.figure.palette_size,
             )
         return self._renderer
 
@@ -112,9 +118,8 @@ class Player:
         """The image at time t (height, width, 3) uint8."""
         faps, baps, mask = self.parameters(t)
         high_level = self.face_schedule.high_level_at(t) if self.face_schedule else []
-        return self.renderer.render(
-            *self.figure.points_and_normals(faps, baps, mask, high_level)
-        )
+        pose = self.figure.pose(faps, baps, mask, high_level)
+        return self.renderer.render(pose.points, pose.normals, pose.palette)
 
     def frame_times(self, start: float = 0.0, duration: float | None = None) -> np.ndarray:
         """Times of the output frames: start + k / fps."""

@@ -3,6 +3,12 @@
 Lit (a key, a fill and a rim light plus ambient), depth-tested, back faces culled, optionally
 multisampled (llvmpipe takes about twice as long with 4 samples). The camera is fixed
 (``framing.py`` says where it looks).
+
+The vertex shader poses the points: each vertex carries up to four slots of a palette of 4x4
+matrices and their weights (linear blend skinning, ``skinning.py``); the palette is a uniform
+block written once a frame. Points given already posed use one identity matrix.
+Attributes are named ``in_*`` per vertex, uniforms by what they hold; a texture sampler and its
+coordinates would sit beside ``in_color``.
 """
 
 from __future__ import annotations
@@ -12,22 +18,33 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mp4fba.compositor.skinning import Influences
 from mp4fba.errors import Mp4fbaError
 
 _VERTEX = """
 #version 330
 uniform mat4 mvp;
+layout(std140) uniform Palette {
+    mat4 joint_matrices[PALETTE_SIZE];
+};
 in vec3 in_position;
 in vec3 in_normal;
 in vec3 in_color;
+in ivec4 in_joints;
+in vec4 in_weights;
 out vec3 v_normal;
 out vec3 v_color;
 out vec3 v_position;
 void main() {
-    v_normal = in_normal;
+    mat4 skin = in_weights.x * joint_matrices[in_joints.x]
+              + in_weights.y * joint_matrices[in_joints.y]
+              + in_weights.z * joint_matrices[in_joints.z]
+              + in_weights.w * joint_matrices[in_joints.w];
+    vec4 world = skin * vec4(in_position, 1.0);
+    v_normal = mat3(skin) * in_normal;
     v_color = in_color;
-    v_position = in_position;
-    gl_Position = mvp * vec4(in_position, 1.0);
+    v_position = world.xyz;
+    gl_Position = mvp * world;
 }
 """
 
@@ -145,7 +162,10 @@ def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 
 class Renderer:
-    """Draws one triangle mesh (fixed topology and colours, moving points) to RGB images."""
+    """Draws one triangle mesh (fixed topology and colours, moving points) to RGB images.
+
+    With `influences` (palette slots and weights per vertex) and `palette_size`, ``render``
+    takes points in their rest place and a palette of matrices that poses them."""
 
     def __init__(
         self,
@@ -154,6 +174,8 @@ class Renderer:
         size: tuple[int, int],
         camera: Camera,
         samples: int = 0,
+        influences: Influences | None = None,
+        palette_size: int = 1,
     ) -> None:
         _headless_environment()
         try:
@@ -175,18 +197,39 @@ class Renderer:
         self.samples = samples
         self.triangles = np.ascontiguousarray(triangles, np.int32)
         self.n_points = len(colors)
-        self.program = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
+        if influences is None:
+            influences = Influences.rigid(np.zeros(self.n_points, np.int64))
+        self.palette_size = max(int(palette_size), 1)
+        if len(influences.joints) != self.n_points or influences.joints.max(initial=0) >= (
+            self.palette_size
+        ):
+            raise Mp4fbaError("the skin influences do not match the points or the palette")
+        most = int(self.ctx.info.get("GL_MAX_UNIFORM_BLOCK_SIZE", 16384)) // 64
+        if self.palette_size > most:
+            raise Mp4fbaError(f"{self.palette_size} joint matrices exceed this GL's {most}")
+        vertex = _VERTEX.replace("PALETTE_SIZE", str(self.palette_size))
+        self.program = self.ctx.program(vertex_shader=vertex, fragment_shader=_FRAGMENT)
         self.dynamic = self.ctx.buffer(reserve=self.n_points * 24, dynamic=True)
         self.color_buffer = self.ctx.buffer(np.ascontiguousarray(colors, np.float32).tobytes())
+        skin = np.empty(self.n_points, [("joints", "<i4", 4), ("weights", "<f4", 4)])
+        skin["joints"], skin["weights"] = influences.joints, influences.weights
+        self.skin_buffer = self.ctx.buffer(skin.tobytes())
+        self.palette_buffer = self.ctx.buffer(reserve=self.palette_size * 64, dynamic=True)
         self.index_buffer = self.ctx.buffer(self.triangles.tobytes())
         self.vao = self.ctx.vertex_array(
             self.program,
             [
                 (self.dynamic, "3f 3f", "in_position", "in_normal"),
                 (self.color_buffer, "3f", "in_color"),
+                (self.skin_buffer, "4i 4f", "in_joints", "in_weights"),
             ],
             self.index_buffer,
         )
+        block = self.program["Palette"]
+        assert isinstance(block, moderngl.UniformBlock)
+        block.binding = 0
+        self.palette_buffer.bind_to_uniform_block(0)
+        self._identity = np.tile(np.eye(4, dtype=np.float32), (self.palette_size, 1, 1))
         self.msaa = self.ctx.framebuffer(
             color_attachments=[self.ctx.renderbuffer(self.size, 4, samples=samples)],
             depth_attachment=self.ctx.depth_renderbuffer(self.size, samples=samples),
@@ -200,8 +243,14 @@ class Renderer:
         mvp.write(camera.matrix(aspect).T.astype("f4").tobytes())
         eye.value = tuple(float(v) for v in camera.eye)
 
-    def render(self, points: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
-        """One frame as an (height, width, 3) uint8 array, top row first."""
+    def render(
+        self,
+        points: np.ndarray,
+        normals: np.ndarray | None = None,
+        palette: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """One frame as an (height, width, 3) uint8 array, top row first. Without a palette
+        the points (and normals) are drawn where they are."""
         import moderngl
 
         if normals is None:
@@ -209,6 +258,8 @@ class Renderer:
         data = np.empty((self.n_points, 6), np.float32)
         data[:, :3], data[:, 3:] = points, normals
         self.dynamic.write(data.tobytes())
+        matrices = self._identity if palette is None else np.asarray(palette, np.float32)
+        self.palette_buffer.write(np.ascontiguousarray(matrices.transpose(0, 2, 1)).tobytes())
         self.msaa.use()
         # back faces are culled: llvmpipe would shade them all; the mouth has its own dark cavity
         self.ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)

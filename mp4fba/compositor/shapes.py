@@ -89,8 +89,10 @@ def capsule(
     end_radius: float | None = None,
     around: int = 16,
     rings: int = 6,
+    shaft: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A capsule from `start` to `end` (radius tapering to `end_radius`), caps included."""
+    """A capsule from `start` to `end` (radius tapering to `end_radius`), caps included, with
+    `shaft` rings between the caps (where a skinned limb bends)."""
     start, end = np.asarray(start, float), np.asarray(end, float)
     r1 = radius if end_radius is None else end_radius
     axis = end - start
@@ -103,6 +105,8 @@ def capsule(
     # profile: (position along the axis, radius), from the start pole to the end pole
     caps = np.linspace(0, np.pi / 2, rings + 1)
     profile = [(-radius * np.cos(a), radius * np.sin(a)) for a in caps[1:]]
+    steps = np.linspace(0.0, 1.0, shaft + 2)[1:-1]
+    profile += [(length * s, radius + (r1 - radius) * s) for s in steps]
     profile += [(length + r1 * np.sin(a), r1 * np.cos(a)) for a in caps[:-1]]
     angles = np.linspace(0, 2 * np.pi, around, endpoint=False)
     circle = np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v

@@ -8,8 +8,9 @@ sum of the targets is the table's piecewise-linear displacement exactly (``face.
 Transform ``T(translation) T(center) R S T(-center)`` is a node with translation + center,
 rotation and scale, holding a pivot node at -center; the FaceDefTransforms animate that node.
 
-Body. One skinned mesh of every segment, each vertex bound with weight 1 to its segment's joint;
-the joints are nodes at their centres (rest rotation identity, inverse bind matrix a translation
+Body. One skinned mesh of every segment, each vertex bound to up to four joints with the
+compositor's smooth weights (``compositor/skinning.py``: segments blend where they meet); the
+joints are nodes at their centres (rest rotation identity, inverse bind matrix a translation
 by -centre), so a joint node's rotation is exactly the rotation the BAPs give that joint
 (``body/skeleton.py``) and the root's translation adds BAPs 181-183. The face hangs under the
 skullbase joint where the compositor places it (``compositor/figure.py``).
@@ -49,6 +50,7 @@ from mp4fba.compositor.model import (
     Mesh,
     Transform,
 )
+from mp4fba.compositor.skinning import smooth_weights
 from mp4fba.compositor.sources import Presentation
 from mp4fba.errors import Mp4fbaError
 from mp4fba.export.source import Sampled
@@ -339,18 +341,15 @@ def _add_body(b: _Builder, body: BodyModel, normals: list[np.ndarray]) -> tuple[
             inverseBindMatrices=skin_matrices,
         )
     )
-    points, triangles, colors, joints = [], [], [], []
+    points, triangles, colors = [], [], []
     offset = 0
     for segment in body.segments:
         points.append(segment.mesh.points)
         triangles.append(segment.mesh.triangles + offset)
         colors.append(segment.mesh.colors)
-        joints.append(np.full(len(segment.mesh.points), index[segment.joint]))
         offset += len(segment.mesh.points)
-    joint_ids = np.zeros((offset, 4), np.int64)
-    joint_ids[:, 0] = np.concatenate(joints)
-    weights = np.zeros((offset, 4))
-    weights[:, 0] = 1.0
+    influences = smooth_weights(body, skeleton, index)  # the compositor's own weights
+    joint_ids, weights = influences.joints, influences.weights
     component = _UBYTE if len(order) <= 0xFF else _USHORT
     primitive = _primitive(
         b,
