@@ -3,12 +3,13 @@
 A BDP gives segments bound to joints and nothing about skin weights, so the weights are derived
 from the geometry (docs/decisions.md): where a segment meets the nearest segment above it in the
 skeleton, at the first joint between them, vertices of both blend the two joints' transforms
-over a band as wide as the limb there. The band runs across the plane through the joint centre
-whose normal bisects the directions of the two segments (from the upper segment's centroid to
-the joint, from the joint to the lower segment's centroid), and it fades out beyond about one
-limb radius sideways, so knuckles side by side do not pull on each other. Both segments use the
-same function of position near the joint, so their surfaces move alike there: bending opens no
-gap. Each vertex keeps its four largest influences (what glTF's JOINTS_0/WEIGHTS_0 hold).
+over a band a little wider than the limb there. The band runs across the plane through the
+joint centre whose normal bisects the directions of the two segments (from the upper segment's
+centroid to the joint, from the joint to the lower segment's centroid), and it fades out beyond
+about two limb radii from the joint, so knuckles side by side do not pull on each other. Both
+segments use the same function of position near the joint, so their surfaces move alike there:
+bending opens no gap. Each vertex keeps its four largest influences (what glTF's
+JOINTS_0/WEIGHTS_0 hold).
 
 ``blend`` poses points and normals with a palette of 4x4 matrices on the CPU; the renderer's
 vertex shader does the same sum (``render.py``).
@@ -24,8 +25,8 @@ from mp4fba.body.skeleton import Skeleton
 from mp4fba.compositor.model import BodyModel
 
 INFLUENCES = 4  # per vertex, as glTF's JOINTS_0/WEIGHTS_0 and the vertex shader take them
-BAND = 1.0  # the blend runs over +-BAND x the limb radius across the joint's plane
-REACH = (1.3, 2.2)  # x the limb radius: full blend within the first, none beyond the second
+BAND = 1.25  # the blend runs over +-BAND x the limb radius across the joint's plane
+REACH = (1.5, 2.5)  # x the limb radius: full blend within the first, none beyond the second
 
 
 @dataclass(eq=False)
