@@ -22,14 +22,28 @@ TRANSFORM_TRANSLATION = 7
 
 
 @dataclass(eq=False)
+class Texture:
+    """An ImageTexture: its url as the scene gives it, its wrap modes, and its pixels once
+    loaded ((height, width, 4) uint8 RGBA, top row first; None while not loaded or unusable)."""
+
+    url: str
+    repeat_s: bool = True
+    repeat_t: bool = True
+    image: np.ndarray | None = None
+
+
+@dataclass(eq=False)
 class Mesh:
-    """A triangle mesh with per-vertex colours, placed under a named transform ("" = root)."""
+    """A triangle mesh with per-vertex colours, placed under a named transform ("" = root);
+    a textured mesh has a texture coordinate (s, t) per vertex and its Texture."""
 
     name: str
     points: np.ndarray
     triangles: np.ndarray
     colors: np.ndarray
     parent: str = ""
+    uv: np.ndarray | None = None
+    texture: Texture | None = None
 
     def __post_init__(self) -> None:
         self.points = np.asarray(self.points, np.float64).reshape(-1, 3)
@@ -45,6 +59,13 @@ class Mesh:
             raise Mp4fbaError(
                 f"mesh {self.name} has a face index outside its {len(self.points)} points"
             )
+        if self.uv is not None:
+            self.uv = np.asarray(self.uv, np.float64).reshape(-1, 2)
+            if len(self.uv) != len(self.points):
+                raise Mp4fbaError(
+                    f"mesh {self.name} has {len(self.points)} points and {len(self.uv)} "
+                    "texture coordinates"
+                )
 
 
 @dataclass(eq=False)

@@ -21,6 +21,7 @@ from mp4fba.compositor.figure import Figure
 from mp4fba.compositor.framing import DEFAULT_CAMERA, frame_figure
 from mp4fba.compositor.render import Renderer
 from mp4fba.compositor.sources import Presentation, load_mp4, load_parts
+from mp4fba.compositor.texture import surface
 from mp4fba.compositor.timeline import BodySchedule, FaceSchedule, frame_count
 from mp4fba.compositor.video import (
     Mp4Writer,
@@ -90,7 +91,8 @@ class Player:
         """The GL renderer (made on first use)."""
         if self._renderer is None:
             self._renderer = Renderer(
-                self.figure.triangles, self.figure.colors, self.size, self.camera, self.msaa
+                self.figure.triangles, self.figure.colors, self.size, self.camera, self.msaa,
+                surface(self.figure.meshes, self.figure.offsets),
             )
         return self._renderer
 

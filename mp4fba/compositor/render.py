@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mp4fba.compositor.texture import GLTextures, Surface
 from mp4fba.errors import Mp4fbaError
 
 _VERTEX = """
@@ -20,12 +21,15 @@ uniform mat4 mvp;
 in vec3 in_position;
 in vec3 in_normal;
 in vec3 in_color;
+in vec2 in_uv;
 out vec3 v_normal;
 out vec3 v_color;
 out vec3 v_position;
+out vec2 v_uv;
 void main() {
     v_normal = in_normal;
     v_color = in_color;
+    v_uv = in_uv;
     v_position = in_position;
     gl_Position = mvp * vec4(in_position, 1.0);
 }
@@ -34,9 +38,12 @@ void main() {
 _FRAGMENT = """
 #version 330
 uniform vec3 eye;
+uniform bool textured;
+uniform sampler2D image;
 in vec3 v_normal;
 in vec3 v_color;
 in vec3 v_position;
+in vec2 v_uv;
 out vec4 f_color;
 void main() {
     if (!gl_FrontFacing) { f_color = vec4(0.16, 0.035, 0.045, 1.0); return; }
@@ -48,7 +55,8 @@ void main() {
     float diffuse = 0.72 * max(dot(n, key), 0.0) + 0.28 * max(dot(n, fill), 0.0)
                   + 0.25 * max(dot(n, rim), 0.0);
     float spec = pow(max(dot(n, normalize(key + view)), 0.0), 40.0) * 0.18;
-    vec3 color = v_color * (0.30 + diffuse) + vec3(spec);
+    vec3 base = textured ? v_color * texture(image, v_uv).rgb : v_color;
+    vec3 color = base * (0.30 + diffuse) + vec3(spec);
     f_color = vec4(pow(clamp(color, 0.0, 1.0), vec3(1.0 / 1.15)), 1.0);
 }
 """
@@ -154,6 +162,7 @@ class Renderer:
         size: tuple[int, int],
         camera: Camera,
         samples: int = 0,
+        surface: Surface | None = None,
     ) -> None:
         _headless_environment()
         try:
@@ -173,20 +182,21 @@ class Renderer:
             raise Mp4fbaError(f"a frame size of {width}x{height} is outside 16..8192 pixels")
         self.size = (int(width), int(height))
         self.samples = samples
+        if surface is not None:  # textured meshes: their triangles grouped by texture
+            triangles, colors = np.asarray(triangles)[surface.order], surface.colors
         self.triangles = np.ascontiguousarray(triangles, np.int32)
         self.n_points = len(colors)
         self.program = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
         self.dynamic = self.ctx.buffer(reserve=self.n_points * 24, dynamic=True)
         self.color_buffer = self.ctx.buffer(np.ascontiguousarray(colors, np.float32).tobytes())
         self.index_buffer = self.ctx.buffer(self.triangles.tobytes())
-        self.vao = self.ctx.vertex_array(
-            self.program,
-            [
-                (self.dynamic, "3f 3f", "in_position", "in_normal"),
-                (self.color_buffer, "3f", "in_color"),
-            ],
-            self.index_buffer,
-        )
+        content = [
+            (self.dynamic, "3f 3f", "in_position", "in_normal"),
+            (self.color_buffer, "3f", "in_color"),
+        ]
+        self.textures = GLTextures(self.ctx, self.program, surface)
+        content += self.textures.content()
+        self.vao = self.ctx.vertex_array(self.program, content, self.index_buffer)
         self.msaa = self.ctx.framebuffer(
             color_attachments=[self.ctx.renderbuffer(self.size, 4, samples=samples)],
             depth_attachment=self.ctx.depth_renderbuffer(self.size, samples=samples),
@@ -213,7 +223,7 @@ class Renderer:
         # back faces are culled: llvmpipe would shade them all; the mouth has its own dark cavity
         self.ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.ctx.clear(*BACKGROUND, 1.0)
-        self.vao.render(moderngl.TRIANGLES)
+        self.textures.draw(self.vao, len(self.triangles))
         if self.samples:
             self.ctx.copy_framebuffer(self.resolved, self.msaa)
             raw = self.resolved.read(components=4)

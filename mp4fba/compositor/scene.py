@@ -32,6 +32,13 @@ from mp4fba.compositor.model import (
     Segment,
     Transform,
 )
+from mp4fba.compositor.texture import (
+    fan_triangles,
+    follow_seams,
+    texture_coordinate_fields,
+    texture_fields,
+    textured_mesh,
+)
 from mp4fba.errors import Mp4fbaError
 
 FEATURE_POINT_GROUPS = {2: 14, 3: 14, 4: 6, 5: 4, 6: 4, 7: 1, 8: 10, 9: 15, 10: 10, 11: 6}
@@ -89,8 +96,9 @@ def _shape(mesh: Mesh, def_name: str | None = None) -> Node:
         color=make_node("Color", color=_vec(mesh.colors, 3)),
         colorPerVertex=True,
         creaseAngle=_f(1.2),
+        **texture_coordinate_fields(mesh),
     )
-    appearance = make_node("Appearance", material=make_node("Material"))
+    appearance = make_node("Appearance", material=make_node("Material"), **texture_fields(mesh))
     return make_node("Shape", def_name or mesh.name, appearance=appearance, geometry=geometry)
 
 
@@ -378,7 +386,9 @@ def _resolve(item: Node | Use | None, defs: dict[str, Node]) -> Node | None:
     return item
 
 
-def _mesh_from_shape(shape: Node, name: str, parent: str) -> Mesh | None:
+def _mesh_from_shape(
+    shape: Node, name: str, parent: str, seams: dict[str, np.ndarray] | None = None
+) -> Mesh | None:
     geometry = shape.get("geometry")
     if not isinstance(geometry, Node) or geometry.name != "IndexedFaceSet":
         return None
@@ -386,16 +396,7 @@ def _mesh_from_shape(shape: Node, name: str, parent: str) -> Mesh | None:
     if not isinstance(coord, Node):
         return None
     points = np.array(coord.get("point") or np.zeros((0, 3)), np.float64).reshape(-1, 3)
-    triangles = []
-    polygon: list[int] = []
-    for index in list(geometry.get("coordIndex")) + [-1]:
-        if index < 0:
-            triangles += [
-                (polygon[0], polygon[k], polygon[k + 1]) for k in range(1, len(polygon) - 1)
-            ]
-            polygon = []
-        else:
-            polygon.append(int(index))
+    triangles = fan_triangles(geometry.get("coordIndex"))
     color = geometry.get("color")
     appearance = shape.get("appearance")
     base = (0.8, 0.8, 0.8)
@@ -409,7 +410,10 @@ def _mesh_from_shape(shape: Node, name: str, parent: str) -> Mesh | None:
         colors = np.array(color.get("color"), np.float32)
     else:
         colors = np.tile(np.array(base, np.float32), (len(points), 1))
-    return Mesh(name, points, np.array(triangles, np.int64).reshape(-1, 3), colors, parent)
+    mesh, split = textured_mesh(Mesh(name, points, triangles, colors, parent), geometry, appearance)
+    if split is not None and seams is not None:
+        seams[name] = split
+    return mesh
 
 
 def _collect_graph(
@@ -419,6 +423,7 @@ def _collect_graph(
     transforms: list[Transform],
     shape_names: dict[int, str],
     transform_names: dict[int, str],
+    seams: dict[str, np.ndarray] | None = None,
 ) -> None:
     for item in items:
         node = item if isinstance(item, Node) else None
@@ -426,7 +431,7 @@ def _collect_graph(
             continue
         if node.name == "Shape":
             name = node.def_name or f"shape{len(meshes)}"
-            mesh = _mesh_from_shape(node, name, parent)
+            mesh = _mesh_from_shape(node, name, parent, seams)
             if mesh is not None:
                 meshes.append(mesh)
                 shape_names[id(node)] = name
@@ -444,11 +449,13 @@ def _collect_graph(
             )
             transform_names[id(node)] = name
             _collect_graph(
-                list(node.get("children")), name, meshes, transforms, shape_names, transform_names
+                list(node.get("children")), name, meshes, transforms, shape_names, transform_names,
+                seams,
             )
         elif node.name in ("Group", "OrderedGroup"):
             _collect_graph(
-                list(node.get("children")), parent, meshes, transforms, shape_names, transform_names
+                list(node.get("children")), parent, meshes, transforms, shape_names,
+                transform_names, seams,
             )
 
 
@@ -476,8 +483,10 @@ def face_model_from_node(
     transforms: list[Transform] = []
     shape_names: dict[int, str] = {}
     transform_names: dict[int, str] = {}
+    seams: dict[str, np.ndarray] = {}
     _collect_graph(
-        list(fdp.get("faceSceneGraph")), "", meshes, transforms, shape_names, transform_names
+        list(fdp.get("faceSceneGraph")), "", meshes, transforms, shape_names, transform_names,
+        seams,
     )
     if not meshes:
         return None, [
@@ -511,6 +520,8 @@ def face_model_from_node(
                     np.array(fdm.get("displacements"), float),
                 )
             )
+            if target in seams:
+                follow_seams(table.meshes[-1], seams[target])
         for sub in node.get("faceDefTransform"):
             fdt = _resolve(sub, defs)
             assert fdt is not None
@@ -560,7 +571,10 @@ def body_model_from_node(
     meshes: list[Mesh] = []
     transforms: list[Transform] = []
     shape_names: dict[int, str] = {}
-    _collect_graph(list(bdp.get("bodySceneGraph")), "", meshes, transforms, shape_names, {})
+    seams: dict[str, np.ndarray] = {}
+    _collect_graph(
+        list(bdp.get("bodySceneGraph")), "", meshes, transforms, shape_names, {}, seams
+    )
     segments = [Segment(m.parent, m) for m in meshes if m.parent in SKELETON]
     notes = []
     if len(segments) < len(meshes):
@@ -599,6 +613,8 @@ def body_model_from_node(
                     np.array(node.get("displacements"), np.float64),
                 )
             )
+            if mesh in seams:
+                follow_seams(tables[-1], seams[mesh])
             BodyModel(segments, centers, tables[-1:])  # vertex indices inside the mesh
         except Mp4fbaError as error:
             tables = tables[:-1]

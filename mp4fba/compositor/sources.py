@@ -76,9 +76,11 @@ class Presentation:
 
 
 def models_from_scene(
-    root: object, presentation: Presentation, *, want_face: bool, want_body: bool
+    root: object, presentation: Presentation, *, want_face: bool, want_body: bool,
+    base: Path | None = None,
 ) -> None:
-    """Fill the presentation's face/body (and FIT) from a scene root node."""
+    """Fill the presentation's face/body (and FIT) from a scene root node; textures are read
+    relative to `base` (the scene file's folder; the current folder if None)."""
     from mp4fba.compositor.avatar import default_body, default_face
     from mp4fba.compositor.scene import (
         body_model_from_node,
@@ -119,6 +121,16 @@ def models_from_scene(
             "body is shown)"
         )
         presentation.body = default_body()
+    _load_textures(presentation, base)
+
+
+def _load_textures(presentation: Presentation, base: Path | None) -> None:
+    from mp4fba.compositor.texture import load_textures
+
+    meshes = list(presentation.face.meshes) if presentation.face is not None else []
+    if presentation.body is not None:
+        meshes += [segment.mesh for segment in presentation.body.segments]
+    load_textures(meshes, Path(".") if base is None else base, presentation.notes)
 
 
 def _calibrated_default(face: object, defs: Mapping[str, object], notes: list[str]) -> FaceModel:
@@ -126,12 +138,14 @@ def _calibrated_default(face: object, defs: Mapping[str, object], notes: list[st
     from mp4fba.compositor.avatar import default_face
     from mp4fba.compositor.calibrate import calibrate
     from mp4fba.compositor.scene import FEATURE_POINTS, feature_points_of
+    from mp4fba.compositor.texture import texture_calibrated_face
 
     points = feature_points_of(face, dict(defs))  # type: ignore[arg-type]
     if len(points) == len(FEATURE_POINTS) and all(p.shape == (3,) for p in points.values()):
         try:
             model = calibrate(default_face(), points)
             model.fapu  # noqa: B018 - the points must give usable FAPU
+            texture_calibrated_face(model, face, dict(defs), FEATURE_POINTS, notes)
         except Mp4fbaError as error:
             notes.append(
                 f"the FDP's feature points cannot calibrate a face ({error.message}); "
@@ -348,7 +362,8 @@ def load_mp4(path: str | Path, bap_steps: str = "std") -> Presentation:
     has_faps, has_baps = _animated_parts(presentation)
     if scene is not None:
         models_from_scene(
-            root, presentation, want_face=has_faps or bool(tts_tracks), want_body=has_baps
+            root, presentation, want_face=has_faps or bool(tts_tracks), want_body=has_baps,
+            base=Path(path).parent,
         )
     else:
         presentation.notes.append("the file has no scene (BIFS): the default avatar is shown")
@@ -519,7 +534,8 @@ def load_parts(
         _animate_from_scene(doc, root, presentation)
     has_faps, has_baps = _animated_parts(presentation)
     if scene is not None:
-        models_from_scene(root, presentation, want_face=has_faps, want_body=has_baps)
+        models_from_scene(root, presentation, want_face=has_faps, want_body=has_baps,
+                          base=Path(scene).parent)
     else:
         _default_models(presentation, has_faps or presentation.speech is not None, has_baps)
     if presentation.speech is None:

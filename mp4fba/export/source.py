@@ -129,7 +129,8 @@ def load_avatar(path: str | Path, anim: str | Path | None = None) -> Presentatio
                     file=str(file),
                 )
             presentation.track, presentation.times = own
-        models_from_scene(root, presentation, want_face=False, want_body=False)
+        models_from_scene(root, presentation, want_face=False, want_body=False,
+                          base=file.parent)
     if given is not None:
         presentation.track, presentation.times = given
     if anim == STREAM and presentation.track is None:
