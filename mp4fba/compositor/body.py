@@ -71,12 +71,18 @@ class BodyPoser:
 
 
 def table_displacement(table: BodyDefTable, bap_values: np.ndarray) -> np.ndarray:
-    """The displacements (len(vertex_ids), 3) a BodyDefTable gives for one BAP frame.
+    """The displacements (len(vertex_ids), 3) a BodyDefTable gives for one BAP frame: its keys'
+    displacements weighted by ``key_weights``."""
+    return np.asarray(np.tensordot(key_weights(table, bap_values), table.displacements, axes=1))
+
+
+def key_weights(table: BodyDefTable, bap_values: np.ndarray) -> np.ndarray:
+    """The weight of each key of a BodyDefTable for one BAP frame (they sum to 1).
 
     The keys are a polyline in the space of its BAPs' values; the frame's values (BAPs not
-    sent are 0) go to the nearest point of it, and the displacement is linear along each piece
-    between its two keys' displacements: with one BAP, piecewise linear in its value, held at
-    the first and last keys beyond them.
+    sent are 0) go to the nearest point of it (the first piece of the nearest), at t along that
+    piece: its two keys weigh 1 - t and t, the others 0. With one BAP the displacement is
+    piecewise linear in its value, held at the first and last keys beyond them.
     """
     values = np.zeros(len(table.bap_ids))
     known = table.bap_ids <= len(bap_values)
@@ -89,9 +95,9 @@ def table_displacement(table: BodyDefTable, bap_values: np.ndarray) -> np.ndarra
     nearest = starts + along[:, None] * steps
     piece = int(np.argmin(np.linalg.norm(nearest - values, axis=1)))
     t = float(along[piece])
-    return np.asarray(
-        (1.0 - t) * table.displacements[piece] + t * table.displacements[piece + 1]
-    )
+    weights = np.zeros(len(table.combinations))
+    weights[piece], weights[piece + 1] = 1.0 - t, t
+    return weights
 
 
 def _needed_joints(skeleton: Skeleton, joints: set[str]) -> Skeleton:

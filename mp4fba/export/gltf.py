@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import struct
 from dataclasses import dataclass, field
+from itertools import groupby
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,7 @@ from mp4fba.body.skeleton import (
     Skeleton,
     _axis_rotations,
 )
+from mp4fba.compositor.body import key_weights
 from mp4fba.compositor.face import FaceDeformer, _transform_order, _unit
 from mp4fba.compositor.figure import FACE_ON_BODY_JOINT, Figure
 from mp4fba.compositor.model import (
@@ -47,18 +49,21 @@ from mp4fba.compositor.model import (
     BodyModel,
     FaceModel,
     Mesh,
+    Segment,
+    Texture,
     Transform,
 )
 from mp4fba.compositor.sources import Presentation
 from mp4fba.errors import Mp4fbaError
 from mp4fba.export.source import Sampled
 from mp4fba.mocap.rotations import matrix_to_quaternion
-from mp4fba.params import bap, fap
+from mp4fba.params import NUM_BAPS, bap, fap
 
 MAP_VERSION = 1
 GENERATOR = "mp4fba export"
 _FLOAT, _UBYTE, _USHORT, _UINT = 5126, 5121, 5123, 5125
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+_LINEAR, _LINEAR_MIPMAP_LINEAR, _REPEAT, _CLAMP_TO_EDGE = 9729, 9987, 10497, 33071
 
 
 def srgb_to_linear(colors: np.ndarray) -> np.ndarray:
@@ -166,6 +171,14 @@ class _Buffer:
         )
         return len(self.gltf.accessors) - 1
 
+    def zeros_vec3(self, count: int) -> int:
+        """A VEC3 float accessor of `count` zeros (no buffer view: glTF fills it with zeros)."""
+        self.gltf.accessors.append(
+            gl.Accessor(componentType=_FLOAT, count=int(count), type="VEC3",
+                        min=[0.0, 0.0, 0.0], max=[0.0, 0.0, 0.0])
+        )
+        return len(self.gltf.accessors) - 1
+
     def blob(self) -> bytes:
         data = b"".join(self.parts)
         return data + b"\0" * (-len(data) % 4)
@@ -199,6 +212,8 @@ class _Builder:
     face_meshes: dict[str, _FaceMesh] = field(default_factory=dict)
     face_transforms: dict[str, int] = field(default_factory=dict)
     joints: dict[str, int] = field(default_factory=dict)
+    materials: dict[int, int] = field(default_factory=dict)  # id(Texture) -> material
+    body_node: int | None = None
 
     def node(self, name: str, **fields: Any) -> int:
         self.gltf.nodes.append(gl.Node(name=name, **fields))
@@ -223,9 +238,18 @@ def _primitive(
     triangles: np.ndarray,
     colors: np.ndarray,
     normals: np.ndarray,
+    surface: tuple[Texture, np.ndarray] | None = None,
     **extra: int,
 ) -> gl.Primitive:
+    """A triangle primitive; with `surface` (a loaded texture and one (s, t) per point) it
+    samples the texture (TEXCOORD_0 = (s, 1 - t)) and its colours are white, as drawn."""
     index_type = _USHORT if len(points) <= 0xFFFF else _UINT
+    material = 0
+    if surface is not None:
+        material = _textured_material(b, surface[0])
+        colors = np.ones_like(colors)
+        flipped = np.asarray(surface[1], np.float64) * [1.0, -1.0] + [0.0, 1.0]
+        extra["TEXCOORD_0"] = b.buffer.accessor(flipped, "VEC2", target=_ARRAY_BUFFER)
     attributes = gl.Attributes(
         POSITION=b.buffer.accessor(points, "VEC3", target=_ARRAY_BUFFER, bounds=True),
         NORMAL=b.buffer.accessor(normals, "VEC3", target=_ARRAY_BUFFER),
@@ -236,7 +260,48 @@ def _primitive(
     indices = b.buffer.accessor(
         triangles.reshape(-1), "SCALAR", target=_ELEMENT_ARRAY_BUFFER, component=index_type
     )
-    return gl.Primitive(attributes=attributes, indices=indices, material=0, mode=gl.TRIANGLES)
+    return gl.Primitive(
+        attributes=attributes, indices=indices, material=material, mode=gl.TRIANGLES
+    )
+
+
+def _surface(mesh: Mesh) -> tuple[Texture, np.ndarray] | None:
+    """A mesh's texture and texture coordinates when it is drawn textured."""
+    texture = mesh.texture
+    if texture is None or texture.image is None or mesh.uv is None:
+        return None
+    return texture, mesh.uv
+
+
+def _textured_material(b: _Builder, texture: Texture) -> int:
+    """The material sampling `texture` (one per image: the image as PNG in the buffer)."""
+    if id(texture) in b.materials:
+        return b.materials[id(texture)]
+    from io import BytesIO
+
+    from PIL import Image
+
+    assert texture.image is not None
+    png = BytesIO()
+    Image.fromarray(texture.image).save(png, format="PNG")
+    gltf = b.gltf
+    gltf.images.append(gl.Image(bufferView=b.buffer.view(png.getvalue()), mimeType="image/png",
+                                name=texture.url))
+    wrap = {True: _REPEAT, False: _CLAMP_TO_EDGE}
+    gltf.samplers.append(gl.Sampler(magFilter=_LINEAR, minFilter=_LINEAR_MIPMAP_LINEAR,
+                                    wrapS=wrap[texture.repeat_s], wrapT=wrap[texture.repeat_t]))
+    gltf.textures.append(gl.Texture(sampler=len(gltf.samplers) - 1, source=len(gltf.images) - 1))
+    gltf.materials.append(
+        gl.Material(
+            name=texture.url,
+            pbrMetallicRoughness=gl.PbrMetallicRoughness(
+                baseColorTexture=gl.TextureInfo(index=len(gltf.textures) - 1),
+                baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0, roughnessFactor=0.7,
+            ),
+        )
+    )
+    b.materials[id(texture)] = len(gltf.materials) - 1
+    return b.materials[id(texture)]
 
 
 def _face_targets(
@@ -288,7 +353,9 @@ def _add_face(b: _Builder, face: FaceModel, units: np.ndarray, translation: np.n
         b.face_transforms[t.name] = node
     for mesh in face.meshes:
         targets = _face_targets(face, units, mesh)
-        primitive = _primitive(b, mesh.points, mesh.triangles, mesh.colors, _normals(mesh))
+        primitive = _primitive(
+            b, mesh.points, mesh.triangles, mesh.colors, _normals(mesh), _surface(mesh)
+        )
         primitive.targets = [
             gl.Attributes(POSITION=b.buffer.sparse_vec3(len(mesh.points), v, d))
             for _, v, d in targets
@@ -339,31 +406,95 @@ def _add_body(b: _Builder, body: BodyModel, normals: list[np.ndarray]) -> tuple[
             inverseBindMatrices=skin_matrices,
         )
     )
-    points, triangles, colors, joints = [], [], [], []
-    offset = 0
-    for segment in body.segments:
-        points.append(segment.mesh.points)
-        triangles.append(segment.mesh.triangles + offset)
-        colors.append(segment.mesh.colors)
-        joints.append(np.full(len(segment.mesh.points), index[segment.joint]))
-        offset += len(segment.mesh.points)
-    joint_ids = np.zeros((offset, 4), np.int64)
-    joint_ids[:, 0] = np.concatenate(joints)
-    weights = np.zeros((offset, 4))
-    weights[:, 0] = 1.0
     component = _UBYTE if len(order) <= 0xFF else _USHORT
-    primitive = _primitive(
-        b,
-        np.concatenate(points),
-        np.concatenate(triangles),
-        np.concatenate(colors),
-        np.concatenate(normals),
-        JOINTS_0=b.buffer.accessor(joint_ids, "VEC4", target=_ARRAY_BUFFER, component=component),
-        WEIGHTS_0=b.buffer.accessor(weights, "VEC4", target=_ARRAY_BUFFER),
+    primitives = []
+    first = 0
+    for segments in _runs(body):
+        sizes = np.cumsum([0] + [len(s.mesh.points) for s in segments])
+        count = int(sizes[-1])
+        joint_ids = np.zeros((count, 4), np.int64)
+        joint_ids[:, 0] = np.concatenate(
+            [np.full(len(s.mesh.points), index[s.joint]) for s in segments]
+        )
+        weights = np.zeros((count, 4))
+        weights[:, 0] = 1.0
+        surface = _surface(segments[0].mesh)
+        if surface is not None:
+            uv = [s.mesh.uv for s in segments if s.mesh.uv is not None]
+            surface = (surface[0], np.concatenate(uv))
+        primitive = _primitive(
+            b,
+            np.concatenate([s.mesh.points for s in segments]),
+            np.concatenate([s.mesh.triangles + sizes[k] for k, s in enumerate(segments)]),
+            np.concatenate([s.mesh.colors for s in segments]),
+            np.concatenate(normals[first : first + len(segments)]),
+            surface,
+            JOINTS_0=b.buffer.accessor(
+                joint_ids, "VEC4", target=_ARRAY_BUFFER, component=component
+            ),
+            WEIGHTS_0=b.buffer.accessor(weights, "VEC4", target=_ARRAY_BUFFER),
+        )
+        primitive.targets = _body_targets(b, body, segments, count)
+        primitives.append(primitive)
+        first += len(segments)
+    names = [f"body{t}.{k}" for t, table in enumerate(body.tables)
+             for k in range(len(table.combinations))]
+    b.gltf.meshes.append(
+        gl.Mesh(
+            name="Body",
+            primitives=primitives,
+            weights=[float(w) for w in body_weights(body, np.zeros((1, NUM_BAPS)))[0]]
+            if names else None,
+            extras={"targetNames": names} if names else {},
+        )
     )
-    b.gltf.meshes.append(gl.Mesh(name="Body", primitives=[primitive]))
     mesh_node = b.node("Body", mesh=len(b.gltf.meshes) - 1, skin=0)
+    b.body_node = mesh_node
     return root, mesh_node
+
+
+def _runs(body: BodyModel) -> list[list[Segment]]:
+    """The body's segments in order, cut where the texture changes (one primitive each)."""
+
+    def texture(segment: Segment) -> int:
+        surface = _surface(segment.mesh)
+        return id(surface[0]) if surface is not None else 0
+
+    return [list(run) for _, run in groupby(body.segments, key=texture)]
+
+
+def _body_targets(
+    b: _Builder, body: BodyModel, segments: list[Segment], count: int
+) -> list[gl.Attributes] | None:
+    """One morph target per key of every BodyDefTable (its displacements at that key), for
+    the primitive of `segments` (`count` vertices)."""
+    if not body.tables:
+        return None
+    where = {s.mesh.name: k for k, s in enumerate(segments)}
+    sizes = np.cumsum([0] + [len(s.mesh.points) for s in segments])
+    targets = []
+    for table in body.tables:
+        local = where.get(table.mesh)
+        # a vertex named twice takes its last displacement, as the compositor's assignment does
+        last = len(table.vertex_ids) - 1 - np.unique(table.vertex_ids[::-1], return_index=True)[1]
+        vertices = table.vertex_ids[last]
+        for key in range(len(table.combinations)):
+            if local is None:
+                targets.append(gl.Attributes(POSITION=b.buffer.zeros_vec3(count)))
+                continue
+            targets.append(gl.Attributes(POSITION=b.buffer.sparse_vec3(
+                count, vertices + sizes[local], table.displacements[key][last])))
+    return targets
+
+
+def body_weights(body: BodyModel, baps: np.ndarray) -> np.ndarray:
+    """The Body mesh's morph weights (frames, targets) for BAP frames: each BodyDefTable's
+    key weights (``compositor.body.key_weights``), table after table."""
+    rows = []
+    for values in np.asarray(baps, np.float64).reshape(-1, NUM_BAPS):
+        rows.append(np.concatenate([key_weights(t, values) for t in body.tables])
+                    if body.tables else np.zeros(0))
+    return np.array(rows).reshape(len(rows), -1)
 
 
 # ---------------------------------------------------------------- animation
@@ -447,6 +578,11 @@ def _animate_body(channels: _Channels, b: _Builder, body: BodyModel, baps: np.nd
             channels.add(b.joints[joint.name], "rotation", quaternions(rotation), "VEC4")
         if joint.parent is None and np.any(translation):
             channels.add(b.joints[joint.name], "translation", translation + joint.center, "VEC3")
+    if body.tables and b.body_node is not None:
+        weights = body_weights(body, baps)
+        rest = body_weights(body, np.zeros((1, NUM_BAPS)))
+        if np.any(weights != rest):
+            channels.add(b.body_node, "weights", weights.reshape(-1), "SCALAR")
 
 
 # ---------------------------------------------------------------- the map for players
@@ -534,6 +670,13 @@ def _fba_map(
             else:
                 info["metresPerUnit"] = TRANSLATION_UNIT
             baps[str(number)] = info
+    if presentation.body is not None and presentation.body.tables:
+        tables = _body_table_map(b, presentation.body)
+        for k, entry in enumerate(tables):
+            for number in entry["baps"]:
+                info = baps.setdefault(str(number), {"name": bap(number).name, "kind": "morph"})
+                info.setdefault("bodyDefTables", []).append(k)
+        baps = {key: baps[key] for key in sorted(baps, key=int)}
     result: dict[str, Any] = {"version": MAP_VERSION}
     if sampled is not None:
         result["frameRate"] = sampled.fps
@@ -541,7 +684,26 @@ def _fba_map(
         result["face"] = face_part
     if presentation.body is not None:
         result["body"] = {"jointOrder": AXIS_ORDER, "root": skeleton.joints[0].name, "baps": baps}
+        if presentation.body.tables:
+            result["body"]["bodyDefTables"] = tables
     return result
+
+
+def _body_table_map(b: _Builder, body: BodyModel) -> list[dict[str, Any]]:
+    """extras.mp4fba.body.bodyDefTables: per table, the BAPs, keys and morph targets."""
+    tables = []
+    first = 0
+    for table in body.tables:
+        keys = len(table.combinations)
+        tables.append({
+            "node": b.body_node,
+            "mesh": table.mesh,
+            "baps": [int(v) for v in table.bap_ids],
+            "keys": [[float(v) for v in row] for row in table.combinations],
+            "targets": list(range(first, first + keys)),
+        })
+        first += keys
+    return tables
 
 
 # ---------------------------------------------------------------- entry point
