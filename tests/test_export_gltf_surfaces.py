@@ -71,10 +71,9 @@ def test_the_map_says_which_bap_drives_which_targets(exported: dict) -> None:
     assert [t["mesh"] for t in tables] == ["Chest", "lUpperArm"]
     assert [t["baps"] for t in tables] == [[188], [38]]
     assert tables[1]["keys"] == [[0.0], [80000.0], [160000.0]]
-    assert body["baps"]["188"] == {"name": "extension_bap_188", "kind": "morph",
-                                   "bodyDefTables": [0]}
-    assert body["baps"]["38"]["bodyDefTables"] == [1]
+    assert body["bapTables"] == {"38": [1], "188": [0]}
     assert body["baps"]["38"]["kind"] == "rotation"  # l_elbow_flexion turns the elbow too
+    assert "188" not in body["baps"]  # an extension BAP turns no joint: only its table
     document = glb_json(path.read_bytes())
     mesh = document["nodes"][tables[0]["node"]]["mesh"]
     assert document["meshes"][mesh]["extras"]["targetNames"] == [

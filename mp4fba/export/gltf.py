@@ -670,13 +670,6 @@ def _fba_map(
             else:
                 info["metresPerUnit"] = TRANSLATION_UNIT
             baps[str(number)] = info
-    if presentation.body is not None and presentation.body.tables:
-        tables = _body_table_map(b, presentation.body)
-        for k, entry in enumerate(tables):
-            for number in entry["baps"]:
-                info = baps.setdefault(str(number), {"name": bap(number).name, "kind": "morph"})
-                info.setdefault("bodyDefTables", []).append(k)
-        baps = {key: baps[key] for key in sorted(baps, key=int)}
     result: dict[str, Any] = {"version": MAP_VERSION}
     if sampled is not None:
         result["frameRate"] = sampled.fps
@@ -685,7 +678,13 @@ def _fba_map(
     if presentation.body is not None:
         result["body"] = {"jointOrder": AXIS_ORDER, "root": skeleton.joints[0].name, "baps": baps}
         if presentation.body.tables:
+            tables = _body_table_map(b, presentation.body)
+            driven: dict[int, list[int]] = {}
+            for k, entry in enumerate(tables):
+                for number in entry["baps"]:
+                    driven.setdefault(number, []).append(k)
             result["body"]["bodyDefTables"] = tables
+            result["body"]["bapTables"] = {str(n): driven[n] for n in sorted(driven)}
     return result
 
 
