@@ -3,7 +3,7 @@
 Run ``python examples/make_textured_avatar.py`` (or with ``-o FOLDER``) to rebuild them. The
 Face's FDP sends only feature points, their texture coordinates (``textureCoord``, an
 orthographic projection of the points: ``useOrthoTexture TRUE``) and an image, so the terminal
-textures its own calibrated face: a skin tone with hair on top, a red patch on the left cheek,
+textures its own calibrated face: a skin tone with hair on top, lips, a red patch on the left cheek,
 a blue one on the right, a green one on the chin. The Body is one chest box (on vl1) with an
 ImageTexture and texCoordIndex giving each box side the whole image (so every corner is a
 texture seam), breathing out by extension BAP 188 through a BodyDefTable. The scene animates
@@ -28,7 +28,7 @@ from mp4fba.compositor.scene import FEATURE_POINTS, avatar_document
 
 FACE_IMAGE, BODY_IMAGE = "textured_face.png", "textured_chest.png"
 SIZE = 128  # pixels a side
-HAIR, SKIN = (0.30, 0.18, 0.10), (0.86, 0.67, 0.55)
+HAIR, SKIN, LIPS = (0.30, 0.18, 0.10), (0.86, 0.67, 0.55), (0.70, 0.33, 0.33)
 PAINT = {"5.1": (0.90, 0.10, 0.10), "5.2": (0.10, 0.25, 0.90)}  # left, right cheek
 CHIN, CHIN_COLOUR = "2.10", (0.10, 0.75, 0.20)
 COMMANDS = (  # (time in s, node, field, value)
@@ -55,11 +55,26 @@ def face_image() -> np.ndarray:
     s, t = np.meshgrid((np.arange(SIZE) + 0.5) / SIZE, 1 - (np.arange(SIZE) + 0.5) / SIZE)
     hairline = ortho_coordinates(points["11.1"][None], low, high)[0, 1]
     image = np.where((t > hairline)[..., None], HAIR, SKIN)
+    lips = np.array([ortho_coordinates(points[f"8.{k}"][None], low, high)[0]
+                     for k in range(1, 9)])
+    around = np.arctan2(*(lips - lips.mean(axis=0)).T[::-1])
+    inside = _inside_polygon(s, t, lips[np.argsort(around)])
+    image[inside] = LIPS
     for name, colour in [*PAINT.items(), (CHIN, CHIN_COLOUR)]:
         centre = ortho_coordinates(points[name][None], low, high)[0]
         inside = np.hypot(s - centre[0], t - centre[1]) < 0.07
         image[inside] = colour
     return np.asarray(np.round(image * 255), np.uint8)
+
+
+def _inside_polygon(s: np.ndarray, t: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Which (s, t) samples lie inside a polygon (even-odd rule)."""
+    inside = np.zeros(s.shape, bool)
+    for (s0, t0), (s1, t1) in zip(corners, np.roll(corners, -1, axis=0)):
+        crosses = (t0 > t) != (t1 > t)
+        at = s0 + (t - t0) * (s1 - s0) / np.where(t1 != t0, t1 - t0, 1.0)
+        inside ^= crosses & (s < at)
+    return inside
 
 
 def chest_image() -> np.ndarray:

@@ -129,7 +129,7 @@ def _colour_mask(image: np.ndarray, channel: int) -> np.ndarray:
     """Pixels where one channel clearly dominates the other two (painted texels)."""
     rgb = image.astype(int)
     others = [c for c in range(3) if c != channel]
-    return (rgb[..., channel] > 90) & np.all(rgb[..., channel, None] > rgb[..., others] + 60,
+    return (rgb[..., channel] > 90) & np.all(rgb[..., channel, None] > rgb[..., others] + 100,
                                              axis=-1)
 
 
