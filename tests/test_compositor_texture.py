@@ -12,6 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from bifs.codec import decode_scene, encode_scene
+from bifs.nodes import make_node
 from bifs.xmt import read_xmt, write_xmt
 from mp4fba.compositor.model import BodyDefTable, FaceDefMesh
 from mp4fba.compositor.player import Player
@@ -257,3 +258,39 @@ def test_the_textured_scene_round_trips_through_bifs() -> None:
     skin_a, skin_b = original.face.mesh("Skin"), decoded.face.mesh("Skin")
     assert skin_b.texture is not None and skin_b.uv is not None and skin_a.uv is not None
     assert np.allclose(skin_a.uv, skin_b.uv, atol=1e-3)
+
+
+def test_a_face_mesh_of_its_own_keeps_its_texture_on_through_its_face_def_tables() -> None:
+    from mp4fba.compositor.avatar import default_face
+    from mp4fba.compositor.face import FaceDeformer
+    from mp4fba.compositor.scene import face_model_from_node, find_nodes
+
+    document = avatar_document(default_face(), None)
+    root = document.access_units[1].commands[0].root  # type: ignore[attr-defined]
+    skin = next(n for n in find_nodes(root, "Shape") if n.def_name == "Skin")
+    geometry = skin.get("geometry")
+    coord_index = list(geometry.get("coordIndex"))
+    faces = coord_index.count(-1)
+    # the left half of the faces take texture coordinate 0 at every corner, the rest 1:
+    # every vertex on the border between them is a seam
+    tex_index, face = [], 0
+    for index in coord_index:
+        tex_index.append(-1 if index < 0 else int(face >= faces // 2))
+        face += index < 0
+    geometry.fields["texCoord"] = make_node("TextureCoordinate", point=[(0.1, 0.2), (0.7, 0.9)])
+    geometry.fields["texCoordIndex"] = tex_index
+    skin.get("appearance").fields["texture"] = make_node("ImageTexture", url=["skin.png"])
+    again = read_xmt(write_xmt(document), "face.xmt")
+    face_node = find_nodes(_first_root(again, "face.xmt"), "Face")[0]
+    model, _ = face_model_from_node(face_node)
+    assert model is not None
+    mesh = model.mesh("Skin")
+    source, _, _ = split_seams(len(default_face().mesh("Skin").points),
+                               fan_triangles(coord_index), fan_triangles(tex_index))
+    assert len(mesh.points) == len(source) > len(default_face().mesh("Skin").points)
+    assert mesh.uv is not None and set(map(tuple, mesh.uv.round(6))) <= {(0.1, 0.2), (0.7, 0.9)}
+    faps = np.zeros(68)
+    faps[2], faps[4] = 600, 200  # open_jaw, a lip
+    moved = FaceDeformer(model).deform(faps).points["Skin"]
+    assert np.abs(moved - mesh.points).max() > 0.005
+    assert np.array_equal(moved, moved[source])  # every copy where its point goes
