@@ -294,3 +294,15 @@ def test_a_face_mesh_of_its_own_keeps_its_texture_on_through_its_face_def_tables
     moved = FaceDeformer(model).deform(faps).points["Skin"]
     assert np.abs(moved - mesh.points).max() > 0.005
     assert np.array_equal(moved, moved[source])  # every copy where its point goes
+
+
+def test_a_jpeg_texture_reads_as_rgba(tmp_path: Path) -> None:
+    from PIL import Image
+
+    pixels = np.zeros((8, 16, 3), np.uint8)
+    pixels[:, 8:] = (200, 30, 30)
+    Image.fromarray(pixels).save(tmp_path / "half.jpg", quality=95)
+    image = read_image("half.jpg", tmp_path)
+    assert image.shape == (8, 16, 4) and np.all(image[..., 3] == 255)
+    assert np.abs(image[:, 12, :3].astype(int) - (200, 30, 30)).max() < 12
+    assert image[:, 2, :3].max() < 12

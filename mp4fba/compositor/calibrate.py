@@ -62,7 +62,10 @@ def calibrate(face: FaceModel, targets: dict[str, np.ndarray]) -> FaceModel:
     warp = FeaturePointWarp(
         np.array([face.feature_points[n] for n in names]), np.array([targets[n] for n in names])
     )
-    meshes = [Mesh(m.name, warp(m.points), m.triangles, m.colors, m.parent) for m in face.meshes]
+    meshes = [
+        Mesh(m.name, warp(m.points), m.triangles, m.colors, m.parent, m.uv, m.texture)
+        for m in face.meshes
+    ]
     transforms = [
         Transform(
             t.name,
