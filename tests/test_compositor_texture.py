@@ -306,3 +306,32 @@ def test_a_jpeg_texture_reads_as_rgba(tmp_path: Path) -> None:
     assert image.shape == (8, 16, 4) and np.all(image[..., 3] == 255)
     assert np.abs(image[:, 12, :3].astype(int) - (200, 30, 30)).max() < 12
     assert image[:, 2, :3].max() < 12
+
+
+@given(
+    st.lists(st.integers(-1, 7), max_size=40),
+    st.lists(st.integers(-1, 9), max_size=40),
+    st.integers(0, 6),
+)
+def test_any_texture_indices_give_a_textured_mesh_or_one_sentence(
+    coord_index: list[int], tex_index: list[int], tex_count: int
+) -> None:
+    from mp4fba.compositor.model import Mesh
+    from mp4fba.compositor.texture import textured_mesh
+
+    points = np.arange(24, dtype=float).reshape(8, 3)
+    triangles = fan_triangles(coord_index)
+    mesh = Mesh("m", points, triangles, np.ones((8, 3)))
+    geometry = make_node("IndexedFaceSet", coordIndex=coord_index, texCoordIndex=tex_index,
+                         texCoord=make_node("TextureCoordinate",
+                                            point=[(k / 8, 1 - k / 8) for k in range(tex_count)]))
+    appearance = make_node("Appearance", texture=make_node("ImageTexture", url=["a.png"]))
+    try:
+        textured, split = textured_mesh(mesh, geometry, appearance)
+    except Mp4fbaError as error:
+        assert error.message.startswith("mesh m: texCoordIndex")
+        return
+    assert textured.uv is not None and len(textured.uv) == len(textured.points)
+    source = split if split is not None else np.arange(len(points))
+    assert np.array_equal(textured.points, points[source])
+    assert np.array_equal(source[textured.triangles], triangles)

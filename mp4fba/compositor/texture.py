@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from bifs.nodes import Use, make_node
+from bifs.nodes import Node, Use, make_node
 from mp4fba.compositor.model import BodyDefTable, FaceDefMesh, FaceModel, Mesh, Texture
 from mp4fba.errors import Mp4fbaError
 
@@ -53,8 +53,9 @@ def fan_triangles(indices: Iterable[int]) -> np.ndarray:
 
 def texture_of(appearance: Any) -> Texture | None:
     """The ImageTexture of an Appearance node (None without one)."""
-    texture = appearance.get("texture") if appearance is not None else None
-    if texture is None or getattr(texture, "name", None) != "ImageTexture":
+    appearance = _node(appearance, {})
+    texture = _node(appearance.get("texture"), {}) if appearance is not None else None
+    if texture is None or texture.name != "ImageTexture":
         return None
     urls = list(texture.get("url"))
     url = urls[0] if urls else ""
@@ -112,7 +113,7 @@ def textured_mesh(mesh: Mesh, geometry: Any, appearance: Any) -> tuple[Mesh, np.
     if texture is None:
         return mesh, None
     corners = fan_triangles(geometry.get("coordIndex"))
-    tex_node = geometry.get("texCoord")
+    tex_node = _node(geometry.get("texCoord"), {})
     tex_points = np.array(
         tex_node.get("point") if tex_node is not None else [], np.float64
     ).reshape(-1, 2)
@@ -235,11 +236,11 @@ def map_fdp_texture(
     return textured
 
 
-def _node(item: Any, defs: dict[str, Any]) -> Any:
-    """A field's node, a USE resolved through its DEF."""
+def _node(item: Any, defs: dict[str, Any]) -> Node | None:
+    """A field's node, a USE resolved through its DEF (None for anything else)."""
     if isinstance(item, Use):
-        return item.node if item.node is not None else defs.get(item.name)
-    return item
+        item = item.node if item.node is not None else defs.get(item.name)
+    return item if isinstance(item, Node) else None
 
 
 def _first_image_texture(items: Iterable[Any], defs: dict[str, Any]) -> Texture | None:
@@ -267,7 +268,7 @@ def texture_calibrated_face(
     image. Nothing happens when the FDP has no textureCoord."""
     fdp = _node(face_node.get("fdp"), defs)
     coords = _node(fdp.get("textureCoord"), defs) if fdp is not None else None
-    if coords is None:
+    if fdp is None or coords is None:
         return
     points = np.array(coords.get("point"), np.float64).reshape(-1, 2)
     texture = _first_image_texture(fdp.get("faceSceneGraph"), defs)
