@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mp4fba.compositor.skinning import Influences
+from mp4fba.compositor.texture import GLTextures, Surface
 from mp4fba.errors import Mp4fbaError
 
 _VERTEX = """
@@ -32,9 +33,11 @@ in vec3 in_normal;
 in vec3 in_color;
 in ivec4 in_joints;
 in vec4 in_weights;
+in vec2 in_uv;
 out vec3 v_normal;
 out vec3 v_color;
 out vec3 v_position;
+out vec2 v_uv;
 void main() {
     mat4 skin = in_weights.x * joint_matrices[in_joints.x]
               + in_weights.y * joint_matrices[in_joints.y]
@@ -43,6 +46,7 @@ void main() {
     vec4 world = skin * vec4(in_position, 1.0);
     v_normal = mat3(skin) * in_normal;
     v_color = in_color;
+    v_uv = in_uv;
     v_position = world.xyz;
     gl_Position = mvp * world;
 }
@@ -51,9 +55,12 @@ void main() {
 _FRAGMENT = """
 #version 330
 uniform vec3 eye;
+uniform bool textured;
+uniform sampler2D image;
 in vec3 v_normal;
 in vec3 v_color;
 in vec3 v_position;
+in vec2 v_uv;
 out vec4 f_color;
 void main() {
     if (!gl_FrontFacing) { f_color = vec4(0.16, 0.035, 0.045, 1.0); return; }
@@ -65,7 +72,8 @@ void main() {
     float diffuse = 0.72 * max(dot(n, key), 0.0) + 0.28 * max(dot(n, fill), 0.0)
                   + 0.25 * max(dot(n, rim), 0.0);
     float spec = pow(max(dot(n, normalize(key + view)), 0.0), 40.0) * 0.18;
-    vec3 color = v_color * (0.30 + diffuse) + vec3(spec);
+    vec3 base = textured ? v_color * texture(image, v_uv).rgb : v_color;
+    vec3 color = base * (0.30 + diffuse) + vec3(spec);
     f_color = vec4(pow(clamp(color, 0.0, 1.0), vec3(1.0 / 1.15)), 1.0);
 }
 """
@@ -176,6 +184,7 @@ class Renderer:
         samples: int = 0,
         influences: Influences | None = None,
         palette_size: int = 1,
+        surface: Surface | None = None,
     ) -> None:
         _headless_environment()
         try:
@@ -195,6 +204,8 @@ class Renderer:
             raise Mp4fbaError(f"a frame size of {width}x{height} is outside 16..8192 pixels")
         self.size = (int(width), int(height))
         self.samples = samples
+        if surface is not None:  # textured meshes: their triangles grouped by texture
+            triangles, colors = np.asarray(triangles)[surface.order], surface.colors
         self.triangles = np.ascontiguousarray(triangles, np.int32)
         self.n_points = len(colors)
         if influences is None:
@@ -216,15 +227,14 @@ class Renderer:
         self.skin_buffer = self.ctx.buffer(skin.tobytes())
         self.palette_buffer = self.ctx.buffer(reserve=self.palette_size * 64, dynamic=True)
         self.index_buffer = self.ctx.buffer(self.triangles.tobytes())
-        self.vao = self.ctx.vertex_array(
-            self.program,
-            [
-                (self.dynamic, "3f 3f", "in_position", "in_normal"),
-                (self.color_buffer, "3f", "in_color"),
-                (self.skin_buffer, "4i 4f", "in_joints", "in_weights"),
-            ],
-            self.index_buffer,
-        )
+        content = [
+            (self.dynamic, "3f 3f", "in_position", "in_normal"),
+            (self.color_buffer, "3f", "in_color"),
+            (self.skin_buffer, "4i 4f", "in_joints", "in_weights"),
+        ]
+        self.textures = GLTextures(self.ctx, self.program, surface)
+        content += self.textures.content()
+        self.vao = self.ctx.vertex_array(self.program, content, self.index_buffer)
         block = self.program["Palette"]
         assert isinstance(block, moderngl.UniformBlock)
         block.binding = 0
@@ -264,7 +274,7 @@ class Renderer:
         # back faces are culled: llvmpipe would shade them all; the mouth has its own dark cavity
         self.ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.ctx.clear(*BACKGROUND, 1.0)
-        self.vao.render(moderngl.TRIANGLES)
+        self.textures.draw(self.vao, len(self.triangles))
         if self.samples:
             self.ctx.copy_framebuffer(self.resolved, self.msaa)
             raw = self.resolved.read(components=4)

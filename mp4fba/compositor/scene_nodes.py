@@ -27,6 +27,7 @@ from mp4fba.compositor.model import (
     Transform,
 )
 from mp4fba.compositor.scene import FEATURE_POINTS, walk
+from mp4fba.compositor.texture import texture_coordinate_fields, texture_fields
 from mp4fba.errors import Mp4fbaError
 
 
@@ -78,8 +79,9 @@ def _shape(mesh: Mesh, def_name: str | None = None) -> Node:
         color=make_node("Color", color=_vec(mesh.colors, 3)),
         colorPerVertex=True,
         creaseAngle=_f(1.2),
+        **texture_coordinate_fields(mesh),
     )
-    appearance = make_node("Appearance", material=make_node("Material"))
+    appearance = make_node("Appearance", material=make_node("Material"), **texture_fields(mesh))
     return make_node("Shape", def_name or mesh.name, appearance=appearance, geometry=geometry)
 
 
