@@ -219,7 +219,7 @@ def overhead_report() -> None:
     print(f"live stream at 0.5 s segments ({seconds:.1f} s): FBA elementary stream "
           f"{payload * 8 / seconds / 1000:.2f} kbit/s; its 'traf's add "
           f"{own * 8 / seconds / 1000:.2f} kbit/s = {100 * own / payload:.1f} %, with an even "
-          f"share of each segment's styp/moof/mfhd/mdat headers "
+          f"share of each segment's moof/mfhd/mdat headers "
           f"{extra * 8 / seconds / 1000:.2f} kbit/s = {100 * extra / payload:.1f} %")
 
     speech = synthesize(text)

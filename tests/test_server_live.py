@@ -38,7 +38,7 @@ def test_the_segments_join_into_a_file_that_checks(session) -> None:
     data = b"".join(segments)
     assert check(data, "live.mp4") == []
     for segment in segments[1:]:
-        assert [b.name for b in read_boxes(segment)] == ["styp", "moof", "mdat"]
+        assert [b.name for b in read_boxes(segment)] == ["moof", "mdat"]
     mp4 = read_mp4(data)
     assert [f.sequence_number for f in mp4.fragments if f.track_id == FBA_TRACK] == \
         list(range(1, len(segments)))

@@ -113,6 +113,26 @@ def test_init_segment_has_empty_tables_and_one_trex_per_track(scene_streams) -> 
         assert trak.first("edts") is None  # times are absolute in 'tfdt'
 
 
+def test_trex_holds_the_common_duration_and_flags_so_trun_carries_only_sizes() -> None:
+    from mp4fba.systems.boxes import fragment as frag
+
+    given = [fba(50, 40), tts((0, 900, 2500))]  # an I plane every 10 samples, 40 ms apart
+    data = fragmented(given, 400)
+    mp4 = read_mp4(data)
+    fba_id = mp4.tracks[0].track_id
+    moov = next(b for b in mp4.boxes if b.name == "moov")
+    trex = next(t for t in moov.first("mvex").all("trex") if t.fields["track_ID"] == fba_id)
+    assert trex.fields["default_sample_duration"] > 0
+    assert trex.fields["default_sample_flags"] == frag.NON_SYNC_SAMPLE_FLAGS  # after the I plane
+    trafs = [f.traf for f in mp4.fragments if f.track_id == fba_id]
+    for traf in trafs[:-1]:  # the last may hold a shorter last frame
+        assert traf.first("tfhd").fields["flags"] == frag.DEFAULT_BASE_IS_MOOF
+        assert traf.first("trun").fields["flags"] == \
+            frag.DATA_OFFSET | frag.FIRST_SAMPLE_FLAGS | frag.SAMPLE_SIZE
+    assert len(trafs) == 5
+    same_streams(streams(read_mp4(mux_bytes(given)[0])), streams(mp4))
+
+
 def test_a_late_start_and_uneven_durations_survive_fragmenting() -> None:
     given = [fba(60, 40, 120), tts((0, 900, 2500))]
     same_streams(streams(read_mp4(mux_bytes(given)[0])), streams(read_mp4(fragmented(given))))

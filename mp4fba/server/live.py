@@ -215,7 +215,7 @@ class LiveStream:
                          [RunSample(data, FRAME_SAMPLES) for _pts, data in units])]
         self.sequence += 1
         self.frame += frames
-        return build_fragment(self.sequence, runs, segment_type=True, defaults=self._defaults)
+        return build_fragment(self.sequence, runs, defaults=self._defaults)
 
     def idle_segment(self, frames: int | None = None) -> bytes:
         """The next `frames` frames (default: one fragment) of the avatar at rest."""

@@ -272,6 +272,28 @@ def plan_fragments(prepared: FragmentedTracks, fragment_ms: int) -> list[list[Tr
     return [runs for runs in fragments if runs]
 
 
+def _most_common(values: list[int]) -> int:
+    counts: dict[int, int] = {}
+    for value in values:
+        counts[value] = counts.get(value, 0) + 1
+    return max(counts, key=lambda value: (counts[value], -value)) if counts else 0
+
+
+def fragment_defaults(fragments: list[list[TrackRun]]) -> dict[int, TrackDefaults]:
+    """The 'trex' of each track: its most common sample duration and the flags of most samples
+    after a run's first (a run's first sample has its own field), so that most 'traf's repeat
+    no default and most 'trun's carry only the sample sizes."""
+    durations: dict[int, list[int]] = {}
+    flags: dict[int, list[int]] = {}
+    for runs in fragments:
+        for run in runs:
+            durations.setdefault(run.track_id, []).extend(s.duration for s in run.samples)
+            rest = run.samples[1:] or run.samples
+            flags.setdefault(run.track_id, []).extend(_sample_flags(s.sync) for s in rest)
+    return {track_id: TrackDefaults(_most_common(values), 0, _most_common(flags[track_id]))
+            for track_id, values in durations.items()}
+
+
 def _random_access(prepared: FragmentedTracks, fragments: list[list[TrackRun]],
                    moof_offsets: list[int]) -> bytes:
     """'mfra': for each track, the fragments that begin with one of its sync samples."""
@@ -305,11 +327,12 @@ def write_fragmented(streams: list[ElementaryStream], handle: IO[bytes], *, frag
     """One fragmented MP4 file: init segment, the fragments, then 'mfra'."""
     prepared = prepare_tracks(streams, iod)
     fragments = plan_fragments(prepared, fragment_ms)
-    head = init_segment(prepared, duration_ms=_duration_ms(prepared))
+    defaults = fragment_defaults(fragments)
+    head = init_segment(prepared, duration_ms=_duration_ms(prepared), defaults=defaults)
     handle.write(head)
     size, offsets = len(head), []
     for sequence, runs in enumerate(fragments, 1):
-        data = build_fragment(sequence, runs)
+        data = build_fragment(sequence, runs, defaults=defaults)
         offsets.append(size)
         handle.write(data)
         size += len(data)
@@ -338,10 +361,12 @@ def write_segments(streams: list[ElementaryStream], out_dir: str | os.PathLike[s
     prepared = prepare_tracks(streams, iod)
     fragments = plan_fragments(prepared, fragment_ms)
     folder = Path(out_dir)
-    files = [(folder / INIT_NAME, init_segment(prepared, duration_ms=_duration_ms(prepared)))]
+    defaults = fragment_defaults(fragments)
+    files = [(folder / INIT_NAME, init_segment(prepared, duration_ms=_duration_ms(prepared),
+                                               defaults=defaults))]
     for sequence, runs in enumerate(fragments, 1):
         files.append((folder / SEGMENT_NAME.format(sequence),
-                      build_fragment(sequence, runs, segment_type=True)))
+                      build_fragment(sequence, runs, segment_type=True, defaults=defaults)))
         if progress is not None:
             progress(sum(len(run.samples) for run in runs))
     if folder.exists() and not folder.is_dir():
