@@ -6,7 +6,11 @@ Run: .venv/bin/python benchmarks/serve_bench.py [--sessions 50] [--seconds 30] [
    sent to its first segment received (p50/p95; target p95 < 300 ms).
 2. `--sessions` sessions at once, each speaking one-sentence texts until it has spoken
    `--seconds` s of speech: the same latency under load, whether every segment arrived in order
-   (mfhd sequence numbers 1, 2, 3 ... in each session), and the server's memory (VmRSS, VmHWM).
+   (mfhd sequence numbers 1, 2, 3 ... in each session), how many arrived after their media time
+   had begun on the session's clock (a player would stall), and the server's memory.
+
+Both print the server's CPU time (user + sys of the server and its worker processes) and the
+load average before and after: the machine may be shared, so compare CPU time, not wall time.
 3. Offline: the bytes 'moof'/'trun' add to the FBA track at 0.5 s fragments, for the live
    stream (one FBA sample per segment) and for `mux --fragment 500` of a file (one sample per
    frame); target: the FBA track within 10 % of its elementary-stream bitrate.
@@ -32,6 +36,7 @@ from typing import Any
 import aiohttp
 import numpy as np
 
+from mp4fba.server.live import FBA_TRACK, TIMESCALE
 from mp4fba.systems.boxes import Box, read_boxes
 
 SENTENCES = [
@@ -42,6 +47,7 @@ SENTENCES = [
     "Thank you for visiting, and have a <FAP 2 1 50 500>lovely afternoon.",
 ]
 TIMEOUT = 600.0
+LATE_S = 0.1  # a segment that comes this long after its media time began is late
 
 
 def start_server(max_sessions: int) -> tuple[subprocess.Popen[str], str]:
@@ -63,21 +69,64 @@ def start_server(max_sessions: int) -> tuple[subprocess.Popen[str], str]:
     raise SystemExit("the server did not start")
 
 
-def memory_mib(pid: int) -> dict[str, float]:
-    """VmRSS and VmHWM (peak) of a process, in MiB."""
-    found = {}
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        key, _, value = line.partition(":")
-        if key in ("VmRSS", "VmHWM"):
-            found[key] = int(value.split()[0]) / 1024
+def process_tree(pid: int) -> list[int]:
+    """`pid` and its child processes (the server's workers)."""
+    found = [pid]
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
     return found
 
 
-def sequence_number(segment: bytes) -> int:
+def memory_mib(pid: int) -> dict[str, float]:
+    """VmRSS and VmHWM (peak) of the server process, and VmRSS of it with its workers, MiB."""
+    found: dict[str, float] = {"tree": 0.0}
+    for process in process_tree(pid):
+        try:
+            lines = Path(f"/proc/{process}/status").read_text().splitlines()
+        except OSError:
+            continue
+        for line in lines:
+            key, _, value = line.partition(":")
+            if key == "VmRSS":
+                found["tree"] += int(value.split()[0]) / 1024
+            if process == pid and key in ("VmRSS", "VmHWM"):
+                found[key] = int(value.split()[0]) / 1024
+    return found
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + sys CPU time of the server and its workers (and their finished children)."""
+    total = 0
+    for process in process_tree(pid):
+        try:
+            fields = Path(f"/proc/{process}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += sum(int(x) for x in fields[11:15])  # utime stime cutime cstime
+    return total / os.sysconf("SC_CLK_TCK")
+
+
+def load_average() -> str:
+    return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+
+
+def sequence_and_start(segment: bytes) -> tuple[int, float]:
+    """The segment's mfhd sequence number and the media time (s) its FBA samples begin."""
     moof = next(b for b in read_boxes(segment) if b.name == "moof")
     mfhd = moof.first("mfhd")
     assert mfhd is not None and mfhd.fields is not None
-    return int(mfhd.fields["sequence_number"])
+    start = 0.0
+    for traf in moof.all("traf"):
+        tfhd, tfdt = traf.first("tfhd"), traf.first("tfdt")
+        assert tfhd is not None and tfhd.fields is not None
+        if int(tfhd.fields["track_ID"]) == FBA_TRACK and tfdt is not None and tfdt.fields:
+            start = int(tfdt.fields["baseMediaDecodeTime"]) / TIMESCALE
+    return int(mfhd.fields["sequence_number"]), start
 
 
 async def session(http: aiohttp.ClientSession, url: str, texts: int, seconds: float,
@@ -85,8 +134,17 @@ async def session(http: aiohttp.ClientSession, url: str, texts: int, seconds: fl
     """One client: texts one after the other until `texts` are said or `seconds` spoken."""
     latencies: list[float] = []
     numbers: list[int] = []
+    lateness: list[float] = []
     spoken = 0.0
+    opened = time.perf_counter()
+
+    def arrived(segment: bytes) -> None:
+        number, start = sequence_and_start(segment)
+        numbers.append(number)
+        lateness.append(time.perf_counter() - opened - start)
+
     async with http.ws_connect(f"{url}/session") as ws:
+        opened = time.perf_counter()
         said = 0
         sent_at: float | None = None
         waiting_first = speaking = False
@@ -98,7 +156,7 @@ async def session(http: aiohttp.ClientSession, url: str, texts: int, seconds: fl
             while True:
                 message = await ws.receive(timeout=TIMEOUT)
                 if message.type == aiohttp.WSMsgType.BINARY:
-                    numbers.append(sequence_number(message.data))
+                    arrived(message.data)
                     if waiting_first and speaking:  # the first segment of the text
                         latencies.append(time.perf_counter() - sent_at)
                         waiting_first = False
@@ -118,9 +176,9 @@ async def session(http: aiohttp.ClientSession, url: str, texts: int, seconds: fl
         await ws.send_str(json.dumps({"type": "bye"}))
         async for message in ws:
             if message.type == aiohttp.WSMsgType.BINARY:
-                numbers.append(sequence_number(message.data))
+                arrived(message.data)
     return {"latencies": latencies, "in_order": numbers == list(range(1, len(numbers) + 1)),
-            "segments": len(numbers), "spoken": spoken}
+            "segments": len(numbers), "spoken": spoken, "lateness": lateness}
 
 
 async def load(url: str, sessions: int, texts: int, seconds: float, pid: int) -> dict[str, Any]:
@@ -134,6 +192,7 @@ async def load(url: str, sessions: int, texts: int, seconds: float, pid: int) ->
 
     watcher = asyncio.create_task(watch())
     started = time.perf_counter()
+    cpu, load_before = cpu_seconds(pid), load_average()
     connector = aiohttp.TCPConnector(limit=0)
     async with aiohttp.ClientSession(connector=connector) as http:
         results = await asyncio.gather(*(session(http, url, texts, seconds, n)
@@ -142,7 +201,8 @@ async def load(url: str, sessions: int, texts: int, seconds: float, pid: int) ->
     failures = [r for r in results if isinstance(r, BaseException)]
     done = [r for r in results if not isinstance(r, BaseException)]
     return {"results": done, "failures": failures, "wall": time.perf_counter() - started,
-            "memory": peak}
+            "memory": peak, "cpu": cpu_seconds(pid) - cpu,
+            "load": f"{load_before} before, {load_average()} after"}
 
 
 def percentiles(values: list[float]) -> str:
@@ -162,9 +222,17 @@ def report_load(title: str, outcome: dict[str, Any]) -> None:
           f"every segment in order: {all(r['in_order'] for r in results)}; "
           f"{sum(r['segments'] for r in results)} segments, "
           f"{sum(r['spoken'] for r in results):.0f} s of speech in {outcome['wall']:.1f} s")
+    lateness = np.array([x for r in results for x in r["lateness"]])
+    late = lateness[lateness > LATE_S]
+    print(f"  segments after their media time began (> {LATE_S * 1000:.0f} ms, a player would "
+          f"stall): {len(late)} of {len(lateness)}"
+          + (f", worst {late.max() * 1000:.0f} ms" if len(late) else ""))
     memory = outcome["memory"]
-    print(f"  server memory: {memory.get('VmRSS', 0):.0f} MiB resident at most, "
-          f"peak {memory.get('VmHWM', 0):.0f} MiB")
+    print(f"  server memory: {memory.get('VmRSS', 0):.0f} MiB resident at most "
+          f"(peak {memory.get('VmHWM', 0):.0f} MiB), {memory.get('tree', 0):.0f} MiB with its "
+          f"worker processes")
+    print(f"  server CPU time (user+sys, with its workers): {outcome['cpu']:.1f} s; "
+          f"load average {outcome['load']}")
 
 
 # --- overhead -----------------------------------------------------------------------------------

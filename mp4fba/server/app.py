@@ -9,10 +9,11 @@ Routes (docs/serve.md is the protocol):
 
 Each session runs one producer task: it speaks the texts the client sends, one after the other,
 and between them keeps the avatar at rest, one fragment ahead of the wall clock. The slow work
-(espeak-ng, the FBA and AAC coders, the boxes) runs in a small thread pool, so the event loop
-only moves messages. Every failure that belongs to one client ends as a JSON error to that
-client (and at most one line in the log), never as a traceback, and never touches another
-session.
+runs off the event loop, earliest deadline first (`mp4fba.server.work`): espeak-ng, the face
+track and the FBA coder in worker processes, the AAC coder and the boxes in a few threads, so
+the event loop only moves messages. Every failure that belongs to one client ends as a JSON
+error to that client (and at most one line in the log), never as a traceback, and never
+touches another session.
 """
 
 from __future__ import annotations
@@ -22,9 +23,11 @@ import contextlib
 import itertools
 import json
 import logging
+import multiprocessing
 import signal
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any, TypeVar
@@ -36,10 +39,16 @@ from mp4fba.server.live import (
     LiveSettings,
     LiveStream,
     check_text,
+    code_face,
+    piece_of,
+    prepare_speech,
     prepare_utterance,
     session_init_segment,
+    speech_pieces,
+    start_worker,
 )
 from mp4fba.server.player import PlayerRoutes
+from mp4fba.server.work import NOW, DeadlinePool
 
 LOG = logging.getLogger("mp4fba.serve")
 MEDIA_TYPES = {".mp4": "video/mp4", ".m4s": "video/iso.segment", ".m4a": "audio/mp4",
@@ -47,7 +56,7 @@ MEDIA_TYPES = {".mp4": "video/mp4", ".m4s": "video/iso.segment", ".m4a": "audio/
 PROTOCOL = "mp4fba-live-1"
 STOP_TIMEOUT_S = 10.0  # a session asked to stop has this long to send its last segment
 IDLE_LEAD_S = 0.2  # at rest, the next segment is made when the stream is this far ahead
-SPEECH_LEAD_S = 2.0  # a text is sent as fast as it is made until it is this far ahead
+SPEECH_LEAD_S = 1.0  # a text is sent as fast as it is made until it is this far ahead
 T = TypeVar("T")
 
 
@@ -60,7 +69,8 @@ class ServerLimits:
     max_queued_texts: int = 4
     send_timeout_s: float = 10.0  # a client that takes no segment for this long is dropped
     heartbeat_s: float = 30.0  # ping this often; no pong within half of it: dropped
-    workers: int = 2
+    workers: int = 2  # threads for the sessions' AAC coders and boxes
+    processes: int = 2  # worker processes for synthesis and the FBA coder
 
     @property
     def max_message_bytes(self) -> int:
@@ -223,10 +233,16 @@ class Session:
                 continue
             if await self.wait_while_ahead(IDLE_LEAD_S):
                 continue
-            await self.send_segment(await self.server.work(self.stream.idle_segment))
-        await self.send_segment(await self.server.work(self.stream.final_segment))
+            await self.send_segment(await self.server.in_thread(self.due(),
+                                                                self.stream.idle_segment))
+        await self.send_segment(await self.server.in_thread(NOW, self.stream.final_segment))
         await self.send_json({"type": "bye", "reason": self.stop_reason})
         await self.ws.close(code=self.close_code, message=self.stop_reason.encode()[:120])
+
+    def due(self) -> float:
+        """The loop time at which the stream sent so far runs out at the client: the deadline
+        of its next segment."""
+        return self.started + self.stream.time_ms / 1000
 
     def ahead_s(self) -> float:
         """How far the stream sent so far runs ahead of the wall clock, in seconds."""
@@ -244,24 +260,47 @@ class Session:
         return True
 
     async def speak(self, tag: str, text: str) -> None:
-        """The segments of one text, sent as they are made (cut short by a stop request)."""
+        """The segments of one text, sent as they are made (cut short by a stop request): the
+        synthesis and the first piece now, each next piece coded while one is sent."""
+        stream, settings = self.stream, self.stream.settings
         try:
-            utterance = await self.server.work(prepare_utterance, text,
-                                               self.stream.settings)
+            utterance = await self.server.in_process(NOW, prepare_speech, text, settings,
+                                                     stream.frame)
         except Mp4fbaError as error:
             await self.send_error("bad-text", str(error))
             return
-        await self.send_json({"type": "speaking", "id": tag, "start_ms": self.stream.time_ms})
-        segments = self.stream.speech_segments(utterance)
-        while not self.closing:
-            segment = await self.server.work(next, segments, None)
-            if segment is None:
-                await self.send_json({"type": "done", "id": tag,
-                                      "end_ms": self.stream.time_ms})
-                return
-            await self.send_segment(segment)
-            while not self.closing and await self.wait_while_ahead(SPEECH_LEAD_S):
-                pass
+        await self.send_json({"type": "speaking", "id": tag, "start_ms": stream.time_ms})
+        begin = stream.start_speech(utterance)
+        pieces = speech_pieces(utterance.frames, settings.fragment_frames)
+        coding: asyncio.Future[tuple[bytes, bytes]] | None = None
+        try:
+            for index, (first, stop) in enumerate(pieces):
+                if self.closing:
+                    return
+                if index == 0 and utterance.coded_from == begin and utterance.first_piece:
+                    coded = utterance.first_piece
+                elif coding is not None:
+                    coded = await coding
+                else:
+                    coded = await self.server.in_process(
+                        NOW, code_face, piece_of(utterance, first, stop), begin + first,
+                        settings.fap_quant)
+                coding = None
+                if index + 1 < len(pieces):
+                    after, end = pieces[index + 1]
+                    coding = asyncio.ensure_future(self.server.in_process(
+                        self.due(), code_face, piece_of(utterance, after, end), begin + after,
+                        settings.fap_quant))
+                segment = await self.server.in_thread(
+                    NOW if index == 0 else self.due(), stream.speech_segment, utterance, first,
+                    stop, coded)
+                await self.send_segment(segment)
+                while not self.closing and await self.wait_while_ahead(SPEECH_LEAD_S):
+                    pass
+        finally:
+            if coding is not None and not coding.done():
+                coding.cancel()
+        await self.send_json({"type": "done", "id": tag, "end_ms": stream.time_ms})
 
     async def close_now(self, code: int, reason: str) -> None:
         """Close the socket without ending the stream (the client is gone or misbehaves); a
@@ -281,13 +320,47 @@ class LiveServer:
     def __init__(self, config: ServerConfig) -> None:
         self.config = config
         self.sessions: dict[str, Session] = {}
-        self.pool = ThreadPoolExecutor(config.limits.workers, thread_name_prefix="mp4fba")
+        limits = config.limits
+        self.threads = DeadlinePool(ThreadPoolExecutor(limits.workers,
+                                                       thread_name_prefix="mp4fba"),
+                                    limits.workers)
+        self.processes = DeadlinePool(self._process_pool(), limits.processes)
         self._numbers = itertools.count(1)
         self.stopping = False
 
+    def _process_pool(self) -> ProcessPoolExecutor:
+        """Worker processes started afresh (not forked from this one, with its threads and
+        sockets), each with espeak-ng and the coders warmed up once."""
+        return ProcessPoolExecutor(self.config.limits.processes,
+                                   mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=start_worker, initargs=(self.config.live,))
+
+    async def start_workers(self) -> None:
+        """Start every worker process now rather than for the first clients."""
+        await asyncio.gather(*(self.in_process(NOW, int) for _ in
+                               range(self.config.limits.processes)))
+
+    async def in_thread(self, deadline: float, function: Callable[..., T], *args: Any) -> T:
+        """`function(*args)` in a thread, by `deadline` (loop time; NOW: at once)."""
+        return await self.threads.run(deadline, function, *args)
+
+    async def in_process(self, deadline: float, function: Callable[..., T], *args: Any) -> T:
+        """`function(*args)` in a worker process, by `deadline`; a worker that dies (espeak-ng
+        crashed) fails this job only: new workers take the next ones."""
+        pool = self.processes.executor
+        try:
+            return await self.processes.run(deadline, function, *args)
+        except BrokenProcessPool:
+            if self.processes.executor is pool:
+                LOG.error("a worker process stopped; starting new ones")
+                pool.shutdown(wait=False, cancel_futures=True)
+                self.processes.executor = self._process_pool()
+            raise ClientError("internal", "the server's speech worker stopped while making "
+                              "this text") from None
+
     async def work(self, function: Callable[..., T], *args: Any) -> T:
-        """`function(*args)` in the thread pool."""
-        return await asyncio.get_running_loop().run_in_executor(self.pool, function, *args)
+        """`function(*args)` in a thread, at once."""
+        return await self.in_thread(NOW, function, *args)
 
     def app(self) -> web.Application:
         """The aiohttp application."""
@@ -439,8 +512,9 @@ class LiveServer:
             await session.close_now(WSCloseCode.GOING_AWAY, "server stopping")
 
     async def close_pool(self, app: web.Application) -> None:
-        """On cleanup: the thread pool."""
-        self.pool.shutdown(wait=False, cancel_futures=True)
+        """On cleanup: the threads and the worker processes."""
+        self.threads.executor.shutdown(wait=False, cancel_futures=True)
+        self.processes.executor.shutdown(wait=True, cancel_futures=True)
 
 
 def bound_port(site: web.TCPSite, asked: int) -> int:
@@ -471,6 +545,7 @@ async def run(config: ServerConfig, ready: Callable[[str], None] | None = None) 
         await runner.cleanup()
         raise Mp4fbaError(f"cannot listen on {config.host}:{config.port}: "
                           f"{error.strerror}") from None
+    await server.start_workers()
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     for name in (signal.SIGINT, signal.SIGTERM):

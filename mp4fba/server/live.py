@@ -45,7 +45,7 @@ from mp4fba.systems.fragmenter import (
 from mp4fba.systems.mux import ElementaryStream
 from mp4fba.systems.speech_audio import FRAME_SAMPLES, AacEncoder
 from mp4fba.tts import parse_text, speech_to_track, synthesize
-from mp4fba.tts.espeak import DEFAULT_RATE_WPM, DEFAULT_VOICE
+from mp4fba.tts.espeak import DEFAULT_RATE_WPM, DEFAULT_VOICE, ResidentSynthesizer
 from mp4fba.tts.ttsi import TtsSentence, TtsSequence, encode_sentence, encode_sequence, ttsi_stream
 
 TIMESCALE = 30000
@@ -131,9 +131,11 @@ def session_init_segment(settings: LiveSettings) -> bytes:
 class Utterance:
     """A text made ready to stream: the face frames, the audio and the TTSI sentences."""
 
-    face: FaceTrack
+    face: FaceTrack  # without the idle motion, which depends on where it is spoken
     audio: np.ndarray[Any, Any]  # int16, FRAME_AUDIO per frame
     sentences: list[tuple[int, bytes]]  # (ms from the start, TTS_Sentence AU)
+    first_piece: tuple[bytes, bytes] | None = None  # the first piece coded ahead ...
+    coded_from: int = -1  # ... for a text spoken from this session frame
 
     @property
     def frames(self) -> int:
@@ -148,10 +150,15 @@ def check_text(text: str) -> None:
         raise Mp4fbaError("the text has nothing to speak")
 
 
-def prepare_utterance(text: str, settings: LiveSettings) -> Utterance:
-    """Synthesize `text` and make its face track and TTSI sentences (the slow part)."""
+def prepare_utterance(text: str, settings: LiveSettings,
+                      synthesizer: ResidentSynthesizer | None = None) -> Utterance:
+    """Synthesize `text` (with `synthesizer`, or in a fresh espeak-ng process) and make its
+    face track and TTSI sentences."""
     check_text(text)
-    speech = synthesize(text, voice=settings.voice, rate_wpm=settings.rate_wpm)
+    if synthesizer is not None:
+        speech = synthesizer.speak(text, voice=settings.voice, rate_wpm=settings.rate_wpm)
+    else:
+        speech = synthesize(text, voice=settings.voice, rate_wpm=settings.rate_wpm)
     if speech.sample_rate != SAMPLE_RATE:
         raise Mp4fbaError(f"espeak-ng spoke at {speech.sample_rate} Hz, not {SAMPLE_RATE}")
     track = speech_to_track(speech, FPS)
@@ -160,6 +167,52 @@ def prepare_utterance(text: str, settings: LiveSettings) -> Utterance:
     audio[:min(len(audio), len(speech.samples))] = speech.samples[:len(audio)]
     stream = ttsi_stream(speech)
     return Utterance(track.face, audio, [(round(ms), au) for ms, au in stream.sentences])
+
+
+def speech_pieces(frames: int, fragment_frames: int) -> list[tuple[int, int]]:
+    """The (first, stop) frames of each segment of an utterance: a short first one
+    (FIRST_PIECE_FRAMES: sooner to the client), then one fragment each."""
+    lead_in = min(fragment_frames, FIRST_PIECE_FRAMES)
+    starts = [0, *range(lead_in, frames, fragment_frames)] if frames else []
+    return [(first, min(first + (lead_in if first == 0 else fragment_frames), frames))
+            for first in starts if first < frames]
+
+
+def piece_of(utterance: Utterance, first: int, stop: int) -> FaceTrack:
+    """The frames `first`..`stop` of the utterance's face."""
+    return _slice(utterance.face, first, stop)
+
+
+def code_face(face: FaceTrack, start_frame: int, fap_quant: int) -> tuple[bytes, bytes]:
+    """A piece of speech coded as it is sent: with the idle motion of session frames
+    `start_frame`... laid under it; (object start code and its stuffing, planes)."""
+    return _coded_planes(Track(fps=FPS, face=with_idle_motion(face, start_frame)), fap_quant)
+
+
+# --- the worker processes of a server ---------------------------------------------------------
+
+_RESIDENT: list[ResidentSynthesizer] = []
+
+
+def start_worker(settings: LiveSettings) -> None:
+    """In a new worker process: start espeak-ng and the coders once (a first text warms
+    them up)."""
+    _RESIDENT[:] = [ResidentSynthesizer()]
+    utterance = prepare_speech("Hello.", settings, 0)
+    code_face(utterance.face, 0, settings.fap_quant)
+
+
+def prepare_speech(text: str, settings: LiveSettings, begin: int) -> Utterance:
+    """In a worker: the utterance of `text`, its first piece coded for session frame
+    `begin`."""
+    utterance = prepare_utterance(text, settings, _RESIDENT[0] if _RESIDENT else None)
+    pieces = speech_pieces(utterance.frames, settings.fragment_frames)
+    if pieces:
+        first, stop = pieces[0]
+        utterance.first_piece = code_face(piece_of(utterance, first, stop), begin + first,
+                                          settings.fap_quant)
+        utterance.coded_from = begin
+    return utterance
 
 
 class LiveStream:
@@ -174,6 +227,8 @@ class LiveStream:
         self.audio = AacEncoder(SAMPLE_RATE)
         self._tts_config = tts_sequence(settings)
         self._defaults = track_defaults(settings)
+        self._speech_begin = 0
+        self._pending: list[tuple[int, bytes]] = []
 
     @property
     def init_segment(self) -> bytes:
@@ -235,29 +290,43 @@ class LiveStream:
         return self._segment(self._fba_sample(head, planes) + _END, 1,
                              np.zeros(FRAME_AUDIO, np.int16), tts, tts_start, last=True)
 
-    def speech_segments(self, utterance: Utterance) -> Iterator[bytes]:
-        """The segments of `utterance`, from the current frame on, made one at a time: a short
-        first one (FIRST_PIECE_FRAMES), then one fragment each."""
+    def start_speech(self, utterance: Utterance) -> int:
+        """Begin `utterance` at the current frame (returned); its segments follow with
+        `speech_segment`, piece by piece (`speech_pieces`)."""
         begin = self.frame
-        step = self.settings.fragment_frames
-        face = with_idle_motion(utterance.face, begin)
-        pending = [(begin * FRAME_TICKS + ms * 30, au) for ms, au in utterance.sentences]
-        lead_in = min(step, FIRST_PIECE_FRAMES)  # a short first segment: sooner to the client
-        for first in [0, *range(lead_in, utterance.frames, step)]:
-            if first >= utterance.frames:
-                break
-            last = min(first + (lead_in if first == 0 else step), utterance.frames)
-            head, planes = _coded_planes(Track(fps=FPS, face=_slice(face, first, last)),
-                                         self.settings.fap_quant)
-            fba = self._fba_sample(head, planes)
-            end_tick = (begin + last) * FRAME_TICKS
-            tts_start = self.tts_end
-            tts: list[RunSample] = []
-            while pending and pending[0][0] < end_tick:
-                at, au = pending.pop(0)
-                tts += self._silence(at)
-                until = pending[0][0] if pending else (begin + utterance.frames) * FRAME_TICKS
-                tts.append(RunSample(au, max(1, until - max(at, self.tts_end))))
-                self.tts_end = max(until, self.tts_end + 1)
-            audio = utterance.audio[first * FRAME_AUDIO:last * FRAME_AUDIO]
-            yield self._segment(fba, last - first, audio, tts, tts_start)
+        self._speech_begin = begin
+        self._pending = [(begin * FRAME_TICKS + ms * 30, au) for ms, au in utterance.sentences]
+        return begin
+
+    def speech_segment(self, utterance: Utterance, first: int, stop: int,
+                       coded: tuple[bytes, bytes]) -> bytes:
+        """The segment of frames `first`..`stop` of the utterance begun last, with its FBA
+        piece `coded` (`code_face`); the pieces must come in order."""
+        begin = self._speech_begin
+        if self.frame != begin + first:
+            raise Mp4fbaError(f"speech piece at frame {first} out of order (the stream is at "
+                              f"frame {self.frame - begin} of the text)")
+        pending = self._pending
+        end_tick = (begin + stop) * FRAME_TICKS
+        tts_start = self.tts_end
+        tts: list[RunSample] = []
+        while pending and pending[0][0] < end_tick:
+            at, au = pending.pop(0)
+            tts += self._silence(at)
+            until = pending[0][0] if pending else (begin + utterance.frames) * FRAME_TICKS
+            tts.append(RunSample(au, max(1, until - max(at, self.tts_end))))
+            self.tts_end = max(until, self.tts_end + 1)
+        audio = utterance.audio[first * FRAME_AUDIO:stop * FRAME_AUDIO]
+        return self._segment(self._fba_sample(*coded), stop - first, audio, tts, tts_start)
+
+    def speech_segments(self, utterance: Utterance) -> Iterator[bytes]:
+        """The segments of `utterance`, from the current frame on, made (and coded) one at a
+        time."""
+        begin = self.start_speech(utterance)
+        for first, stop in speech_pieces(utterance.frames, self.settings.fragment_frames):
+            coded = utterance.first_piece if first == 0 and utterance.coded_from == begin \
+                else None
+            if coded is None:
+                coded = code_face(piece_of(utterance, first, stop), begin + first,
+                                  self.settings.fap_quant)
+            yield self.speech_segment(utterance, first, stop, coded)

@@ -342,13 +342,7 @@ def synthesize(text: str | ParsedText, *, voice: str = DEFAULT_VOICE,
                progress: Callable[[int, int], None] | None = None) -> Speech:
     """Speak `text` (bookmarks allowed) with espeak-ng; `progress(done, total)` is called as it
     goes. Deterministic: the same text, voice and rate give the same samples."""
-    parsed = text if isinstance(text, ParsedText) else parse_text(text)
-    if not _VOICE_NAME.match(voice):
-        raise Mp4fbaError(f"{voice!r} is not an espeak-ng voice name")
-    if not 80 <= rate_wpm <= 450:
-        raise Mp4fbaError(f"the speech rate {rate_wpm} words per minute is outside 80..450")
-    sentences = split_sentences(parsed)
-    ssml = build_ssml(parsed, sentences)
+    parsed, sentences, ssml = _markup(text, voice, rate_wpm)
     total = len(ssml.markup)
     report = (lambda done: progress(min(done, total), total)) if progress else None
     if parsed.spoken.strip() or parsed.bookmarks:
@@ -359,6 +353,41 @@ def synthesize(text: str | ParsedText, *, voice: str = DEFAULT_VOICE,
     if progress is not None:
         progress(total, total)
     return _assemble(parsed, sentences, ssml, run, rate, voice, rate_wpm)
+
+
+def _markup(text: str | ParsedText, voice: str,
+            rate_wpm: int) -> tuple[ParsedText, list[Sentence], Ssml]:
+    """The parsed text, its sentences and its SSML, once the voice and rate are checked."""
+    parsed = text if isinstance(text, ParsedText) else parse_text(text)
+    if not _VOICE_NAME.match(voice):
+        raise Mp4fbaError(f"{voice!r} is not an espeak-ng voice name")
+    if not 80 <= rate_wpm <= 450:
+        raise Mp4fbaError(f"the speech rate {rate_wpm} words per minute is outside 80..450")
+    sentences = split_sentences(parsed)
+    return parsed, sentences, build_ssml(parsed, sentences)
+
+
+class ResidentSynthesizer:
+    """espeak-ng started once in this process and kept for every text after: about 5 ms of
+    CPU a sentence instead of about 25 ms for `synthesize`'s fresh process, but not
+    deterministic (the same text can come out some hundred samples longer or shorter from one
+    call to the next). Make one only in a process of its own, such as a server's worker: the
+    library's state is the process's."""
+
+    def __init__(self) -> None:
+        self._engine = _Engine(load_library())
+
+    def speak(self, text: str | ParsedText, *, voice: str = DEFAULT_VOICE,
+              rate_wpm: int = DEFAULT_RATE_WPM) -> Speech:
+        """Speak `text` (bookmarks allowed), as `synthesize` does."""
+        parsed, sentences, ssml = _markup(text, voice, rate_wpm)
+        run = _Run(None)
+        if parsed.spoken.strip() or parsed.bookmarks:
+            self._engine.speak(ssml.markup, voice, rate_wpm, run)
+            rate = self._engine.sample_rate
+        else:
+            rate = ESPEAK_SAMPLE_RATE
+        return _assemble(parsed, sentences, ssml, run, rate, voice, rate_wpm)
 
 
 def _assemble(parsed: ParsedText, sentences: list[Sentence], ssml: Ssml, run: _Run,
