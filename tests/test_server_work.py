@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("av")
 
-from mp4fba.server.live import (  # noqa: E402
+from mp4fba.server.live import (
     LiveSettings,
     LiveStream,
     code_face,
@@ -21,8 +21,8 @@ from mp4fba.server.live import (  # noqa: E402
     speech_pieces,
     start_worker,
 )
-from mp4fba.server.work import NOW, DeadlinePool  # noqa: E402
-from mp4fba.systems.check import check  # noqa: E402
+from mp4fba.server.work import NOW, DeadlinePool
+from mp4fba.systems.check import check
 
 
 def test_waiting_jobs_start_earliest_deadline_first_and_a_cancelled_one_frees_its_turn() -> None:

@@ -83,19 +83,19 @@ def test_fragmented_and_plain_files_demux_to_the_same_streams(scene_streams) -> 
     assert len({f.sequence_number for f in frag.fragments}) > 3
     assert check(data, "frag.mp4") == []
     names = [b.name for b in frag.boxes]
-    assert names[:2] == ["ftyp", "moov"] and names[-1] == "mfra"
-    assert set(names[2:-1]) == {"moof", "mdat"}
+    assert names[:3] == ["ftyp", "moov", "sidx"] and names[-1] == "mfra"
+    assert set(names[3:-1]) == {"moof", "mdat"}
     fba_id = frag.tracks[2].track_id
     assert all(f.first_sync for f in frag.fragments if f.track_id == fba_id)  # I planes lead
 
 
-def test_segments_are_an_init_segment_and_styp_moof_mdat(scene_streams, tmp_path: Path) -> None:
+def test_segments_are_an_init_segment_and_styp_sidx_moof_mdat(scene_streams, tmp_path: Path) -> None:
     given, iod = scene_streams
     _result, paths = write_segments(given, tmp_path / "seg", fragment_ms=500, iod=iod)
     assert paths[0].name == "init.mp4" and paths[1].name == "seg-00001.m4s"
     assert [b.name for b in read_boxes(paths[0].read_bytes())] == ["ftyp", "moov"]
     for path in paths[1:]:
-        assert [b.name for b in read_boxes(path.read_bytes())] == ["styp", "moof", "mdat"]
+        assert [b.name for b in read_boxes(path.read_bytes())] == ["styp", "sidx", "moof", "mdat"]
     joined = b"".join(p.read_bytes() for p in paths)
     same_streams(streams(read_mp4(mux_bytes(given, iod=iod)[0])), streams(read_mp4(joined)))
     assert check(joined, "joined.mp4") == []
@@ -276,6 +276,61 @@ def test_our_file_carries_an_mfra_that_points_at_each_moof() -> None:
     assert mfra.first("mfro").fields["size"] == mfra.size
     moofs = [b.offset for b in boxes if b.name == "moof"]
     assert [int(e.moof_offset) for e in mfra.first("tfra").fields["entries"]] == moofs
+
+
+def _sidx_tampered(data: bytes, change) -> bytes:  # type: ignore[no-untyped-def]
+    boxes = read_boxes(data)
+    sidx = next(b for b in boxes if b.name == "sidx")
+    change(sidx.fields["references"])
+    return b"".join(build_box(b) for b in boxes)
+
+
+def test_one_sidx_indexes_every_fragment_of_the_leading_track(scene_streams) -> None:
+    given, iod = scene_streams
+    data = fragmented(given, 400, iod=iod)
+    mp4 = read_mp4(data)
+    boxes = mp4.boxes
+    sidx = next(b for b in boxes if b.name == "sidx")
+    fba_track = mp4.tracks[2]
+    fields = sidx.fields
+    assert (fields["reference_ID"], fields["timescale"]) == \
+        (fba_track.track_id, fba_track.timescale)
+    moofs = [b for b in boxes if b.name == "moof"]
+    records = fields["references"]
+    assert len(records) == len(moofs) and fields["first_offset"] == 0
+    assert sidx.offset + sidx.size == moofs[0].offset
+    sizes = (records["reference"] & 0x7FFFFFFF).tolist()
+    assert sizes == [moof.size + mdat.size for moof, mdat in
+                     zip(moofs, [b for b in boxes if b.name == "mdat"])]
+    assert sum(records["subsegment_duration"].tolist()) == \
+        int(fba_track.layout.cts[-1]) + fba_track.layout.last_duration
+    assert all(sap == 0x90000000 for sap in records["sap"].tolist())  # I planes: SAP type 1
+    assert check(data, "indexed.mp4") == []
+
+
+def test_check_finds_a_sidx_that_does_not_match_the_fragments() -> None:
+    data = fragmented([fba(60, 40, 0)], 400)
+    assert check(data, "ok.mp4", streams=False) == []
+
+    def grow(records) -> None:  # type: ignore[no-untyped-def]
+        records["reference"][0] += 4
+    def longer(records) -> None:  # type: ignore[no-untyped-def]
+        records["subsegment_duration"][1] += 40
+    def no_sap(records) -> None:  # type: ignore[no-untyped-def]
+        records["sap"][2] = 0
+
+    for change, words in ((grow, "no 'moof' starts"), (longer, "subsegment_duration is"),
+                          (no_sap, "starts_with_SAP is 0")):
+        found = [str(p) for p in check(_sidx_tampered(data, change), "bad.mp4", streams=False)]
+        assert any(words in p and "§8.16.3" in p for p in found), (words, found)
+
+
+def test_info_names_the_segment_index(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "f.mp4"
+    path.write_bytes(fragmented([fba(60, 40, 0)], 400))
+    assert main(["info", str(path)]) == 0
+    assert "segment index: 1 'sidx' box(es), 6 references, indexing track 1" in \
+        capsys.readouterr().out
 
 
 def test_mux_cli_writes_fragments_and_segments(scene_streams, tmp_path: Path,

@@ -21,7 +21,7 @@ from mp4fba.systems.configs import (
     parse_fba_decoder_specific_info,
 )
 from mp4fba.systems.demux import Mp4File, Mp4Track, read_mp4
-from mp4fba.systems.fragments import fragment_problems
+from mp4fba.systems.fragments import IndexedTrack, fragment_problems, segment_index_problems
 
 ISO14 = "ISO/IEC 14496-14"
 HANDLER_OF_STREAM_TYPE = {1: "odsm", 2: "crsm", 3: "sdsm", 4: "vide", 5: "soun", 6: "m7sm",
@@ -458,6 +458,8 @@ def check(data: bytes, name: str, **options: Any) -> list[Mp4fbaError]:
         problems += _guarded("the box tree", None, lambda: _structure(mp4) + _iod(mp4))
         problems += _guarded("the movie fragments", None, lambda: fragment_problems(
             mp4.fragments, {t.track_id: t.kind for t in mp4.tracks}))
+        problems += _guarded("the segment index", None, lambda: segment_index_problems(
+            mp4.boxes, {t.track_id: IndexedTrack(t.timescale, t.layout) for t in mp4.tracks}))
         moov = next(b for b in mp4.boxes if b.name == "moov")
         for track, trak in zip(mp4.tracks, moov.all("trak")):
             problems += _guarded(f"track {track.track_id}", trak,

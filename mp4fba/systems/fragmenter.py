@@ -1,6 +1,8 @@
 """Writing fragmented MP4 (14496-12 §8.8): an init segment ('ftyp' + 'moov' with 'mvex') and
-movie fragments ('moof' + 'mdat'), as one file (with 'mfra' at the end) or as CMAF-style
-segments (init.mp4, then one 'styp' + 'moof' + 'mdat' file per fragment).
+movie fragments ('moof' + 'mdat'), as one file (a 'sidx' over every fragment after the 'moov',
+'mfra' at the end) or as CMAF-style segments (init.mp4, then one 'styp' + 'sidx' + 'moof' +
+'mdat' file per fragment). A 'sidx' (§8.16.3) indexes the leading track (FBA): each fragment is
+one subsegment, its size, its duration and whether it starts with a sync sample (SAP type 1).
 
 The tracks are made by the muxer (`systems.mux`: same track IDs, sample entries, scene binding
 and OD rewriting), so a fragmented file demuxes to the same streams as the unfragmented one.
@@ -34,7 +36,10 @@ from mp4fba.systems.tables import build_sample_table_boxes
 FRAGMENTED_FILE_TYPE = make("ftyp", {"major_brand": "isom", "minor_version": 1,
                                      "compatible_brands": ["isom", "iso6", "mp41"]})
 SEGMENT_TYPE = make("styp", {"major_brand": "msdh", "minor_version": 0,
-                             "compatible_brands": ["msdh"]})  # no 'msix': no 'sidx' is written
+                             "compatible_brands": ["msdh"]})
+INDEXED_SEGMENT_TYPE = make("styp", {"major_brand": "msdh", "minor_version": 0,
+                                     "compatible_brands": ["msdh", "msix"]})  # with a 'sidx'
+SAP_TYPE_1 = 1  # §8.16.3 / Annex I: a sync sample, presented in decoding order (an I plane)
 INIT_NAME = "init.mp4"
 SEGMENT_NAME = "seg-{:05d}.m4s"
 
@@ -294,6 +299,53 @@ def fragment_defaults(fragments: list[list[TrackRun]]) -> dict[int, TrackDefault
             for track_id, values in durations.items()}
 
 
+def _presentation_span(run: TrackRun) -> tuple[int, int]:
+    """The earliest presentation time of a run's samples and the end of the latest."""
+    durations = np.array([s.duration for s in run.samples], np.int64)
+    decode = run.decode_time + np.concatenate(([0], np.cumsum(durations)[:-1]))
+    present = decode + np.array([s.composition_offset for s in run.samples], np.int64)
+    return int(present.min()), int((present + durations).max())
+
+
+def _index_references(leader: _Track, fragments: list[list[TrackRun]],
+                      sizes: list[int]) -> tuple[int, list[tuple[int, int, int]]]:
+    """The earliest presentation time of the leading track and, per fragment, its 'sidx'
+    reference: (reference_type 0 | size, subsegment_duration, starts_with_SAP | SAP_type)."""
+    spans: list[tuple[int, int] | None] = []
+    firsts: list[bool] = []
+    for runs in fragments:
+        run = next((r for r in runs if r.track_id == leader.track_id), None)
+        spans.append(_presentation_span(run) if run is not None else None)
+        firsts.append(run is not None and run.samples[0].sync)
+    known = [span for span in spans if span is not None]
+    if not known:
+        raise Mp4fbaError("no fragment holds a sample of the track to index")
+    end = max(stop for _start, stop in known)
+    starts: list[int] = []
+    for span in reversed(spans):  # a fragment without the track: no time of its own
+        starts.insert(0, span[0] if span is not None else (starts[0] if starts else end))
+    references = []
+    for number, (size, start, sync) in enumerate(zip(sizes, starts, firsts)):
+        if size >= 1 << 31:
+            raise Mp4fbaError(f"fragment {number + 1} is {size} bytes, more than a 'sidx' "
+                              "reference can hold (2 GiB)")
+        after = starts[number + 1] if number + 1 < len(starts) else end
+        references.append((size, after - start, (1 << 31 | SAP_TYPE_1 << 28) if sync else 0))
+    return starts[0], references
+
+
+def segment_index(leader: _Track, earliest: int, references: list[tuple[int, int, int]],
+                  first_offset: int = 0) -> bytes:
+    """A 'sidx' box for `leader` with `references` (`_index_references`)."""
+    records = np.array(references, dtype=[("reference", ">u4"), ("subsegment_duration", ">u4"),
+                                          ("sap", ">u4")])
+    return build_box(make("sidx", {
+        "version": 1 if max(earliest, first_offset) > 0xFFFFFFFF else 0,
+        "reference_ID": leader.track_id, "timescale": leader.stream.timescale,
+        "earliest_presentation_time": earliest, "first_offset": first_offset,
+        "reference_count": len(references), "references": records}))
+
+
 def _random_access(prepared: FragmentedTracks, fragments: list[list[TrackRun]],
                    moof_offsets: list[int]) -> bytes:
     """'mfra': for each track, the fragments that begin with one of its sync samples."""
@@ -324,20 +376,27 @@ def _duration_ms(prepared: FragmentedTracks) -> int:
 def write_fragmented(streams: list[ElementaryStream], handle: IO[bytes], *, fragment_ms: int,
                      iod: od.InitialObjectDescriptor | None = None,
                      progress: Callable[[int], object] | None = None) -> MuxResult:
-    """One fragmented MP4 file: init segment, the fragments, then 'mfra'."""
+    """One fragmented MP4 file: init segment, a 'sidx' over the fragments, the fragments,
+    then 'mfra'."""
     prepared = prepare_tracks(streams, iod)
     fragments = plan_fragments(prepared, fragment_ms)
     defaults = fragment_defaults(fragments)
     head = init_segment(prepared, duration_ms=_duration_ms(prepared), defaults=defaults)
+    pieces = []
+    for sequence, runs in enumerate(fragments, 1):
+        pieces.append(build_fragment(sequence, runs, defaults=defaults))
+        if progress is not None:
+            progress(sum(len(run.samples) for run in runs))
+    leader = _leading(prepared.tracks)
+    if leader is not None and pieces:
+        head += segment_index(leader, *_index_references(leader, fragments,
+                                                         [len(p) for p in pieces]))
     handle.write(head)
     size, offsets = len(head), []
-    for sequence, runs in enumerate(fragments, 1):
-        data = build_fragment(sequence, runs, defaults=defaults)
+    for data in pieces:
         offsets.append(size)
         handle.write(data)
         size += len(data)
-        if progress is not None:
-            progress(sum(len(run.samples) for run in runs))
     tail = _random_access(prepared, fragments, offsets)
     handle.write(tail)
     notes = prepared.notes + [f"{len(fragments)} fragments of about {fragment_ms} ms"]
@@ -357,18 +416,28 @@ def write_segments(streams: list[ElementaryStream], out_dir: str | os.PathLike[s
                    fragment_ms: int, iod: od.InitialObjectDescriptor | None = None,
                    progress: Callable[[int], object] | None = None) -> tuple[MuxResult, list[Path]]:
     """CMAF-style segments in `out_dir`: init.mp4 ('ftyp' + 'moov'), then seg-00001.m4s ...
-    ('styp' + 'moof' + 'mdat'). Everything is made before the first file is written."""
+    ('styp' + 'sidx' + 'moof' + 'mdat', the 'sidx' with the segment's one subsegment).
+    Everything is made before the first file is written."""
     prepared = prepare_tracks(streams, iod)
     fragments = plan_fragments(prepared, fragment_ms)
     folder = Path(out_dir)
     defaults = fragment_defaults(fragments)
     files = [(folder / INIT_NAME, init_segment(prepared, duration_ms=_duration_ms(prepared),
                                                defaults=defaults))]
+    pieces = []
     for sequence, runs in enumerate(fragments, 1):
-        files.append((folder / SEGMENT_NAME.format(sequence),
-                      build_fragment(sequence, runs, segment_type=True, defaults=defaults)))
+        pieces.append(build_fragment(sequence, runs, defaults=defaults))
         if progress is not None:
             progress(sum(len(run.samples) for run in runs))
+    leader = _leading(prepared.tracks)
+    if leader is not None and pieces:
+        _earliest, references = _index_references(leader, fragments, [len(p) for p in pieces])
+        starts = np.cumsum([0] + [duration for _size, duration, _sap in references])
+        for sequence, (data, reference, start) in enumerate(zip(pieces, references,
+                                                                starts.tolist()), 1):
+            index = segment_index(leader, int(start) + _earliest, [reference])
+            files.append((folder / SEGMENT_NAME.format(sequence),
+                          build_box(INDEXED_SEGMENT_TYPE) + index + data))
     if folder.exists() and not folder.is_dir():
         raise Mp4fbaError(f"--segments {folder}: this is a file, not a folder")
     try:

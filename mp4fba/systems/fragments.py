@@ -226,3 +226,109 @@ def fragment_problems(fragments: list[TrackFragment], kinds: dict[int, str]) -> 
                 "sample that is not a sync sample, so it cannot be decoded on its own",
                 path=traf.path, byte=traf.offset, rule=RULE_DECODABLE))
     return problems
+
+
+# --- the segment index ---------------------------------------------------------------------------
+
+RULE_INDEX = ("ISO/IEC 14496-12 §8.16.3 (a 'sidx' reference is one subsegment: where its "
+              "'moof' starts, its size, its earliest presentation time and duration, its SAP)")
+
+
+@dataclass
+class IndexedTrack:
+    """What a 'sidx' is checked against: a track's timescale and samples."""
+
+    timescale: int
+    layout: SampleLayout
+
+
+def _subsegment_times(track: IndexedTrack, start: int,
+                      stop: int) -> tuple[int | None, bool | None, int | None]:
+    """(earliest presentation time, first sample in decoding order is sync, the earliest
+    presentation time of the samples stored after `stop`, or the track's end) in media ticks."""
+    layout = track.layout
+    offsets = layout.offsets.astype(np.int64)
+    inside = (offsets >= start) & (offsets < stop)
+    later = offsets >= stop
+    following = int(layout.cts[later].min()) if later.any() else \
+        int(layout.cts.max()) + layout.last_duration if len(layout.cts) else None
+    if not inside.any():
+        return None, None, following
+    first = int(np.flatnonzero(inside)[np.argmin(layout.dts[inside])])
+    return int(layout.cts[inside].min()), bool(layout.sync[first]), following
+
+
+def _in_index_ticks(ticks: int, media: int, index: int) -> float:
+    return ticks * index / media
+
+
+def _check_reference(sidx: Box, number: int, position: int, size: int, declared: tuple[int, int],
+                     sap: int, track: IndexedTrack, index_scale: int,
+                     tops: dict[int, Box], ends: set[int]) -> list[Mp4fbaError]:
+    """The problems of reference `number` of `sidx` (a media reference: reference_type 0)."""
+    def problem(message: str) -> Mp4fbaError:
+        return Mp4fbaError(f"'sidx' reference {number}: {message}", path=sidx.path,
+                           byte=sidx.offset, rule=RULE_INDEX)
+
+    target = tops.get(position)
+    if target is None or target.name != "moof":
+        return [problem(f"points at byte {position}, where no 'moof' starts")]
+    if position + size not in ends:
+        return [problem(f"its {size} bytes from byte {position} do not end where a box ends")]
+    earliest, sync, following = _subsegment_times(track, position, position + size)
+    if earliest is None:
+        return [problem("its subsegment holds no sample of the indexed track")]
+    problems = []
+    expected = _in_index_ticks(earliest, track.timescale, index_scale)
+    if abs(declared[0] - expected) >= 1:
+        problems.append(problem(f"its earliest presentation time is {declared[0]} ticks by the "
+                                f"'sidx' but {expected:g} by the samples"))
+    if following is not None:
+        length = _in_index_ticks(following - earliest, track.timescale, index_scale)
+        if abs(declared[1] - length) >= 1:
+            problems.append(problem(f"subsegment_duration is {declared[1]} ticks but the "
+                                    f"samples last {length:g}"))
+    starts_with_sap = bool(sap >> 31)
+    if starts_with_sap != sync:
+        problems.append(problem(f"starts_with_SAP is {int(starts_with_sap)} but the "
+                                f"subsegment's first sample is {'' if sync else 'not '}a sync "
+                                "sample"))
+    return problems
+
+
+def segment_index_problems(boxes: list[Box],
+                           tracks: dict[int, IndexedTrack]) -> list[Mp4fbaError]:
+    """Every top-level 'sidx' checked against the file: each media reference starts at a
+    'moof', spans whole boxes, and its times and SAP flag are those of the indexed track's
+    samples in it (a reference to another 'sidx' must land on one)."""
+    tops = {box.offset: box for box in boxes}
+    ends = {box.offset + box.size for box in boxes}
+    problems: list[Mp4fbaError] = []
+    for sidx in (box for box in boxes if box.name == "sidx"):
+        fields: Any = sidx.fields
+        if fields is None:
+            continue
+        track = tracks.get(int(fields["reference_ID"]))
+        scale = int(fields["timescale"])
+        if track is None or scale == 0:
+            problems.append(Mp4fbaError(
+                f"the 'sidx' indexes track {fields['reference_ID']} at timescale {scale}, but "
+                "the file has no such track" if track is None else
+                "the 'sidx' has timescale 0", path=sidx.path, byte=sidx.offset, rule=RULE_INDEX))
+            continue
+        position = sidx.offset + sidx.size + int(fields["first_offset"])
+        time = int(fields["earliest_presentation_time"])
+        for number, record in enumerate(fields["references"].tolist(), 1):
+            reference, duration, sap = (int(value) for value in record)
+            size = reference & 0x7FFFFFFF
+            if reference >> 31:
+                if getattr(tops.get(position), "name", None) != "sidx":
+                    problems.append(Mp4fbaError(
+                        f"'sidx' reference {number} points at byte {position}, where no 'sidx' "
+                        "starts", path=sidx.path, byte=sidx.offset, rule=RULE_INDEX))
+            else:
+                problems += _check_reference(sidx, number, position, size, (time, duration),
+                                             sap, track, scale, tops, ends)
+            position += size
+            time += duration
+    return problems

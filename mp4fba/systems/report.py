@@ -103,7 +103,18 @@ def info_report(data: bytes, name: str, **options: Any) -> dict[str, Any]:
         "compatible_brands": mp4.compatible_brands, "boxes": _box_tree(mp4.boxes),
         "iod": to_json(mp4.iod), "tracks": [_track_report(mp4, t) for t in mp4.tracks],
         "movie_fragments": len({id(f.moof) for f in mp4.fragments}),
+        "segment_indexes": [_segment_index(box) for box in mp4.boxes
+                            if box.name == "sidx" and box.fields is not None],
     }
+
+
+def _segment_index(sidx: Any) -> dict[str, Any]:
+    """One top-level 'sidx': the track it indexes and its references (14496-12 §8.16.3)."""
+    fields = sidx.fields
+    return {"offset": sidx.offset, "reference_ID": int(fields["reference_ID"]),
+            "timescale": int(fields["timescale"]),
+            "earliest_presentation_time": int(fields["earliest_presentation_time"]),
+            "references": int(fields["reference_count"])}
 
 
 def _tree_lines(boxes: list[dict[str, Any]], depth: int = 0) -> list[str]:
@@ -142,6 +153,13 @@ def format_report(report: dict[str, Any]) -> str:
     if report.get("movie_fragments"):
         lines += ["", f"fragmented: {report['movie_fragments']} movie fragments ('moof'); the "
                   "sample counts below include their samples"]
+    indexes = report.get("segment_indexes") or []
+    if indexes:
+        tracks = sorted({index["reference_ID"] for index in indexes})
+        lines.append(f"segment index: {len(indexes)} 'sidx' box(es), "
+                     f"{sum(index['references'] for index in indexes)} references, indexing "
+                     f"track {', '.join(map(str, tracks))} (`mp4fba check` verifies them "
+                     "against the fragments)")
     if report["iod"] is not None:
         lines += ["", "iods:"] + _descriptor_lines(report["iod"], 1)
     for track in report["tracks"]:
