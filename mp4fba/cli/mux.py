@@ -32,11 +32,12 @@ for the stream and a note says so on stderr. Samples are interleaved in chunks o
 ms of decoding time; the moov box comes before mdat.
 
 Fragmented MP4 (ISO/IEC 14496-12 §8.8, for streaming and live playback):
-  --fragment MS   write 'moov' with empty tables and 'mvex', then one 'moof' + 'mdat' per
-                  fragment of about MS ms (each begins at an FBA I plane), then 'mfra'
+  --fragment MS   write 'moov' with empty tables and 'mvex', a 'sidx' indexing every
+                  fragment, then one 'moof' + 'mdat' per fragment of about MS ms (each
+                  begins at an FBA I plane), then 'mfra'
   --segments DIR  instead of -o: CMAF-style segments in DIR, init.mp4 ('ftyp' + 'moov')
-                  and seg-00001.m4s ... ('styp' + 'moof' + 'mdat'); --fragment sets their
-                  length (default 2000 ms)
+                  and seg-00001.m4s ... ('styp' + 'sidx' + 'moof' + 'mdat'); --fragment
+                  sets their length (default 2000 ms)
 
 Example:
   mp4fba mux --scene examples/face_body_tts.xmt --fba build/joy.fba --tts build/speech.ttsi \\
