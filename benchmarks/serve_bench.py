@@ -99,16 +99,22 @@ def memory_mib(pid: int) -> dict[str, float]:
     return found
 
 
-def cpu_seconds(pid: int) -> float:
-    """User + sys CPU time of the server and its workers (and their finished children)."""
-    total = 0
+def cpu_seconds(pid: int) -> tuple[float, float]:
+    """User + sys CPU time of the server process and of its workers (with their finished
+    children)."""
+    own = workers = 0
     for process in process_tree(pid):
         try:
             fields = Path(f"/proc/{process}/stat").read_text().rsplit(")", 1)[1].split()
         except OSError:
             continue
-        total += sum(int(x) for x in fields[11:15])  # utime stime cutime cstime
-    return total / os.sysconf("SC_CLK_TCK")
+        if process == pid:
+            own += sum(int(x) for x in fields[11:13])  # utime stime
+            workers += sum(int(x) for x in fields[13:15])  # cutime cstime
+        else:
+            workers += sum(int(x) for x in fields[11:15])
+    tick = os.sysconf("SC_CLK_TCK")
+    return own / tick, workers / tick
 
 
 def load_average() -> str:
@@ -201,7 +207,7 @@ async def load(url: str, sessions: int, texts: int, seconds: float, pid: int) ->
     failures = [r for r in results if isinstance(r, BaseException)]
     done = [r for r in results if not isinstance(r, BaseException)]
     return {"results": done, "failures": failures, "wall": time.perf_counter() - started,
-            "memory": peak, "cpu": cpu_seconds(pid) - cpu,
+            "memory": peak, "cpu": [b - a for a, b in zip(cpu, cpu_seconds(pid))],
             "load": f"{load_before} before, {load_average()} after"}
 
 
@@ -231,8 +237,11 @@ def report_load(title: str, outcome: dict[str, Any]) -> None:
     print(f"  server memory: {memory.get('VmRSS', 0):.0f} MiB resident at most "
           f"(peak {memory.get('VmHWM', 0):.0f} MiB), {memory.get('tree', 0):.0f} MiB with its "
           f"worker processes")
-    print(f"  server CPU time (user+sys, with its workers): {outcome['cpu']:.1f} s; "
-          f"load average {outcome['load']}")
+    own, workers = outcome["cpu"]
+    spoken = sum(r["spoken"] for r in results)
+    print(f"  server CPU time (user+sys): {own:.1f} s in the server process, {workers:.1f} s "
+          f"in its workers = {1000 * (own + workers) / max(spoken, 1e-9):.0f} ms a second of "
+          f"speech; load average {outcome['load']}")
 
 
 # --- overhead -----------------------------------------------------------------------------------

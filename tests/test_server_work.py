@@ -1,27 +1,29 @@
-"""The server's work off the event loop: earliest deadline first, worker processes that keep
-espeak-ng started, and a worker that dies failing one text only."""
+"""The server's work off the event loop: earliest deadline first, worker processes that hold
+the sessions' streams, and a worker that dies failing its sessions only."""
 
 from __future__ import annotations
 
 import asyncio
-import multiprocessing
 import threading
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
 pytest.importorskip("av")
 
+from mp4fba.errors import Mp4fbaError
 from mp4fba.server.live import (
     LiveSettings,
-    LiveStream,
-    code_face,
-    piece_of,
-    prepare_speech,
-    speech_pieces,
-    start_worker,
+    session_init_segment,
+    stream_close,
+    stream_final,
+    stream_idle,
+    stream_open,
+    stream_speech,
+    stream_text,
 )
 from mp4fba.server.work import NOW, DeadlinePool
+from mp4fba.server.workers import WorkerProcess, WorkerStopped
 from mp4fba.systems.check import check
 
 
@@ -48,23 +50,36 @@ def test_waiting_jobs_start_earliest_deadline_first_and_a_cancelled_one_frees_it
     assert order == ["soon", "middle", "late"] and free == 1
 
 
-def test_a_worker_process_speaks_and_codes_the_first_piece_for_its_frame() -> None:
+def test_a_worker_process_holds_streams_and_makes_their_segments() -> None:
     settings = LiveSettings()
-    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=start_worker, initargs=(settings,)) as pool:
-        first = pool.submit(prepare_speech, "Hello <FAP 2 1 40 400>there.", settings, 30)
-        second = pool.submit(prepare_speech, "Good to see you.", settings, 0)
-        utterance, other = first.result(timeout=120), second.result(timeout=120)
-    start, stop = speech_pieces(utterance.frames, settings.fragment_frames)[0]
-    assert utterance.coded_from == 30 and utterance.first_piece == code_face(
-        piece_of(utterance, start, stop), 30, settings.fap_quant)  # the idle motion of 30..
-    assert other.frames > 20 and len(utterance.sentences) == 1
-    stream = LiveStream(settings)
-    segments = [stream.init_segment, stream.idle_segment(), stream.idle_segment()]
-    segments += list(stream.speech_segments(utterance))  # from frame 30: the first piece as made
-    segments += list(stream.speech_segments(other))  # from another frame: coded again
-    segments.append(stream.final_segment())
+    worker = WorkerProcess(settings)
+    try:
+        worker.ready.result(timeout=120)
+        segments = [session_init_segment(settings)]
+        for name in ("a", "b"):
+            worker.submit(stream_open, name, settings).result(timeout=60)
+        segments.append(worker.submit(stream_idle, "a").result(timeout=60)[0])
+        other, _ms = worker.submit(stream_idle, "b").result(timeout=60)  # its own numbers
+        start, count = worker.submit(stream_text, "a", "Hello <FAP 2 1 40 400>there.").result(
+            timeout=60)
+        assert start == 500 and count >= 2
+        for index in range(count):
+            segment, end = worker.submit(stream_speech, "a", index).result(timeout=60)
+            segments.append(segment)
+        segments.append(worker.submit(stream_final, "a").result(timeout=60)[0])
+        with pytest.raises(Mp4fbaError, match="nothing to speak"):
+            worker.submit(stream_text, "a", "   ").result(timeout=60)  # the job's own error
+        worker.submit(stream_close, "a").result(timeout=60)
+        with pytest.raises(KeyError):
+            worker.submit(stream_idle, "a").result(timeout=60)
+    finally:
+        worker.shutdown()
+    assert not worker.alive
+    with pytest.raises(WorkerStopped):
+        worker.submit(stream_idle, "b").result(timeout=60)
     assert check(b"".join(segments), "live.mp4") == []
+    assert other.startswith(segments[1][:16])  # the same first segment layout, another stream
+    assert end > start
 
 
 def test_a_worker_that_dies_fails_that_text_only(caplog) -> None:
@@ -77,8 +92,8 @@ def test_a_worker_that_dies_fails_that_text_only(caplog) -> None:
             client = Client(ws)
             await client.read_until("ready")
             await server.start_workers()
-            for process in list(server.processes.executor._processes.values()):
-                process.kill()
+            for pool in server.workers:
+                pool.executor.process.kill()
             await client.say(SENTENCE, "lost")
             error = await client.read_until("error")
             await client.read_to_close()

@@ -9,9 +9,10 @@ Routes (docs/serve.md is the protocol):
 
 Each session runs one producer task: it speaks the texts the client sends, one after the other,
 and between them keeps the avatar at rest, one fragment ahead of the wall clock. The slow work
-runs off the event loop, earliest deadline first (`mp4fba.server.work`): espeak-ng, the face
-track and the FBA coder in worker processes, the AAC coder and the boxes in a few threads, so
-the event loop only moves messages. Every failure that belongs to one client ends as a JSON
+runs off the event loop, in worker processes that hold the sessions' streams
+(`mp4fba.server.workers`: espeak-ng, the face track, the FBA and AAC coders, the boxes), each
+worker's jobs earliest deadline first (`mp4fba.server.work`), so the event loop only moves
+messages. Every failure that belongs to one client ends as a JSON
 error to that client (and at most one line in the log), never as a traceback, and never
 touches another session.
 """
@@ -23,11 +24,9 @@ import contextlib
 import itertools
 import json
 import logging
-import multiprocessing
 import signal
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any, TypeVar
@@ -37,18 +36,18 @@ from aiohttp import WSCloseCode, WSMsgType, web
 from mp4fba.errors import Mp4fbaError
 from mp4fba.server.live import (
     LiveSettings,
-    LiveStream,
     check_text,
-    code_face,
-    piece_of,
-    prepare_speech,
-    prepare_utterance,
     session_init_segment,
-    speech_pieces,
-    start_worker,
+    stream_close,
+    stream_final,
+    stream_idle,
+    stream_open,
+    stream_speech,
+    stream_text,
 )
 from mp4fba.server.player import PlayerRoutes
 from mp4fba.server.work import NOW, DeadlinePool
+from mp4fba.server.workers import WorkerProcess, WorkerStopped
 
 LOG = logging.getLogger("mp4fba.serve")
 MEDIA_TYPES = {".mp4": "video/mp4", ".m4s": "video/iso.segment", ".m4a": "audio/mp4",
@@ -69,8 +68,8 @@ class ServerLimits:
     max_queued_texts: int = 4
     send_timeout_s: float = 10.0  # a client that takes no segment for this long is dropped
     heartbeat_s: float = 30.0  # ping this often; no pong within half of it: dropped
-    workers: int = 2  # threads for the sessions' AAC coders and boxes
-    processes: int = 2  # worker processes for synthesis and the FBA coder
+    workers: int = 2  # threads for the HTTP routes' file work
+    processes: int = 2  # worker processes that make the sessions' streams
 
     @property
     def max_message_bytes(self) -> int:
@@ -141,7 +140,8 @@ class Session:
         self.ws = ws
         self.transport = transport
         self.server = server
-        self.stream = LiveStream(server.config.live)
+        self.worker = server.assign_worker()
+        self.time_ms = 0.0  # the media time of the segments sent so far
         self.texts: asyncio.Queue[tuple[str, str]] = asyncio.Queue(
             server.config.limits.max_queued_texts)
         self.task: asyncio.Task[None] | None = None
@@ -227,26 +227,35 @@ class Session:
     async def produce(self) -> None:
         """Speak each queued text; between texts keep the avatar at rest, just ahead of the
         wall clock. On a stop request: one last segment (FBA end code), 'bye', close."""
+        await self.make(NOW, stream_open, self.id, self.server.config.live)
         while not self.closing:
             if not self.texts.empty():
                 await self.speak(*self.texts.get_nowait())
                 continue
             if await self.wait_while_ahead(IDLE_LEAD_S):
                 continue
-            await self.send_segment(await self.server.in_thread(self.due(),
-                                                                self.stream.idle_segment))
-        await self.send_segment(await self.server.in_thread(NOW, self.stream.final_segment))
+            await self.send_made(await self.make(self.due(), stream_idle, self.id))
+        await self.send_made(await self.make(NOW, stream_final, self.id))
         await self.send_json({"type": "bye", "reason": self.stop_reason})
         await self.ws.close(code=self.close_code, message=self.stop_reason.encode()[:120])
+
+    async def make(self, deadline: float, function: Callable[..., T], *args: Any) -> T:
+        """`function(*args)` in the worker that holds this session's stream, by `deadline`."""
+        return await self.server.in_worker(self.worker, deadline, function, *args)
+
+    async def send_made(self, made: tuple[bytes, float]) -> None:
+        """A segment the worker made, and the media time after it."""
+        segment, self.time_ms = made
+        await self.send_segment(segment)
 
     def due(self) -> float:
         """The loop time at which the stream sent so far runs out at the client: the deadline
         of its next segment."""
-        return self.started + self.stream.time_ms / 1000
+        return self.started + self.time_ms / 1000
 
     def ahead_s(self) -> float:
         """How far the stream sent so far runs ahead of the wall clock, in seconds."""
-        return self.stream.time_ms / 1000 - (asyncio.get_running_loop().time() - self.started)
+        return self.time_ms / 1000 - (asyncio.get_running_loop().time() - self.started)
 
     async def wait_while_ahead(self, lead: float) -> bool:
         """Wait (for a text, a stop, or the clock) while the stream is more than `lead` s
@@ -261,46 +270,21 @@ class Session:
 
     async def speak(self, tag: str, text: str) -> None:
         """The segments of one text, sent as they are made (cut short by a stop request): the
-        synthesis and the first piece now, each next piece coded while one is sent."""
-        stream, settings = self.stream, self.stream.settings
+        synthesis and the first segment now, the others when the stream needs them."""
         try:
-            utterance = await self.server.in_process(NOW, prepare_speech, text, settings,
-                                                     stream.frame)
+            start_ms, count = await self.make(NOW, stream_text, self.id, text)
         except Mp4fbaError as error:
             await self.send_error("bad-text", str(error))
             return
-        await self.send_json({"type": "speaking", "id": tag, "start_ms": stream.time_ms})
-        begin = stream.start_speech(utterance)
-        pieces = speech_pieces(utterance.frames, settings.fragment_frames)
-        coding: asyncio.Future[tuple[bytes, bytes]] | None = None
-        try:
-            for index, (first, stop) in enumerate(pieces):
-                if self.closing:
-                    return
-                if index == 0 and utterance.coded_from == begin and utterance.first_piece:
-                    coded = utterance.first_piece
-                elif coding is not None:
-                    coded = await coding
-                else:
-                    coded = await self.server.in_process(
-                        NOW, code_face, piece_of(utterance, first, stop), begin + first,
-                        settings.fap_quant)
-                coding = None
-                if index + 1 < len(pieces):
-                    after, end = pieces[index + 1]
-                    coding = asyncio.ensure_future(self.server.in_process(
-                        self.due(), code_face, piece_of(utterance, after, end), begin + after,
-                        settings.fap_quant))
-                segment = await self.server.in_thread(
-                    NOW if index == 0 else self.due(), stream.speech_segment, utterance, first,
-                    stop, coded)
-                await self.send_segment(segment)
-                while not self.closing and await self.wait_while_ahead(SPEECH_LEAD_S):
-                    pass
-        finally:
-            if coding is not None and not coding.done():
-                coding.cancel()
-        await self.send_json({"type": "done", "id": tag, "end_ms": stream.time_ms})
+        await self.send_json({"type": "speaking", "id": tag, "start_ms": start_ms})
+        for index in range(count):
+            if self.closing:
+                return
+            await self.send_made(await self.make(NOW if index == 0 else self.due(),
+                                                 stream_speech, self.id, index))
+            while not self.closing and await self.wait_while_ahead(SPEECH_LEAD_S):
+                pass
+        await self.send_json({"type": "done", "id": tag, "end_ms": self.time_ms})
 
     async def close_now(self, code: int, reason: str) -> None:
         """Close the socket without ending the stream (the client is gone or misbehaves); a
@@ -324,39 +308,52 @@ class LiveServer:
         self.threads = DeadlinePool(ThreadPoolExecutor(limits.workers,
                                                        thread_name_prefix="mp4fba"),
                                     limits.workers)
-        self.processes = DeadlinePool(self._process_pool(), limits.processes)
+        self.workers = [DeadlinePool(WorkerProcess(config.live), 1)
+                        for _ in range(limits.processes)]
         self._numbers = itertools.count(1)
         self.stopping = False
 
-    def _process_pool(self) -> ProcessPoolExecutor:
-        """Worker processes started afresh (not forked from this one, with its threads and
-        sockets), each with espeak-ng and the coders warmed up once."""
-        return ProcessPoolExecutor(self.config.limits.processes,
-                                   mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=start_worker, initargs=(self.config.live,))
+    def assign_worker(self) -> DeadlinePool:
+        """The worker for a new session: the one with the fewest (a dead one is replaced)."""
+        for number, pool in enumerate(self.workers):
+            worker = pool.executor
+            assert isinstance(worker, WorkerProcess)
+            if not worker.alive:
+                LOG.error("a worker process stopped; starting a new one")
+                worker.shutdown(wait=False)
+                self.workers[number] = DeadlinePool(WorkerProcess(self.config.live), 1)
+        chosen = min(self.workers, key=lambda pool: getattr(pool.executor, "sessions", 0))
+        assert isinstance(chosen.executor, WorkerProcess)
+        chosen.executor.sessions += 1
+        return chosen
+
+    def release_worker(self, session: Session) -> None:
+        """The session is over: its worker forgets its stream."""
+        worker = session.worker.executor
+        assert isinstance(worker, WorkerProcess)
+        worker.sessions -= 1
+        if worker.alive:
+            worker.submit(stream_close, session.id)
 
     async def start_workers(self) -> None:
-        """Start every worker process now rather than for the first clients."""
-        await asyncio.gather(*(self.in_process(NOW, int) for _ in
-                               range(self.config.limits.processes)))
+        """Wait until every worker process has started and warmed up."""
+        for pool in self.workers:
+            assert isinstance(pool.executor, WorkerProcess)
+            await asyncio.wrap_future(pool.executor.ready)
 
     async def in_thread(self, deadline: float, function: Callable[..., T], *args: Any) -> T:
         """`function(*args)` in a thread, by `deadline` (loop time; NOW: at once)."""
         return await self.threads.run(deadline, function, *args)
 
-    async def in_process(self, deadline: float, function: Callable[..., T], *args: Any) -> T:
-        """`function(*args)` in a worker process, by `deadline`; a worker that dies (espeak-ng
-        crashed) fails this job only: new workers take the next ones."""
-        pool = self.processes.executor
+    async def in_worker(self, pool: DeadlinePool, deadline: float,
+                        function: Callable[..., T], *args: Any) -> T:
+        """`function(*args)` in a worker process, by `deadline`; a worker that dies
+        (espeak-ng crashed) fails its sessions only: new sessions get a new worker."""
         try:
-            return await self.processes.run(deadline, function, *args)
-        except BrokenProcessPool:
-            if self.processes.executor is pool:
-                LOG.error("a worker process stopped; starting new ones")
-                pool.shutdown(wait=False, cancel_futures=True)
-                self.processes.executor = self._process_pool()
-            raise ClientError("internal", "the server's speech worker stopped while making "
-                              "this text") from None
+            return await pool.run(deadline, function, *args)
+        except WorkerStopped:
+            raise ClientError("internal", "the server's worker process stopped while making "
+                              "this session's stream") from None
 
     async def work(self, function: Callable[..., T], *args: Any) -> T:
         """`function(*args)` in a thread, at once."""
@@ -441,6 +438,7 @@ class LiveServer:
             await self.run_session(session)
         finally:
             self.sessions.pop(session.id, None)
+            self.release_worker(session)
             LOG.info("session %s closed after %d segments (%d open)", session.id,
                      session.segments_sent, len(self.sessions))
         return ws
@@ -514,7 +512,8 @@ class LiveServer:
     async def close_pool(self, app: web.Application) -> None:
         """On cleanup: the threads and the worker processes."""
         self.threads.executor.shutdown(wait=False, cancel_futures=True)
-        self.processes.executor.shutdown(wait=True, cancel_futures=True)
+        for pool in self.workers:
+            pool.executor.shutdown(wait=True)
 
 
 def bound_port(site: web.TCPSite, asked: int) -> int:
@@ -525,11 +524,9 @@ def bound_port(site: web.TCPSite, asked: int) -> int:
 
 
 def warm_up(settings: LiveSettings) -> None:
-    """Compile the coders and start the synthesizer once, before the first client."""
-    stream = LiveStream(settings)
-    stream.idle_segment()
-    for _segment in stream.speech_segments(prepare_utterance("Hello.", settings)):
-        pass
+    """Make the init segment once, before the first client (the worker processes start
+    espeak-ng and the coders themselves)."""
+    session_init_segment(settings)
 
 
 async def run(config: ServerConfig, ready: Callable[[str], None] | None = None) -> None:

@@ -134,8 +134,6 @@ class Utterance:
     face: FaceTrack  # without the idle motion, which depends on where it is spoken
     audio: np.ndarray[Any, Any]  # int16, FRAME_AUDIO per frame
     sentences: list[tuple[int, bytes]]  # (ms from the start, TTS_Sentence AU)
-    first_piece: tuple[bytes, bytes] | None = None  # the first piece coded ahead ...
-    coded_from: int = -1  # ... for a text spoken from this session frame
 
     @property
     def frames(self) -> int:
@@ -189,30 +187,68 @@ def code_face(face: FaceTrack, start_frame: int, fap_quant: int) -> tuple[bytes,
     return _coded_planes(Track(fps=FPS, face=with_idle_motion(face, start_frame)), fap_quant)
 
 
-# --- the worker processes of a server ---------------------------------------------------------
+# --- the streams a worker process holds (`mp4fba.server.workers`) ----------------------------
 
 _RESIDENT: list[ResidentSynthesizer] = []
+_STREAMS: dict[str, LiveStream] = {}
+_SPEAKING: dict[str, tuple[Utterance, list[tuple[int, int]]]] = {}
 
 
 def start_worker(settings: LiveSettings) -> None:
     """In a new worker process: start espeak-ng and the coders once (a first text warms
     them up)."""
     _RESIDENT[:] = [ResidentSynthesizer()]
-    utterance = prepare_speech("Hello.", settings, 0)
-    code_face(utterance.face, 0, settings.fap_quant)
+    stream = LiveStream(settings)
+    stream.idle_segment()
+    for _segment in stream.speech_segments(prepare_utterance("Hello.", settings, _RESIDENT[0])):
+        pass
 
 
-def prepare_speech(text: str, settings: LiveSettings, begin: int) -> Utterance:
-    """In a worker: the utterance of `text`, its first piece coded for session frame
-    `begin`."""
-    utterance = prepare_utterance(text, settings, _RESIDENT[0] if _RESIDENT else None)
-    pieces = speech_pieces(utterance.frames, settings.fragment_frames)
-    if pieces:
-        first, stop = pieces[0]
-        utterance.first_piece = code_face(piece_of(utterance, first, stop), begin + first,
-                                          settings.fap_quant)
-        utterance.coded_from = begin
-    return utterance
+def stream_open(session: str, settings: LiveSettings) -> None:
+    """A new stream for `session`."""
+    _STREAMS[session] = LiveStream(settings)
+
+
+def stream_close(session: str) -> None:
+    """Forget the stream of `session`."""
+    _STREAMS.pop(session, None)
+    _SPEAKING.pop(session, None)
+
+
+def stream_idle(session: str) -> tuple[bytes, float]:
+    """The next segment at rest, and the stream's media time (ms) after it."""
+    stream = _STREAMS[session]
+    return stream.idle_segment(), stream.time_ms
+
+
+def stream_final(session: str) -> tuple[bytes, float]:
+    """The stream's last segment (`LiveStream.final_segment`), and its end (ms)."""
+    stream = _STREAMS[session]
+    return stream.final_segment(), stream.time_ms
+
+
+def stream_text(session: str, text: str) -> tuple[float, int]:
+    """Synthesize `text` and begin it where the stream is: (its start in ms, its number of
+    segments), which `stream_speech` then makes one by one."""
+    stream = _STREAMS[session]
+    utterance = prepare_utterance(text, stream.settings, _RESIDENT[0] if _RESIDENT else None)
+    start = stream.time_ms
+    stream.start_speech(utterance)
+    pieces = speech_pieces(utterance.frames, stream.settings.fragment_frames)
+    _SPEAKING[session] = (utterance, pieces)
+    return start, len(pieces)
+
+
+def stream_speech(session: str, index: int) -> tuple[bytes, float]:
+    """Segment `index` of the text begun last (in order), and the media time after it."""
+    stream = _STREAMS[session]
+    utterance, pieces = _SPEAKING[session]
+    first, stop = pieces[index]
+    coded = code_face(piece_of(utterance, first, stop), stream.frame, stream.settings.fap_quant)
+    segment = stream.speech_segment(utterance, first, stop, coded)
+    if index + 1 == len(pieces):
+        del _SPEAKING[session]
+    return segment, stream.time_ms
 
 
 class LiveStream:
@@ -324,9 +360,6 @@ class LiveStream:
         time."""
         begin = self.start_speech(utterance)
         for first, stop in speech_pieces(utterance.frames, self.settings.fragment_frames):
-            coded = utterance.first_piece if first == 0 and utterance.coded_from == begin \
-                else None
-            if coded is None:
-                coded = code_face(piece_of(utterance, first, stop), begin + first,
-                                  self.settings.fap_quant)
+            coded = code_face(piece_of(utterance, first, stop), begin + first,
+                              self.settings.fap_quant)
             yield self.speech_segment(utterance, first, stop, coded)
