@@ -15,6 +15,7 @@ from mp4fba.errors import Mp4fbaError
 from mp4fba.server.live import (
     LiveSettings,
     session_init_segment,
+    spoken_parts,
     stream_close,
     stream_final,
     stream_idle,
@@ -25,6 +26,13 @@ from mp4fba.server.live import (
 from mp4fba.server.work import NOW, DeadlinePool
 from mp4fba.server.workers import WorkerProcess, WorkerStopped
 from mp4fba.systems.check import check
+
+
+def test_a_text_is_spoken_sentence_by_sentence_with_its_bookmarks() -> None:
+    assert spoken_parts("<FAP 2 1 40 400>Hello there. How are you? <FAP 2 6 30 300>") == \
+        ["<FAP 2 1 40 400>Hello there. ", "How are you? <FAP 2 6 30 300>"]
+    assert spoken_parts("One. <FAP 2 1 40 400>. Two.") == ["One. ", "<FAP 2 1 40 400>. Two."]
+    assert spoken_parts("No full stop") == ["No full stop"]
 
 
 def test_waiting_jobs_start_earliest_deadline_first_and_a_cancelled_one_frees_its_turn() -> None:
@@ -60,12 +68,16 @@ def test_a_worker_process_holds_streams_and_makes_their_segments() -> None:
             worker.submit(stream_open, name, settings).result(timeout=60)
         segments.append(worker.submit(stream_idle, "a").result(timeout=60)[0])
         other, _ms = worker.submit(stream_idle, "b").result(timeout=60)  # its own numbers
-        start, count = worker.submit(stream_text, "a", "Hello <FAP 2 1 40 400>there.").result(
-            timeout=60)
-        assert start == 500 and count >= 2
-        for index in range(count):
-            segment, end = worker.submit(stream_speech, "a", index).result(timeout=60)
+        start = worker.submit(stream_text, "a", "Hello <FAP 2 1 40 400>there. How are you?"
+                              ).result(timeout=60)
+        assert start == 500
+        over = False
+        for _ in range(40):
+            segment, end, over = worker.submit(stream_speech, "a").result(timeout=60)
             segments.append(segment)
+            if over:
+                break
+        assert over and len(segments) > 4
         segments.append(worker.submit(stream_final, "a").result(timeout=60)[0])
         with pytest.raises(Mp4fbaError, match="nothing to speak"):
             worker.submit(stream_text, "a", "   ").result(timeout=60)  # the job's own error

@@ -270,18 +270,21 @@ class Session:
 
     async def speak(self, tag: str, text: str) -> None:
         """The segments of one text, sent as they are made (cut short by a stop request): the
-        synthesis and the first segment now, the others when the stream needs them."""
+        first sentence's synthesis and the first segment now, the others when the stream
+        needs them."""
         try:
-            start_ms, count = await self.make(NOW, stream_text, self.id, text)
+            start_ms = await self.make(NOW, stream_text, self.id, text)
         except Mp4fbaError as error:
             await self.send_error("bad-text", str(error))
             return
         await self.send_json({"type": "speaking", "id": tag, "start_ms": start_ms})
-        for index in range(count):
+        deadline, over = NOW, False
+        while not over:
             if self.closing:
                 return
-            await self.send_made(await self.make(NOW if index == 0 else self.due(),
-                                                 stream_speech, self.id, index))
+            segment, self.time_ms, over = await self.make(deadline, stream_speech, self.id)
+            await self.send_segment(segment)
+            deadline = self.due()
             while not self.closing and await self.wait_while_ahead(SPEECH_LEAD_S):
                 pass
         await self.send_json({"type": "done", "id": tag, "end_ms": self.time_ms})

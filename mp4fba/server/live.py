@@ -15,7 +15,10 @@ Every session has one time line counted in FBA frames (30 fps). A segment covers
 
 FBA and TTSI count time in 1/30000 s (1000 ticks a frame), AAC in samples (735 a frame at
 22050 Hz). This module does the work (synthesis, coding, boxes) and knows nothing of the
-network; `mp4fba.server.app` runs it for each client.
+network. A server's worker processes (`mp4fba.server.workers`) hold their sessions' streams
+and run the `stream_*` functions for `mp4fba.server.app`: a text is synthesized sentence by
+sentence (`spoken_parts`), each sentence when the one before has been sent, so the first
+segment of a long text waits for its first sentence only.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ from mp4fba.systems.fragmenter import (
 )
 from mp4fba.systems.mux import ElementaryStream
 from mp4fba.systems.speech_audio import FRAME_SAMPLES, AacEncoder
-from mp4fba.tts import parse_text, speech_to_track, synthesize
+from mp4fba.tts import parse_text, speech_to_track, split_sentences, synthesize
 from mp4fba.tts.espeak import DEFAULT_RATE_WPM, DEFAULT_VOICE, ResidentSynthesizer
 from mp4fba.tts.ttsi import TtsSentence, TtsSequence, encode_sentence, encode_sequence, ttsi_stream
 
@@ -191,7 +194,19 @@ def code_face(face: FaceTrack, start_frame: int, fap_quant: int) -> tuple[bytes,
 
 _RESIDENT: list[ResidentSynthesizer] = []
 _STREAMS: dict[str, LiveStream] = {}
-_SPEAKING: dict[str, tuple[Utterance, list[tuple[int, int]]]] = {}
+
+
+@dataclass
+class _Speaking:
+    """A text being spoken: its sentences still to synthesize, the one being sent."""
+
+    rest: list[str]
+    utterance: Utterance
+    pieces: list[tuple[int, int]]
+    next_piece: int = 0
+
+
+_SPEAKING: dict[str, _Speaking] = {}
 
 
 def start_worker(settings: LiveSettings) -> None:
@@ -227,28 +242,56 @@ def stream_final(session: str) -> tuple[bytes, float]:
     return stream.final_segment(), stream.time_ms
 
 
-def stream_text(session: str, text: str) -> tuple[float, int]:
-    """Synthesize `text` and begin it where the stream is: (its start in ms, its number of
-    segments), which `stream_speech` then makes one by one."""
-    stream = _STREAMS[session]
-    utterance = prepare_utterance(text, stream.settings, _RESIDENT[0] if _RESIDENT else None)
-    start = stream.time_ms
+def spoken_parts(text: str) -> list[str]:
+    """`text` cut into its sentences (bookmarks stay where they are), each with a word to
+    speak: a part without one goes with the next (at the end: with the one before)."""
+    parts: list[str] = []
+    waiting = ""
+    for sentence in split_sentences(parse_text(text)):
+        waiting += sentence.text
+        if any(character.isalnum() for character in parse_text(waiting).spoken):
+            parts.append(waiting)
+            waiting = ""
+    if waiting and parts:
+        parts[-1] += waiting
+    return parts or [waiting]
+
+
+def _begin_part(stream: LiveStream, part: str) -> tuple[Utterance, list[tuple[int, int]]]:
+    """Synthesize one part of a text and begin it where the stream is."""
+    utterance = prepare_utterance(part, stream.settings, _RESIDENT[0] if _RESIDENT else None)
     stream.start_speech(utterance)
-    pieces = speech_pieces(utterance.frames, stream.settings.fragment_frames)
-    _SPEAKING[session] = (utterance, pieces)
-    return start, len(pieces)
+    return utterance, speech_pieces(utterance.frames, stream.settings.fragment_frames)
 
 
-def stream_speech(session: str, index: int) -> tuple[bytes, float]:
-    """Segment `index` of the text begun last (in order), and the media time after it."""
+def stream_text(session: str, text: str) -> float:
+    """Begin `text` where the stream is (returned, in ms): its first sentence is synthesized
+    now, each next one when the one before has been sent (`stream_speech`)."""
+    check_text(text)
     stream = _STREAMS[session]
-    utterance, pieces = _SPEAKING[session]
-    first, stop = pieces[index]
+    start = stream.time_ms
+    rest = spoken_parts(text)
+    _SPEAKING[session] = _Speaking(rest, *_begin_part(stream, rest.pop(0)))
+    return start
+
+
+def stream_speech(session: str) -> tuple[bytes, float, bool]:
+    """The next segment of the text begun last, the media time after it, and whether the
+    text is over."""
+    stream = _STREAMS[session]
+    speaking = _SPEAKING[session]
+    utterance = speaking.utterance
+    first, stop = speaking.pieces[speaking.next_piece]
     coded = code_face(piece_of(utterance, first, stop), stream.frame, stream.settings.fap_quant)
     segment = stream.speech_segment(utterance, first, stop, coded)
-    if index + 1 == len(pieces):
+    speaking.next_piece += 1
+    while speaking.next_piece == len(speaking.pieces) and speaking.rest:
+        speaking.utterance, speaking.pieces = _begin_part(stream, speaking.rest.pop(0))
+        speaking.next_piece = 0
+    over = speaking.next_piece == len(speaking.pieces)
+    if over:
         del _SPEAKING[session]
-    return segment, stream.time_ms
+    return segment, stream.time_ms, over
 
 
 class LiveStream:
