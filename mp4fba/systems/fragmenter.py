@@ -137,14 +137,12 @@ def _traf(run: TrackRun, data_offset: int, trex: TrackDefaults) -> Box:
         make("trun", trun)])
 
 
-def _moof(sequence: int, runs: list[TrackRun], first_data: int,
-          defaults: dict[int, TrackDefaults]) -> Box:
-    trafs = []
-    position = first_data
-    for run in runs:
-        trafs.append(_traf(run, position, defaults.get(run.track_id, NO_DEFAULTS)))
-        position += sum(len(s.data) for s in run.samples)
-    return make("moof", children=[make("mfhd", {"sequence_number": sequence}), *trafs])
+def _with_data_offset(traf: bytes, offset: int) -> bytes:
+    """A built 'traf' (tfhd, tfdt, trun with DATA_OFFSET) with its trun's data_offset set."""
+    tfhd_size = int.from_bytes(traf[8:12], "big")
+    tfdt_size = int.from_bytes(traf[8 + tfhd_size:12 + tfhd_size], "big")
+    at = 8 + tfhd_size + tfdt_size + 16  # trun: size, type, version/flags, sample_count
+    return traf[:at] + offset.to_bytes(4, "big", signed=True) + traf[at + 4:]
 
 
 def build_fragment(sequence: int, runs: list[TrackRun], *, segment_type: bool = False,
@@ -160,10 +158,16 @@ def build_fragment(sequence: int, runs: list[TrackRun], *, segment_type: bool = 
         raise Mp4fbaError(f"fragment sequence number {sequence} is out of range")
     payload = b"".join(s.data for run in runs for s in run.samples)
     mdat_head = box_header(b"mdat", len(payload))
-    moof_size = len(build_box(_moof(sequence, runs, 0, defaults)))  # the offsets keep the size
-    moof = build_box(_moof(sequence, runs, moof_size + len(mdat_head), defaults))
+    header = build_box(make("mfhd", {"sequence_number": sequence}))
+    trafs = [build_box(_traf(run, 0, defaults.get(run.track_id, NO_DEFAULTS))) for run in runs]
+    moof_size = 8 + len(header) + sum(len(traf) for traf in trafs)  # the offsets keep the size
+    position = moof_size + len(mdat_head)
+    body = [header]
+    for run, traf in zip(runs, trafs):
+        body.append(_with_data_offset(traf, position))
+        position += sum(len(s.data) for s in run.samples)
     head = build_box(SEGMENT_TYPE) if segment_type else b""
-    return head + moof + mdat_head + payload
+    return head + box_header(b"moof", moof_size - 8) + b"".join(body) + mdat_head + payload
 
 
 # --- the init segment -----------------------------------------------------------------------------
