@@ -68,10 +68,10 @@ def test_a_worker_process_holds_streams_and_makes_their_segments() -> None:
             worker.submit(stream_open, name, settings).result(timeout=60)
         segments.append(worker.submit(stream_idle, "a").result(timeout=60)[0])
         other, _ms = worker.submit(stream_idle, "b").result(timeout=60)  # its own numbers
-        start = worker.submit(stream_text, "a", "Hello <FAP 2 1 40 400>there. How are you?"
-                              ).result(timeout=60)
-        assert start == 500
-        over = False
+        start, (segment, end, over) = worker.submit(
+            stream_text, "a", "Hello <FAP 2 1 40 400>there. How are you?").result(timeout=60)
+        assert start == 500 and end == 500 + 5000 / 30 and not over  # 5 frames first
+        segments.append(segment)
         for _ in range(40):
             segment, end, over = worker.submit(stream_speech, "a").result(timeout=60)
             segments.append(segment)

@@ -273,20 +273,20 @@ class Session:
         first sentence's synthesis and the first segment now, the others when the stream
         needs them."""
         try:
-            start_ms = await self.make(NOW, stream_text, self.id, text)
+            start_ms, (segment, self.time_ms, over) = await self.make(NOW, stream_text,
+                                                                      self.id, text)
         except Mp4fbaError as error:
             await self.send_error("bad-text", str(error))
             return
         await self.send_json({"type": "speaking", "id": tag, "start_ms": start_ms})
-        deadline, over = NOW, False
+        await self.send_segment(segment)
         while not over:
-            if self.closing:
-                return
-            segment, self.time_ms, over = await self.make(deadline, stream_speech, self.id)
-            await self.send_segment(segment)
-            deadline = self.due()
             while not self.closing and await self.wait_while_ahead(SPEECH_LEAD_S):
                 pass
+            if self.closing:
+                return
+            segment, self.time_ms, over = await self.make(self.due(), stream_speech, self.id)
+            await self.send_segment(segment)
         await self.send_json({"type": "done", "id": tag, "end_ms": self.time_ms})
 
     async def close_now(self, code: int, reason: str) -> None:

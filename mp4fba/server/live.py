@@ -264,15 +264,16 @@ def _begin_part(stream: LiveStream, part: str) -> tuple[Utterance, list[tuple[in
     return utterance, speech_pieces(utterance.frames, stream.settings.fragment_frames)
 
 
-def stream_text(session: str, text: str) -> float:
-    """Begin `text` where the stream is (returned, in ms): its first sentence is synthesized
-    now, each next one when the one before has been sent (`stream_speech`)."""
+def stream_text(session: str, text: str) -> tuple[float, tuple[bytes, float, bool]]:
+    """Begin `text` where the stream is: its start (ms) and its first segment as
+    `stream_speech` gives it. The first sentence is synthesized now, each next one when the
+    one before has been sent."""
     check_text(text)
     stream = _STREAMS[session]
     start = stream.time_ms
     rest = spoken_parts(text)
     _SPEAKING[session] = _Speaking(rest, *_begin_part(stream, rest.pop(0)))
-    return start
+    return start, stream_speech(session)
 
 
 def stream_speech(session: str) -> tuple[bytes, float, bool]:
