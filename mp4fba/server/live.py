@@ -15,7 +15,10 @@ Every session has one time line counted in FBA frames (30 fps). A segment covers
 
 FBA and TTSI count time in 1/30000 s (1000 ticks a frame), AAC in samples (735 a frame at
 22050 Hz). This module does the work (synthesis, coding, boxes) and knows nothing of the
-network; `mp4fba.server.app` runs it for each client.
+network. A server's worker processes (`mp4fba.server.workers`) hold their sessions' streams
+and run the `stream_*` functions for `mp4fba.server.app`: a text is synthesized sentence by
+sentence (`spoken_parts`), each sentence when the one before has been sent, so the first
+segment of a long text waits for its first sentence only.
 """
 
 from __future__ import annotations
@@ -44,8 +47,8 @@ from mp4fba.systems.fragmenter import (
 )
 from mp4fba.systems.mux import ElementaryStream
 from mp4fba.systems.speech_audio import FRAME_SAMPLES, AacEncoder
-from mp4fba.tts import parse_text, speech_to_track, synthesize
-from mp4fba.tts.espeak import DEFAULT_RATE_WPM, DEFAULT_VOICE
+from mp4fba.tts import parse_text, speech_to_track, split_sentences, synthesize
+from mp4fba.tts.espeak import DEFAULT_RATE_WPM, DEFAULT_VOICE, ResidentSynthesizer
 from mp4fba.tts.ttsi import TtsSentence, TtsSequence, encode_sentence, encode_sequence, ttsi_stream
 
 TIMESCALE = 30000
@@ -131,7 +134,7 @@ def session_init_segment(settings: LiveSettings) -> bytes:
 class Utterance:
     """A text made ready to stream: the face frames, the audio and the TTSI sentences."""
 
-    face: FaceTrack
+    face: FaceTrack  # without the idle motion, which depends on where it is spoken
     audio: np.ndarray[Any, Any]  # int16, FRAME_AUDIO per frame
     sentences: list[tuple[int, bytes]]  # (ms from the start, TTS_Sentence AU)
 
@@ -148,10 +151,15 @@ def check_text(text: str) -> None:
         raise Mp4fbaError("the text has nothing to speak")
 
 
-def prepare_utterance(text: str, settings: LiveSettings) -> Utterance:
-    """Synthesize `text` and make its face track and TTSI sentences (the slow part)."""
+def prepare_utterance(text: str, settings: LiveSettings,
+                      synthesizer: ResidentSynthesizer | None = None) -> Utterance:
+    """Synthesize `text` (with `synthesizer`, or in a fresh espeak-ng process) and make its
+    face track and TTSI sentences."""
     check_text(text)
-    speech = synthesize(text, voice=settings.voice, rate_wpm=settings.rate_wpm)
+    if synthesizer is not None:
+        speech = synthesizer.speak(text, voice=settings.voice, rate_wpm=settings.rate_wpm)
+    else:
+        speech = synthesize(text, voice=settings.voice, rate_wpm=settings.rate_wpm)
     if speech.sample_rate != SAMPLE_RATE:
         raise Mp4fbaError(f"espeak-ng spoke at {speech.sample_rate} Hz, not {SAMPLE_RATE}")
     track = speech_to_track(speech, FPS)
@@ -160,6 +168,131 @@ def prepare_utterance(text: str, settings: LiveSettings) -> Utterance:
     audio[:min(len(audio), len(speech.samples))] = speech.samples[:len(audio)]
     stream = ttsi_stream(speech)
     return Utterance(track.face, audio, [(round(ms), au) for ms, au in stream.sentences])
+
+
+def speech_pieces(frames: int, fragment_frames: int) -> list[tuple[int, int]]:
+    """The (first, stop) frames of each segment of an utterance: a short first one
+    (FIRST_PIECE_FRAMES: sooner to the client), then one fragment each."""
+    lead_in = min(fragment_frames, FIRST_PIECE_FRAMES)
+    starts = [0, *range(lead_in, frames, fragment_frames)] if frames else []
+    return [(first, min(first + (lead_in if first == 0 else fragment_frames), frames))
+            for first in starts if first < frames]
+
+
+def piece_of(utterance: Utterance, first: int, stop: int) -> FaceTrack:
+    """The frames `first`..`stop` of the utterance's face."""
+    return _slice(utterance.face, first, stop)
+
+
+def code_face(face: FaceTrack, start_frame: int, fap_quant: int) -> tuple[bytes, bytes]:
+    """A piece of speech coded as it is sent: with the idle motion of session frames
+    `start_frame`... laid under it; (object start code and its stuffing, planes)."""
+    return _coded_planes(Track(fps=FPS, face=with_idle_motion(face, start_frame)), fap_quant)
+
+
+# --- the streams a worker process holds (`mp4fba.server.workers`) ----------------------------
+
+_RESIDENT: list[ResidentSynthesizer] = []
+_STREAMS: dict[str, LiveStream] = {}
+
+
+@dataclass
+class _Speaking:
+    """A text being spoken: its sentences still to synthesize, the one being sent."""
+
+    rest: list[str]
+    utterance: Utterance
+    pieces: list[tuple[int, int]]
+    next_piece: int = 0
+
+
+_SPEAKING: dict[str, _Speaking] = {}
+
+
+def start_worker(settings: LiveSettings) -> None:
+    """In a new worker process: start espeak-ng and the coders once (a first text warms
+    them up)."""
+    _RESIDENT[:] = [ResidentSynthesizer()]
+    stream = LiveStream(settings)
+    stream.idle_segment()
+    for _segment in stream.speech_segments(prepare_utterance("Hello.", settings, _RESIDENT[0])):
+        pass
+
+
+def stream_open(session: str, settings: LiveSettings) -> None:
+    """A new stream for `session`."""
+    _STREAMS[session] = LiveStream(settings)
+
+
+def stream_close(session: str) -> None:
+    """Forget the stream of `session`."""
+    _STREAMS.pop(session, None)
+    _SPEAKING.pop(session, None)
+
+
+def stream_idle(session: str) -> tuple[bytes, float]:
+    """The next segment at rest, and the stream's media time (ms) after it."""
+    stream = _STREAMS[session]
+    return stream.idle_segment(), stream.time_ms
+
+
+def stream_final(session: str) -> tuple[bytes, float]:
+    """The stream's last segment (`LiveStream.final_segment`), and its end (ms)."""
+    stream = _STREAMS[session]
+    return stream.final_segment(), stream.time_ms
+
+
+def spoken_parts(text: str) -> list[str]:
+    """`text` cut into its sentences (bookmarks stay where they are), each with a word to
+    speak: a part without one goes with the next (at the end: with the one before)."""
+    parts: list[str] = []
+    waiting = ""
+    for sentence in split_sentences(parse_text(text)):
+        waiting += sentence.text
+        if any(character.isalnum() for character in parse_text(waiting).spoken):
+            parts.append(waiting)
+            waiting = ""
+    if waiting and parts:
+        parts[-1] += waiting
+    return parts or [waiting]
+
+
+def _begin_part(stream: LiveStream, part: str) -> tuple[Utterance, list[tuple[int, int]]]:
+    """Synthesize one part of a text and begin it where the stream is."""
+    utterance = prepare_utterance(part, stream.settings, _RESIDENT[0] if _RESIDENT else None)
+    stream.start_speech(utterance)
+    return utterance, speech_pieces(utterance.frames, stream.settings.fragment_frames)
+
+
+def stream_text(session: str, text: str) -> tuple[float, tuple[bytes, float, bool]]:
+    """Begin `text` where the stream is: its start (ms) and its first segment as
+    `stream_speech` gives it. The first sentence is synthesized now, each next one when the
+    one before has been sent."""
+    check_text(text)
+    stream = _STREAMS[session]
+    start = stream.time_ms
+    rest = spoken_parts(text)
+    _SPEAKING[session] = _Speaking(rest, *_begin_part(stream, rest.pop(0)))
+    return start, stream_speech(session)
+
+
+def stream_speech(session: str) -> tuple[bytes, float, bool]:
+    """The next segment of the text begun last, the media time after it, and whether the
+    text is over."""
+    stream = _STREAMS[session]
+    speaking = _SPEAKING[session]
+    utterance = speaking.utterance
+    first, stop = speaking.pieces[speaking.next_piece]
+    coded = code_face(piece_of(utterance, first, stop), stream.frame, stream.settings.fap_quant)
+    segment = stream.speech_segment(utterance, first, stop, coded)
+    speaking.next_piece += 1
+    while speaking.next_piece == len(speaking.pieces) and speaking.rest:
+        speaking.utterance, speaking.pieces = _begin_part(stream, speaking.rest.pop(0))
+        speaking.next_piece = 0
+    over = speaking.next_piece == len(speaking.pieces)
+    if over:
+        del _SPEAKING[session]
+    return segment, stream.time_ms, over
 
 
 class LiveStream:
@@ -174,6 +307,8 @@ class LiveStream:
         self.audio = AacEncoder(SAMPLE_RATE)
         self._tts_config = tts_sequence(settings)
         self._defaults = track_defaults(settings)
+        self._speech_begin = 0
+        self._pending: list[tuple[int, bytes]] = []
 
     @property
     def init_segment(self) -> bytes:
@@ -215,7 +350,7 @@ class LiveStream:
                          [RunSample(data, FRAME_SAMPLES) for _pts, data in units])]
         self.sequence += 1
         self.frame += frames
-        return build_fragment(self.sequence, runs, segment_type=True, defaults=self._defaults)
+        return build_fragment(self.sequence, runs, defaults=self._defaults)
 
     def idle_segment(self, frames: int | None = None) -> bytes:
         """The next `frames` frames (default: one fragment) of the avatar at rest."""
@@ -235,29 +370,40 @@ class LiveStream:
         return self._segment(self._fba_sample(head, planes) + _END, 1,
                              np.zeros(FRAME_AUDIO, np.int16), tts, tts_start, last=True)
 
-    def speech_segments(self, utterance: Utterance) -> Iterator[bytes]:
-        """The segments of `utterance`, from the current frame on, made one at a time: a short
-        first one (FIRST_PIECE_FRAMES), then one fragment each."""
+    def start_speech(self, utterance: Utterance) -> int:
+        """Begin `utterance` at the current frame (returned); its segments follow with
+        `speech_segment`, piece by piece (`speech_pieces`)."""
         begin = self.frame
-        step = self.settings.fragment_frames
-        face = with_idle_motion(utterance.face, begin)
-        pending = [(begin * FRAME_TICKS + ms * 30, au) for ms, au in utterance.sentences]
-        lead_in = min(step, FIRST_PIECE_FRAMES)  # a short first segment: sooner to the client
-        for first in [0, *range(lead_in, utterance.frames, step)]:
-            if first >= utterance.frames:
-                break
-            last = min(first + (lead_in if first == 0 else step), utterance.frames)
-            head, planes = _coded_planes(Track(fps=FPS, face=_slice(face, first, last)),
-                                         self.settings.fap_quant)
-            fba = self._fba_sample(head, planes)
-            end_tick = (begin + last) * FRAME_TICKS
-            tts_start = self.tts_end
-            tts: list[RunSample] = []
-            while pending and pending[0][0] < end_tick:
-                at, au = pending.pop(0)
-                tts += self._silence(at)
-                until = pending[0][0] if pending else (begin + utterance.frames) * FRAME_TICKS
-                tts.append(RunSample(au, max(1, until - max(at, self.tts_end))))
-                self.tts_end = max(until, self.tts_end + 1)
-            audio = utterance.audio[first * FRAME_AUDIO:last * FRAME_AUDIO]
-            yield self._segment(fba, last - first, audio, tts, tts_start)
+        self._speech_begin = begin
+        self._pending = [(begin * FRAME_TICKS + ms * 30, au) for ms, au in utterance.sentences]
+        return begin
+
+    def speech_segment(self, utterance: Utterance, first: int, stop: int,
+                       coded: tuple[bytes, bytes]) -> bytes:
+        """The segment of frames `first`..`stop` of the utterance begun last, with its FBA
+        piece `coded` (`code_face`); the pieces must come in order."""
+        begin = self._speech_begin
+        if self.frame != begin + first:
+            raise Mp4fbaError(f"speech piece at frame {first} out of order (the stream is at "
+                              f"frame {self.frame - begin} of the text)")
+        pending = self._pending
+        end_tick = (begin + stop) * FRAME_TICKS
+        tts_start = self.tts_end
+        tts: list[RunSample] = []
+        while pending and pending[0][0] < end_tick:
+            at, au = pending.pop(0)
+            tts += self._silence(at)
+            until = pending[0][0] if pending else (begin + utterance.frames) * FRAME_TICKS
+            tts.append(RunSample(au, max(1, until - max(at, self.tts_end))))
+            self.tts_end = max(until, self.tts_end + 1)
+        audio = utterance.audio[first * FRAME_AUDIO:stop * FRAME_AUDIO]
+        return self._segment(self._fba_sample(*coded), stop - first, audio, tts, tts_start)
+
+    def speech_segments(self, utterance: Utterance) -> Iterator[bytes]:
+        """The segments of `utterance`, from the current frame on, made (and coded) one at a
+        time."""
+        begin = self.start_speech(utterance)
+        for first, stop in speech_pieces(utterance.frames, self.settings.fragment_frames):
+            coded = code_face(piece_of(utterance, first, stop), begin + first,
+                              self.settings.fap_quant)
+            yield self.speech_segment(utterance, first, stop, coded)
