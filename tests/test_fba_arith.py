@@ -197,23 +197,23 @@ def test_compiled_kernels_give_the_same_bits_as_pure_python(segments, frames, se
         coded.append((symbols, fixed))
     assert sink_fast.getvalue() == sink_slow.getvalue() and sink_fast.bit_count == sink_slow.bit_count
     data = sink_fast.getvalue() + bytes(16)
-    import numpy as np
-    array = np.frombuffer(data, np.uint8)
+    lengths = []
     for backend in (True, False):
         reader = PartModels(segments, gaps, adaptive, fast=backend)
         pos = 0
+        costs: list[list[float]] = []
         for symbols, fixed in coded:
-            got, bits, pos = reader.decode(array, data, sink_fast.bit_count, pos)
+            got, bits, pos = reader.decode(data, sink_fast.bit_count, pos, costs)
             assert [list(map(int, g)) for g in got] == symbols and bits == fixed
         assert pos == sink_fast.bit_count
+        lengths.append(costs)
+    assert lengths[0] == lengths[1]  # the ideal code lengths (info's bits per group) too
 
 
 def test_compiled_models_halve_as_the_pure_python_ones():
     """Past a total of 16383 every model halves: over 16,500 frames the compiled coder (block
     sums of 64 symbols) writes and reads the same bits as the pure-Python one (Fenwick tree)."""
     require_compiled_coder()
-    import numpy as np
-
     from mp4fba.fba.arith import PartModels
 
     segments = [[3, 64, 65, 130]]
@@ -230,8 +230,7 @@ def test_compiled_models_halve_as_the_pure_python_ones():
     data = sinks[0].getvalue() + bytes(16)
     reader = PartModels(segments, [0], adaptive=True, fast=True)
     pos = 0
-    array = np.frombuffer(data, np.uint8)
     for symbols in frames:
-        got, _, pos = reader.decode(array, data, sinks[0].bit_count, pos)
+        got, _, pos = reader.decode(data, sinks[0].bit_count, pos)
         assert [int(v) for v in got[0]] == symbols[0]
     assert pos == sinks[0].bit_count

@@ -137,7 +137,7 @@ def test_stuffing_in_the_look_ahead_does_not_move_the_segment_end(fast):
         int(bits + "0" * (-len(bits) % 8), 2).to_bytes((len(bits) + 7) // 8, "big")
     padded = data + bytes(16)
     models = PartModels([[3721] * len(symbols)], [0], adaptive=False, fast=fast)
-    got, _, end = models.decode(np.frombuffer(padded, np.uint8), padded, len(bits), 0)
+    got, _, end = models.decode(padded, len(bits), 0)
     assert [int(s) for s in got[0]] == symbols and end == len(seg_bits)
     got2, end2 = decode_segment(padded, len(bits), 0, [3721] * len(symbols), False)
     assert got2 == symbols and end2 == len(seg_bits)

@@ -5,19 +5,31 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import TYPE_CHECKING, Any
 
-from mp4fba.animation import Track
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba.decoder import DEFAULT_FRAME_RATE, DecodedStream, FrameInfo, decode
-from mp4fba.fba.encoder import EncoderSettings
-from mp4fba.fba.encoder import encode as encode_reference
 from mp4fba.fba.rate import FrameRate
+
+if TYPE_CHECKING:  # the encoder (and numpy with it) is imported when first used
+    from mp4fba.animation import Track
+    from mp4fba.fba.encoder import EncoderSettings
+
+
+def __getattr__(name: str) -> Any:
+    if name == "EncoderSettings":
+        from mp4fba.fba.encoder import EncoderSettings
+
+        return EncoderSettings
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def encode(track: Track, settings: EncoderSettings | None = None) -> bytes:
     """Code a track as an FBA elementary stream (bytes, start code to end code): with the
     reference encoder's choices, or (``settings.policy == "efficient"``) the cheapest stream
     within the error bound (`mp4fba.fba.efficient`)."""
+    from mp4fba.fba.encoder import encode as encode_reference
+
     if settings is not None and settings.policy == "efficient":
         from mp4fba.fba.efficient import encode_efficient
 

@@ -12,9 +12,10 @@ state[foff:foff + n] and the sums of its blocks of 64 at state[boff:boff + nbloc
 are absolute). Fresh (I-frame) models keep only their sizes: they are uniform.
 """
 
+from libc.math cimport log2
 from libc.stdlib cimport free, malloc
 
-import numpy as np
+from array import array
 
 ctypedef long long i64
 ctypedef int i32  # a model state entry: frequencies, tree sums and offsets all fit
@@ -36,15 +37,18 @@ STUFFING = 2
 
 
 def new_state(sizes, bint adaptive):
-    """A state of fresh models (uniform: freq 1); without `adaptive` only the sizes are kept."""
-    sizes = np.asarray(sizes, np.int64)
+    """A state of fresh models (uniform: freq 1); without `adaptive` only the sizes are kept.
+
+    An array.array of C ints (no numpy: the decoder's start-up stays light)."""
+    sizes = [int(n) for n in sizes]
     cdef Py_ssize_t m = len(sizes)
     cdef Py_ssize_t head = 1 + 5 * m
-    cdef Py_ssize_t pool = int(sizes.sum()) if adaptive else 0
-    cdef Py_ssize_t blocks = int(((sizes + BLOCK - 1) >> BLOCK_BITS).sum()) if adaptive else 0
-    state = np.zeros(head + pool + blocks, np.int32)
+    cdef Py_ssize_t pool = sum(sizes) if adaptive else 0
+    cdef Py_ssize_t blocks = sum([(n + BLOCK - 1) >> BLOCK_BITS for n in sizes]) if adaptive else 0
+    state = array("i", bytes(4 * (head + pool + blocks)))
     state[0] = m
-    state[1:head:5] = sizes
+    for j in range(m):
+        state[1 + 5 * j] = sizes[j]
     if adaptive:
         _init_array(state)
     return state
@@ -138,9 +142,12 @@ cdef inline i64 _bit(const unsigned char* data, i64 pos) noexcept:
 
 
 def decode_part(const unsigned char[::1] data_view, i64 nbits, i64 start, i32[::1] state_view,
-                bint adaptive, i64[::1] seg_ends, i64[::1] gaps, i64[::1] out_view):
+                bint adaptive, i64[::1] seg_ends, i64[::1] gaps, i64[::1] out_view,
+                double[::1] costs_view=None):
     """Decode the segments of one part; symbols then gap bits go to out. Returns the end bit,
-    or -1 with out[-2] = error kind and out[-1] = its bit offset."""
+    or -1 with out[-2] = error kind and out[-1] = its bit offset. With `costs_view`, the ideal
+    code length of each symbol (log2 total/frequency) goes there too."""
+    cdef double* costs = &costs_view[0] if costs_view is not None else NULL
     cdef const unsigned char* data = &data_view[0]
     cdef i32* state = &state_view[0]
     cdef i64* out = &out_view[0]
@@ -214,6 +221,8 @@ def decode_part(const unsigned char[::1] data_view, i64 nbits, i64 start, i32[::
                 cum_s = total - s
                 cum_s1 = cum_s - 1
             out[j] = s
+            if costs != NULL:
+                costs[j] = log2(<double>total / <double>(cum_s - cum_s1))
             j += 1
             high = low - 1 + (length * cum_s) // total
             low = low + (length * cum_s1) // total
@@ -273,6 +282,27 @@ def decode_part(const unsigned char[::1] data_view, i64 nbits, i64 start, i32[::
             nout_gap += 1
             pos += 1
     return pos
+
+
+def decode_levels(const unsigned char[::1] data_view, i64 nbits, i64 start, i32[::1] state_view,
+                  bint adaptive, i64[::1] seg_ends, i64[::1] gaps, i64[::1] out_view,
+                  const i64[::1] offsets, const i64[::1] steps, i64[::1] recon, bint accumulate):
+    """decode_part, then the reconstruction of the last segment's parameters in place:
+    recon[i] = (recon[i] if accumulate else 0) + (symbol - offsets[i]) * steps[i]."""
+    cdef i64 end = decode_part(data_view, nbits, start, state_view, adaptive, seg_ends, gaps,
+                               out_view)
+    cdef Py_ssize_t n = recon.shape[0]
+    cdef Py_ssize_t first = (seg_ends[seg_ends.shape[0] - 1] - n) if seg_ends.shape[0] else 0
+    cdef Py_ssize_t i
+    if end < 0:
+        return end
+    if accumulate:
+        for i in range(n):
+            recon[i] += (out_view[first + i] - offsets[i]) * steps[i]
+    else:
+        for i in range(n):
+            recon[i] = (out_view[first + i] - offsets[i]) * steps[i]
+    return end
 
 
 def encode_part(const i64[::1] symbols_view, i32[::1] state_view, bint adaptive,

@@ -17,11 +17,10 @@ from __future__ import annotations
 import itertools
 import math
 import os
+from array import array
 from collections.abc import Callable
 from types import ModuleType
 from typing import Any
-
-import numpy as np
 
 from mp4fba.errors import Mp4fbaError
 
@@ -406,14 +405,15 @@ class PartModels:
         self.adaptive = adaptive
         self.fast = USE_KERNELS if fast is None else fast
         self._models: list[list[Any]] | None = None
-        self._state: np.ndarray | None = None
-        counts = np.cumsum([len(seg) for seg in self.segments]) if self.segments else np.zeros(0)
-        self._seg_ends = np.asarray(counts, np.int64)
-        self._gaps = np.asarray(self.gaps, np.int64)
-        self.size = int(self._seg_ends[-1]) if len(self._seg_ends) else 0
+        self._state: array[int] | None = None
+        counts = list(itertools.accumulate(len(seg) for seg in self.segments))
+        self._seg_ends = array("q", counts)
+        self._gaps = array("q", self.gaps)
+        self.size = counts[-1] if counts else 0
         self._n_fixed = sum(self.gaps)
-        bounds = [0, *self._seg_ends.tolist()]
+        bounds = [0, *counts]
         self._slices = [slice(a, b) for a, b in itertools.pairwise(bounds)]
+        self._out: array[int] | None = None  # the kernels' output, reused from call to call
 
     def _python_models(self) -> list[list[Any]]:
         if self._models is None:
@@ -421,28 +421,61 @@ class PartModels:
                             for seg in self.segments]
         return self._models
 
-    def _kernel_state(self) -> np.ndarray:
+    def _kernel_state(self) -> array[int]:
         if self._state is None:
-            sizes = np.array([n for seg in self.segments for n in seg], np.int64)
-            self._state = kernels().new_state(sizes, self.adaptive)
+            self._state = kernels().new_state([n for seg in self.segments for n in seg],
+                                              self.adaptive)
         return self._state
 
-    def decode(self, data: np.ndarray, raw: bytes, nbits: int, start: int,
+    def _kernel_out(self) -> array[int]:
+        if self._out is None:
+            self._out = array("q", bytes(8 * (self.size + self._n_fixed + 2)))
+        return self._out
+
+    def _kernel_failed(self, out: array[int]) -> Mp4fbaError:
+        if out[-2] == 2:
+            return Mp4fbaError("a '0' follows 22 zeros of arithmetic-coded bits, where a "
+                               "stuffed '1' must be", bit=int(out[-1]),
+                               rule="14496-2 FBA marker bit stuffing")
+        return Mp4fbaError("the stream ends inside an arithmetic-coded segment",
+                           bit=int(out[-1]), rule="14496-2 FBA segment")
+
+    def decode(self, data: bytes, nbits: int, start: int,
                costs: list[list[float]] | None = None) -> tuple[list[Any], list[int], int]:
-        """Decode the part at bit `start`: (symbols of each segment, the fixed bits, end bit)."""
-        if not self.fast or costs is not None:
-            return self._decode_python(raw, nbits, start, costs)
-        out = np.empty(self.size + self._n_fixed + 2, np.int64)
+        """Decode the part at bit `start`: (symbols of each segment, the fixed bits, end bit).
+
+        `data` must be followed by at least 16 zero bytes (`nbits` is the real length)."""
+        if not self.fast:
+            return self._decode_python(data, nbits, start, costs)
+        out = self._kernel_out()
+        lengths = array("d", bytes(8 * self.size)) if costs is not None else None
         end = kernels().decode_part(data, nbits, start, self._kernel_state(), self.adaptive,
-                                    self._seg_ends, self._gaps, out)
+                                    self._seg_ends, self._gaps, out, lengths)
         if end < 0:
-            if out[-2] == 2:
-                raise Mp4fbaError("a '0' follows 22 zeros of arithmetic-coded bits, where a "
-                                  "stuffed '1' must be", bit=int(out[-1]),
-                                  rule="14496-2 FBA marker bit stuffing")
-            raise Mp4fbaError("the stream ends inside an arithmetic-coded segment",
-                              bit=int(out[-1]), rule="14496-2 FBA segment")
+            raise self._kernel_failed(out)
+        if costs is not None and lengths is not None:
+            costs.extend(lengths[part].tolist() for part in self._slices)
         symbols = [out[part] for part in self._slices]
+        fixed = out[self.size:self.size + self._n_fixed].tolist() if self._n_fixed else []
+        return symbols, fixed, int(end)
+
+    def decode_levels(self, data: bytes, nbits: int, start: int, offsets: array[int],
+                      steps: array[int], recon: array[int], accumulate: bool,
+                      ) -> tuple[list[Any], list[int], int]:
+        """Decode the part and reconstruct its last segment (the low-level parameters) into
+        `recon` in place: recon[i] = (recon[i] if accumulate else 0) + (symbol - offsets[i]) *
+        steps[i]. Returns (symbols of the other segments, the fixed bits, end bit)."""
+        if not self.fast:
+            symbols, fixed, end = self._decode_python(data, nbits, start, None)
+            apply_levels(recon, symbols[-1] if symbols else (), offsets, steps, accumulate)
+            return symbols[:-1], fixed, end
+        out = self._kernel_out()
+        end = kernels().decode_levels(data, nbits, start, self._kernel_state(), self.adaptive,
+                                      self._seg_ends, self._gaps, out, offsets, steps, recon,
+                                      accumulate)
+        if end < 0:
+            raise self._kernel_failed(out)
+        symbols = [out[part] for part in self._slices[:-1]]
         fixed = out[self.size:self.size + self._n_fixed].tolist() if self._n_fixed else []
         return symbols, fixed, int(end)
 
@@ -475,6 +508,8 @@ class PartModels:
                     sink.write(fixed[g], 1)
                     g += 1
             return
+        import numpy as np  # the encoder's arrays; decoding needs no numpy
+
         flat = (np.concatenate(symbols).astype(np.int64, copy=False) if len(symbols) > 1
                 else np.asarray(symbols[0], np.int64)) if symbols else np.zeros(0, np.int64)
         out = np.empty(34 * self.size + 8 * len(self.segments) + len(fixed) + 64, np.uint8)
@@ -483,3 +518,16 @@ class PartModels:
         # not bitgrammar.pack_bits: `out` is already a uint8 array, a bytes round trip costs ~2 us
         packed = np.packbits(out[:n]).tobytes()
         sink.write(int.from_bytes(packed, "big") >> (-n & 7), n)
+
+
+def apply_levels(recon: array[int], symbols: Any, offsets: array[int], steps: array[int],
+                 accumulate: bool) -> None:
+    """The reconstruction of a segment of low-level parameters, in place (the pure-Python
+    twin of the compiled decode_levels): recon[i] = (recon[i] if accumulate else 0) +
+    (symbols[i] - offsets[i]) * steps[i]."""
+    if accumulate:
+        for i, (s, o, step) in enumerate(zip(symbols, offsets, steps)):
+            recon[i] += (int(s) - o) * step
+    else:
+        for i, (s, o, step) in enumerate(zip(symbols, offsets, steps)):
+            recon[i] = (int(s) - o) * step

@@ -1,33 +1,46 @@
 """Decoder of the FBA elementary stream, predictive mode.
 
-Follows 14496-2 FBA, fba_stream.md and refstreams/README.md §4.
+Follows 14496-2 FBA, fba_stream.md and refstreams/README.md §4. The decoder itself needs no
+numpy (so that `mp4fba info` starts quickly): a part's values live in `array.array`s that the
+compiled coder updates in place, and the Track (numpy arrays) is built when first asked for.
 """
 
 from __future__ import annotations
 
 import io
 import math
+from array import array
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
 from construct import ConstructError
 
-from mp4fba.animation import BodyTrack, FaceTrack, Track
 from mp4fba.bitgrammar import expand_bits
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba import layout as L
 from mp4fba.fba import syntax as S
-from mp4fba.fba.arith import PartModels
+from mp4fba.fba.arith import PartModels, apply_levels
 from mp4fba.fba.rate import FrameRate
 from mp4fba.params import BAP_GROUPS, FAP_GROUPS, NUM_BAPS, NUM_FAPS
 
-BAP_ORDER = np.array(L.BAP_CODING_ORDER, np.int64)
-FAP_ORDER = np.array(L.LOW_LEVEL_FAPS, np.int64)
+if TYPE_CHECKING:
+    from mp4fba.animation import Track
+
 DEFAULT_FRAME_RATE = 30.0  # used when no I frame has sent a frame rate (V-DEC; decisions.md)
 PADDING = bytes(16)  # zero bits the arithmetic decoder may look ahead into
 KNOWN_CODES = frozenset((S.END_CODE, *S.PLANE_START_CODES, *S.OBJECT_START_CODES))
+PARSE_WINDOW = 1024  # bytes bit-expanded for a header grammar at first (grown when too short)
+COMPILE_AFTER = 8  # a header grammar is compiled (7 to 30 ms) once used this many times
+_GRAMMARS = {"plane_header_parser": S.fba_object_plane_header,
+             "fap_intra_parser": S.fap_intra_header, "bap_intra_parser": S.bap_intra_header}
+_GRAMMAR_USES = dict.fromkeys(_GRAMMARS, 0)
+
+
+def _grammar(name: str) -> Any:
+    """A header grammar: as written for its first uses, compiled (syntax.py) after that."""
+    uses = _GRAMMAR_USES[name] = _GRAMMAR_USES[name] + 1
+    return getattr(S, name) if uses > COMPILE_AFTER else _GRAMMARS[name]
 
 
 @dataclass
@@ -57,39 +70,116 @@ class FrameInfo:
 
 
 @dataclass
-class DecodedStream:
-    """What a stream holds: the animation track and, per plane, its FrameInfo."""
+class _Rows:
+    """What every frame shows of one part (FAPs or BAPs), kept compact until the Track is built:
+    per I frame its mask (0/1 bytes) and coded parameter numbers, per frame the I frame it
+    follows (-1: the frame does not carry the part) and its values (int64 bytes, coding order)."""
 
-    track: Track
+    epochs: list[tuple[bytes, tuple[int, ...]]] = field(default_factory=list)
+    frame_epoch: list[int] = field(default_factory=list)
+    values: list[bytes] = field(default_factory=list)
+    extras: list[tuple[list[int], list[int]]] = field(default_factory=list)  # FAP 1 and 2
+
+
+@dataclass
+class DecodedStream:
+    """What a stream holds: per plane its FrameInfo, and the animation track (`track`, built
+    from the decoded rows when first used)."""
+
     frames: list[FrameInfo]
     end_bit: int  # bit offset of the end code
     trailing_bytes: int = 0  # bytes after the end code
     has_plane_start_codes: bool = False
     stats: dict[str, Any] = field(default_factory=dict)
+    fps: float = DEFAULT_FRAME_RATE  # the true rate of the first frame rate sent
+    name: str = ""
+    face_rows: _Rows | None = field(default=None, repr=False)  # None: no plane carried FAPs
+    body_rows: _Rows | None = field(default=None, repr=False)
+    _track: Track | None = field(default=None, repr=False)
+
+    @property
+    def track(self) -> Track:
+        """The animation track: masks and values of every frame (numpy arrays)."""
+        if self._track is None:
+            self._track = _build_track(self)
+        return self._track
+
+    def active_counts(self, kind: str) -> list[int]:
+        """Per parameter (index = number - 1), the frames that send it: FAPs ("FAP") or BAPs."""
+        rows = self.face_rows if kind == "FAP" else self.body_rows
+        width = NUM_FAPS if kind == "FAP" else NUM_BAPS
+        counts = [0] * width
+        if rows is None:
+            return counts
+        per_epoch = [0] * len(rows.epochs)
+        for epoch in rows.frame_epoch:
+            if epoch >= 0:
+                per_epoch[epoch] += 1
+        for (mask, _coded), frames in zip(rows.epochs, per_epoch):
+            if frames:
+                for i, flag in enumerate(mask):
+                    if flag:
+                        counts[i] += frames
+        return counts
+
+
+def _build_track(decoded: DecodedStream) -> Track:
+    import numpy as np
+
+    from mp4fba.animation import BodyTrack, FaceTrack, Track
+
+    n = len(decoded.frames)
+    face = body = None
+    for rows, width in ((decoded.face_rows, NUM_FAPS), (decoded.body_rows, NUM_BAPS)):
+        if rows is None:
+            continue
+        part = FaceTrack.empty(n) if width == NUM_FAPS else BodyTrack.empty(n)
+        frames_of: list[list[int]] = [[] for _ in rows.epochs]
+        for i, epoch in enumerate(rows.frame_epoch):
+            if epoch >= 0:
+                frames_of[epoch].append(i)
+        for (mask, coded), frames in zip(rows.epochs, frames_of):
+            if not frames:
+                continue
+            index = np.array(frames, np.int64)
+            part.mask[index] = np.frombuffer(mask, np.uint8).astype(bool)
+            if coded:
+                values = np.frombuffer(b"".join(rows.values[i] for i in frames), np.int64)
+                part.values[np.ix_(index, np.array(coded, np.int64) - 1)] = values.reshape(
+                    len(frames), len(coded))
+        if isinstance(part, FaceTrack):
+            extras = rows.extras
+            part.viseme[:] = np.array([vis for vis, _ in extras], np.int64).reshape(n, 4)
+            part.expression[:] = np.array([expr for _, expr in extras], np.int64).reshape(n, 6)
+            face = part
+        else:
+            body = part
+    return Track(fps=decoded.fps, face=face, body=body, name=decoded.name,
+                 frame_numbers=np.array([f.number for f in decoded.frames], np.int64))
 
 
 @dataclass
 class _Part:
     """Decoder state of the FAP or the BAP part, set by its last I frame."""
 
+    ranges: dict[str, list[int]]
     quant: int = -1
-    mask: np.ndarray | None = None
+    mask: bytes | None = None  # 0/1 per parameter (index = number - 1)
     coded: tuple[int, ...] = ()  # parameter numbers in coding order
     i_models: PartModels | None = None
-    i_offsets: np.ndarray | None = None
-    p_sizes: list[int] = field(default_factory=list)
     p_models: PartModels | None = None
     segment_labels: list[Any] = field(default_factory=list)
-    p_offsets: np.ndarray | None = None
-    steps: np.ndarray | None = None
-    recon: np.ndarray | None = None
-    ranges: dict[str, np.ndarray] = field(default_factory=dict)
+    i_offsets: array[int] = field(default_factory=lambda: array("q"))
+    p_offsets: array[int] = field(default_factory=lambda: array("q"))
+    steps: array[int] = field(default_factory=lambda: array("q"))
+    recon: array[int] = field(default_factory=lambda: array("q"))
     labels: list[str] = field(default_factory=list)
-    columns: np.ndarray | None = None  # track columns of `coded`
     viseme: list[int] | None = None  # FAP only: reconstructed sub-values of FAP 1 / 2
     expression: list[int] | None = None
     fixed_viseme: int = 0
     fixed_expression: tuple[int, int] = (0, 0)
+    rows: _Rows = field(default_factory=_Rows)
+    seen: bool = False  # some plane carried this part
 
 
 def decode(data: bytes, *, bap_steps: str = "std", name: str = "",
@@ -103,7 +193,6 @@ def decode(data: bytes, *, bap_steps: str = "std", name: str = "",
     """
     decoder = _Decoder(data, L.check_bap_table(bap_steps), name)
     decoder.group_bits = {} if group_bits else None
-    decoder.fast = None if not group_bits else False
     return decoder.run()
 
 
@@ -113,32 +202,28 @@ class _Decoder:
         self.nbits = len(data) * 8
         self.table = table
         self.name = name
-        self.array = np.frombuffer(self.data, np.uint8)
-        self.bits = io.BytesIO(expand_bits(self.data))
-        self.face = _Part(ranges={"i_max": L.DEFAULT_FAP_I_RANGE.copy(),
-                                  "i_min": L.DEFAULT_FAP_I_RANGE.copy(),
-                                  "p_max": L.DEFAULT_FAP_P_RANGE.copy(),
-                                  "p_min": L.DEFAULT_FAP_P_RANGE.copy()})
-        bap_default = np.full(NUM_BAPS + 1, L.DEFAULT_BAP_RANGE, np.int64)
-        self.body = _Part(ranges={k: bap_default.copy()
+        self.face = _Part(ranges={"i_max": list(L.DEFAULT_FAP_I_RANGE),
+                                  "i_min": list(L.DEFAULT_FAP_I_RANGE),
+                                  "p_max": list(L.DEFAULT_FAP_P_RANGE),
+                                  "p_min": list(L.DEFAULT_FAP_P_RANGE)})
+        self.body = _Part(ranges={k: [L.DEFAULT_BAP_RANGE] * (NUM_BAPS + 1)
                                   for k in ("i_max", "i_min", "p_max", "p_min")})
         self.frame_rate = (0, 0, 0)
         self.rate_sent = False
         self.first_rate: float | None = None  # the first frame rate sent: the track's fps
         self.ref_rate = DEFAULT_FRAME_RATE
-        self.clock = Fraction(0)  # seconds, exact: pts_ms is its float
+        # our clock in seconds, exact: anchor + ticks frame periods, kept as integers
+        # (numerator anchor_num + ticks * tick_num over denominator clock_den)
+        self.anchor = Fraction(0)
         self.frame_seconds = 1 / Fraction(DEFAULT_FRAME_RATE)
+        self.ticks = 0
+        self._reanchor(Fraction(0))
         self.ref_next = 0.0
         self.number = 0
-        self.has_faps = False
-        self.has_baps = False
         self.group_bits: dict[str, float] | None = None
         self.fast: bool | None = None  # None: the compiled kernels where they are built
         self.pending_bits: dict[str, float] = {}
         self.suspect: Mp4fbaError | None = None  # bad stuffing before a start code, if no plane
-        # per-frame rows
-        self.face_rows: list[tuple[np.ndarray, np.ndarray, list[int], list[int]]] = []
-        self.body_rows: list[tuple[np.ndarray, np.ndarray]] = []
 
     # -- bits -------------------------------------------------------------------------------
     def bit(self, pos: int) -> int:
@@ -149,30 +234,42 @@ class _Decoder:
     def bits_at(self, pos: int, n: int) -> int:
         if pos + n > self.nbits:
             raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits, rule=S.RULE)
-        value = 0
-        for i in range(n):
-            value = (value << 1) | ((self.data[(pos + i) >> 3] >> (7 - ((pos + i) & 7))) & 1)
-        return value
+        first = pos >> 3
+        last = (pos + n + 7) >> 3
+        return (int.from_bytes(self.data[first:last], "big") >> (last * 8 - pos - n)) & (
+            (1 << n) - 1)
 
     def parse(self, grammar: Any, pos: int, **context: Any) -> tuple[Any, int]:
-        """Parse a grammar at bit `pos`; returns (value, next bit)."""
-        stream = self.bits
-        stream.seek(pos)
-        try:
-            value = grammar.parse_stream(stream, **context)
-        except ConstructError:
-            raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits,
-                              rule=S.RULE) from None
-        except Mp4fbaError as error:
-            # a marker bit read from the zero padding past the end: the stream was cut there
-            if error.bit is not None and error.bit >= self.nbits:
+        """Parse a grammar at bit `pos`; returns (value, next bit).
+
+        The grammar runs over the bit-expanded bytes of a window from `pos` on (context
+        `base` = the window's first bit, so errors give stream offsets), grown when too short.
+        """
+        size = PARSE_WINDOW
+        while True:
+            first = pos >> 3
+            last = min(first + size, len(self.data))
+            base = first * 8
+            stream = io.BytesIO(expand_bits(self.data[first:last]))
+            stream.seek(pos - base)
+            try:
+                value = grammar.parse_stream(stream, base=base, **context)
+            except ConstructError:
+                if last < len(self.data):
+                    size *= 8
+                    continue
                 raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits,
                                   rule=S.RULE) from None
-            raise
-        end = stream.tell()
-        if end > self.nbits:
-            raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits, rule=S.RULE)
-        return value, end
+            except Mp4fbaError as error:
+                # a marker bit read from the zero padding past the end: the stream was cut there
+                if error.bit is not None and error.bit >= self.nbits:
+                    raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits,
+                                      rule=S.RULE) from None
+                raise
+            end = base + stream.tell()
+            if end > self.nbits:
+                raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits, rule=S.RULE)
+            return value, end
 
     def aligned_code(self, pos: int) -> tuple[int | None, int]:
         """nextbits_bytealigned(): a start code after valid next_start_code() stuffing, if any.
@@ -253,41 +350,41 @@ class _Decoder:
             raise Mp4fbaError("the stream holds no fba_object_plane", bit=32, rule=S.RULE)
         trailing = len(self.data) - len(PADDING) - (end_bit + 32) // 8
         stats = {"group_bits": self.group_bits} if self.group_bits is not None else {}
-        return DecodedStream(self.track(frames), frames, end_bit, trailing, has_start_codes, stats)
-
-    def track(self, frames: list[FrameInfo]) -> Track:
-        n = len(frames)
-        face = body = None
-        if self.has_faps:
-            face = FaceTrack.empty(n)
-            for i, (mask, values, vis, expr) in enumerate(self.face_rows):
-                face.mask[i] = mask
-                face.values[i] = values
-                face.viseme[i] = vis
-                face.expression[i] = expr
-        if self.has_baps:
-            body = BodyTrack.empty(n)
-            for i, (mask, values) in enumerate(self.body_rows):
-                body.mask[i] = mask
-                body.values[i] = values
-        return Track(fps=self.true_fps(), face=face, body=body, name=self.name,
-                     frame_numbers=np.array([f.number for f in frames], np.int64))
+        return DecodedStream(frames, end_bit, trailing, has_start_codes, stats,
+                             fps=self.true_fps(), name=self.name,
+                             face_rows=self.face.rows if self.face.seen else None,
+                             body_rows=self.body.rows if self.body.seen else None)
 
     def true_fps(self) -> float:
         return self.first_rate if self.first_rate is not None else DEFAULT_FRAME_RATE
 
     # -- plane ------------------------------------------------------------------------------
     def plane(self, pos: int, index: int) -> FrameInfo:
-        header, p = self.parse(S.plane_header_parser, pos)
-        paramset = header.fba_paramset_mask
+        intra = self.bit(pos) == 1
+        temporal = None
+        if intra:
+            header, p = self.parse(_grammar("plane_header_parser"), pos)
+            paramset = header.fba_paramset_mask
+            skip = sum(header.number_of_frames_to_skip) if header.skip_frames else 0
+            temporal = header.temporal
+        else:
+            # a P plane's header (fba_object_plane_header, no temporal_header) read directly:
+            # it is most of the planes and 4 bits long
+            head = self.bits_at(pos, 4)
+            paramset = (head >> 1) & 3
+            skip = 0
+            p = pos + 4
+            if head & 1:  # number_of_frames_to_skip: 4-bit values until one is not 15
+                while True:
+                    nibble = self.bits_at(p, 4)
+                    p += 4
+                    skip += nibble
+                    if nibble != 15:
+                        break
         if paramset == 0:
             raise Mp4fbaError("fba_paramset_mask is 0: the plane carries neither FAPs nor BAPs",
                               bit=pos + 1, rule=S.RULE)
-        intra = bool(header.is_intra)
-        skip = sum(header.number_of_frames_to_skip) if header.skip_frames else 0
-        time_code = None
-        if intra:
-            time_code = self.temporal(header.temporal, pos)
+        time_code = self.temporal(temporal, pos) if intra else None
         info = FrameInfo(index=index, number=self.number, is_intra=intra, paramset=paramset,
                          pts_ms=0.0, ref_pts=0, bit_offset=pos, skip=skip, time_code=time_code)
         self.timestamps(info, paramset)
@@ -298,13 +395,11 @@ class _Decoder:
             p, extra = self.fap_part(p, intra)
             info.fap_bits = p - start
             header_bits += extra
-            self.has_faps = True
         if paramset & 2:
             start = p
             p, extra = self.bap_part(p, intra)
             info.bap_bits = p - start
             header_bits += extra
-            self.has_baps = True
         self.rows(paramset)
         info.header_bits = header_bits
         info.fap_quant = self.face.quant
@@ -323,7 +418,7 @@ class _Decoder:
                 raise Mp4fbaError("frame_rate and seconds are both 0: a frame rate of 0",
                                   bit=pos + 4, rule=S.RULE)
             rate = fields.fps
-            self.frame_seconds = fields.frame_duration
+            self._reanchor(self.clock(), fields.frame_duration)
             if self.first_rate is None:
                 self.first_rate = rate
             self.rate_sent = True
@@ -338,23 +433,38 @@ class _Decoder:
             return (tc.time_code_hours, tc.time_code_minutes, tc.time_code_seconds)
         return None
 
+    def _reanchor(self, at: Fraction, frame_seconds: Fraction | None = None) -> None:
+        """Restart the clock's integer count at `at` (seconds), with a new frame period."""
+        if frame_seconds is not None:
+            self.frame_seconds = frame_seconds
+        self.anchor = at
+        self.ticks = 0
+        a, b = at.numerator, at.denominator
+        p, q = self.frame_seconds.numerator, self.frame_seconds.denominator
+        self.anchor_num, self.tick_num, self.clock_den = a * q, p * b, b * q
+
+    def clock(self) -> Fraction:
+        """Our clock now, in seconds."""
+        return Fraction(self.anchor_num + self.ticks * self.tick_num, self.clock_den)
+
     def timestamps(self, info: FrameInfo, paramset: int) -> None:
         """Our pts (exact rate, time code) and the reference decoder's (refstreams §4)."""
         if info.is_intra:
             r, c, o = self.frame_rate
-            if paramset & 1 or self.has_faps:
+            if paramset & 1 or self.face.seen:
                 ref_rate = 0.0 if o else r + c / 16
             else:
                 ref_rate = float(r)
             self.ref_rate = ref_rate if self.rate_sent else DEFAULT_FRAME_RATE
         if info.time_code is not None:
             h, m, s = info.time_code
-            self.clock = Fraction(3600 * h + 60 * m + s)
-            self.ref_next = float(self.clock * 1000)
-        info.pts = self.clock
-        info.pts_ms = float(self.clock * 1000)
+            self._reanchor(Fraction(3600 * h + 60 * m + s))
+            self.ref_next = float(self.anchor * 1000)
+        numerator = self.anchor_num + self.ticks * self.tick_num
+        info.pts = Fraction(numerator, self.clock_den)
+        info.pts_ms = numerator * 1000 / self.clock_den
         info.ref_pts = _c_int(self.ref_next)
-        self.clock += (info.skip + 1) * self.frame_seconds
+        self.ticks += info.skip + 1
         self.ref_next += (info.skip + 1) * (1000.0 / self.ref_rate if self.ref_rate else math.inf)
 
     # -- FAP part ---------------------------------------------------------------------------
@@ -363,61 +473,47 @@ class _Decoder:
         extra = 0
         if intra:
             start = p
-            head, p = self.parse(S.fap_intra_parser, p)
+            head, p = self.parse(_grammar("fap_intra_parser"), p)
             if head.coding_type == 1:
                 raise _dct_error(p - 1)
-            mask = np.zeros(NUM_FAPS, bool)
-            for g, group in enumerate(FAP_GROUPS):
-                field_ = head[f"group{g + 1}"]
-                if field_.fap_mask_type == 3:
-                    mask[group[0] - 1:group[-1]] = True
-                elif field_.fap_mask_type in (1, 2):
-                    bits = field_.fap_group_mask
-                    for j, number in enumerate(group):
-                        mask[number - 1] = bool((bits >> (len(group) - 1 - j)) & 1)
-            lists, p = self.parse(S.fap_range_lists, p, mask=mask, flags=head.flags, base=0)
+            mask = _mask(head, FAP_GROUPS, "fap", (1, 2))
+            lists, p = self.parse(S.fap_range_lists, p, mask=mask, flags=head.flags)
             self.take_ranges(part, lists)
-            self.setup_face(head.fap_quant, mask)
+            part.quant = head.fap_quant
+            part.mask = mask
+            coded = tuple(n for n in L.LOW_LEVEL_FAPS if mask[n - 1])
+            part.viseme = [0, 0, 0] if mask[0] else None
+            part.expression = [0, 0, 0, 0] if mask[1] else None
+            self.setup_models(part, coded, L.fap_scaler(part.quant),
+                              L.fap_step_list(part.quant), "FAP")
             extra = p - start
         elif part.mask is None:
             raise Mp4fbaError("a P plane carries FAPs before any I plane has sent them", bit=p,
                               rule=S.RULE)
-        p = self.part_data(self.face, p, intra)
+        p = self.part_data(part, p, intra)
         return p, extra
 
     def take_ranges(self, part: _Part, lists: Any) -> None:
         for key in ("i_max", "i_min", "p_max", "p_min"):
             values = lists[f"{key[0]}_new_{key[2:]}"]
             if values:
-                part.ranges[key][np.fromiter(values.keys(), np.int64, len(values))] = \
-                    np.fromiter(values.values(), np.int64, len(values))
+                ranges = part.ranges[key]
+                for number, value in values.items():
+                    ranges[number] = value
 
-    def setup_face(self, quant: int, mask: np.ndarray) -> None:
-        part = self.face
-        part.quant = quant
-        part.mask = mask
-        coded = tuple(FAP_ORDER[mask[FAP_ORDER - 1]].tolist())
-        part.viseme = [0, 0, 0] if mask[0] else None
-        part.expression = [0, 0, 0, 0] if mask[1] else None
-        self.setup_models(part, coded, L.fap_scaler(quant), L.fap_step_array(quant))
-
-    def setup_models(self, part: _Part, coded: tuple[int, ...], scaler: int, steps: np.ndarray,
-                     kind: str = "FAP") -> None:
+    def setup_models(self, part: _Part, coded: tuple[int, ...], scaler: int, steps: list[int],
+                     kind: str) -> None:
         """Models of an I frame and the P frames after it: viseme, expression, then low-level."""
         part.coded = coded
-        part.columns = np.array(coded, np.int64) - 1
+        part.rows.epochs.append((part.mask or b"", coded))
         if self.group_bits is not None:
             group_of = L.FAP_GROUP_OF if kind == "FAP" else L.BAP_GROUP_OF
             part.labels = [f"{kind} group {group_of[n]}" for n in coded]
-        idx = np.array(coded, np.int64)
         r = part.ranges
-        if len(idx):
-            i_max = np.asarray(L.range_limit(r["i_max"][idx], scaler))
-            i_min = np.asarray(L.range_limit(r["i_min"][idx], scaler))
-            p_max = np.asarray(L.range_limit(r["p_max"][idx], scaler))
-            p_min = np.asarray(L.range_limit(r["p_min"][idx], scaler))
-        else:
-            i_max = i_min = p_max = p_min = np.zeros(0, np.int64)
+        i_max = [L.range_limit(r["i_max"][n], scaler) for n in coded]
+        i_min = [L.range_limit(r["i_min"][n], scaler) for n in coded]
+        p_max = [L.range_limit(r["p_max"][n], scaler) for n in coded]
+        p_min = [L.range_limit(r["p_min"][n], scaler) for n in coded]
         i_segments: list[list[int]] = []
         p_segments: list[list[int]] = []
         gaps: list[int] = []
@@ -431,28 +527,36 @@ class _Decoder:
                     p_segments.append(list(models.p_sizes))
                     gaps.append(gap)
                     part.segment_labels.append("FAP group 1")
-        i_segments.append((i_max + i_min + 1).tolist())
-        p_segments.append((p_max + p_min + 1).tolist())
+        i_segments.append([hi + lo + 1 for hi, lo in zip(i_max, i_min)])
+        p_segments.append([hi + lo + 1 for hi, lo in zip(p_max, p_min)])
         gaps.append(0)
         part.segment_labels.append(part.labels)
         part.i_models = PartModels(i_segments, gaps, adaptive=False, fast=self.fast)
         part.p_models = PartModels(p_segments, gaps, adaptive=True, fast=self.fast)
-        part.i_offsets = np.asarray(i_min, np.int64)
-        part.p_offsets = np.asarray(p_min, np.int64)
-        part.steps = steps[idx - 1] if len(idx) else np.zeros(0, np.int64)
-        part.recon = np.zeros(len(idx), np.int64)
+        part.i_offsets = array("q", i_min)
+        part.p_offsets = array("q", p_min)
+        part.steps = array("q", [steps[n - 1] for n in coded])
+        part.recon = array("q", bytes(8 * len(coded)))
 
     def part_data(self, part: _Part, p: int, intra: bool) -> int:
         """The coded data of a part: its segments and fixed bits, then the reconstruction."""
         models = part.i_models if intra else part.p_models
+        offsets = part.i_offsets if intra else part.p_offsets
         assert models is not None
-        costs: list[list[float]] | None = [] if self.group_bits is not None else None
-        start = p
-        segments, fixed, p = models.decode(self.array, self.data, self.nbits, p, costs)
-        if costs is not None:
+        if self.group_bits is not None:
+            costs: list[list[float]] = []
+            start = p
+            segments, fixed, p = models.decode(self.data, self.nbits, p, costs)
             for seg_costs, labels in zip(costs, part.segment_labels):
                 self.share_bits(seg_costs, 0, labels)
             self.rescale_bits(start, p, costs)
+            apply_levels(part.recon, segments[-1], offsets, part.steps, not intra)
+            segments = segments[:-1]
+        else:
+            segments, fixed, p = models.decode_levels(self.data, self.nbits, p, offsets,
+                                                      part.steps, part.recon, not intra)
+        if part.viseme is None and part.expression is None:
+            return p
         q = part.quant
         mult = q or 1
         k = 0
@@ -471,7 +575,6 @@ class _Decoder:
             g += 1
         if part.expression is not None:
             sym = segments[k]
-            k += 1
             if intra:
                 part.expression = [int(sym[0]), int(sym[1]) * mult, int(sym[2]), int(sym[3]) * mult]
             else:
@@ -480,14 +583,6 @@ class _Decoder:
                 part.expression = [e[0] + int(sym[0]) - o[0], e[1] + (int(sym[1]) - o[1]) * mult,
                                    e[2] + int(sym[2]) - o[2], e[3] + (int(sym[3]) - o[3]) * mult]
             part.fixed_expression = (fixed[g], fixed[g + 1])
-        symbols = segments[k]
-        assert part.i_offsets is not None and part.p_offsets is not None
-        if len(symbols):
-            if intra:
-                part.recon = (np.asarray(symbols, np.int64) - part.i_offsets) * part.steps
-            else:
-                levels = np.asarray(symbols, np.int64) - part.p_offsets
-                part.recon = part.recon + levels * part.steps
         return p
 
     def share_bits(self, costs: list[float], bits: int, labels: Any) -> None:
@@ -517,26 +612,17 @@ class _Decoder:
         extra = 0
         if intra:
             start = p
-            head, p = self.parse(S.bap_intra_parser, p, base=0)
+            head, p = self.parse(_grammar("bap_intra_parser"), p)
             if head.coding_type == 1:
                 raise _dct_error(p - 1)
-            mask = np.zeros(NUM_BAPS, bool)
-            for g, group in enumerate(BAP_GROUPS):
-                field_ = head[f"group{g + 1}"]
-                if field_.bap_mask_type == 3:
-                    for number in group:
-                        mask[number - 1] = True
-                elif field_.bap_mask_type == 1:
-                    bits = field_.bap_group_mask
-                    for j, number in enumerate(group):
-                        mask[number - 1] = bool((bits >> (len(group) - 1 - j)) & 1)
-            lists, p = self.parse(S.bap_range_lists, p, mask=mask, flags=head.flags, base=0)
+            mask = _mask(head, BAP_GROUPS, "bap", (1,))
+            lists, p = self.parse(S.bap_range_lists, p, mask=mask, flags=head.flags)
             self.take_ranges(part, lists)
             part.quant = head.bap_quant
             part.mask = mask
-            coded = tuple(BAP_ORDER[mask[BAP_ORDER - 1]].tolist())
+            coded = tuple(n for n in L.BAP_CODING_ORDER if mask[n - 1])
             self.setup_models(part, coded, L.bap_scaler(part.quant),
-                              L.bap_step_array(part.quant, self.table), "BAP")
+                              L.bap_step_list(part.quant, self.table), "BAP")
             extra = p - start
         elif part.mask is None:
             raise Mp4fbaError("a P plane carries BAPs before any I plane has sent them", bit=p,
@@ -545,32 +631,41 @@ class _Decoder:
 
     # -- output rows ------------------------------------------------------------------------
     def rows(self, paramset: int) -> None:
-        face, body = self.face, self.body
+        """Keep what this frame shows of each part (its values in coding order)."""
+        for part, flag in ((self.face, paramset & 1), (self.body, paramset & 2)):
+            rows = part.rows
+            if flag:
+                part.seen = True
+                rows.frame_epoch.append(len(rows.epochs) - 1)
+                rows.values.append(part.recon.tobytes())
+            else:
+                rows.frame_epoch.append(-1)
+                rows.values.append(b"")
+        face = self.face
         if paramset & 1:
-            assert face.mask is not None
-            values = np.zeros(NUM_FAPS, np.int64)
-            if face.coded:
-                assert face.columns is not None and face.recon is not None
-                values[face.columns] = face.recon
-            vis = [0, 0, 0, 0]
-            if face.viseme is not None:
-                vis = face.viseme + [face.fixed_viseme]
-            expr = [0] * 6
-            if face.expression is not None:
-                expr = face.expression + list(face.fixed_expression)
-            self.face_rows.append((face.mask, values, vis, expr))
+            vis = face.viseme + [face.fixed_viseme] if face.viseme is not None else [0] * 4
+            expr = (face.expression + list(face.fixed_expression)
+                    if face.expression is not None else [0] * 6)
+            face.rows.extras.append((vis, expr))
         else:
-            self.face_rows.append((np.zeros(NUM_FAPS, bool), np.zeros(NUM_FAPS, np.int64),
-                                   [0] * 4, [0] * 6))
-        if paramset & 2:
-            assert body.mask is not None
-            values = np.zeros(NUM_BAPS, np.int64)
-            if body.coded:
-                assert body.columns is not None and body.recon is not None
-                values[body.columns] = body.recon
-            self.body_rows.append((body.mask, values))
-        else:
-            self.body_rows.append((np.zeros(NUM_BAPS, bool), np.zeros(NUM_BAPS, np.int64)))
+            face.rows.extras.append(([0] * 4, [0] * 6))
+
+
+def _mask(head: Any, groups: tuple[tuple[int, ...], ...], kind: str,
+          partial_types: tuple[int, ...]) -> bytes:
+    """The parameter mask (0/1 per number - 1) of an I-frame part header's group masks."""
+    mask = bytearray(NUM_FAPS if kind == "fap" else NUM_BAPS)
+    for g, group in enumerate(groups):
+        field_ = head[f"group{g + 1}"]
+        mask_type = field_[f"{kind}_mask_type"]
+        if mask_type == 3:
+            for number in group:
+                mask[number - 1] = 1
+        elif mask_type in partial_types:
+            bits = field_[f"{kind}_group_mask"]
+            for j, number in enumerate(group):
+                mask[number - 1] = (bits >> (len(group) - 1 - j)) & 1
+    return bytes(mask)
 
 
 def _dct_error(bit: int) -> Mp4fbaError:

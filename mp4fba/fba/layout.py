@@ -3,25 +3,29 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba.syntax import RANGE_DELTA, RANGE_MAX
 from mp4fba.params import (
     BAP_GROUPS,
     BAP_PRED_SCALE,
+    BAP_STEPS,
     FAP_GROUPS,
+    FAP_STEPS,
     FAPS,
     NUM_BAPS,
     NUM_FAPS,
-    bap_steps,
     fap_steps,
 )
 
+if TYPE_CHECKING:  # the decoder needs no numpy: the array functions import it when called
+    import numpy as np
+
+    FAP_QP: np.ndarray
+
 LOW_LEVEL_FAPS = tuple(range(3, NUM_FAPS + 1))
 BAP_CODING_ORDER = tuple(b for group in BAP_GROUPS for b in group)
-FAP_QP = fap_steps()
 VISEME_SELECT_MAX = 14
 EXPRESSION_SELECT_MAX = 6
 BLEND_MAX = 63
@@ -29,20 +33,28 @@ BLEND_MAX = 63
 # Ranges (5-bit values v, limit = v*60 // scaler; index = parameter number) used before any are
 # sent: FAPs from the default I/P limits of the FAP table rounded up to a multiple of 60
 # (fba_stream.md §1.5); BAPs 31, from visage's +-1859 (NOT FOUND in the standard; decisions.md).
-DEFAULT_FAP_I_RANGE = np.array(
-    [0, 0, 0] + [-(-FAPS[n - 1].i_range // RANGE_DELTA) for n in LOW_LEVEL_FAPS], np.int64)
-DEFAULT_FAP_P_RANGE = np.array(
-    [0, 0, 0] + [-(-FAPS[n - 1].p_range // RANGE_DELTA) for n in LOW_LEVEL_FAPS], np.int64)
+DEFAULT_FAP_I_RANGE = (0, 0, 0, *(-(-FAPS[n - 1].i_range // RANGE_DELTA) for n in LOW_LEVEL_FAPS))
+DEFAULT_FAP_P_RANGE = (0, 0, 0, *(-(-FAPS[n - 1].p_range // RANGE_DELTA) for n in LOW_LEVEL_FAPS))
 DEFAULT_BAP_RANGE = RANGE_MAX
 
-FAP_GROUP_OF = np.zeros(NUM_FAPS + 1, np.int64)
-for _g, _group in enumerate(FAP_GROUPS):
-    for _n in _group:
-        FAP_GROUP_OF[_n] = _g + 1
-BAP_GROUP_OF = np.zeros(NUM_BAPS + 1, np.int64)
-for _g, _group in enumerate(BAP_GROUPS):
-    for _n in _group:
-        BAP_GROUP_OF[_n] = _g + 1
+
+def _group_of(groups: tuple[tuple[int, ...], ...], count: int) -> tuple[int, ...]:
+    """Group number (from 1) of every parameter, index = parameter number (0 unused)."""
+    group_of = [0] * (count + 1)
+    for g, group in enumerate(groups):
+        for number in group:
+            group_of[number] = g + 1
+    return tuple(group_of)
+
+
+FAP_GROUP_OF = _group_of(FAP_GROUPS, NUM_FAPS)
+BAP_GROUP_OF = _group_of(BAP_GROUPS, NUM_BAPS)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "FAP_QP":  # QP of every FAP as an int64 array (index = FAP number - 1)
+        return fap_steps()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def fap_scaler(fap_quant: int) -> int:
@@ -55,7 +67,7 @@ def bap_scaler(bap_quant: int) -> int:
     return BAP_PRED_SCALE[bap_quant] or 1
 
 
-def range_limit(v: int | np.ndarray, scaler: int) -> int | np.ndarray:
+def range_limit(v: Any, scaler: int) -> Any:
     """The symbol-range limit of a transmitted range value v (0..31)."""
     return (v * RANGE_DELTA) // scaler
 
@@ -63,19 +75,34 @@ def range_limit(v: int | np.ndarray, scaler: int) -> int | np.ndarray:
 def smallest_range(level: int | np.ndarray, scaler: int) -> int | np.ndarray:
     """The smallest v whose limit v*60//scaler holds a quantised level >= 0 (may exceed 31)."""
     # v*60 // scaler >= level  <=>  v*60 >= level*scaler  <=>  v >= ceil(level*scaler / 60)
+    import numpy as np
+
     return -(-(np.asarray(level) * scaler) // RANGE_DELTA)
 
 
-def fap_step_array(fap_quant: int) -> np.ndarray:
+def fap_step_list(fap_quant: int) -> list[int]:
     """Step per FAP (index = FAP number - 1): QP * fap_quant, with 1 where that is 0."""
-    steps = FAP_QP * fap_quant
-    return np.where(steps == 0, 1, steps)
+    return [qp * fap_quant or 1 for qp in FAP_STEPS]
+
+
+def bap_step_list(bap_quant: int, table: str) -> list[int]:
+    """Step per BAP (index = BAP number - 1): BQP * bap_pred_scale[bap_quant], 1 where 0."""
+    scale = BAP_PRED_SCALE[bap_quant]
+    return [bqp * scale or 1 for bqp in BAP_STEPS[check_bap_table(table)]]
+
+
+def fap_step_array(fap_quant: int) -> np.ndarray:
+    """fap_step_list as an int64 array."""
+    import numpy as np
+
+    return np.array(fap_step_list(fap_quant), np.int64)
 
 
 def bap_step_array(bap_quant: int, table: str) -> np.ndarray:
-    """Step per BAP (index = BAP number - 1): BQP * bap_pred_scale[bap_quant], 1 where 0."""
-    steps = bap_steps(table) * BAP_PRED_SCALE[bap_quant]
-    return np.where(steps == 0, 1, steps)
+    """bap_step_list as an int64 array."""
+    import numpy as np
+
+    return np.array(bap_step_list(bap_quant, table), np.int64)
 
 
 def blend_levels(fap_quant: int) -> int:

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba.decoder import decode
 from mp4fba.params import BAP_GROUP_NAMES, bap, fap
@@ -19,10 +17,10 @@ def info_report(data: bytes, name: str, **options: Any) -> dict[str, Any]:
     except Mp4fbaError as error:
         raise error.located(file=name) from None
     frames = decoded.frames
-    track = decoded.track
+    fps = decoded.fps
     n = len(frames)
-    duration = (frames[-1].pts_ms - frames[0].pts_ms) / 1000 + (frames[-1].skip + 1) / track.fps
-    seconds = duration if duration > 0 else n / track.fps
+    duration = (frames[-1].pts_ms - frames[0].pts_ms) / 1000 + (frames[-1].skip + 1) / fps
+    seconds = duration if duration > 0 else n / fps
 
     def rate(bits: float) -> float:
         return round(bits / seconds / 1000, 4)
@@ -44,7 +42,7 @@ def info_report(data: bytes, name: str, **options: Any) -> dict[str, Any]:
         "bytes": len(data),
         "frames": n,
         "frame_numbers_with_skips": int(frames[-1].number + frames[-1].skip + 1),
-        "fps": track.fps,
+        "fps": fps,
         "frame_rate_fields": {"frame_rate": frames[0].frame_rate, "seconds": frames[0].seconds,
                               "frequency_offset": frames[0].frequency_offset},
         "duration_s": round(seconds, 6),
@@ -60,8 +58,8 @@ def info_report(data: bytes, name: str, **options: Any) -> dict[str, Any]:
         "bits": parts,
         "groups": {label: {"bits": round(bits, 1), "kbit_s": rate(bits)}
                    for label, bits in groups.items()},
-        "active_faps": _active(track.face.mask if track.face is not None else None, fap),
-        "active_baps": _active(track.body.mask if track.body is not None else None, bap),
+        "active_faps": _active(decoded.active_counts("FAP"), fap),
+        "active_baps": _active(decoded.active_counts("BAP"), bap),
         "trailing_bytes": decoded.trailing_bytes,
     }
     return report
@@ -74,12 +72,10 @@ def _group_key(label: str) -> tuple[int, int]:
     return (0 if kind == "FAP" else 1, int(number))
 
 
-def _active(mask: np.ndarray | None, lookup: Any) -> list[dict[str, Any]]:
-    if mask is None:
-        return []
-    counts = mask.sum(axis=0)
-    return [{"number": int(i + 1), "name": lookup(int(i + 1)).name, "frames": int(counts[i])}
-            for i in np.nonzero(counts)[0]]
+def _active(counts: list[int], lookup: Any) -> list[dict[str, Any]]:
+    """The parameters sent in some frame: number, name and the frames that send it."""
+    return [{"number": i + 1, "name": lookup(i + 1).name, "frames": count}
+            for i, count in enumerate(counts) if count]
 
 
 def format_report(report: dict[str, Any]) -> str:

@@ -12,7 +12,6 @@ import io
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
 from construct import BitsInteger, Construct, If, RepeatUntil, SizeofError, Struct, obj_, this
 from construct.core import stream_read, stream_write
 
@@ -32,8 +31,6 @@ RANGE_MAX = 31
 FAP_RANGE_GROUPS = FAP_GROUPS[1:]  # FAPs 3..68; FAPs 1 and 2 have no ranges
 RANGE_LISTS = ("is_i_new_max", "is_i_new_min", "is_p_new_max", "is_p_new_min")
 RULE = "14496-2 FBA syntax"
-_FIVE = np.arange(5)
-_WEIGHTS = np.array([16, 8, 4, 2, 1], np.int64)
 
 Bit = BitsInteger(1)
 
@@ -88,12 +85,11 @@ class RangeList(Construct):  # type: ignore[misc]
     def __init__(self, groups: Sequence[Sequence[int]]) -> None:
         super().__init__()
         self.groups = tuple(tuple(g) for g in groups)
-        self._layouts: dict[bytes, tuple[int, np.ndarray, np.ndarray, list[int]]] = {}
+        self._layouts: dict[bytes, tuple[int, list[int], list[int], list[int]]] = {}
 
-    def layout(self, mask: Any) -> tuple[int, np.ndarray, np.ndarray, list[int]]:
+    def layout(self, mask: Any) -> tuple[int, list[int], list[int], list[int]]:
         """(bits, marker offsets, value offsets, parameter numbers) of the list for a mask."""
-        mask = np.asarray(mask, bool)
-        key = mask.tobytes()
+        key = bytes(1 if m else 0 for m in mask)
         cached = self._layouts.get(key)
         if cached is None:
             markers: list[int] = []
@@ -105,11 +101,11 @@ class RangeList(Construct):  # type: ignore[misc]
                     if j % 4 == 0:
                         markers.append(at)
                         at += 1
-                    if mask[number - 1]:
+                    if key[number - 1]:
                         starts.append(at)
                         numbers.append(number)
                         at += 5
-            cached = (at, np.array(markers, np.int64), np.array(starts, np.int64), numbers)
+            cached = (at, markers, starts, numbers)
             if len(self._layouts) < 256:
                 self._layouts[key] = cached
         return cached
@@ -117,23 +113,22 @@ class RangeList(Construct):  # type: ignore[misc]
     def _parse(self, stream: io.BytesIO, context: Any, path: str) -> dict[int, int]:
         size, markers, starts, numbers = self.layout(lookup(context, "mask"))
         offset = stream.tell()
-        bits = np.frombuffer(stream_read(stream, size, path), np.uint8)
-        bad = np.nonzero(bits[markers] != 1)[0]
-        if len(bad):
-            raise Mp4fbaError("marker_bit before a range value is '0'; it must be '1'",
-                              bit=context_base(context) + offset + int(markers[bad[0]]), rule=RULE)
-        if not numbers:
-            return {}
-        values = bits[starts[:, None] + _FIVE].astype(np.int64) @ _WEIGHTS
-        return dict(zip(numbers, values.tolist()))
+        bits = stream_read(stream, size, path)
+        for at in markers:
+            if bits[at] != 1:
+                raise Mp4fbaError("marker_bit before a range value is '0'; it must be '1'",
+                                  bit=context_base(context) + offset + at, rule=RULE)
+        return {number: (bits[at] << 4 | bits[at + 1] << 3 | bits[at + 2] << 2
+                         | bits[at + 3] << 1 | bits[at + 4])
+                for number, at in zip(numbers, starts)}
 
     def _build(self, obj: dict[int, int], stream: io.BytesIO, context: Any, path: str) -> Any:
         size, _markers, starts, numbers = self.layout(lookup(context, "mask"))
-        bits = np.ones(size, np.uint8)
-        if numbers:
-            values = np.array([obj[n] for n in numbers], np.int64)
-            bits[starts[:, None] + _FIVE] = (values[:, None] >> (4 - _FIVE)) & 1
-        stream_write(stream, bits.tobytes(), size, path)
+        bits = bytearray(b"\x01" * size)
+        for number, at in zip(numbers, starts):
+            value = int(obj[number])
+            bits[at:at + 5] = bytes((value >> (4 - i)) & 1 for i in range(5))
+        stream_write(stream, bytes(bits), size, path)
         return obj
 
     def _sizeof(self, context: Any, path: str) -> int:

@@ -15,14 +15,16 @@ from __future__ import annotations
 
 import csv
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
-from typing import TypeVar
-
-import numpy as np
+from typing import TYPE_CHECKING, TypeVar
 
 from mp4fba.errors import Mp4fbaError
+
+if TYPE_CHECKING:  # numpy is imported by the functions that return arrays: the tables need none
+    import numpy as np
 
 NUM_FAPS = 68
 NUM_BAPS = 296
@@ -145,10 +147,10 @@ _FAP_BY_NAME = {info.name: info for info in FAPS}
 _FAP_BY_NODE_FIELD = {info.node_field: info for info in FAPS}
 _BAP_BY_NAME = {info.name: info for info in BAPS}
 _BAP_BY_NODE_FIELD = {info.node_field: info for info in BAPS}
-_FAP_STEPS = np.array([info.step for info in FAPS], np.int64)
-_BAP_STEPS = {
-    "std": np.array([info.step_std for info in BAPS], np.int64),
-    "visage": np.array([info.step_visage for info in BAPS], np.int64),
+FAP_STEPS: tuple[int, ...] = tuple(info.step for info in FAPS)  # QP, index = FAP number - 1
+BAP_STEPS: dict[str, tuple[int, ...]] = {  # BQP of each table, index = BAP number - 1
+    "std": tuple(info.step_std for info in BAPS),
+    "visage": tuple(info.step_visage for info in BAPS),
 }
 
 
@@ -164,7 +166,7 @@ def _check_number(number: int, count: int, what: str) -> int:
 def _number_key(key: object, what: str) -> int | None:
     if isinstance(key, bool):
         raise Mp4fbaError(f"a {what} is named by a number or a name, not by {key!r}")
-    if isinstance(key, (int, np.integer)):
+    if isinstance(key, numbers.Integral):  # numpy's integers too
         return int(key)
     if isinstance(key, str) and key.strip().isdigit():
         return int(key)
@@ -225,13 +227,17 @@ def bap(key: int | str) -> BapInfo:
 
 def fap_steps() -> np.ndarray:
     """QP of every FAP as int64 (68,); column i = FAP i+1 (FAP 1 and 2 have 1)."""
-    return _FAP_STEPS.copy()
+    import numpy as np
+
+    return np.array(FAP_STEPS, np.int64)
 
 
 def bap_steps(table: str = "std") -> np.ndarray:
     """BQP of every BAP as int64 (296,): the standard table ("std") or visage's ("visage")."""
+    import numpy as np
+
     try:
-        return _BAP_STEPS[table].copy()
+        return np.array(BAP_STEPS[table], np.int64)
     except (KeyError, TypeError):
         raise Mp4fbaError(
             f"unknown BAP step table {table!r}: use one of {', '.join(BAP_STEP_TABLES)}") from None
@@ -280,6 +286,8 @@ class Fapu:
 
 
 def _point(points: Mapping[str, Sequence[float]], name: str, unit: str) -> np.ndarray:
+    import numpy as np
+
     if name not in points:
         raise Mp4fbaError(f"feature point {name} is needed for the FAPU {unit.upper()}, "
                           "and the face does not give it")
