@@ -32,8 +32,9 @@ $(PYMP4):
 	$(PY) -m venv .venv-pymp4 && .venv-pymp4/bin/pip install -q pymp4
 	touch $(PYMP4)
 
-# the FBA coder tests run again on the pure-Python coder, the fallback where no compiler is
-FBA_CODER_TESTS := tests/test_fba_arith.py tests/test_fba_codec.py tests/test_fba_refstreams.py
+# the FBA coder and .fap/.bap writer tests run again in pure Python, the fallback where no compiler is
+FBA_CODER_TESTS := tests/test_fba_arith.py tests/test_fba_codec.py tests/test_fba_refstreams.py \
+	tests/test_bapfile.py tests/test_fapfile.py
 
 # GPAC's JavaScript MP4Box (tests/judges, pinned by its package-lock.json) judges our MP4s
 JUDGES := tests/judges/node_modules/.package-lock.json

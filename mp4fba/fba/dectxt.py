@@ -3,7 +3,10 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from mp4fba.fba.decoder import DecodedStream
+from mp4fba.formats._ascii import int_lines, int_text, mask_runs, mask_text
 
 HEADER = (
     "# FRAME <n> intra=<0|1> set=<paramset> pts=<ms> fap_quant bap_quant frame_rate seconds "
@@ -18,6 +21,12 @@ def format_dec_txt(decoded: DecodedStream, stream_name: str) -> str:
     lines = [f"# fbaref decode of {stream_name}\n", HEADER]
     track = decoded.track
     face, body = track.face, track.body
+    # the frames after an I frame share its mask: each mask line is made once per run
+    face_runs = _run_of_frame(face.mask) if face is not None else []
+    body_runs = _run_of_frame(body.mask) if body is not None else []
+    face_lines: dict[int, str] = {}
+    body_lines: dict[int, str] = {}
+    body_data = _bap_lines(body, [f.number for f in decoded.frames]) if body is not None else []
     for i, info in enumerate(decoded.frames):
         n = info.number
         lines.append(
@@ -26,17 +35,42 @@ def format_dec_txt(decoded: DecodedStream, stream_name: str) -> str:
             f"seconds={info.seconds} freq_offset={info.frequency_offset} skip={info.skip}\n")
         if info.paramset & 1 and face is not None:
             mask = face.mask[i]
-            lines.append("FAPMASK " + " ".join("1" if m else "0" for m in mask) + "\n")
-            values: list[int] = []
+            run = face_runs[i]
+            if run not in face_lines:
+                face_lines[run] = "FAPMASK " + mask_text(mask) + "\n"
+            lines.append(face_lines[run])
+            values: list[int] = [n]
             if mask[0]:
                 values += face.viseme[i].tolist()
             if mask[1]:
                 values += face.expression[i].tolist()
             values += face.values[i, 2:][mask[2:]].tolist()
-            lines.append(" ".join(["FAP", str(n)] + [str(v) for v in values]) + "\n")
+            lines.append("FAP " + int_text(values) + "\n")
         if info.paramset & 2 and body is not None:
             mask = body.mask[i]
-            lines.append("BAPMASK " + " ".join("1" if m else "0" for m in mask) + "\n")
-            lines.append(" ".join(["BAP", str(n)] + [str(v) for v in body.values[i][mask].tolist()])
-                         + "\n")
+            run = body_runs[i]
+            if run not in body_lines:
+                body_lines[run] = "BAPMASK " + mask_text(mask) + "\n"
+            lines.append(body_lines[run])
+            lines.append(body_data[i])
     return "".join(lines)
+
+
+def _bap_lines(body: Any, numbers: list[int]) -> list[str]:
+    """Each frame's BAP line ("BAP n v..."), made a run of equal masks at a time."""
+    import numpy as np
+
+    out: list[str] = []
+    for start, end in mask_runs(body.mask):
+        block = np.column_stack([np.array(numbers[start:end], np.int64),
+                                 body.values[start:end][:, body.mask[start]]])
+        out += int_lines(block, prefix="BAP ").splitlines(keepends=True)
+    return out
+
+
+def _run_of_frame(mask: Any) -> list[int]:
+    """For each frame, the index of its run of equal mask rows."""
+    run_of: list[int] = []
+    for run, (start, end) in enumerate(mask_runs(mask)):
+        run_of += [run] * (end - start)
+    return run_of

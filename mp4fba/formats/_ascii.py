@@ -11,12 +11,14 @@ integer, halves away from zero.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
@@ -296,6 +298,50 @@ def check_writable(values: np.ndarray, what: str) -> None:
         frame, column = np.argwhere(outside)[0]
         raise Mp4fbaError(f"{what} {column + 1} has the value {values[frame, column]} in frame "
                           f"{frame}, outside the range ±{VALUE_LIMIT} that .fap/.bap files hold")
+
+
+def int_text(values: list[int]) -> str:
+    """Integers separated by single spaces (the fast way: one C-level repr of the list)."""
+    return str(values)[1:-1].replace(", ", " ")
+
+
+def _compiled_lines() -> ModuleType | None:
+    """The compiled row writer (_lines), or None where it was not built or MP4FBA_PURE_PYTHON=1
+    asks for pure Python."""
+    if os.environ.get("MP4FBA_PURE_PYTHON", "") == "1":
+        return None
+    try:
+        from mp4fba.formats import _lines
+    except ImportError:
+        return None
+    return _lines
+
+
+_LINES = _compiled_lines()
+
+
+def int_lines(rows: np.ndarray, before: str = "", prefix: str = "") -> str:
+    """One line per row of an integer array: `before` (e.g. a mask line and its line feed),
+    `prefix`, the row's numbers separated by single spaces, a line feed."""
+    if _LINES is not None and before.isascii() and prefix.isascii():
+        block = np.ascontiguousarray(rows, np.int64)
+        return str(_LINES.int_rows(block, before.encode(), prefix.encode()).decode("ascii"))
+    return "".join([f"{before}{prefix}{int_text(row)}\n" for row in rows.tolist()])
+
+
+def mask_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) of each run of equal rows of a (frames, parameters) mask: the frames
+    after an I frame share its mask, so a writer formats a mask line once per run."""
+    if not len(mask):
+        return []
+    changes = np.flatnonzero((mask[1:] != mask[:-1]).any(axis=1)) + 1
+    bounds = [0, *changes.tolist(), len(mask)]
+    return list(itertools.pairwise(bounds))
+
+
+def mask_text(mask_row: np.ndarray) -> str:
+    """A mask row as its line: 0 and 1 separated by spaces."""
+    return " ".join(np.where(mask_row, "1", "0").tolist())
 
 
 def frame_numbers_of(track: Track) -> np.ndarray:

@@ -23,7 +23,10 @@ from mp4fba.formats._ascii import (
     frame_numbers_of,
     frame_pairs,
     header_line,
+    int_lines,
     load_source,
+    mask_runs,
+    mask_text,
     parse_data,
     parse_mask,
     warn_frame_gaps,
@@ -124,14 +127,14 @@ def format_bap(track: Track, version: str = "3.2") -> str:
         raise Mp4fbaError(f"BAP {width + 1 + int(extension[0])} is set, and a version "
                           f"{version} file only holds BAPs 1 to {width}: write version 3.2")
     check_writable(np.where(body.mask, body.values, 0), "BAP")
-    lines = [header_line(version, track.name, track.fps, body.n_frames)]
-    mask_text = np.where(body.mask[:, :width], "1", "0").tolist()
-    frame_numbers = frame_numbers_of(track).tolist()
-    for k in range(body.n_frames):
-        values = [frame_numbers[k], *body.values[k][body.mask[k]].tolist()]
-        lines.append(" ".join(mask_text[k]))
-        lines.append(" ".join(map(str, values)))
-    return "\n".join(lines) + "\n"
+    parts = [header_line(version, track.name, track.fps, body.n_frames) + "\n"]
+    frame_numbers = frame_numbers_of(track)
+    for start, end in mask_runs(body.mask):
+        row_mask = body.mask[start]
+        # per frame its mask line, then its number and masked values
+        block = np.column_stack([frame_numbers[start:end], body.values[start:end][:, row_mask]])
+        parts.append(int_lines(block, before=mask_text(row_mask[:width]) + "\n"))
+    return "".join(parts)
 
 
 def write_bap(track: Track, path: str | os.PathLike[str], *, version: str = "3.2") -> None:

@@ -28,7 +28,10 @@ from mp4fba.formats._ascii import (
     frame_numbers_of,
     frame_pairs,
     header_line,
+    int_lines,
     load_source,
+    mask_runs,
+    mask_text,
     parse_data,
     parse_mask,
     warn_frame_gaps,
@@ -147,20 +150,20 @@ def format_fap(track: Track) -> str:
     check_writable(np.where(face.mask[:, :1], face.viseme, 0), "FAP 1 field")
     check_writable(np.where(face.mask[:, 1:2], face.expression, 0), "FAP 2 field")
     check_writable(np.where(face.mask, face.values, 0), "FAP")
-    lines = [header_line(FAP_VERSION, track.name, track.fps, face.n_frames)]
-    mask_text = np.where(face.mask, "1", "0").tolist()
-    frame_numbers = frame_numbers_of(track).tolist()
-    for k in range(face.n_frames):
-        mask = face.mask[k]
-        values: list[int] = [frame_numbers[k]]
+    parts = [header_line(FAP_VERSION, track.name, track.fps, face.n_frames) + "\n"]
+    frame_numbers = frame_numbers_of(track)
+    for start, end in mask_runs(face.mask):
+        mask = face.mask[start]
+        # per frame: its number, FAP 1's and FAP 2's fields if masked, the low-level FAPs
+        columns = [frame_numbers[start:end, None]]
         if mask[0]:
-            values += face.viseme[k].tolist()
+            columns.append(face.viseme[start:end])
         if mask[1]:
-            values += face.expression[k].tolist()
-        values += face.values[k, 2:][mask[2:]].tolist()
-        lines.append(" ".join(mask_text[k]))
-        lines.append(" ".join(map(str, values)))
-    return "\n".join(lines) + "\n"
+            columns.append(face.expression[start:end])
+        columns.append(face.values[start:end, 2:][:, mask[2:]])
+        block = np.concatenate([np.asarray(c, np.int64) for c in columns], axis=1)
+        parts.append(int_lines(block, before=mask_text(mask) + "\n"))
+    return "".join(parts)
 
 
 def write_fap(track: Track, path: str | os.PathLike[str]) -> None:
