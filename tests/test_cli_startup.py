@@ -90,3 +90,18 @@ def test_option_constants_copied_into_the_cli_match_the_library() -> None:
                                                             framing.DEFAULT_CAMERA)
     assert (speak.DEFAULT_VOICE, speak.DEFAULT_RATE_WPM) == (espeak.DEFAULT_VOICE,
                                                             espeak.DEFAULT_RATE_WPM)
+
+
+def test_info_on_an_fba_stream_imports_no_numpy(tmp_path: Path) -> None:
+    """`info x.fba` decodes without numpy (issue 13: under 0.3 s; numpy alone costs ~0.2 s)."""
+    from mp4fba.animation import FaceTrack, Track
+    from mp4fba.fba import encode
+
+    face = FaceTrack.empty(5)
+    face.mask[:, 2:10] = True
+    face.values[:, 2:10] = 7
+    stream = tmp_path / "small.fba"
+    stream.write_bytes(encode(Track(fps=25.0, face=face)))
+    loaded = modules_loaded_by("info", str(stream))
+    assert "mp4fba.fba.report" in loaded
+    assert not {m for m in loaded if m == "numpy" or m.startswith("numpy.")}
