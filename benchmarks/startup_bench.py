@@ -1,13 +1,16 @@
 """Whole-process timings of the command line: from start to exit, as a shell user waits.
 
 Run: `.venv/bin/python benchmarks/startup_bench.py [--runs N]` from the repository root. Makes
-its inputs in a temporary folder (a 100-frame face stream, a 3,000-frame full-body stream of
-all 186 predefined BAPs), runs each command N times (default 5) as a fresh process and prints
-the median wall-clock and CPU (user + system) seconds against the targets of issue 13:
-`mp4fba --help` and `mp4fba COMMAND --help` under 0.15 s, `info` on a small .fba under 0.3 s,
-`decode` of the full-body stream faster than the C reference decoder (0.71 s on the machine of
-issue 13; give --reference-s for another figure). The floor lines are what any Python process
-(and one that imports numpy) costs on this machine, for the ratios.
+its inputs in a temporary folder (a 100-frame face stream and the same in an MP4, a 3,000-frame
+full-body stream of all 186 predefined BAPs), runs each command N times (default 5) as a fresh
+process and prints the median wall-clock and CPU (user + system) seconds against the targets
+of issue 13: `mp4fba --help` and `mp4fba COMMAND --help` under 0.15 s, `info` on a small .fba
+(and .mp4) under 0.3 s, `decode` of the full-body stream faster than the C reference decoder
+(0.71 s on the machine of issue 13; give --reference-s for another figure). The C decoder
+(fbaref, shared/refstreams) writes its text listing of every frame, so the like-for-like line
+is `decode --dec-txt OUT` (the listing, ~5 MB here); `--bap OUT` writes a file of the same size.
+The floor lines are what any Python process (and one that imports numpy) costs on this
+machine, for the ratios.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from pathlib import Path
 from fba_bench import synthetic_body, synthetic_face
 
 from mp4fba.fba import EncoderSettings, encode
+from mp4fba.api import mux
 
 REPO = Path(__file__).resolve().parents[1]
 C_REFERENCE_DECODE_S = 0.71  # issue 13: the C reference decoder on the 3,000-frame body stream
@@ -59,13 +63,15 @@ def measure(argv: list[str], runs: int) -> Timing:
                   statistics.median(s[1] for s in samples))
 
 
-def make_inputs(folder: Path) -> tuple[Path, Path]:
-    """A small face stream and the 3,000-frame full-body stream, written into `folder`."""
+def make_inputs(folder: Path) -> tuple[Path, Path, Path]:
+    """A small face stream, it in an MP4, and the 3,000-frame full-body stream, in `folder`."""
     small = folder / "face100.fba"
     small.write_bytes(encode(synthetic_face(100), EncoderSettings()))
+    small_mp4 = folder / "face100.mp4"
+    mux(small_mp4, fba=small)
     body = folder / "body3000.fba"
     body.write_bytes(encode(synthetic_body(3000), EncoderSettings()))
-    return small, body
+    return small, small_mp4, body
 
 
 def main() -> int:
@@ -80,7 +86,7 @@ def main() -> int:
     cli = [py, "-m", "mp4fba"]
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        small, body = make_inputs(folder)
+        small, small_mp4, body = make_inputs(folder)
         cases: list[tuple[str, list[str], float | None]] = [
             ("python -c pass (floor)", [py, "-c", "pass"], None),
             ("python -c 'import numpy' (floor)", [py, "-c", "import numpy"], None),
@@ -88,7 +94,11 @@ def main() -> int:
             ("mp4fba decode --help", [*cli, "decode", "--help"], 0.15),
             ("mp4fba render --help", [*cli, "render", "--help"], 0.15),
             ("mp4fba info face100.fba", [*cli, "info", str(small)], 0.3),
+            ("mp4fba info face100.mp4", [*cli, "info", str(small_mp4)], 0.3),
             ("mp4fba decode body3000.fba", [*cli, "decode", str(body)], args.reference_s),
+            ("mp4fba decode body3000.fba --dec-txt OUT", [*cli, "decode", str(body), "--dec-txt",
+                                                          str(folder / "out.txt")],
+             args.reference_s),
             ("mp4fba decode body3000.fba --bap OUT", [*cli, "decode", str(body), "--bap",
                                                       str(folder / "out.bap")], args.reference_s),
         ]
@@ -106,7 +116,7 @@ def main() -> int:
                 print(f"{label:40} {t.wall:>7.3f} {t.cpu:>7.3f} {target:>7.2f} "
                       f"{t.wall / target:>11.2f} {t.cpu / target:>10.2f}")
     print(f"decode target: the C reference decoder, {args.reference_s} s for the same stream "
-          "(ratios below 1 are faster than it)")
+          "with its text listing written (ratios below 1 are faster than it)")
     return 0
 
 
