@@ -28,8 +28,8 @@ from pathlib import Path
 
 from fba_bench import synthetic_body, synthetic_face
 
-from mp4fba.fba import EncoderSettings, encode
 from mp4fba.api import mux
+from mp4fba.fba import EncoderSettings, encode
 
 REPO = Path(__file__).resolve().parents[1]
 C_REFERENCE_DECODE_S = 0.71  # issue 13: the C reference decoder on the 3,000-frame body stream
