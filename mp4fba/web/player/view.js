@@ -1,6 +1,6 @@
 // The picture: the exported avatar in three.js, lit and shaded as the reference compositor
 // shades it (mp4fba/compositor/render.py: key, fill and rim lights, a specular highlight, a
-// gamma of 1.15, back faces dark red), seen by the compositor's camera.
+// gamma of 1.15, sRGB vertex colours, back faces culled), seen by the compositor's camera.
 import * as THREE from "three";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 
@@ -37,12 +37,7 @@ const FRAGMENT = `
 uniform vec3 eye;
 varying vec3 vNormalW;
 varying vec3 vPositionW;
-// COLOR_0 is linear (glTF); the compositor lights the sRGB values, so undo the exporter's step
-vec3 toSrgb(vec3 c) {
-  return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
-}
 void main() {
-  if (!gl_FrontFacing) { gl_FragColor = vec4(0.16, 0.035, 0.045, 1.0); return; }
   vec3 n = normalize(vNormalW);
   vec3 view = normalize(eye - vPositionW);
   vec3 key = normalize(vec3(0.45, 0.55, 0.75));
@@ -51,21 +46,23 @@ void main() {
   float diffuse = 0.72 * max(dot(n, key), 0.0) + 0.28 * max(dot(n, fill), 0.0)
                 + 0.25 * max(dot(n, rim), 0.0);
   float spec = pow(max(dot(n, normalize(key + view)), 0.0), 40.0) * 0.18;
-  vec3 color = toSrgb(vColor.rgb) * (0.30 + diffuse) + vec3(spec);
+  vec3 color = vColor.rgb * (0.30 + diffuse) + vec3(spec);
   gl_FragColor = vec4(pow(clamp(color, 0.0, 1.0), vec3(1.0 / 1.15)), 1.0);
 }`;
 
 export class View {
   constructor(canvas) {
-    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false,
-      preserveDrawingBuffer: true });
+    // an opaque canvas whose buffer the browser may discard after showing it: the cheapest to
+    // composite (the tests read it with toDataURL in the task that drew it)
+    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, alpha: false,
+      preserveDrawingBuffer: false });
     this.renderer.outputColorSpace = THREE.LinearSRGBColorSpace;
     this.renderer.setClearColor(new THREE.Color(...BACKGROUND), 1);
     this.scene = new THREE.Scene();
     this.camera = new THREE.PerspectiveCamera(24, canvas.width / canvas.height, 0.01, 100);
     this.material = new THREE.ShaderMaterial({
       vertexShader: VERTEX, fragmentShader: FRAGMENT, vertexColors: true,
-      side: THREE.DoubleSide, uniforms: { eye: { value: new THREE.Vector3() } },
+      side: THREE.FrontSide, uniforms: { eye: { value: new THREE.Vector3() } },
     });
     this.avatar = null;
   }
@@ -77,9 +74,11 @@ export class View {
     if (this.avatar) this.scene.remove(this.avatar.root);
     const nodes = await gltf.parser.getDependencies("node");
     const morphed = new Map(); // mesh object -> its CPU morph state
+    const converted = new WeakSet();
     gltf.scene.traverse((object) => {
       if (object.isMesh) {
         object.material = this.material;
+        srgbColours(object.geometry, converted);
         object.frustumCulled = false;
         const morph = cpuMorph(object);
         if (morph) morphed.set(object, morph);
@@ -178,6 +177,25 @@ function cpuMorph(mesh) {
       geometry.computeVertexNormals();
     },
   };
+}
+
+/**
+ * COLOR_0 back to the sRGB values the compositor interpolates and lights (the exporter wrote
+ * them linear, as glTF wants), once per geometry instead of per pixel.
+ */
+function srgbColours(geometry, converted) {
+  const colour = geometry.attributes.color;
+  if (!colour || converted.has(geometry)) return;
+  converted.add(geometry);
+  const size = colour.itemSize;
+  const out = new Float32Array(colour.count * size);
+  for (let i = 0; i < colour.count; i++) {
+    for (let k = 0; k < size; k++) {
+      const c = colour.getComponent(i, k);
+      out[i * size + k] = k === 3 ? c : c < 0.0031308 ? c * 12.92 : 1.055 * c ** (1 / 2.4) - 0.055;
+    }
+  }
+  geometry.setAttribute("color", new THREE.BufferAttribute(out, size));
 }
 
 function applyTransform(object, { rotation, translation, scale }) {
