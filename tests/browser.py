@@ -69,15 +69,15 @@ class Server:
                 self.process.kill()
 
 
-def chromium() -> object:
-    """A headless Chromium driven by selenium."""
+def chromium(flags: tuple[str, ...] = BROWSER_FLAGS) -> object:
+    """A headless Chromium driven by selenium, started with `flags`."""
     require(CHROMIUM and CHROMEDRIVER, "chromium and chromium-driver")
     webdriver = pytest.importorskip("selenium.webdriver")
     from selenium.webdriver.chrome.options import Options
     from selenium.webdriver.chrome.service import Service
 
     options = Options()
-    for flag in BROWSER_FLAGS:
+    for flag in flags:
         options.add_argument(flag)
     options.binary_location = str(CHROMIUM)
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)

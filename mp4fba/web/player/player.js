@@ -6,6 +6,9 @@ import { joinSamples, readMp4 } from "./mp4.js";
 import { bodyValues, faceAmplitudes, frameAt, frameTimes, parseHighLevel } from "./timeline.js";
 import { View } from "./view.js";
 import { LiveSession } from "./live.js";
+import { FrameStats, PAGE_TEXT, RENDER, TIMELINE } from "./stats.js";
+
+const TEXT_EVERY_MS = 250; // the clock and the seek bar while playing: 4 times a second
 
 const $ = (id) => document.getElementById(id);
 const tables = loadTables(async (name) => text(`tables/${name}`));
@@ -56,7 +59,9 @@ class Player {
     this.wallStart = 0;
     this.wallOffset = 0;
     this.live = null;
-    this.frameStamps = [];
+    this.stats = new FrameStats();
+    this.textAt = -Infinity;
+    this.shownRate = "";
     this.wire();
     requestAnimationFrame((now) => this.tick(now));
   }
@@ -170,15 +175,23 @@ class Player {
     this.draw(t);
   }
 
-  /** Show time t now (tests call this through window.mp4fbaPlayer). */
-  draw(t) {
+  /** Show time t now (tests call this through window.mp4fbaPlayer); the page's text too
+   * unless `text` is false. */
+  draw(t, text = true) {
     const a = this.animation;
     if (!a) return -1;
+    const stats = this.stats;
+    stats.begin();
     const shown = a.at(t);
     this.lastShown = { t, index: shown.index, faps: shown.faps && Array.from(shown.faps) };
-    this.view.pose(shown.faps, shown.baps);
+    stats.lap(TIMELINE);
+    this.view.pose(shown.faps, shown.baps, stats);
     this.view.render();
-    $("clock").textContent = `frame ${shown.index + 1} / ${a.frames}  ${t.toFixed(2)} s`;
+    stats.lap(RENDER);
+    if (text) {
+      $("clock").textContent = `frame ${shown.index + 1} / ${a.frames}  ${t.toFixed(2)} s`;
+      if (!this.live) $("seek").value = String(t);
+    }
     return shown.index;
   }
 
@@ -188,11 +201,16 @@ class Player {
     if (!this.animation || (!this.playing && !this.live)) return;
     const t = this.now();
     if (!this.live && t >= this.animation.duration) this.pause();
-    this.draw(t);
-    if (!this.live) $("seek").value = String(t);
-    this.frameStamps.push(now);
-    while (this.frameStamps.length && now - this.frameStamps[0] > 1000) this.frameStamps.shift();
-    $("fps").textContent = `${this.frameStamps.length} frames/s`;
+    // the page's text changes a few times a second: each change is laid out and painted again
+    const text = (!this.playing && !this.live) || now - this.textAt >= TEXT_EVERY_MS;
+    if (text) this.textAt = now;
+    this.draw(t, text);
+    const rate = `${this.stats.shown(now)} frames/s`;
+    if (text && rate !== this.shownRate) {
+      $("fps").textContent = rate;
+      this.shownRate = rate;
+    }
+    this.stats.lap(PAGE_TEXT);
   }
 
   // -- live ---------------------------------------------------------------------------------

@@ -6,6 +6,7 @@ import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 
 import { glbJson, restTransforms, targetCounts } from "./glbjson.js";
 import { bodyPose, facePose } from "./rig.js";
+import { FACE_WEIGHTS, MORPH, SKELETON } from "./stats.js";
 
 THREE.ColorManagement.enabled = false; // colours go to the screen as the compositor writes them
 export const BACKGROUND = [0.80, 0.84, 0.88];
@@ -59,6 +60,7 @@ export class View {
     this.renderer.outputColorSpace = THREE.LinearSRGBColorSpace;
     this.renderer.setClearColor(new THREE.Color(...BACKGROUND), 1);
     this.scene = new THREE.Scene();
+    this.scene.matrixWorldAutoUpdate = false; // pose() updates the matrices, once a frame
     this.camera = new THREE.PerspectiveCamera(24, canvas.width / canvas.height, 0.01, 100);
     this.material = new THREE.ShaderMaterial({
       vertexShader: VERTEX, fragmentShader: FRAGMENT, vertexColors: true,
@@ -105,24 +107,28 @@ export class View {
     this.material.uniforms.eye.value.set(...eye);
   }
 
-  /** Pose the avatar: 68 FAP amplitudes and 296 BAP values (either may be null). */
-  pose(amplitudes, baps) {
+  /**
+   * Pose the avatar: 68 FAP amplitudes and 296 BAP values (either may be null); `stats`, a
+   * FrameStats, gets the time of each stage when given.
+   */
+  pose(amplitudes, baps, stats = null) {
     const avatar = this.avatar;
     if (!avatar || !avatar.map) return;
     const { map, nodes, rest, targets } = avatar;
     if (map.face && amplitudes) {
       const face = facePose(map.face, amplitudes, rest, targets);
+      stats?.lap(FACE_WEIGHTS);
       for (const [node, weights] of face.weights) {
-        nodes[node].traverse((object) => {
-          const morph = avatar.morphed.get(object);
-          if (morph) morph.apply(weights);
-        });
+        for (const morph of morphsUnder(avatar, node)) morph.apply(weights);
       }
       for (const [node, t] of face.nodes) applyTransform(nodes[node], t);
+      stats?.lap(MORPH);
     }
     if (map.body && baps) {
       for (const [node, t] of bodyPose(map.body, baps, rest)) applyTransform(nodes[node], t);
     }
+    this.scene.updateMatrixWorld();
+    stats?.lap(SKELETON);
   }
 
   render() {
@@ -142,6 +148,12 @@ function cpuMorph(mesh) {
   if (!targets || targets.length === 0) return null;
   const position = geometry.attributes.position;
   const rest = Float32Array.from(position.array);
+  const triangles = geometry.index ? geometry.index.array
+    : Uint32Array.from({ length: position.count }, (_, i) => i);
+  if (!geometry.attributes.normal) {
+    geometry.setAttribute("normal", new THREE.BufferAttribute(new Float32Array(rest.length), 3));
+  }
+  const normal = geometry.attributes.normal;
   const sparse = targets.map((target) => {
     const values = target.array;
     const index = [];
@@ -155,11 +167,11 @@ function cpuMorph(mesh) {
   geometry.morphAttributes = {};
   mesh.morphTargetInfluences = undefined;
   mesh.morphTargetDictionary = undefined;
-  let last = null;
+  const last = new Float64Array(targets.length).fill(NaN); // the weights shown now
   return {
     apply(weights) {
-      if (last !== null && last.every((w, i) => w === weights[i])) return;
-      last = Array.from(weights);
+      if (last.every((w, i) => w === weights[i])) return;
+      last.set(weights);
       const out = position.array;
       out.set(rest);
       for (let t = 0; t < sparse.length; t++) {
@@ -174,9 +186,39 @@ function cpuMorph(mesh) {
         }
       }
       position.needsUpdate = true;
-      geometry.computeVertexNormals();
+      vertexNormals(out, triangles, normal.array);
+      normal.needsUpdate = true;
     },
   };
+}
+
+/** Area-weighted vertex normals of a triangle mesh into `out`, as the compositor's, in plain
+ * typed-array loops (a frame of the face allocates nothing). */
+function vertexNormals(points, triangles, out) {
+  out.fill(0);
+  for (let i = 0; i < triangles.length; i += 3) {
+    const a = 3 * triangles[i];
+    const b = 3 * triangles[i + 1];
+    const c = 3 * triangles[i + 2];
+    const abx = points[b] - points[a];
+    const aby = points[b + 1] - points[a + 1];
+    const abz = points[b + 2] - points[a + 2];
+    const acx = points[c] - points[a];
+    const acy = points[c + 1] - points[a + 1];
+    const acz = points[c + 2] - points[a + 2];
+    const nx = aby * acz - abz * acy;
+    const ny = abz * acx - abx * acz;
+    const nz = abx * acy - aby * acx;
+    out[a] += nx; out[a + 1] += ny; out[a + 2] += nz;
+    out[b] += nx; out[b + 1] += ny; out[b + 2] += nz;
+    out[c] += nx; out[c + 1] += ny; out[c + 2] += nz;
+  }
+  for (let v = 0; v < out.length; v += 3) {
+    const scale = 1 / Math.max(Math.sqrt(out[v] ** 2 + out[v + 1] ** 2 + out[v + 2] ** 2), 1e-12);
+    out[v] *= scale;
+    out[v + 1] *= scale;
+    out[v + 2] *= scale;
+  }
 }
 
 /**
@@ -196,6 +238,21 @@ function srgbColours(geometry, converted) {
     }
   }
   geometry.setAttribute("color", new THREE.BufferAttribute(out, size));
+}
+
+/** The CPU morph states of the meshes under glTF node `node` (found once, then kept). */
+function morphsUnder(avatar, node) {
+  avatar.morphsOf ??= new Map();
+  let list = avatar.morphsOf.get(node);
+  if (!list) {
+    list = [];
+    avatar.nodes[node].traverse((object) => {
+      const morph = avatar.morphed.get(object);
+      if (morph) list.push(morph);
+    });
+    avatar.morphsOf.set(node, list);
+  }
+  return list;
 }
 
 function applyTransform(object, { rotation, translation, scale }) {
