@@ -33,7 +33,7 @@ WEB = PACKAGE / "web"
 PAGE = WEB / "player"
 DECODER = WEB / "fba"
 NODE_MODULES = WEB / "node_modules"
-MODULE_PACKAGES = ("three", "mp4box")
+MODULE_PACKAGES = ("three", "mp4box", "meshoptimizer")
 TABLES = {
     "faps.tsv": PACKAGE / "params" / "faps.tsv",
     "baps.tsv": PACKAGE / "params" / "baps.tsv",
@@ -96,7 +96,7 @@ class PlayerRoutes:
     async def module_file(self, request: web.Request) -> web.StreamResponse:
         package = request.match_info["package"]
         if package not in MODULE_PACKAGES:
-            raise _not_found("the page uses three and mp4box only")
+            raise _not_found("the page uses three, mp4box and meshoptimizer only")
         root = (NODE_MODULES / package).resolve()
         if not root.is_dir():
             raise _not_found(f"the npm package {package} is not installed: "

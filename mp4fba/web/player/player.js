@@ -129,6 +129,7 @@ class Player {
       : JSON.parse(new TextDecoder().decode(await bytes(`view.json?${size}`, { method: "POST", body })));
     await this.view.loadAvatar(await bytes(setup.avatar));
     this.view.setCamera(setup.camera);
+    await this.view.simplify();
     this.animation = animation;
     this.name = name;
     if (mp4.audio) {
@@ -227,6 +228,7 @@ class Player {
     const setup = JSON.parse(new TextDecoder().decode(await bytes(`view.json?live=1&${size}`)));
     await this.view.loadAvatar(await bytes(setup.avatar));
     this.view.setCamera(setup.camera);
+    await this.view.simplify();
     this.live = new LiveSession({
       tables: await tables,
       highLevel: await highLevel,

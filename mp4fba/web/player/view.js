@@ -3,6 +3,7 @@
 // gamma of 1.15, sRGB vertex colours, back faces culled), seen by the compositor's camera.
 import * as THREE from "three";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
+import { MeshoptSimplifier } from "meshoptimizer/meshopt_simplifier.js";
 
 import { glbJson, restTransforms, targetCounts } from "./glbjson.js";
 import { bodyPose, facePose } from "./rig.js";
@@ -10,6 +11,10 @@ import { FACE_WEIGHTS, MORPH, SKELETON } from "./stats.js";
 
 THREE.ColorManagement.enabled = false; // colours go to the screen as the compositor writes them
 export const BACKGROUND = [0.80, 0.84, 0.88];
+// A mesh is drawn with the triangles of a simplified index (its own vertices, moved as always)
+// whose surface stays within this many pixels of the full mesh's, seen from the camera:
+// software WebGL pays for every triangle, and the head has many smaller than a pixel.
+export const LOD_PIXELS = 0.5;
 
 const VERTEX = `
 #include <common>
@@ -87,9 +92,50 @@ export class View {
       }
     });
     this.scene.add(gltf.scene);
+    this.scene.updateMatrixWorld();
     this.avatar = { root: gltf.scene, nodes, morphed, map: json.extras?.mp4fba ?? null,
       rest: restTransforms(json), targets: targetCounts(json) };
     return this.avatar;
+  }
+
+  /** Draw every mesh of the avatar with the fewest triangles that stay within LOD_PIXELS
+   * of it from the camera (the full index still gives the morphed normals). */
+  async simplify() {
+    if (!this.avatar || !MeshoptSimplifier.supported) return;
+    await MeshoptSimplifier.ready;
+    const camera = this.camera;
+    const pixel = 2 * Math.tan(THREE.MathUtils.degToRad(camera.fov) / 2) / this.renderer.domElement.height;
+    const errors = new Map(); // geometry -> the largest error (local units) of its meshes
+    const centre = new THREE.Vector3();
+    this.avatar.root.traverse((mesh) => {
+      const geometry = mesh.geometry;
+      if (!mesh.isMesh || !geometry.index) return;
+      geometry.userData.fullIndex ??= geometry.index;
+      geometry.computeBoundingSphere();
+      const { center, radius } = geometry.boundingSphere;
+      const scale = mesh.matrixWorld.getMaxScaleOnAxis();
+      centre.copy(center).applyMatrix4(mesh.matrixWorld);
+      const nearest = Math.max(centre.distanceTo(camera.position) - radius * scale, camera.near);
+      const error = (LOD_PIXELS * pixel * nearest) / scale;
+      errors.set(geometry, Math.min(errors.get(geometry) ?? Infinity, error));
+    });
+    for (const [geometry, error] of errors) {
+      const full = geometry.userData.fullIndex;
+      const positions = Float32Array.from(geometry.attributes.position.array);
+      const count = geometry.attributes.position.count;
+      const attributes = new Float32Array(count * 6);
+      for (let i = 0; i < count; i++) {
+        for (let k = 0; k < 3; k++) {
+          attributes[i * 6 + k] = geometry.attributes.normal?.getComponent(i, k) ?? 0;
+          attributes[i * 6 + 3 + k] = geometry.attributes.color?.getComponent(i, k) ?? 0;
+        }
+      }
+      const [index] = MeshoptSimplifier.simplifyWithAttributes(Uint32Array.from(full.array),
+        positions, 3, attributes, 6, [1, 1, 1, 1, 1, 1], geometry.userData.moved ?? null,
+        0, error, ["LockBorder", "ErrorAbsolute"]);
+      const kept = full.array.constructor === Uint16Array ? Uint16Array.from(index) : index;
+      geometry.setIndex(new THREE.BufferAttribute(kept, 1));
+    }
   }
 
   /** The compositor's camera: where it is, what it looks at, its vertical field of view. */
@@ -148,7 +194,7 @@ function cpuMorph(mesh) {
   if (!targets || targets.length === 0) return null;
   const position = geometry.attributes.position;
   const rest = Float32Array.from(position.array);
-  const triangles = geometry.index ? geometry.index.array
+  const triangles = geometry.index ? geometry.index.array // all of them, as drawn or not
     : Uint32Array.from({ length: position.count }, (_, i) => i);
   if (!geometry.attributes.normal) {
     geometry.setAttribute("normal", new THREE.BufferAttribute(new Float32Array(rest.length), 3));
@@ -164,6 +210,9 @@ function cpuMorph(mesh) {
     index.forEach((v, k) => delta.set(values.subarray(v, v + 3), k * 3));
     return { index: Int32Array.from(index), delta };
   });
+  const moved = new Uint8Array(position.count); // the vertices some target moves
+  for (const { index } of sparse) for (const v of index) moved[v / 3] = 1;
+  geometry.userData.moved = moved;
   geometry.morphAttributes = {};
   mesh.morphTargetInfluences = undefined;
   mesh.morphTargetDictionary = undefined;
