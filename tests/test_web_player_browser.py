@@ -132,3 +132,21 @@ def test_a_server_that_goes_away_shows_a_message(browser, files):  # noqa: F811
     while time.monotonic() < deadline and "went away" not in message(browser):
         time.sleep(0.2)
     assert "the live server went away" in message(browser)
+
+
+def test_playing_prints_the_frame_rate_and_times_each_stage(browser, server):  # noqa: F811
+    open_page(browser, f"{server.url}/player/?file=joy.mp4")
+    browser.execute_script("const p = window.mp4fbaPlayer; p.stats.reset(); p.play()")
+    deadline = time.monotonic() + 30
+    rate = ""
+    while time.monotonic() < deadline and not rate.endswith("frames/s"):
+        time.sleep(0.3)
+        rate = browser.execute_script("return document.getElementById('fps').textContent")
+    assert rate.endswith("frames/s") and int(rate.split()[0]) >= 1, rate
+    frames, stages = browser.execute_script(
+        "const p = window.mp4fbaPlayer; p.pause(); return [p.stats.frames, p.stats.perFrame()]")
+    assert frames >= 1
+    times = dict(stages)
+    assert list(times) == ["timeline", "face weights", "morph", "skeleton", "render", "page text"]
+    assert all(ms >= 0 for ms in times.values())
+    assert times["morph"] > 0 and times["render"] > 0  # the face moves and is drawn

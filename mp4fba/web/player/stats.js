@@ -8,7 +8,7 @@ export class FrameStats {
   constructor(stages = STAGES) {
     this.stages = stages;
     this.reset();
-    this.stamps = new Float64Array(256); // rAF times of the last frames, a ring
+    this.stamps = new Float64Array(256); // rAF times of the last frames, a ring (to 256/s)
     this.head = 0;
     this.count = 0;
   }
