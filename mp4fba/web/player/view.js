@@ -104,8 +104,9 @@ export class View {
     if (!this.avatar || !MeshoptSimplifier.supported) return;
     await MeshoptSimplifier.ready;
     const camera = this.camera;
-    const pixel = 2 * Math.tan(THREE.MathUtils.degToRad(camera.fov) / 2) / this.renderer.domElement.height;
-    const errors = new Map(); // geometry -> the largest error (local units) of its meshes
+    const height = this.renderer.domElement.height;
+    const pixel = (2 * Math.tan(THREE.MathUtils.degToRad(camera.fov) / 2)) / height; // at 1 m
+    const errors = new Map(); // geometry -> the error (its own units) all its meshes allow
     const centre = new THREE.Vector3();
     this.avatar.root.traverse((mesh) => {
       const geometry = mesh.geometry;
@@ -120,6 +121,7 @@ export class View {
       errors.set(geometry, Math.min(errors.get(geometry) ?? Infinity, error));
     });
     for (const [geometry, error] of errors) {
+      // normals and colours count as much as positions: the shading stays as it was
       const full = geometry.userData.fullIndex;
       const positions = Float32Array.from(geometry.attributes.position.array);
       const count = geometry.attributes.position.count;
