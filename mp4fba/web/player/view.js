@@ -1,14 +1,20 @@
 // The picture: the exported avatar in three.js, lit and shaded as the reference compositor
 // shades it (mp4fba/compositor/render.py: key, fill and rim lights, a specular highlight, a
-// gamma of 1.15, back faces dark red), seen by the compositor's camera.
+// gamma of 1.15, sRGB vertex colours, back faces culled), seen by the compositor's camera.
 import * as THREE from "three";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
+import { MeshoptSimplifier } from "meshoptimizer/meshopt_simplifier.js";
 
 import { glbJson, restTransforms, targetCounts } from "./glbjson.js";
 import { bodyPose, facePose } from "./rig.js";
+import { FACE_WEIGHTS, MORPH, SKELETON } from "./stats.js";
 
 THREE.ColorManagement.enabled = false; // colours go to the screen as the compositor writes them
 export const BACKGROUND = [0.80, 0.84, 0.88];
+// A mesh is drawn with the triangles of a simplified index (its own vertices, moved as always)
+// whose surface stays within this many pixels of the full mesh's, seen from the camera:
+// software WebGL pays for every triangle, and the head has many smaller than a pixel.
+export const LOD_PIXELS = 0.5;
 
 const VERTEX = `
 #include <common>
@@ -37,12 +43,7 @@ const FRAGMENT = `
 uniform vec3 eye;
 varying vec3 vNormalW;
 varying vec3 vPositionW;
-// COLOR_0 is linear (glTF); the compositor lights the sRGB values, so undo the exporter's step
-vec3 toSrgb(vec3 c) {
-  return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
-}
 void main() {
-  if (!gl_FrontFacing) { gl_FragColor = vec4(0.16, 0.035, 0.045, 1.0); return; }
   vec3 n = normalize(vNormalW);
   vec3 view = normalize(eye - vPositionW);
   vec3 key = normalize(vec3(0.45, 0.55, 0.75));
@@ -51,21 +52,24 @@ void main() {
   float diffuse = 0.72 * max(dot(n, key), 0.0) + 0.28 * max(dot(n, fill), 0.0)
                 + 0.25 * max(dot(n, rim), 0.0);
   float spec = pow(max(dot(n, normalize(key + view)), 0.0), 40.0) * 0.18;
-  vec3 color = toSrgb(vColor.rgb) * (0.30 + diffuse) + vec3(spec);
+  vec3 color = vColor.rgb * (0.30 + diffuse) + vec3(spec);
   gl_FragColor = vec4(pow(clamp(color, 0.0, 1.0), vec3(1.0 / 1.15)), 1.0);
 }`;
 
 export class View {
   constructor(canvas) {
-    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false,
-      preserveDrawingBuffer: true });
+    // an opaque canvas whose buffer the browser may discard after showing it: the cheapest to
+    // composite (the tests read it with toDataURL in the task that drew it)
+    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, alpha: false,
+      preserveDrawingBuffer: false });
     this.renderer.outputColorSpace = THREE.LinearSRGBColorSpace;
     this.renderer.setClearColor(new THREE.Color(...BACKGROUND), 1);
     this.scene = new THREE.Scene();
+    this.scene.matrixWorldAutoUpdate = false; // pose() updates the matrices, once a frame
     this.camera = new THREE.PerspectiveCamera(24, canvas.width / canvas.height, 0.01, 100);
     this.material = new THREE.ShaderMaterial({
       vertexShader: VERTEX, fragmentShader: FRAGMENT, vertexColors: true,
-      side: THREE.DoubleSide, uniforms: { eye: { value: new THREE.Vector3() } },
+      side: THREE.FrontSide, uniforms: { eye: { value: new THREE.Vector3() } },
     });
     this.avatar = null;
   }
@@ -77,18 +81,63 @@ export class View {
     if (this.avatar) this.scene.remove(this.avatar.root);
     const nodes = await gltf.parser.getDependencies("node");
     const morphed = new Map(); // mesh object -> its CPU morph state
+    const converted = new WeakSet();
     gltf.scene.traverse((object) => {
       if (object.isMesh) {
         object.material = this.material;
+        srgbColours(object.geometry, converted);
         object.frustumCulled = false;
         const morph = cpuMorph(object);
         if (morph) morphed.set(object, morph);
       }
     });
     this.scene.add(gltf.scene);
+    this.scene.updateMatrixWorld();
     this.avatar = { root: gltf.scene, nodes, morphed, map: json.extras?.mp4fba ?? null,
       rest: restTransforms(json), targets: targetCounts(json) };
     return this.avatar;
+  }
+
+  /** Draw every mesh of the avatar with the fewest triangles that stay within LOD_PIXELS
+   * of it from the camera (the full index still gives the morphed normals). */
+  async simplify() {
+    if (!this.avatar || !MeshoptSimplifier.supported) return;
+    await MeshoptSimplifier.ready;
+    const camera = this.camera;
+    const height = this.renderer.domElement.height;
+    const pixel = (2 * Math.tan(THREE.MathUtils.degToRad(camera.fov) / 2)) / height; // at 1 m
+    const errors = new Map(); // geometry -> the error (its own units) all its meshes allow
+    const centre = new THREE.Vector3();
+    this.avatar.root.traverse((mesh) => {
+      const geometry = mesh.geometry;
+      if (!mesh.isMesh || !geometry.index) return;
+      geometry.userData.fullIndex ??= geometry.index;
+      geometry.computeBoundingSphere();
+      const { center, radius } = geometry.boundingSphere;
+      const scale = mesh.matrixWorld.getMaxScaleOnAxis();
+      centre.copy(center).applyMatrix4(mesh.matrixWorld);
+      const nearest = Math.max(centre.distanceTo(camera.position) - radius * scale, camera.near);
+      const error = (LOD_PIXELS * pixel * nearest) / scale;
+      errors.set(geometry, Math.min(errors.get(geometry) ?? Infinity, error));
+    });
+    for (const [geometry, error] of errors) {
+      // normals and colours count as much as positions: the shading stays as it was
+      const full = geometry.userData.fullIndex;
+      const positions = Float32Array.from(geometry.attributes.position.array);
+      const count = geometry.attributes.position.count;
+      const attributes = new Float32Array(count * 6);
+      for (let i = 0; i < count; i++) {
+        for (let k = 0; k < 3; k++) {
+          attributes[i * 6 + k] = geometry.attributes.normal?.getComponent(i, k) ?? 0;
+          attributes[i * 6 + 3 + k] = geometry.attributes.color?.getComponent(i, k) ?? 0;
+        }
+      }
+      const [index] = MeshoptSimplifier.simplifyWithAttributes(Uint32Array.from(full.array),
+        positions, 3, attributes, 6, [1, 1, 1, 1, 1, 1], geometry.userData.moved ?? null,
+        0, error, ["LockBorder", "ErrorAbsolute"]);
+      const kept = full.array.constructor === Uint16Array ? Uint16Array.from(index) : index;
+      geometry.setIndex(new THREE.BufferAttribute(kept, 1));
+    }
   }
 
   /** The compositor's camera: where it is, what it looks at, its vertical field of view. */
@@ -106,24 +155,28 @@ export class View {
     this.material.uniforms.eye.value.set(...eye);
   }
 
-  /** Pose the avatar: 68 FAP amplitudes and 296 BAP values (either may be null). */
-  pose(amplitudes, baps) {
+  /**
+   * Pose the avatar: 68 FAP amplitudes and 296 BAP values (either may be null); `stats`, a
+   * FrameStats, gets the time of each stage when given.
+   */
+  pose(amplitudes, baps, stats = null) {
     const avatar = this.avatar;
     if (!avatar || !avatar.map) return;
     const { map, nodes, rest, targets } = avatar;
     if (map.face && amplitudes) {
       const face = facePose(map.face, amplitudes, rest, targets);
+      stats?.lap(FACE_WEIGHTS);
       for (const [node, weights] of face.weights) {
-        nodes[node].traverse((object) => {
-          const morph = avatar.morphed.get(object);
-          if (morph) morph.apply(weights);
-        });
+        for (const morph of morphsUnder(avatar, node)) morph.apply(weights);
       }
       for (const [node, t] of face.nodes) applyTransform(nodes[node], t);
+      stats?.lap(MORPH);
     }
     if (map.body && baps) {
       for (const [node, t] of bodyPose(map.body, baps, rest)) applyTransform(nodes[node], t);
     }
+    this.scene.updateMatrixWorld();
+    stats?.lap(SKELETON);
   }
 
   render() {
@@ -143,6 +196,12 @@ function cpuMorph(mesh) {
   if (!targets || targets.length === 0) return null;
   const position = geometry.attributes.position;
   const rest = Float32Array.from(position.array);
+  const triangles = geometry.index ? geometry.index.array // all of them, as drawn or not
+    : Uint32Array.from({ length: position.count }, (_, i) => i);
+  if (!geometry.attributes.normal) {
+    geometry.setAttribute("normal", new THREE.BufferAttribute(new Float32Array(rest.length), 3));
+  }
+  const normal = geometry.attributes.normal;
   const sparse = targets.map((target) => {
     const values = target.array;
     const index = [];
@@ -153,14 +212,17 @@ function cpuMorph(mesh) {
     index.forEach((v, k) => delta.set(values.subarray(v, v + 3), k * 3));
     return { index: Int32Array.from(index), delta };
   });
+  const moved = new Uint8Array(position.count); // the vertices some target moves
+  for (const { index } of sparse) for (const v of index) moved[v / 3] = 1;
+  geometry.userData.moved = moved;
   geometry.morphAttributes = {};
   mesh.morphTargetInfluences = undefined;
   mesh.morphTargetDictionary = undefined;
-  let last = null;
+  const last = new Float64Array(targets.length).fill(NaN); // the weights shown now
   return {
     apply(weights) {
-      if (last !== null && last.every((w, i) => w === weights[i])) return;
-      last = Array.from(weights);
+      if (last.every((w, i) => w === weights[i])) return;
+      last.set(weights);
       const out = position.array;
       out.set(rest);
       for (let t = 0; t < sparse.length; t++) {
@@ -175,9 +237,73 @@ function cpuMorph(mesh) {
         }
       }
       position.needsUpdate = true;
-      geometry.computeVertexNormals();
+      vertexNormals(out, triangles, normal.array);
+      normal.needsUpdate = true;
     },
   };
+}
+
+/** Area-weighted vertex normals of a triangle mesh into `out`, as the compositor's, in plain
+ * typed-array loops (a frame of the face allocates nothing). */
+function vertexNormals(points, triangles, out) {
+  out.fill(0);
+  for (let i = 0; i < triangles.length; i += 3) {
+    const a = 3 * triangles[i];
+    const b = 3 * triangles[i + 1];
+    const c = 3 * triangles[i + 2];
+    const abx = points[b] - points[a];
+    const aby = points[b + 1] - points[a + 1];
+    const abz = points[b + 2] - points[a + 2];
+    const acx = points[c] - points[a];
+    const acy = points[c + 1] - points[a + 1];
+    const acz = points[c + 2] - points[a + 2];
+    const nx = aby * acz - abz * acy;
+    const ny = abz * acx - abx * acz;
+    const nz = abx * acy - aby * acx;
+    out[a] += nx; out[a + 1] += ny; out[a + 2] += nz;
+    out[b] += nx; out[b + 1] += ny; out[b + 2] += nz;
+    out[c] += nx; out[c + 1] += ny; out[c + 2] += nz;
+  }
+  for (let v = 0; v < out.length; v += 3) {
+    const scale = 1 / Math.max(Math.sqrt(out[v] ** 2 + out[v + 1] ** 2 + out[v + 2] ** 2), 1e-12);
+    out[v] *= scale;
+    out[v + 1] *= scale;
+    out[v + 2] *= scale;
+  }
+}
+
+/**
+ * COLOR_0 back to the sRGB values the compositor interpolates and lights (the exporter wrote
+ * them linear, as glTF wants), once per geometry instead of per pixel.
+ */
+function srgbColours(geometry, converted) {
+  const colour = geometry.attributes.color;
+  if (!colour || converted.has(geometry)) return;
+  converted.add(geometry);
+  const size = colour.itemSize;
+  const out = new Float32Array(colour.count * size);
+  for (let i = 0; i < colour.count; i++) {
+    for (let k = 0; k < size; k++) {
+      const c = colour.getComponent(i, k);
+      out[i * size + k] = k === 3 ? c : c < 0.0031308 ? c * 12.92 : 1.055 * c ** (1 / 2.4) - 0.055;
+    }
+  }
+  geometry.setAttribute("color", new THREE.BufferAttribute(out, size));
+}
+
+/** The CPU morph states of the meshes under glTF node `node` (found once, then kept). */
+function morphsUnder(avatar, node) {
+  avatar.morphsOf ??= new Map();
+  let list = avatar.morphsOf.get(node);
+  if (!list) {
+    list = [];
+    avatar.nodes[node].traverse((object) => {
+      const morph = avatar.morphed.get(object);
+      if (morph) list.push(morph);
+    });
+    avatar.morphsOf.set(node, list);
+  }
+  return list;
 }
 
 function applyTransform(object, { rotation, translation, scale }) {
