@@ -25,6 +25,7 @@ from mp4fba.fba import EncoderSettings, decode, encode
 from mp4fba.fba.efficient import encode_efficient
 from mp4fba.fba.fill import FitRule, after_fill
 from mp4fba.fba.layout import FAP_QP
+from mp4fba.fba.skips import held_track
 from mp4fba.fba.speech import encode_speech_track, viseme_mouth
 from mp4fba.formats.bapfile import read_bap
 from mp4fba.formats.fapfile import read_fap
@@ -78,7 +79,7 @@ def kbit_s(data: bytes, track: Track) -> float:
 
 def max_error(track: Track, data: bytes, table: str, fit: tuple[FitRule, ...] = ()) -> float:
     """Largest error in steps at quant 1 after the fill rules (with the FIT rules given)."""
-    decoded = decode(data, bap_steps=table).track
+    decoded = held_track(decode(data, bap_steps=table))
     errors = compare_tracks(track, decoded, table, fit)
     return max((e.max_steps for e in errors), default=0.0)
 
@@ -93,7 +94,7 @@ def resolved_mouth(track: Track) -> np.ndarray:
 
 def speech_error(track: Track, data: bytes) -> float:
     """Largest error in steps at quant 1 of the resolved face (mouth from visemes)."""
-    decoded = decode(data).track
+    decoded = held_track(decode(data))
     diff = np.abs(resolved_mouth(track) - resolved_mouth(decoded))
     return float((diff / FAP_QP).max())
 
@@ -136,7 +137,7 @@ def speech_rows(quants: tuple[int, ...]) -> tuple[list[Row], list[str]]:
         eff = encode_speech_track(track, EncoderSettings(fap_quant=q, policy="efficient",
                                                          intra_period=60)).data
         share_r, worst_r = viseme_peaks(keys.times, keys.visemes, decode(ref).track)
-        share_e, worst_e = viseme_peaks(keys.times, keys.visemes, decode(eff).track)
+        share_e, worst_e = viseme_peaks(keys.times, keys.visemes, held_track(decode(eff)))
         rows.append(Row("speech 60 s", "speech", q, kbit_s(ref, track), speech_error(track, ref),
                         kbit_s(eff, track), speech_error(track, eff),
                         f"peaks <= 1 frame: ref {share_r:.0%} (worst {worst_r}), "

@@ -22,6 +22,7 @@ from mp4fba.errors import Mp4fbaError
 from mp4fba.fba.efficient import held_body
 from mp4fba.fba.fill import FitRule, after_fill
 from mp4fba.fba.layout import FAP_QP
+from mp4fba.fba.skips import held_track
 from mp4fba.inputs import read_input
 from mp4fba.params import bap, bap_steps, fap
 
@@ -70,12 +71,12 @@ def load(path: str | os.PathLike[str], *, bap_steps_table: str = "std",
     data = read_input(path)
     name = str(path)
     if data[:4] in (b"\x00\x00\x01\xba", b"\x00\x00\x01\x01"):
-        return decode(data, bap_steps=bap_steps_table, name=name).track, data
+        return held_track(decode(data, bap_steps=bap_steps_table, name=name)), data
     if len(data) >= 8 and data[4:8] in (b"ftyp", b"moov", b"mdat", b"free", b"skip", b"wide"):
         from mp4fba.plot import fba_stream_of_mp4
 
         stream = fba_stream_of_mp4(path)
-        return decode(stream, bap_steps=bap_steps_table, name=name).track, stream
+        return held_track(decode(stream, bap_steps=bap_steps_table, name=name)), stream
     if Path(path).suffix.lower() == ".bvh":
         from mp4fba.formats.bvh import read_bvh
         from mp4fba.mocap.retarget import bvh_to_track

@@ -16,6 +16,7 @@ from mp4fba.animation import Track
 from mp4fba.compare import compare_tracks
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba import EncoderSettings, decode, encode
+from mp4fba.fba.skips import held_track
 from mp4fba.outputs import atomic_output
 
 RD_QUANTS = (1, 2, 4, 8, 16, 31)
@@ -51,7 +52,7 @@ def rd_curves(track: Track, quants: Sequence[int] = RD_QUANTS, *, bap_steps: str
                 data = encode(track, settings)
             except Mp4fbaError:
                 continue  # a quantiser too fine for the values: no point
-            decoded = decode(data, bap_steps=bap_steps).track
+            decoded = held_track(decode(data, bap_steps=bap_steps))
             errors = compare_tracks(track, decoded, bap_steps)
             curves[policy].append(RdPoint(q, len(data) * 8 / track.duration / 1000,
                                           max((e.max_steps for e in errors), default=0.0)))

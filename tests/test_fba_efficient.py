@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ from mp4fba.fba.efficient import (
 )
 from mp4fba.fba.fill import after_fill
 from mp4fba.fba.layout import FAP_QP
+from mp4fba.fba.skips import held_track
 from mp4fba.formats.bapfile import read_bap
 from mp4fba.formats.fapfile import read_fap
 from mp4fba.params import bap_steps
@@ -36,7 +38,7 @@ def efficient(**kw: object) -> EncoderSettings:
 def face_error_in_units(track: Track, data: bytes) -> np.ndarray:
     """|decoded - input| per frame and FAP, both after the fill rules (0 where not shown)."""
     assert track.face is not None
-    decoded = decode(data).track.face
+    decoded = held_track(decode(data)).face
     assert decoded is not None
     want, want_shown = after_fill(track.face)
     got, got_shown = after_fill(decoded)
@@ -57,7 +59,7 @@ def test_real_faces_decode_within_half_a_step_and_cost_less(name: str, q: int) -
 def test_real_bodies_decode_within_half_a_step(q: int) -> None:
     track = read_bap(shared_path("data", "bap", "vreng_hi.bap"))
     data = encode(track, efficient(bap_quant=q, intra_period=30))
-    decoded = decode(data).track.body
+    decoded = held_track(decode(data)).body
     assert decoded is not None and track.body is not None
     want, _ = held_body(track.body)
     got, _ = held_body(decoded)
@@ -76,7 +78,7 @@ def test_outer_lips_and_right_side_are_left_to_the_decoder() -> None:
     face.mask[:, 2] = True  # open_jaw never moves
     track = Track(30.0, face=face)
     data = encode(track, efficient(fap_quant=1))
-    decoded = decode(data).track.face
+    decoded = held_track(decode(data)).face
     assert decoded is not None
     sent = np.nonzero(decoded.mask[0])[0] + 1
     assert list(sent) == [6]  # open_jaw stays 0, the decoder's neutral: nothing to send
@@ -102,9 +104,11 @@ def test_efficient_streams_use_only_the_reference_syntax() -> None:
     data = encode(track, efficient(fap_quant=4, intra_period=25))
     decoded = decode(data)
     assert not decoded.has_plane_start_codes
-    for frame in decoded.frames:
-        assert frame.skip == 0 and frame.time_code is None and frame.start_code_offset is None
-    assert sum(f.is_intra for f in decoded.frames) == 5  # 0, 25, 50, 75, 100
+    for frame in decoded.frames:  # skip_frames is read by the reference decoder (its skip=K)
+        assert frame.time_code is None and frame.start_code_offset is None
+    starts = [f.number for f in decoded.frames if f.is_intra]
+    assert starts[0] == 0 and all(0 < b - a <= 25 for a, b in itertools.pairwise(starts))
+    assert 108 - starts[-1] <= 25
 
 
 def test_a_p_level_beyond_the_widest_range_starts_an_i_frame() -> None:
@@ -114,9 +118,11 @@ def test_a_p_level_beyond_the_widest_range_starts_an_i_frame() -> None:
     track = Track(25.0, face=face)
     data = encode(track, efficient(fap_quant=1, max_error=0.5))
     decoded = decode(data)
-    assert [f.is_intra for f in decoded.frames] == [True, False, True, False]
-    assert decoded.track.face is not None
-    assert np.array_equal(decoded.track.face.values[:, 2], face.values[:, 2])
+    # frames 1 and 3 change nothing: skipped (skip_frames), the decoder holds their values
+    assert [(f.is_intra, f.skip) for f in decoded.frames] == [(True, 1), (True, 1)]
+    held = held_track(decoded).face
+    assert held is not None
+    assert np.array_equal(held.values[:, 2], face.values[:, 2])
 
 
 def test_visemes_keep_their_mix_with_fewer_changes() -> None:
@@ -160,7 +166,7 @@ def test_round_trip_stays_within_any_bound(q: int, e: float, period: int, seed: 
     result = encode_efficient(track, efficient(fap_quant=q, max_error=e, intra_period=period))
     err = face_error_in_units(track, result.data)
     assert np.all(err <= fap_bounds(e))
-    decoded = decode(result.data).track
+    decoded = held_track(decode(result.data))
     assert decoded.body is not None
     want, _ = held_body(body)
     got, _ = held_body(decoded.body)
@@ -224,7 +230,7 @@ def test_max_error_is_never_exceeded_on_a_body(e: float) -> None:
     track = read_bap(shared_path("data", "bap", "vreng_hi.bap"))
     result = encode_efficient(track, efficient(max_error=e, intra_period=15))
     assert result.achieved_error <= e
-    decoded = decode(result.data).track.body
+    decoded = held_track(decode(result.data)).body
     assert decoded is not None and track.body is not None
     want, _ = held_body(track.body)
     got, _ = held_body(decoded)
@@ -267,7 +273,7 @@ def test_speech_sends_visemes_alone_and_keeps_them_on_the_phonemes(q: int) -> No
     track = speech_to_track(speech, 30.0)
     result = encode_speech_track(track, efficient(fap_quant=q, intra_period=60))
     assert len(result.data) < 0.5 * len(encode(track, EncoderSettings(fap_quant=q)))
-    decoded = decode(result.data).track.face
+    decoded = held_track(decode(result.data)).face
     assert decoded is not None and decoded.mask[:, 0].all()
     assert not decoded.mask[:, 2:].any()  # the mouth FAPs come from the viseme table
     keys = viseme_keys(speech.phonemes, speech.voice)

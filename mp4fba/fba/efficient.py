@@ -91,15 +91,18 @@ def quant_candidates(bounds: np.ndarray, steps_at: Any, used: np.ndarray,
     return [q for q in picks if q in ok]
 
 
-def encode_efficient(track: Track, settings: EncoderSettings, *,
-                     fit: bool = False) -> EfficientResult:
+def encode_efficient(track: Track, settings: EncoderSettings, *, fit: bool = False,
+                     exact_fap_quant: int | None = None) -> EfficientResult:
     """Code `track` with the efficient policy (settings.fap_quant/bap_quant set the default
     bound; settings.max_error overrides it). With `fit`, FAPs that copy another one are left to
-    FIT rules (`EfficientResult.fit_rules`), which the decoder must be given with the stream."""
+    FIT rules (`EfficientResult.fit_rules`), which the decoder must be given with the stream.
+    With `exact_fap_quant`, the stream uses that fap_quant and codes FAP 1 and 2 exactly as the
+    track gives them (their blend and intensity already multiples of it: `mp4fba.fba.speech`)."""
     e_fap, e_bap = bound_of(settings)
     if not (e_fap >= 0 and e_bap >= 0 and math.isfinite(e_fap) and math.isfinite(e_bap)):
         raise Mp4fbaError(f"the error bound must be a number of steps >= 0, not {e_fap}")
     targets = Targets.of(track, fit)
+    targets.exact_high_level = exact_fap_quant is not None
     fq_list: list[int | None] = [None]
     bq_list: list[int | None] = [None]
     if track.face is not None:
@@ -111,6 +114,8 @@ def encode_efficient(track: Track, settings: EncoderSettings, *,
         need = np.abs(targets.face_values).max(axis=0, initial=0)
         fq_list = list(quant_candidates(
             fb, lambda q: qp * q, used, lambda q: _fits(need, L.FAP_QP * q, L.fap_scaler(q))))
+        if exact_fap_quant is not None:
+            fq_list = [exact_fap_quant]
     if track.body is not None:
         bb = bap_bounds(e_bap, settings.bap_steps)
         table = bap_steps(settings.bap_steps)
@@ -160,6 +165,16 @@ class Targets:
     body_values: np.ndarray
     body_shown: np.ndarray
     fit_rules: tuple[FitRule, ...] = ()  # FIT rules the decoder is given with the stream
+    exact_high_level: bool = False  # FAP 1/2 coded as given (no re-orientation, no tube)
+
+    def changes(self) -> np.ndarray:
+        """Per frame, whether anything the input shows differs from the frame before."""
+        n = len(self.face_values)
+        out = np.zeros(n, bool)
+        for array in (self.face_values, self.face_shown, self.viseme, self.expression,
+                      self.body_values, self.body_shown):
+            out[1:] |= np.any(array[1:] != array[:-1], axis=1)
+        return out
 
     @classmethod
     def of(cls, track: Track, fit: bool = False) -> Targets:
@@ -269,11 +284,7 @@ def _has_grid_point(lo: np.ndarray, hi: np.ndarray, step: int) -> bool:
 def _encode_at(track: Track, targets: Targets, settings: EncoderSettings, fq: int | None,
                bq: int | None, e_fap: float, e_bap: float, extra: int | None = None) -> bytes:
     n = track.n_frames
-    period = settings.intra_period
-    intra = np.zeros(n, bool)
-    intra[0] = True
-    if period:
-        intra[::period] = True
+    intra = periodic_intra(targets.changes(), settings.intra_period)
     intra[list(settings.extra_intra)] = True
     if extra is not None:
         intra[extra] = True
@@ -286,6 +297,23 @@ def _encode_at(track: Track, targets: Targets, settings: EncoderSettings, fq: in
         except _NeedIntra as need:
             intra[need.frame] = True
     raise AssertionError("unreachable: every frame an I frame always fits")
+
+
+def periodic_intra(changes: np.ndarray, period: int) -> np.ndarray:
+    """I frames at most `period` frames apart (random access), each at the latest frame before
+    its deadline where the input changes: a frame the stream would write anyway, so the I frame
+    replaces a plane instead of breaking a run of skipped ones."""
+    n = len(changes)
+    intra = np.zeros(n, bool)
+    intra[0] = True
+    if not period:
+        return intra
+    last = 0
+    while last + period < n:
+        window = np.nonzero(changes[last + 1:last + period + 1])[0]
+        last = last + 1 + int(window[-1]) if len(window) else last + period
+        intra[last] = True
+    return intra
 
 
 MAX_EXTRA_INTRA_TRIALS = 6
@@ -362,10 +390,53 @@ def _build_plans(track: Track, targets: Targets, settings: EncoderSettings, intr
     if "FAP" in plans:
         plans["FAP"].ranges = encoder.choose_ranges(intra, plans["FAP"],
                                                     L.fap_scaler(settings.fap_quant))
+        plans["FAP"].sent_lists = lists_to_send(plans["FAP"].ranges)
     if "BAP" in plans:
         plans["BAP"].ranges = encoder.choose_ranges(intra, plans["BAP"],
                                                     L.bap_scaler(settings.bap_quant))
-    return encoder.write(intra, plans, sub)
+    skipped = unchanged_frames(intra, plans, sub, face_out, settings.fap_quant)
+    return encoder.write(intra, plans, sub, skipped, repeat_rate=False)
+
+
+def lists_to_send(ranges: dict[int, Any]) -> dict[int, tuple[bool, bool, bool, bool]]:
+    """Per I frame, which FAP range lists it must send. A list goes unsent (its is_*_new_* flag
+    0) when each of its values is the default and the decoder still holds the default for it:
+    a decoder that starts at this frame has the defaults (refstreams §1.5), one that went on
+    from the start holds what was last sent. A mask without low-level FAPs sends none."""
+    defaults = (L.DEFAULT_FAP_I_RANGE, L.DEFAULT_FAP_I_RANGE, L.DEFAULT_FAP_P_RANGE,
+                L.DEFAULT_FAP_P_RANGE)
+    held = [d.copy() for d in defaults]
+    out: dict[int, tuple[bool, bool, bool, bool]] = {}
+    for k in sorted(ranges):
+        sent = []
+        for values, default, now in zip(ranges[k], defaults, held):
+            send = any(v != default[n] or now[n] != default[n] for n, v in values.items())
+            if send:
+                for n, v in values.items():
+                    now[n] = v
+            sent.append(send)
+        out[k] = (sent[0], sent[1], sent[2], sent[3])
+    return out
+
+
+def unchanged_frames(intra: np.ndarray, plans: dict[str, _PartPlan], sub: Any,
+                     face: FaceTrack | None, fap_quant: int) -> np.ndarray:
+    """P frames that would change nothing: every level 0, no viseme/expression change and the
+    same fixed bits. The stream skips them (skip_frames); the decoder holds what it shows."""
+    same = ~intra.copy()
+    for plan in plans.values():
+        same &= np.array([not np.any(levels) for levels in plan.levels], bool)
+    if face is not None and sub is not None:
+        vo = L.viseme_models(fap_quant).p_offsets
+        eo = L.expression_models(fap_quant).p_offsets
+        for k in np.nonzero(same)[0]:
+            vis, exp = sub[k]
+            same[k] = ((vis is None or list(vis) == list(vo))
+                       and (exp is None or list(exp) == list(eo)))
+        same[1:] &= face.viseme[1:, 3] & 1 == face.viseme[:-1, 3] & 1
+        same[1:] &= np.all(face.expression[1:, 4:] & 1 == face.expression[:-1, 4:] & 1, axis=1)
+    same[0] = False
+    return same
 
 
 def _segment_mask(x: np.ndarray, shown: np.ndarray, bounds: np.ndarray, steps: np.ndarray,
@@ -481,9 +552,11 @@ def _plan_face(face: FaceTrack, targets: Targets, fq: int, bounds: np.ndarray,
     out = FaceTrack(mask, values, np.zeros((n, 4), np.int64), np.zeros((n, 6), np.int64))
     mult = fq or 1
     lv = L.blend_levels(fq)
-    vb = math.floor(e + 1e-9)
+    exact = targets.exact_high_level
+    vb = 0 if exact else math.floor(e + 1e-9)
+    visemes = targets.viseme if exact else oriented_visemes(targets.viseme)
     for column, has, held, quantised in (
-            (0, targets.has_viseme, oriented_visemes(targets.viseme), (False, False, True)),
+            (0, targets.has_viseme, visemes, (False, False, True)),
             (1, targets.has_expression, targets.expression, (False, True, False, True))):
         for a, b in itertools.pairwise(starts):
             if not has[a:b].any():
@@ -532,10 +605,11 @@ def check_stream(data: bytes, targets: Targets, table: str, e_fap: float,
     """Decode a stream and check every shown value against the bound; returns the largest error
     in steps at quant 1 and the number of I frames."""
     from mp4fba.fba.decoder import decode
+    from mp4fba.fba.skips import held_track
 
     decoded = decode(data, bap_steps=table)
     worst = 0.0
-    track = decoded.track
+    track = held_track(decoded)
     if track.face is not None:
         values, shown = after_fill(track.face, targets.fit_rules)
         err = np.abs(np.where(targets.face_shown, targets.face_values, 0)

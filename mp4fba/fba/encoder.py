@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -33,6 +33,7 @@ from mp4fba.params import (
 )
 
 RANGE_POLICIES = ("reference", "tight")
+DEFAULT_RATE = 30  # the frame rate a decoder assumes when no I frame has sent one (V-DEC)
 POLICIES = ("reference", "efficient")
 
 
@@ -139,6 +140,8 @@ class _PartPlan:
     numbers: list[tuple[int, ...]]  # per frame: coded parameter numbers (coding order)
     levels: list[np.ndarray]  # per frame: quantised level (I: of the value, P: of the difference)
     ranges: dict[int, _Ranges]  # per I frame: i_max, i_min, p_max, p_min
+    # per I frame, which of the four lists are sent (is_*_new_* flags); absent: all four
+    sent_lists: dict[int, tuple[bool, bool, bool, bool]] = field(default_factory=dict)
 
 
 def encode(track: Track, settings: EncoderSettings | None = None) -> bytes:
@@ -164,7 +167,7 @@ class _Encoder:
         self.fq = settings.fap_quant
         self.bq = settings.bap_quant
         # the part headers of I frames (quantiser, masks) built once per mask
-        self.header_cache: dict[tuple[str, bytes], bytes] = {}
+        self.header_cache: dict[tuple[str, bytes, tuple[int, ...]], bytes] = {}
 
     # -- planning ---------------------------------------------------------------------------
     def forced_intra(self) -> np.ndarray:
@@ -375,36 +378,54 @@ class _Encoder:
                           rule="14496-2 FBA new min/max ranges")
 
     # -- writing ----------------------------------------------------------------------------
-    def write(self, intra: np.ndarray, plans: dict[str, _PartPlan],
-              sub: _SubSymbols | None) -> bytes:
+    def write(self, intra: np.ndarray, plans: dict[str, _PartPlan], sub: _SubSymbols | None,
+              skipped: np.ndarray | None = None, repeat_rate: bool = True) -> bytes:
+        """The stream: frames in order; a frame in `skipped` is not written, and the frame
+        before it says so in its skip_frames field (the decoder holds every value meanwhile).
+        Without `repeat_rate`, I frames after the first leave the frame rate out when it is the
+        rate a decoder assumes when none was sent (30 frames/s), so that one starting there
+        still times the frames right."""
         sink = BitSink()
         sink.write(S.FBA_OBJECT_START_CODE, 32)
         face, body = self.track.face, self.track.body
         rate, seconds, offset = self.rate_fields
-        header_i = S.fba_object_plane_header.build({
-            "is_intra": 1, "fba_paramset_mask": self.paramset,
-            "temporal": {"is_frame_rate": 1,
-                         "frame_rate": {"frame_rate": rate, "seconds": seconds,
-                                        "frequency_offset": offset},
-                         "is_time_code": 0, "time_code": None},
-            "skip_frames": 0, "number_of_frames_to_skip": None})
-        header_p = S.fba_object_plane_header.build({
-            "is_intra": 0, "fba_paramset_mask": self.paramset, "temporal": None, "skip_frames": 0,
-            "number_of_frames_to_skip": None})
+        temporal = {"is_frame_rate": 1,
+                    "frame_rate": {"frame_rate": rate, "seconds": seconds,
+                                   "frequency_offset": offset},
+                    "is_time_code": 0, "time_code": None}
+        no_rate = {"is_frame_rate": 0, "frame_rate": None, "is_time_code": 0, "time_code": None}
+        omit_rate = not repeat_rate and (rate, seconds, offset) == (DEFAULT_RATE, 0, 0)
+        headers: dict[tuple[bool, int, bool], bytes] = {}
+
+        def header(is_i: bool, skip: int, first: bool) -> bytes:
+            key = (is_i, skip, first)
+            built = headers.get(key)
+            if built is None:
+                timing = (no_rate if omit_rate and not first else temporal) if is_i else None
+                built = headers[key] = S.fba_object_plane_header.build({
+                    "is_intra": int(is_i), "fba_paramset_mask": self.paramset,
+                    "temporal": timing, "skip_frames": int(skip > 0),
+                    "number_of_frames_to_skip": skip_parts(skip) if skip else None})
+            return built
+
+        skip_after = skip_counts(skipped, self.n)
         fap_plan, bap_plan = plans.get("FAP"), plans.get("BAP")
         coders: dict[str, tuple[PartModels, PartModels, np.ndarray, np.ndarray]] = {}
         vm, em = L.viseme_models(self.fq), L.expression_models(self.fq)
         for k in range(self.n):
+            if skip_after[k] < 0:
+                continue
             if self.settings.start_codes:
                 write_next_start_code(sink)
                 sink.write(S.FBA_OBJECT_PLANE_START_CODE, 32)
             is_i = bool(intra[k])
-            sink.write_bitbytes(header_i if is_i else header_p)
+            sink.write_bitbytes(header(is_i, int(skip_after[k]), k == 0))
             if face is not None:
                 assert fap_plan is not None and sub is not None
                 vis, exp = sub[k]
                 if is_i:
-                    self.write_intra_header(sink, "fap", face.mask[k], fap_plan.ranges[k])
+                    self.write_intra_header(sink, "fap", face.mask[k], fap_plan.ranges[k],
+                                            fap_plan.sent_lists.get(k))
                     extra = []
                     if vis is not None:
                         extra.append((vm, 1))
@@ -423,7 +444,8 @@ class _Encoder:
             if body is not None:
                 assert bap_plan is not None
                 if is_i:
-                    self.write_intra_header(sink, "bap", body.mask[k], bap_plan.ranges[k])
+                    self.write_intra_header(sink, "bap", body.mask[k], bap_plan.ranges[k],
+                                            bap_plan.sent_lists.get(k))
                     coders["BAP"] = self.part_coders(bap_plan, k, L.bap_scaler(self.bq), [])
                 self.write_part(sink, coders["BAP"], bap_plan.levels[k], is_i, [], [])
         write_next_start_code(sink)
@@ -455,19 +477,20 @@ class _Encoder:
         else:
             p_models.encode(sink, segments + [levels + p_lo], fixed)
 
-    def write_intra_header(self, sink: BitSink, kind: str, mask: np.ndarray,
-                           ranges: _Ranges) -> None:
+    def write_intra_header(self, sink: BitSink, kind: str, mask: np.ndarray, ranges: _Ranges,
+                           sent: tuple[bool, bool, bool, bool] | None = None) -> None:
         """The I-frame header of the FAP ("fap") or BAP ("bap") part: quant, group masks,
-        gender, coding type and range flags (built once per mask), then the range lists."""
+        gender, coding type and range flags (built once per mask), then the range lists that
+        are sent (`sent`, by default all four)."""
         groups, header, range_lists, quant = (
             (FAP_GROUPS, S.fap_intra_header, S.fap_range_lists, self.fq) if kind == "fap"
             else (BAP_GROUPS, S.bap_intra_header, S.bap_range_lists, self.bq))
-        key = (kind, mask.tobytes())
+        flags = {name: int(on) for name, on in zip(S.RANGE_LISTS, sent or (True,) * 4)}
+        key = (kind, mask.tobytes(), tuple(flags.values()))
         cached = self.header_cache.get(key)
         if cached is None:
             head: dict[str, Any] = {f"{kind}_quant": quant, "suggested_gender": 0,
-                                    "coding_type": 0,
-                                    "flags": {name: 1 for name in S.RANGE_LISTS}}
+                                    "coding_type": 0, "flags": flags}
             for g, group in enumerate(groups):
                 bits = S.group_mask_bits(mask, group)
                 mask_type = S.mask_type_of(bits, len(group))
@@ -475,14 +498,36 @@ class _Encoder:
                                          f"{kind}_group_mask": bits if mask_type == 1 else None}
             cached = self.header_cache[key] = header.build(head)
         sink.write_bitbytes(cached)
-        self.write_ranges(sink, range_lists, mask, ranges)
+        if any(flags.values()):
+            self.write_ranges(sink, range_lists, mask, ranges, flags)
 
     @staticmethod
-    def write_ranges(sink: BitSink, grammar: Any, mask: np.ndarray, ranges: _Ranges) -> None:
+    def write_ranges(sink: BitSink, grammar: Any, mask: np.ndarray, ranges: _Ranges,
+                     flags: dict[str, int]) -> None:
         i_max, i_min, p_max, p_min = ranges
-        flags = {name: 1 for name in S.RANGE_LISTS}
         obj = {"i_new_max": i_max, "i_new_min": i_min, "p_new_max": p_max, "p_new_min": p_min}
         sink.write_bitbytes(grammar.build(obj, mask=mask, flags=flags))
+
+
+def skip_parts(skip: int) -> list[int]:
+    """number_of_frames_to_skip as its 4-bit parts: 15 while more follow, then the rest."""
+    return [15] * (skip // 15) + [skip % 15]
+
+
+def skip_counts(skipped: np.ndarray | None, n: int) -> np.ndarray:
+    """Per frame, how many skipped frames follow it before the next written one (-1: the frame
+    itself is skipped). Frame 0 is always written."""
+    counts = np.zeros(n, np.int64)
+    if skipped is None:
+        return counts
+    last = 0
+    for k in range(1, n):
+        if skipped[k]:
+            counts[k] = -1
+            counts[last] += 1
+        else:
+            last = k
+    return counts
 
 
 def write_next_start_code(sink: BitSink) -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba.decoder import DecodedStream, decode
 from mp4fba.fba.dectxt import format_dec_txt
+from mp4fba.fba.skips import held_track
 from mp4fba.formats.bapfile import format_bap
 from mp4fba.formats.fapfile import format_fap
 from mp4fba.inputs import read_input
@@ -29,7 +30,7 @@ def decode_to_files(path: PathLike, *, fap: PathLike | None = None, bap: PathLik
         decoded = decode(read_input(path), bap_steps=bap_steps, name=Path(name).stem)
     except Mp4fbaError as error:
         raise error.located(file=name) from None
-    track = decoded.track
+    track = held_track(decoded)  # one line per frame, skipped ones held
     files: list[tuple[PathLike, bytes | str]] = []
     if fap is not None:
         if track.face is None:
