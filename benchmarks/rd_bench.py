@@ -22,7 +22,8 @@ from mp4fba.animation import Track
 from mp4fba.compare import compare_tracks
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba import EncoderSettings, decode, encode
-from mp4fba.fba.efficient import encode_efficient
+from mp4fba.fba.decoder import FrameInfo
+from mp4fba.fba.efficient import default_intra_period, encode_efficient
 from mp4fba.fba.fill import FitRule, after_fill
 from mp4fba.fba.layout import FAP_QP
 from mp4fba.fba.skips import held_track
@@ -122,6 +123,50 @@ def viseme_peaks(keys_t: np.ndarray, keys_v: np.ndarray, track: Track) -> tuple[
     return float(np.mean(array <= 1)), int(array.max(initial=0))
 
 
+def speech_budget(data: bytes, seconds: float) -> list[str]:
+    """Where the bits of a FAP-1-only speech stream go, field by field (refstreams §3.5-§3.10):
+    plane headers and skip fields, I-frame part headers, the viseme segment (its symbols and
+    2 flush bits), viseme_def, and the 2-bit low-level segment every frame must carry."""
+    decoded = decode(data)
+    frames = decoded.frames
+    intra = [f for f in frames if f.is_intra]
+    planes = [f for f in frames if not f.is_intra]
+    skipped = sum(f.skip for f in frames)
+    stuff = 32 + 32 + (decoded.end_bit - frames[-1].bit_offset - frames[-1].bit_length)
+
+    def skip_bits(f: FrameInfo) -> int:
+        skip = f.skip
+        return 4 * (skip // 15 + 1) if skip else 0
+
+    fixed_p = 9  # is_intra, paramset, skip_frames; 2 flush bits; viseme_def; low-level flush
+    lines = [f"speech bit budget (60 s text, quant 31, {len(frames)} planes for "
+             f"{len(frames) + skipped} frames, {skipped} frames skipped):"]
+    total = 0.0
+    rows: list[tuple[str, float]] = []
+    for name, group in (("I frames", intra), ("P planes", planes)):
+        if not group:
+            continue
+        skips = sum(skip_bits(f) for f in group)
+        heads = sum(f.header_bits for f in group) - skips
+        segment = sum(f.bit_length - f.header_bits - 3 for f in group)  # less def + 2-bit run
+        symbols = segment - 2 * len(group)
+        rows += [(f"{name} ({len(group)}): headers (+ I part header, ranges)", heads),
+                 (f"{name}: number_of_frames_to_skip", skips),
+                 (f"{name}: flush bits of the viseme segment (2 each)", 2 * len(group)),
+                 (f"{name}: viseme_def (1) and low-level segment (2)", 3 * len(group)),
+                 (f"{name}: viseme symbols (select1, select2, blend)", symbols)]
+    rows.append(("start code, end stuffing, end code", stuff))
+    for label, bits in rows:
+        total += bits
+        lines.append(f"  {label:58} {bits:7.0f} bits {bits / seconds / 1000:6.3f} kbit/s")
+    lines.append(f"  {'total':58} {total:7.0f} bits {total / seconds / 1000:6.3f} kbit/s")
+    floor = (fixed_p * len(frames) + sum(f.header_bits for f in intra)
+             - 4 * len(intra)) / seconds / 1000
+    lines.append(f"  every plane costs at least {fixed_p} bits besides its symbols; these planes "
+                 f"and I frames alone cost {floor:.3f} kbit/s (the paper: 0.300)")
+    return lines
+
+
 def speech_rows(quants: tuple[int, ...]) -> tuple[list[Row], list[str]]:
     """The fixed text through speak at 30 fps, both policies."""
     from mp4fba.tts.converter import speech_to_track, viseme_keys
@@ -142,14 +187,16 @@ def speech_rows(quants: tuple[int, ...]) -> tuple[list[Row], list[str]]:
                         kbit_s(eff, track), speech_error(track, eff),
                         f"peaks <= 1 frame: ref {share_r:.0%} (worst {worst_r}), "
                         f"eff {share_e:.0%} (worst {worst_e})"))
+        if q == 31:
+            notes += speech_budget(eff, track.duration)
     return rows, notes
 
 
 def file_rows(name: str, kind: str, track: Track, quants: tuple[int, ...],
               table: str = "std") -> list[Row]:
-    """One real input, both policies, at each quant (efficient: I frame every 2 s)."""
+    """One real input, both policies, at each quant (efficient: the default intra period)."""
     rows = []
-    period = max(1, round(2 * track.fps))
+    period = default_intra_period(track.fps)
     for q in quants:
         settings = EncoderSettings(fap_quant=q, bap_quant=q, bap_steps=table)
         try:

@@ -28,8 +28,9 @@ Policies (--policy):
              lips that follow the inner ones, left/right pairs that move together,
              parameters that stay put), sends the tightest ranges, keeps each value while
              it stays within the bound, may code at a finer quantiser when that is cheaper,
-             and starts an I frame every --intra-period frames (default: about 2 s) for
-             random access, plus where a smaller mask pays for one. --kbps R searches
+             and starts an I frame every --intra-period frames (default: about 2 s,
+             at least 25 frames) for random access, plus where a smaller mask pays for
+             one; a frame that changes nothing is skipped (skip_frames). --kbps R searches
              the bound that lands within 10 % of R kbit/s; --fit OUT.xmt leaves FAPs that
              copy another to a FIT node written as an XMT-A scene (the decoder needs it);
              --smooth N averages noisy capture over N frames first. It prints the
@@ -113,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
                      f"{smoothing_change(raw, track)} units before coding")
     intra_period = args.intra_period
     if intra_period is None:
+        from mp4fba.fba.efficient import default_intra_period
+
         intra_period = default_intra_period(track.fps) if args.policy == "efficient" else 0
     settings = EncoderSettings(fap_quant=args.fap_quant, bap_quant=args.bap_quant,
                                intra_period=intra_period, bap_steps=args.bap_steps,
@@ -155,11 +158,6 @@ def run(args: argparse.Namespace) -> int:
     for note in notes:
         print(note, file=report)
     return 0
-
-
-def default_intra_period(fps: float) -> int:
-    """About 2 s of frames (at least 1): the efficient policy's random-access period."""
-    return max(1, round(2 * fps))
 
 
 def achieved(result: EfficientResult) -> str:

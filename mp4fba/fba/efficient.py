@@ -299,6 +299,15 @@ def _encode_at(track: Track, targets: Targets, settings: EncoderSettings, fq: in
     raise AssertionError("unreachable: every frame an I frame always fits")
 
 
+MIN_INTRA_PERIOD = 25
+
+
+def default_intra_period(fps: float) -> int:
+    """The efficient policy's random-access period: about 2 s of frames, but at least 25 (an
+    I frame costs as much as tens of P planes; at a few frames/s 2 s are a handful)."""
+    return max(MIN_INTRA_PERIOD, round(2 * fps))
+
+
 def periodic_intra(changes: np.ndarray, period: int) -> np.ndarray:
     """I frames at most `period` frames apart (random access), each at the latest frame before
     its deadline where the input changes: a frame the stream would write anyway, so the I frame
@@ -387,24 +396,51 @@ def _build_plans(track: Track, targets: Targets, settings: EncoderSettings, intr
         body_out = BodyTrack(bmask, bvalues)
     coded = Track(track.fps, face=face_out, body=body_out, name=track.name)
     encoder = _Encoder(coded, settings)
+    tight: dict[str, dict[int, Any]] = {}
     if "FAP" in plans:
-        plans["FAP"].ranges = encoder.choose_ranges(intra, plans["FAP"],
-                                                    L.fap_scaler(settings.fap_quant))
-        plans["FAP"].sent_lists = lists_to_send(plans["FAP"].ranges)
+        tight["FAP"] = encoder.choose_ranges(intra, plans["FAP"], L.fap_scaler(settings.fap_quant))
     if "BAP" in plans:
-        plans["BAP"].ranges = encoder.choose_ranges(intra, plans["BAP"],
-                                                    L.bap_scaler(settings.bap_quant))
+        tight["BAP"] = encoder.choose_ranges(intra, plans["BAP"], L.bap_scaler(settings.bap_quant))
     skipped = unchanged_frames(intra, plans, sub, face_out, settings.fap_quant)
-    return encoder.write(intra, plans, sub, skipped, repeat_rate=False)
+    best: bytes | None = None
+    for use_defaults in (False, True):  # tight lists, or the defaults wherever they hold
+        for kind, ranges in tight.items():
+            chosen = ({k: defaults_where_they_hold(r, kind) for k, r in ranges.items()}
+                      if use_defaults else ranges)
+            plans[kind].ranges = chosen
+            plans[kind].sent_lists = lists_to_send(chosen, kind)
+        data = encoder.write(intra, plans, sub, skipped, repeat_rate=False)
+        if best is None or len(data) < len(best):
+            best = data
+    assert best is not None
+    return best
 
 
-def lists_to_send(ranges: dict[int, Any]) -> dict[int, tuple[bool, bool, bool, bool]]:
+def default_lists(kind: str) -> tuple[np.ndarray, ...]:
+    """The range values (i_max, i_min, p_max, p_min) a decoder has before any is sent
+    (decisions.md: FAP table limits rounded up to 60, BAPs 31)."""
+    if kind == "FAP":
+        return (L.DEFAULT_FAP_I_RANGE, L.DEFAULT_FAP_I_RANGE, L.DEFAULT_FAP_P_RANGE,
+                L.DEFAULT_FAP_P_RANGE)
+    full = np.full(NUM_BAPS + 1, L.DEFAULT_BAP_RANGE, np.int64)
+    return (full, full, full, full)
+
+
+def defaults_where_they_hold(ranges: Any, kind: str) -> Any:
+    """The four lists with each one that the defaults hold (every value <= its default) replaced
+    by the defaults: larger models, but no list to send."""
+    return tuple({n: int(default[n]) for n in values}
+                 if all(v <= default[n] for n, v in values.items()) else values
+                 for values, default in zip(ranges, default_lists(kind)))
+
+
+def lists_to_send(ranges: dict[int, Any],
+                  kind: str = "FAP") -> dict[int, tuple[bool, bool, bool, bool]]:
     """Per I frame, which FAP range lists it must send. A list goes unsent (its is_*_new_* flag
     0) when each of its values is the default and the decoder still holds the default for it:
     a decoder that starts at this frame has the defaults (refstreams §1.5), one that went on
     from the start holds what was last sent. A mask without low-level FAPs sends none."""
-    defaults = (L.DEFAULT_FAP_I_RANGE, L.DEFAULT_FAP_I_RANGE, L.DEFAULT_FAP_P_RANGE,
-                L.DEFAULT_FAP_P_RANGE)
+    defaults = default_lists(kind)
     held = [d.copy() for d in defaults]
     out: dict[int, tuple[bool, bool, bool, bool]] = {}
     for k in sorted(ranges):

@@ -21,7 +21,12 @@ import numpy as np
 
 from mp4fba.animation import FaceTrack, Track
 from mp4fba.fba import layout as L
-from mp4fba.fba.efficient import EfficientResult, encode_efficient, fap_bounds
+from mp4fba.fba.efficient import (
+    EfficientResult,
+    default_intra_period,
+    encode_efficient,
+    fap_bounds,
+)
 from mp4fba.fba.encoder import EncoderSettings
 from mp4fba.fba.fill import IO_PARTNER, LR_PARTNER
 from mp4fba.tts.visemes import VISEME_POSES
@@ -102,6 +107,8 @@ def mouth_tube(face: FaceTrack, fap_quant: int, e: float) -> np.ndarray:
         for k, v in late:  # its peak is elsewhere: show v there as fully as the bound allows
             best = np.where(fits[k], weights[:, v], -1.0)
             fits[k] &= weights[:, v] >= best.max() - 1e-9
+    else:
+        path = cheapest_path(states, fits, cost)
     out = face.viseme.copy()
     out[:, :3] = states[path]
     return out
@@ -110,7 +117,7 @@ def mouth_tube(face: FaceTrack, fap_quant: int, e: float) -> np.ndarray:
 # estimated bits of a plane that changes FAP 1 (header, skip field, flushes, viseme_def) and of
 # each select or blend that changes in it; the error sum only breaks ties
 _PLANE_BITS, _SELECT_BITS, _BLEND_BITS, _ERROR_WEIGHT = 13.0, 4.9, 2.0, 1e-6
-LIP_SYNC_ROUNDS = 4
+LIP_SYNC_ROUNDS = 3
 
 
 def cheapest_path(states: np.ndarray, fits: np.ndarray, cost: np.ndarray) -> np.ndarray:
@@ -235,7 +242,7 @@ def encode_speech(track: Track, *, fap_quant: int = 1, frequency_offset: int = 0
                   max_error: float | None = None) -> bytes:
     """`mp4fba speak`'s efficient stream: I frames every 2 s, no plane start codes."""
     settings = EncoderSettings(fap_quant=fap_quant, policy="efficient", max_error=max_error,
-                               intra_period=max(1, round(2 * track.fps)),
+                               intra_period=default_intra_period(track.fps),
                                frequency_offset=frequency_offset)
     settings.validate()
     return encode_speech_track(track, settings).data
