@@ -12,7 +12,7 @@ from conftest import shared_path
 from mp4fba.cli import main
 from mp4fba.cli.encode import demo_step
 from mp4fba.errors import Mp4fbaError
-from mp4fba.fba import decode
+from mp4fba.fba import EncoderSettings, decode, encode
 from mp4fba.formats.bapfile import read_bap
 from mp4fba.formats.fapfile import read_fap
 from mp4fba.mocap.tracks import read_animation_files
@@ -114,6 +114,34 @@ def test_demo_step(tmp_path: Path):
     (examples / "joy.fap").write_bytes(shared_path("data", "fap", "xface_joy.fap").read_bytes())
     lines = demo_step(examples, tmp_path)
     assert len(lines) == 1 and "kbit/s" in lines[0] and (tmp_path / "joy.fba").exists()
+    efficient = (tmp_path / "joy.fba").read_bytes()
+    demo_step(examples, tmp_path, policy="reference")
+    reference = (tmp_path / "joy.fba").read_bytes()
+    track = read_animation_files([examples / "joy.fap"])
+    assert reference == encode(track, EncoderSettings())  # byte for byte the reference
+    assert len(efficient) < 0.5 * len(reference)  # efficient is the demo's default
+
+
+def test_demo_passes_its_policy_to_the_steps_that_code(tmp_path: Path, monkeypatch) -> None:
+    from mp4fba.cli import demo
+
+    seen: list[tuple[str, str]] = []
+
+    def codes(examples: Path, out: Path, policy: str = "efficient") -> list[str]:
+        seen.append(("codes", policy))
+        return []
+
+    def plain(examples: Path, out: Path) -> list[str]:
+        seen.append(("plain", ""))
+        return []
+
+    monkeypatch.setattr(demo, "STEPS", [("a", "x:codes"), ("b", "x:plain")])
+    monkeypatch.setattr(demo, "load_step", lambda target: codes if target == "x:codes" else plain)
+    assert main(["demo", str(tmp_path), "-o", str(tmp_path / "out"), "--policy",
+                 "reference"]) == 0
+    assert seen == [("codes", "reference"), ("plain", "")]
+    assert main(["demo", str(tmp_path), "-o", str(tmp_path / "out")]) == 0
+    assert seen[-2] == ("codes", "efficient")
 
 
 def test_reader_warnings_are_printed_one_line_each_on_stderr(tmp_path: Path, capsys):

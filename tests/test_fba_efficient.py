@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -327,3 +328,44 @@ def test_smoothing_is_off_unless_asked_and_says_how_far_it_moved(
     assert "smoothed" not in capsys.readouterr().out
     assert main(["encode", str(bap), "-o", str(out), "--smooth", "3"]) == 0
     assert "smoothed over 3 frames: values moved by up to" in capsys.readouterr().out
+
+
+def test_skipped_frames_hold_their_values_with_and_without_start_codes() -> None:
+    face = FaceTrack.empty(40)
+    face.mask[:, 2] = True
+    face.values[:, 2] = np.repeat([0, 80, 120, -40, 0], 8)  # open_jaw: five steps of 8 frames
+    track = Track(25.0, face=face)
+    plain = decode(encode(track, efficient(fap_quant=1, max_error=0.5)))
+    framed = decode(encode(track, replace(efficient(fap_quant=1, max_error=0.5),
+                                          start_codes=True)))
+    assert framed.has_plane_start_codes
+    for decoded in (plain, framed):
+        assert [f.number for f in decoded.frames] == [0, 8, 16, 24, 32]  # the changes only
+        assert [f.skip for f in decoded.frames] == [7, 7, 7, 7, 7]
+        assert [f.pts_ms for f in decoded.frames] == [0.0, 320.0, 640.0, 960.0, 1280.0]
+        held = held_track(decoded).face
+        assert held is not None and np.array_equal(held.values[:, 2], face.values[:, 2])
+
+
+def test_i_frames_leave_out_default_ranges_and_the_default_frame_rate() -> None:
+    face = FaceTrack.empty(90)
+    face.mask[:, 0] = True
+    face.viseme[:, :3] = np.repeat([[1, 2, 63], [3, 4, 0], [5, 6, 63]], 30, axis=0)
+    data = encode(Track(30.0, face=face), efficient(fap_quant=4, intra_period=30))
+    decoded = decode(data)
+    intra = [f for f in decoded.frames if f.is_intra]
+    assert len(intra) == 3
+    # FAP 1 alone: no range list to send; the first I frame sends 30 frames/s, the others
+    # leave it to the default a decoder starting there assumes (30)
+    # (plane header, FAP quant, 10 group fields, FAP 1's group mask, gender and coding type,
+    # the four flags 0, and 29 skipped frames as the parts 15 + 14)
+    assert [f.header_bits for f in intra] == [19 + 5 + 30 + 2 + 2 + 4 + 8,
+                                              6 + 5 + 30 + 2 + 2 + 4 + 8,
+                                              6 + 5 + 30 + 2 + 2 + 4 + 8]
+    assert decoded.track.fps == 30.0 and len(decoded.frames) == 3
+    held = held_track(decoded).face
+    assert held is not None
+    from mp4fba.fba.speech import viseme_weights
+
+    # the same mixes ((3, 4, 0) may come as (4, 3, 63)), blend within half a step at quant 4
+    assert np.abs(viseme_weights(held.viseme) - viseme_weights(face.viseme)).max() <= 2 / 63

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -19,7 +20,7 @@ from mp4fba.cli._common import add_command
 if TYPE_CHECKING:
     from mp4fba.animation import BodyTrack
 
-DemoStep = Callable[[Path, Path], list[str]]
+DemoStep = Callable[..., list[str]]  # (examples, output folder[, policy=...]) -> lines
 
 # (title, "module:function"), in the order a frame travels through the project.
 STEPS: list[tuple[str, str]] = [
@@ -47,6 +48,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         "Every output goes to the output folder; the last lines say where the video is.")
     parser.add_argument("examples", nargs="?", default="examples", help="folder of inputs")
     parser.add_argument("-o", "--output", default="build/demo", help="folder for the outputs")
+    parser.add_argument("--policy", choices=("efficient", "reference"), default="efficient",
+                        help="encoder policy of every FBA stream the demo codes: efficient "
+                             "(default; the cheapest stream within half a step) or reference "
+                             "(the reference encoder's choices)")
     parser.set_defaults(func=run)
 
 
@@ -64,7 +69,9 @@ def run(args: argparse.Namespace) -> int:
     for number, (title, target) in enumerate(STEPS, 1):
         began = time.perf_counter()
         print(f"== {number}. {title}", flush=True)
-        for line in load_step(target)(examples, output):
+        step = load_step(target)
+        options = {"policy": args.policy} if "policy" in inspect.signature(step).parameters else {}
+        for line in step(examples, output, **options):
             print(f"   {line}", flush=True)
         print(f"   ({time.perf_counter() - began:.1f} s)", flush=True)
     video = output / "demo_video.mp4"
@@ -92,9 +99,9 @@ def body_motion_for(n_frames: int, fps: float, motion_file: Path) -> BodyTrack:
     return BodyTrack(mask=mask, values=values)
 
 
-def avatar_step(examples: Path, out: Path) -> list[str]:
-    """Speech face + bundled body motion -> demo.fba; avatar scene + demo.fba + speech.ttsi ->
-    demo.mp4."""
+def avatar_step(examples: Path, out: Path, policy: str = "efficient") -> list[str]:
+    """Speech face + bundled body motion -> demo.fba (coded by `policy`); avatar scene +
+    demo.fba + speech.ttsi -> demo.mp4."""
     from mp4fba.animation import Track
     from mp4fba.compositor.avatar import write_avatar_scenes
     from mp4fba.fba import EncoderSettings, encode
@@ -105,7 +112,13 @@ def avatar_step(examples: Path, out: Path) -> list[str]:
     speech = read_animation(out / "speech.fap")
     body = body_motion_for(speech.n_frames, speech.fps, examples / "wave.bap")
     track = Track(fps=speech.fps, face=speech.face, body=body, name="demo")
-    settings = EncoderSettings(fap_quant=4, bap_quant=4, start_codes=True, ranges="tight")
+    if policy == "efficient":
+        from mp4fba.fba.efficient import default_intra_period
+
+        settings = EncoderSettings(fap_quant=4, bap_quant=4, start_codes=True, policy=policy,
+                                   intra_period=default_intra_period(track.fps))
+    else:
+        settings = EncoderSettings(fap_quant=4, bap_quant=4, start_codes=True, ranges="tight")
     stream = encode(track, settings)
     fba = out / "demo.fba"
     write_bytes_atomic(fba, stream)
@@ -115,7 +128,8 @@ def avatar_step(examples: Path, out: Path) -> list[str]:
     target = out / "demo.mp4"
     notes, size = mux_files(target, scene=scene, fba=fba, tts=out / "speech.ttsi")
     return [f"{fba}: {track.n_frames} frames of face and body at {track.fps:g} fps, "
-            f"{len(stream)} bytes, {kbits:.2f} kbit/s (fap_quant 4, bap_quant 4)",
+            f"{len(stream)} bytes, {kbits:.2f} kbit/s ({policy} policy, fap_quant 4, "
+            "bap_quant 4)",
             f"{scene}: the default avatar (face with FDP and FaceDefTables, body with BDP)",
             f"{target}: {size} bytes holding the scene, the animation and the speech",
             *notes]

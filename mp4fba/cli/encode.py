@@ -179,15 +179,17 @@ def summary(name: str | Path, data: bytes, track: Track) -> str:
             f"{kbit_s:.3f} kbit/s")
 
 
-def demo_step(examples: Path, out: Path) -> list[str]:
-    """Encode every examples/*.fap and *.bap; one summary line per stream."""
+def demo_step(examples: Path, out: Path, policy: str = "efficient") -> list[str]:
+    """Encode every examples/*.fap and *.bap with `policy`; one summary line per stream."""
     from mp4fba.fba import EncoderSettings, encode
+    from mp4fba.fba.efficient import default_intra_period
     from mp4fba.mocap.tracks import read_animation_files
 
     lines = []
     for path in sorted([*examples.glob("*.fap"), *examples.glob("*.bap")]):
         track = read_animation_files([path])
-        data = encode(track, EncoderSettings())
+        period = default_intra_period(track.fps) if policy == "efficient" else 0
+        data = encode(track, EncoderSettings(policy=policy, intra_period=period))
         target = out / (path.stem + ".fba")
         write_bytes_atomic(target, data)
         lines.append(summary(target, data, track))

@@ -101,15 +101,16 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def demo_step(examples: Path, out: Path) -> list[str]:
-    """Speak examples/speech.txt to out/speech.{wav,ttsi,fap,fba}; lines to print."""
+def demo_step(examples: Path, out: Path, policy: str = "efficient") -> list[str]:
+    """Speak examples/speech.txt to out/speech.{wav,ttsi,fap,fba} (the stream by `policy`);
+    lines to print."""
     from mp4fba.tts.speak import speak
 
     text = (examples / "speech.txt").read_text(encoding="utf-8")
     names = {kind: out / f"speech.{kind}" for kind in ("wav", "ttsi", "fap", "fba")}
     speech, _track = speak(text, output=str(names["fba"]), wav=str(names["wav"]),
-                           ttsi=str(names["ttsi"]), fap=str(names["fap"]))
+                           ttsi=str(names["ttsi"]), fap=str(names["fap"]), policy=policy)
     lines = [(f"spoke {len(speech.words)} words, {speech.duration:.2f} s, "
-              f"{len(speech.bookmarks)} bookmarks")]
+              f"{len(speech.bookmarks)} bookmarks, {policy} policy")]
     lines += [f"wrote {path}" for path in names.values()]
     return lines

@@ -403,10 +403,11 @@ def _build_plans(track: Track, targets: Targets, settings: EncoderSettings, intr
         tight["BAP"] = encoder.choose_ranges(intra, plans["BAP"], L.bap_scaler(settings.bap_quant))
     skipped = unchanged_frames(intra, plans, sub, face_out, settings.fap_quant)
     best: bytes | None = None
-    for use_defaults in (False, True):  # tight lists, or the defaults wherever they hold
+    # tight lists; the defaults for the I lists (an I symbol is coded once: a larger model
+    # costs a few bits where a list costs 5 a parameter); the defaults for all four lists
+    for lists in ((), (0, 1), (0, 1, 2, 3)):
         for kind, ranges in tight.items():
-            chosen = ({k: defaults_where_they_hold(r, kind) for k, r in ranges.items()}
-                      if use_defaults else ranges)
+            chosen = {k: defaults_where_they_hold(r, kind, lists) for k, r in ranges.items()}
             plans[kind].ranges = chosen
             plans[kind].sent_lists = lists_to_send(chosen, kind)
         data = encoder.write(intra, plans, sub, skipped, repeat_rate=False)
@@ -426,12 +427,13 @@ def default_lists(kind: str) -> tuple[np.ndarray, ...]:
     return (full, full, full, full)
 
 
-def defaults_where_they_hold(ranges: Any, kind: str) -> Any:
-    """The four lists with each one that the defaults hold (every value <= its default) replaced
-    by the defaults: larger models, but no list to send."""
+def defaults_where_they_hold(ranges: Any, kind: str, lists: tuple[int, ...]) -> Any:
+    """The four lists with each one of `lists` (0..3: i_max, i_min, p_max, p_min) that the
+    defaults hold (every value <= its default) replaced by the defaults: larger models, but
+    no list to send."""
     return tuple({n: int(default[n]) for n in values}
-                 if all(v <= default[n] for n, v in values.items()) else values
-                 for values, default in zip(ranges, default_lists(kind)))
+                 if j in lists and all(v <= default[n] for n, v in values.items()) else values
+                 for j, (values, default) in enumerate(zip(ranges, default_lists(kind))))
 
 
 def lists_to_send(ranges: dict[int, Any],
