@@ -144,14 +144,19 @@ def compare(ref_path: str | os.PathLike[str], out_path: str | os.PathLike[str], 
     scene whose FIT node the decoder of OUT is given."""
     ref, _ = load(ref_path, bap_steps_table=bap_steps_table, bap_units=bap_units)
     out, stream = load(out_path, bap_steps_table=bap_steps_table, bap_units=bap_units)
+    coded = out
+    if out.fps < ref.fps - 1e-6:  # decimated (encode --fps): on the reference's frames
+        from mp4fba.fba.decimate import interpolate_to
+
+        out = interpolate_to(out, ref.fps, ref.n_frames)
     fit: tuple[FitRule, ...] = ()
     if fit_path is not None:
         from mp4fba.fba.fit import read_fit_rules
 
         fit = read_fit_rules(Path(fit_path))
     parameters = compare_tracks(ref, out, bap_steps_table, fit)
-    kbit_s = len(stream) * 8 / out.duration / 1000 if stream is not None else None
-    result = Comparison(str(ref_path), str(out_path), out.n_frames, out.fps, kbit_s,
+    kbit_s = len(stream) * 8 / coded.duration / 1000 if stream is not None else None
+    result = Comparison(str(ref_path), str(out_path), coded.n_frames, coded.fps, kbit_s,
                         len(stream) if stream is not None else None, parameters)
     if parameters:
         worst = max(parameters, key=lambda p: p.max_steps)

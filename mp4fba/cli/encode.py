@@ -82,8 +82,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="an I frame every N frames as well (efficient default: about 2 s; "
                              "reference default 0: only when needed)")
     parser.add_argument("--fps", type=float, default=None, metavar="F",
-                        help="frame rate to code instead of the input file's (a .bvh capture "
-                             "is resampled to it)")
+                        help="frame rate to code instead of the input file's: a .bvh or Live "
+                             "Link capture is resampled to it; .fap/.bap frames are decimated "
+                             "to a lower F (the nearest frame each 1/F s; the stream header "
+                             "says F, players interpolate; off unless given, reported)")
     add_bap_steps_option(parser, "quantising the BAPs")
     parser.add_argument("--ranges", choices=("reference", "tight"), default="reference",
                         help="ranges sent on I frames: the widest (reference, default) or the "
@@ -103,9 +105,17 @@ def run(args: argparse.Namespace) -> int:
     from mp4fba.mocap.tracks import read_animation_files
 
     check_outputs([args.output, *([args.fit] if args.fit else [])], args.inputs)
-    track = read_animation_files(args.inputs, bap_units=args.bap_units, fps=args.fps)
+    files_only = all(str(p).lower().endswith((".fap", ".bap")) for p in args.inputs)
+    track = read_animation_files(args.inputs, bap_units=args.bap_units,
+                                 fps=None if files_only else args.fps)
     report = report_stream(args.output)
     notes = []
+    if files_only and args.fps is not None and abs(args.fps - track.fps) > 1e-9:
+        from mp4fba.fba.decimate import decimate
+
+        full, track = track, decimate(track, args.fps)
+        notes.append(f"decimated from {full.fps:g} to {track.fps:g} frames/s: "
+                     f"{full.n_frames} -> {track.n_frames} frames")
     if args.smooth is not None:
         from mp4fba.fba.smooth import smoothed, smoothing_change
 

@@ -72,15 +72,18 @@ class Player:
         self.face_schedule = None
         self.body_schedule = None
         if track is not None and times is not None:
+            # a stream coded at a lower rate than the video (encode --fps): interpolate
+            step = 1.0 / track.fps if track.fps < self.fps - 1e-6 else None
             if track.face is not None and presentation.face is not None:
                 self.face_schedule = FaceSchedule(
                     track.face,
                     times,
                     presentation.fit,
                     frozenset(presentation.face.high_level_tables),
+                    step,
                 )
             if track.body is not None and presentation.body is not None:
-                self.body_schedule = BodySchedule(track.body, times)
+                self.body_schedule = BodySchedule(track.body, times, step)
         self._renderer: Renderer | None = None
         self.camera_mode = camera
         self.camera = frame_figure(self.figure, size[0] / size[1], camera, self.body_schedule)

@@ -50,14 +50,25 @@ def _held(values: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 
 class _Schedule:
-    def __init__(self, times: np.ndarray) -> None:
+    def __init__(self, times: np.ndarray, step: float | None = None) -> None:
         self.times = np.asarray(times, np.float64)
         if self.times.ndim != 1 or np.any(np.diff(self.times) < 0):
             raise Mp4fbaError("decoded frame times must be one increasing list")
+        self.step = step  # one stream frame (s): interpolate between adjacent frames; None: hold
 
     def index(self, t: float) -> int:
         """The decoded frame on show at time t (-1 before the first)."""
         return int(np.searchsorted(self.times, t + 1e-9, side="right")) - 1
+
+    def toward_next(self, i: int, t: float) -> float:
+        """How far time t lies from decoded frame i toward frame i + 1 (0..1): 0 when holding
+        (no step given, the last frame, or frames skipped in between, which the decoder holds)."""
+        if self.step is None or i < 0 or i + 1 >= len(self.times):
+            return 0.0
+        gap = self.times[i + 1] - self.times[i]
+        if gap <= 0 or gap > 1.5 * self.step:
+            return 0.0
+        return float(min(max((t - self.times[i]) / gap, 0.0), 1.0))
 
 
 class FaceSchedule(_Schedule):
@@ -69,8 +80,9 @@ class FaceSchedule(_Schedule):
         times: np.ndarray,
         fit: Fit | None = None,
         own_tables: frozenset[tuple[int, int]] = frozenset(),
+        step: float | None = None,
     ) -> None:
-        super().__init__(times)
+        super().__init__(times, step)
         # (FAP 1 or 2, select) the face has its own FaceDefTable for: not through highlevel.tsv
         self.own_visemes = frozenset(s for f, s in own_tables if f == 1)
         self.own_expressions = frozenset(s for f, s in own_tables if f == 2)
@@ -88,22 +100,33 @@ class FaceSchedule(_Schedule):
         self.fit = fit
 
     def at(self, t: float) -> np.ndarray:
-        """The 68 amplitudes at time t (entries 0 and 1, FAP 1/2, are 0: they are resolved)."""
+        """The 68 amplitudes at time t (entries 0 and 1, FAP 1/2, are 0: they are resolved);
+        with a step, between two adjacent decoded frames the line between their faces."""
         i = self.index(t)
         if i < 0:
             return np.zeros(68)
+        w = self.toward_next(i, t)
+        if w == 0.0:
+            return self.frame_faps(i)
+        return np.asarray((1 - w) * self.frame_faps(i) + w * self.frame_faps(i + 1))
+
+    def frame_faps(self, i: int) -> np.ndarray:
+        """The 68 amplitudes decoded frame i shows."""
         values, known = self.values[i], self.known[i]
         mouth = np.zeros(68)
         if self.has_viseme[i, 0]:
             v = self.viseme[i]
             mouth = viseme_faps(int(v[0]), int(v[1]), int(v[2]), self.own_visemes)
-        result = np.where(known, values, mouth) + self.expression_part(t)
+        result = np.where(known, values, mouth) + self.expression_of(i)
         result[:2] = 0.0
         return np.asarray(result)
 
     def expression_part(self, t: float) -> np.ndarray:
         """What FAP 2 adds at time t (68 amplitudes; 0 before any expression is sent)."""
-        i = self.index(t)
+        return self.expression_of(self.index(t))
+
+    def expression_of(self, i: int) -> np.ndarray:
+        """What FAP 2 adds in decoded frame i."""
         if i < 0 or not self.has_expression[i, 0]:
             return np.zeros(68)
         e = self.expression[i]
@@ -132,8 +155,8 @@ class FaceSchedule(_Schedule):
 class BodySchedule(_Schedule):
     """BAP values (296) and which are set, at any time."""
 
-    def __init__(self, track: BodyTrack, times: np.ndarray) -> None:
-        super().__init__(times)
+    def __init__(self, track: BodyTrack, times: np.ndarray, step: float | None = None) -> None:
+        super().__init__(times, step)
         if len(self.times) != track.n_frames:
             raise Mp4fbaError("there must be one time per decoded body frame")
         self.values, self.known = _held(track.values.astype(np.float64), track.mask)
@@ -143,4 +166,9 @@ class BodySchedule(_Schedule):
         i = self.index(t)
         if i < 0:
             return np.zeros(296), np.zeros(296, bool)
-        return self.values[i], self.known[i]
+        w = self.toward_next(i, t)
+        if w == 0.0:
+            return self.values[i], self.known[i]
+        both = self.known[i] & self.known[i + 1]
+        mixed = np.where(both, (1 - w) * self.values[i] + w * self.values[i + 1], self.values[i])
+        return mixed, self.known[i]
