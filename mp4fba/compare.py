@@ -145,7 +145,8 @@ def compare(ref_path: str | os.PathLike[str], out_path: str | os.PathLike[str], 
     ref, _ = load(ref_path, bap_steps_table=bap_steps_table, bap_units=bap_units)
     out, stream = load(out_path, bap_steps_table=bap_steps_table, bap_units=bap_units)
     coded = out
-    if out.fps < ref.fps - 1e-6:  # decimated (encode --fps): on the reference's frames
+    if out.fps < ref.fps - 1e-6 and abs(out.duration - ref.duration) <= 1 / out.fps + 1e-6:
+        # decimated (encode --fps, the same length of time): on the reference's frames
         from mp4fba.fba.decimate import interpolate_to
 
         out = interpolate_to(out, ref.fps, ref.n_frames)
