@@ -50,6 +50,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument("--scene", metavar="SCENE", help="XMT-A scene (.xmt) or .bifs file")
     parser.add_argument("--fba", metavar="A.fba", help="FBA elementary stream")
     parser.add_argument("--tts", metavar="S.ttsi", help="TTSI stream (.ttsi)")
+    parser.add_argument("--fit", metavar="FIT.xmt",
+                        help="an XMT-A file with a FIT node (from `mp4fba encode --fit`): put "
+                             "into every Face of the --scene (XMT-A), so that the decoder "
+                             "computes the FAPs the stream leaves out")
     parser.add_argument("--audio", metavar="SPEECH.wav",
                         help="the speech as WAV, added as an AAC track")
     parser.add_argument("-o", "--output", metavar="OUT.mp4",
@@ -81,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
                                 interleave_ms=args.interleave, moov_first=not args.mdat_first,
                                 progress=update, fragment_ms=args.fragment,
                                 segments=args.segments, audio=args.audio,
-                                au_ms=args.au_ms)
+                                au_ms=args.au_ms, fit=args.fit)
     finally:
         close()
     for note in notes:

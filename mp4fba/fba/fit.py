@@ -113,3 +113,47 @@ def rules_from_fields(faps: Sequence[int], graph: Sequence[int],
         if 3 <= child <= 68 and valid:
             rules.append((child, valid, float(coefs[k]) if k < len(coefs) else 1.0))
     return tuple(rules)
+
+
+def fit_node(rules: Sequence[FitRule]) -> object:
+    """A BIFS FIT node (bifs.nodes.Node) holding `rules`, without a DEF name."""
+    from bifs.nodes import Node
+    from bifs.xmt import read_xmt
+
+    doc = read_xmt(fit_document(rules).encode("utf-8"), "<fit>")
+    for unit in doc.stream_units("bifs"):
+        for command in unit.commands:
+            root = getattr(command, "root", None)
+            found = _find_fit(root, Node) if root is not None else None
+            if found is not None:
+                found.def_name = None  # type: ignore[attr-defined]
+                found.node_id = None  # type: ignore[attr-defined]
+                return found
+    raise AssertionError("fit_document always holds a FIT node")
+
+
+def put_fit_into_scene(doc: object, rules: Sequence[FitRule]) -> int:
+    """Give every Face node of a scene document (bifs.xmt) a FIT node with `rules` (replacing
+    one it had), so that the decoder computes the FAPs the stream leaves out; returns how many
+    Faces there were."""
+    from bifs.nodes import Node
+
+    faces: list[object] = []
+
+    def walk(node: object) -> None:
+        if not isinstance(node, Node):
+            return
+        if node.name == "Face":
+            faces.append(node)
+        for value in node.fields.values():
+            for item in value if isinstance(value, list) else [value]:
+                walk(item)
+
+    for unit in doc.stream_units("bifs"):  # type: ignore[attr-defined]
+        for command in unit.commands:
+            for value in vars(command).values():
+                for item in value if isinstance(value, list) else [value]:
+                    walk(item)
+    for face in faces:
+        face.fields["fit"] = fit_node(rules)  # type: ignore[attr-defined]
+    return len(faces)

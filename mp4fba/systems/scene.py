@@ -8,6 +8,7 @@ XMT-A OD commands.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from copy import deepcopy
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +17,8 @@ from bifs.codec import EncodedScene, config_descriptor, decode_scene, encode_sce
 from bifs.codec.container import BifsFile, parse_bifs_file
 from bifs.scene import AccessUnit, Descriptor, SceneDocument
 from bifs.xmt import read_xmt_file
+from mp4fba.errors import Mp4fbaError
+from mp4fba.fba.fill import FitRule
 from mp4fba.inputs import read_input
 from mp4fba.systems import descriptors, xmt_od
 
@@ -32,11 +35,17 @@ class SceneStreams:
     document: SceneDocument | None = None
 
 
-def scene_streams(path: str | Path, *, gpac_v1: bool = False,
-                  use_names: bool | None = None) -> SceneStreams:
+def scene_streams(path: str | Path, *, gpac_v1: bool = False, use_names: bool | None = None,
+                  fit_rules: Sequence[FitRule] = ()) -> SceneStreams:
     """Read an XMT-A file and code its BIFS stream: config, timed AUs, OD AUs (`bifs.scene`
-    commands) and the IOD, whose scene ES now carries the coded OTI and BIFSConfig."""
+    commands) and the IOD, whose scene ES now carries the coded OTI and BIFSConfig. With
+    `fit_rules`, every Face of the scene gets a FIT node holding them first."""
     doc = read_xmt_file(str(path))
+    if fit_rules:
+        from mp4fba.fba.fit import put_fit_into_scene
+
+        if not put_fit_into_scene(doc, fit_rules):
+            raise Mp4fbaError("the scene has no Face node to hold the FIT", file=str(path))
     coded = encode_scene(doc, version=gpac_version(doc) if gpac_v1 else None,
                          use_names=use_names)
     iod = iod_with_config(doc.iod, coded) if doc.iod is not None else None

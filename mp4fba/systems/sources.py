@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from mp4fba.errors import Mp4fbaError
+from mp4fba.fba.fill import FitRule
 from mp4fba.fba.rate import USUAL_TIMESCALES, media_timescale, ticks
 from mp4fba.inputs import read_input, sniff_file
 from mp4fba.outputs import check_outputs, write_outputs
@@ -149,8 +150,9 @@ def _refuse_other_streams_as_scene(path: Path) -> None:
                           byte=0)
 
 
-def scene_input(path: str | os.PathLike[str]) -> SceneInput:
-    """An XMT-A scene (coded here) or a `.bifs` file as BIFS + OD streams and the IOD."""
+def scene_input(path: str | os.PathLike[str], fit_rules: Sequence[FitRule] = ()) -> SceneInput:
+    """An XMT-A scene (coded here, its Faces given a FIT with `fit_rules`) or a `.bifs` file
+    as BIFS + OD streams and the IOD."""
     path = Path(path)
     _refuse_other_streams_as_scene(path)
     kind = sniff_file(path)
@@ -158,6 +160,9 @@ def scene_input(path: str | os.PathLike[str]) -> SceneInput:
         raise Mp4fbaError("this is not a scene: give an XMT-A document (.xmt) or a .bifs file "
                           "from `mp4fba scene encode`", file=str(path), byte=0)
     if kind == "bifs":
+        if fit_rules:
+            raise Mp4fbaError("a FIT can be put into an XMT-A scene only: give the scene as "
+                              ".xmt, not as coded BIFS", file=str(path))
         content = scene.read_bifs_file(path)
         bifs = ElementaryStream("bifs", content.config,
                                 _seconds_to_samples(content.access_units, True),
@@ -165,7 +170,7 @@ def scene_input(path: str | os.PathLike[str]) -> SceneInput:
         ods = ElementaryStream("od", b"", _seconds_to_samples(content.od_access_units, False),
                                name="mp4fba OD") if content.od_access_units else None
         return SceneInput(bifs, ods, None)
-    coded = scene.scene_streams(path)
+    coded = scene.scene_streams(path, fit_rules=fit_rules)
     names = xmt_od.Names()
     iod = xmt_od.initial_object_descriptor(coded.iod, names) if coded.iod is not None else None
     bifs = ElementaryStream("bifs", coded.config, _seconds_to_samples(coded.access_units, True),
@@ -204,12 +209,14 @@ def mux_files(output: str | os.PathLike[str], *, scene: str | os.PathLike[str] |
               progress: Callable[[int, int], object] | None = None,
               fragment_ms: int | None = None, segments: str | os.PathLike[str] | None = None,
               audio: str | os.PathLike[str] | None = None,
-              au_ms: float = DEFAULT_AU_MS) -> tuple[list[str], int]:
+              au_ms: float = DEFAULT_AU_MS,
+              fit: str | os.PathLike[str] | None = None) -> tuple[list[str], int]:
     """Mux a scene (.xmt or .bifs), an .fba, a .ttsi file and the speech as WAV (an AAC track)
     into `output`, fragmented every `fragment_ms` when given, or as CMAF-style segments into
     the folder `segments`; returns the notes (with the FBA track's overhead) and the bytes
     written. FBA samples hold up to `au_ms` of whole planes. `progress(done, total)` counts the
-    samples written."""
+    samples written. `fit`: an XMT-A file with a FIT node (`encode --fit`) put into every Face
+    of the scene, so that the decoder computes the FAPs the stream leaves out."""
     if scene is None and fba is None and tts is None and audio is None:
         raise Mp4fbaError("nothing to mux: give --scene, --fba, --tts and/or --audio")
     if segments is None:
@@ -217,8 +224,17 @@ def mux_files(output: str | os.PathLike[str], *, scene: str | os.PathLike[str] |
     streams: list[ElementaryStream] = []
     notes: list[str] = []
     iod = None
+    rules: tuple[FitRule, ...] = ()
+    if fit is not None:
+        from mp4fba.fba.fit import read_fit_rules
+
+        if scene is None:
+            raise Mp4fbaError("--fit puts a FIT into the scene: give the scene with --scene")
+        rules = read_fit_rules(Path(fit))
+        notes.append(f"the scene's Face holds the FIT of {fit} ({len(rules)} FAPs computed "
+                     "from others)")
     if scene is not None:
-        found = scene_input(scene)
+        found = scene_input(scene, rules)
         streams.append(found.bifs)
         if found.od is not None:
             streams.append(found.od)
