@@ -9,6 +9,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -76,3 +77,30 @@ def test_node_decodes_what_python_decodes(node, tmp_path, track, fq, bq, ranges,
             assert (js["error"], js["bit"]) == (py["error"], py["bit"]), path.name
     assert results[str(paths[0])]["dec_txt"] == format_dec_txt(decode(data, bap_steps=table),
                                                                paths[0].name)
+
+
+def test_node_decodes_efficient_streams_as_python_does(node, tmp_path) -> None:
+    """Skipped planes, unsent range lists and I frames without the frame rate (efficient)."""
+    from mp4fba.animation import FaceTrack, Track
+    from mp4fba.formats.bapfile import read_bap
+    from mp4fba.formats.fapfile import read_fap
+    from tests.conftest import shared_path
+
+    face = FaceTrack.empty(90)
+    face.mask[:, 0] = True
+    face.viseme[:, :3] = np.repeat([[1, 2, 63], [3, 4, 0], [5, 6, 40]], 30, axis=0)
+    tracks = {"visemes": Track(30.0, face=face),
+              "eyes": read_fap(shared_path("data", "fap", "vreng_eyes.fap")),
+              "yes": read_bap(shared_path("data", "bap", "vreng_yes.bap"))}
+    paths = []
+    for name, track in tracks.items():
+        for q in (1, 31):
+            data = encode(track, EncoderSettings(fap_quant=q, bap_quant=q, policy="efficient",
+                                                 intra_period=25))
+            path = tmp_path / f"{name}_{q}.fba"
+            path.write_bytes(data)
+            paths.append(path)
+    assert any(f.skip for f in decode(paths[0].read_bytes()).frames)
+    results = js_decode(node, paths, "std")
+    for path in paths:
+        assert results[str(path)] == python_result(path.read_bytes(), path.name, "std"), path.name
