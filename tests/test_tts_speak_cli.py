@@ -35,7 +35,8 @@ def test_speak_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "".join(s.text for _t, s in stream.decoded()) == text
     assert stream.duration_ms == pytest.approx(seconds * 1000)
     from mp4fba.fba import decode
-    decoded = decode(out["fba"].read_bytes()).track
+    from mp4fba.fba.skips import held_track
+    decoded = held_track(decode(out["fba"].read_bytes()))  # skipped frames held
     assert decoded.n_frames == track.n_frames and decoded.face is not None
     assert track.face is not None
     # the efficient policy may write a mix in another form ((s1, s2, b) = (s2, s1, 63 - b))
