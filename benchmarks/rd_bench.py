@@ -7,7 +7,8 @@ efficient/reference bit ratio. Inputs: a fixed 60-second text (benchmarks/rd_spe
 `speak` at 30 frames/s (the mouth resolved through the viseme table for the error; viseme peaks
 against phoneme centres), every real .fap/.bap of ../shared/data, and the MocapBank BVH through
 `bvh` retargeting. Targets (printed beside the figures): speech at or below the paper's face
-column, faces >= 70 % and bodies >= 50 % fewer bits at no larger max error.
+column, faces >= 70 % and bodies >= 50 % fewer bits at no larger max error. Then the speech
+stream's bit budget at quant 31, field by field (docs/bitrate.md explains the floor).
 """
 
 from __future__ import annotations
