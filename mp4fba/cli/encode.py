@@ -28,8 +28,9 @@ Policies (--policy):
              lips that follow the inner ones, left/right pairs that move together,
              parameters that stay put), sends the tightest ranges, keeps each value while
              it stays within the bound, may code at a finer quantiser when that is cheaper,
-             and starts an I frame every --intra-period frames (default: about 2 s) for
-             random access, plus where a smaller mask pays for one. --kbps R searches
+             and starts an I frame every --intra-period frames (default: about 2 s,
+             at least 25 frames) for random access, plus where a smaller mask pays for
+             one; a frame that changes nothing is skipped (skip_frames). --kbps R searches
              the bound that lands within 10 % of R kbit/s; --fit OUT.xmt leaves FAPs that
              copy another to a FIT node written as an XMT-A scene (the decoder needs it);
              --smooth N averages noisy capture over N frames first. It prints the
@@ -81,8 +82,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="an I frame every N frames as well (efficient default: about 2 s; "
                              "reference default 0: only when needed)")
     parser.add_argument("--fps", type=float, default=None, metavar="F",
-                        help="frame rate to code instead of the input file's (a .bvh capture "
-                             "is resampled to it)")
+                        help="frame rate to code instead of the input file's: a .bvh or Live "
+                             "Link capture is resampled to it; .fap/.bap frames are decimated "
+                             "to a lower F (the nearest frame each 1/F s; the stream header "
+                             "says F, players interpolate; off unless given, reported)")
     add_bap_steps_option(parser, "quantising the BAPs")
     parser.add_argument("--ranges", choices=("reference", "tight"), default="reference",
                         help="ranges sent on I frames: the widest (reference, default) or the "
@@ -102,9 +105,17 @@ def run(args: argparse.Namespace) -> int:
     from mp4fba.mocap.tracks import read_animation_files
 
     check_outputs([args.output, *([args.fit] if args.fit else [])], args.inputs)
-    track = read_animation_files(args.inputs, bap_units=args.bap_units, fps=args.fps)
+    files_only = all(str(p).lower().endswith((".fap", ".bap")) for p in args.inputs)
+    track = read_animation_files(args.inputs, bap_units=args.bap_units,
+                                 fps=None if files_only else args.fps)
     report = report_stream(args.output)
     notes = []
+    if files_only and args.fps is not None and abs(args.fps - track.fps) > 1e-9:
+        from mp4fba.fba.decimate import decimate
+
+        full, track = track, decimate(track, args.fps)
+        notes.append(f"decimated from {full.fps:g} to {track.fps:g} frames/s: "
+                     f"{full.n_frames} -> {track.n_frames} frames")
     if args.smooth is not None:
         from mp4fba.fba.smooth import smoothed, smoothing_change
 
@@ -113,6 +124,8 @@ def run(args: argparse.Namespace) -> int:
                      f"{smoothing_change(raw, track)} units before coding")
     intra_period = args.intra_period
     if intra_period is None:
+        from mp4fba.fba.efficient import default_intra_period
+
         intra_period = default_intra_period(track.fps) if args.policy == "efficient" else 0
     settings = EncoderSettings(fap_quant=args.fap_quant, bap_quant=args.bap_quant,
                                intra_period=intra_period, bap_steps=args.bap_steps,
@@ -157,11 +170,6 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def default_intra_period(fps: float) -> int:
-    """About 2 s of frames (at least 1): the efficient policy's random-access period."""
-    return max(1, round(2 * fps))
-
-
 def achieved(result: EfficientResult) -> str:
     """What the efficient policy achieved, in one line."""
     quants = []
@@ -181,15 +189,17 @@ def summary(name: str | Path, data: bytes, track: Track) -> str:
             f"{kbit_s:.3f} kbit/s")
 
 
-def demo_step(examples: Path, out: Path) -> list[str]:
-    """Encode every examples/*.fap and *.bap; one summary line per stream."""
+def demo_step(examples: Path, out: Path, policy: str = "efficient") -> list[str]:
+    """Encode every examples/*.fap and *.bap with `policy`; one summary line per stream."""
     from mp4fba.fba import EncoderSettings, encode
+    from mp4fba.fba.efficient import default_intra_period
     from mp4fba.mocap.tracks import read_animation_files
 
     lines = []
     for path in sorted([*examples.glob("*.fap"), *examples.glob("*.bap")]):
         track = read_animation_files([path])
-        data = encode(track, EncoderSettings())
+        period = default_intra_period(track.fps) if policy == "efficient" else 0
+        data = encode(track, EncoderSettings(policy=policy, intra_period=period))
         target = out / (path.stem + ".fba")
         write_bytes_atomic(target, data)
         lines.append(summary(target, data, track))
