@@ -421,8 +421,9 @@ def default_lists(kind: str) -> tuple[np.ndarray, ...]:
     """The range values (i_max, i_min, p_max, p_min) a decoder has before any is sent
     (decisions.md: FAP table limits rounded up to 60, BAPs 31)."""
     if kind == "FAP":
-        return (L.DEFAULT_FAP_I_RANGE, L.DEFAULT_FAP_I_RANGE, L.DEFAULT_FAP_P_RANGE,
-                L.DEFAULT_FAP_P_RANGE)
+        i_range = np.array(L.DEFAULT_FAP_I_RANGE, np.int64)
+        p_range = np.array(L.DEFAULT_FAP_P_RANGE, np.int64)
+        return (i_range, i_range.copy(), p_range, p_range.copy())
     full = np.full(NUM_BAPS + 1, L.DEFAULT_BAP_RANGE, np.int64)
     return (full, full, full, full)
 
