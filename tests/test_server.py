@@ -480,6 +480,8 @@ def test_serve_refuses_bad_options_before_it_starts(tmp_path: Path,
     assert "not a folder" in capsys.readouterr().err
     assert main(["serve", "--port", "70000"]) != 0
     assert "not a TCP port" in capsys.readouterr().err
+    assert main(["serve", "--workers", "0"]) != 0
+    assert "--workers 1..64" in capsys.readouterr().err
 
 
 def test_a_long_text_is_sent_in_step_with_the_clock_once_ahead() -> None:

@@ -11,13 +11,15 @@ from mp4fba.errors import Mp4fbaError
 DESCRIPTION = """\
 Serves a talking avatar live. A client opens a session (WebSocket /session), sends text with
 FAP bookmarks ({"type": "say", "text": "Hello <FAP 2 1 40 400>there."}) and receives media
-segments as they are made: styp + moof + mdat pieces carrying the face animation (FBA, track
+segments as they are made: moof + mdat pieces carrying the face animation (FBA, track
 1), the TTSI text (track 2) and the speech as AAC (track 3) on one time base; they follow the
 init segment GET /init.mp4. Between texts the avatar rests (blinks, small head motion).
 docs/serve.md is the protocol.
 
   --files DIR   also serve the MP4 files in DIR (GET /files/NAME.mp4, with byte ranges, for
                 on-demand playback; GET /files/ lists them); nothing outside DIR is served
+  --workers N   worker processes that make the sessions' streams (synthesis, FBA and AAC
+                coders); one a CPU core is right (default 2)
 The server listens on 127.0.0.1 unless --host says otherwise, and stops cleanly on Ctrl-C or
 SIGTERM: every session gets its last segment and is closed.
 Needs the [serve] extra: pip install 'mp4fba[serve]'.
@@ -44,6 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="sessions open at once (default 64)")
     parser.add_argument("--max-text", type=int, default=2000, metavar="CHARS",
                         help="characters in one text (default 2000)")
+    parser.add_argument("--workers", type=int, default=2, metavar="N",
+                        help="worker processes that make the streams (default 2)")
     parser.set_defaults(func=run)
 
 
@@ -65,15 +69,16 @@ def run(args: argparse.Namespace) -> int:
                           "30 fps (a multiple of 100/3 ms, e.g. 500 or 1000)")
     if not 0 <= args.port <= 65535:
         raise Mp4fbaError(f"--port {args.port} is not a TCP port")
-    if args.max_sessions < 1 or args.max_text < 1:
-        raise Mp4fbaError("--max-sessions and --max-text must be at least 1")
+    if args.max_sessions < 1 or args.max_text < 1 or not 1 <= args.workers <= 64:
+        raise Mp4fbaError("--max-sessions and --max-text must be at least 1, --workers 1..64")
     files = Path(args.files) if args.files else None
     if files is not None and not files.is_dir():
         raise Mp4fbaError(f"--files {files}: not a folder")
     live = LiveSettings(voice=args.voice, rate_wpm=args.rate, fragment_frames=int(frames))
     config = ServerConfig(host=args.host, port=args.port, files=files, live=live,
                           limits=ServerLimits(max_sessions=args.max_sessions,
-                                              max_text_chars=args.max_text))
+                                              max_text_chars=args.max_text,
+                                              processes=args.workers))
     import asyncio
     import logging
 
