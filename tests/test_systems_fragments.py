@@ -325,6 +325,17 @@ def test_check_finds_a_sidx_that_does_not_match_the_fragments() -> None:
         assert any(words in p and "§8.16.3" in p for p in found), (words, found)
 
 
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_a_damaged_sidx_is_a_problem_never_an_exception(data: st.DataObject) -> None:
+    original = bytearray(fragmented([fba(30, 40, 0)], 400))
+    sidx = original.index(b"sidx") - 4
+    for _ in range(data.draw(st.integers(1, 3))):
+        where = data.draw(st.integers(sidx + 8, sidx + 8 + 32 + 12 * 3))
+        original[where] = data.draw(st.integers(0, 255))
+    check(bytes(original), "damaged.mp4", streams=False)
+
+
 def test_info_names_the_segment_index(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "f.mp4"
     path.write_bytes(fragmented([fba(60, 40, 0)], 400))

@@ -310,11 +310,11 @@ def segment_index_problems(boxes: list[Box],
             continue
         track = tracks.get(int(fields["reference_ID"]))
         scale = int(fields["timescale"])
-        if track is None or scale == 0:
+        if track is None or scale == 0 or track.timescale == 0:
             problems.append(Mp4fbaError(
-                f"the 'sidx' indexes track {fields['reference_ID']} at timescale {scale}, but "
-                "the file has no such track" if track is None else
-                "the 'sidx' has timescale 0", path=sidx.path, byte=sidx.offset, rule=RULE_INDEX))
+                f"the 'sidx' indexes track {fields['reference_ID']}, which the file does not "
+                "have" if track is None else "the 'sidx' or the track it indexes has timescale "
+                "0", path=sidx.path, byte=sidx.offset, rule=RULE_INDEX))
             continue
         position = sidx.offset + sidx.size + int(fields["first_offset"])
         time = int(fields["earliest_presentation_time"])
