@@ -94,7 +94,7 @@ def test_a_worker_process_holds_streams_and_makes_their_segments() -> None:
     assert end > start
 
 
-def test_a_worker_that_dies_fails_that_text_only(caplog) -> None:
+def test_a_worker_that_dies_fails_its_sessions_only(caplog) -> None:
     aiohttp = pytest.importorskip("aiohttp")
     from tests.test_server import SENTENCE, Client, no_tracebacks, running
 
