@@ -58,6 +58,8 @@ class Figure:
         self.meshes = meshes
         self.rest_normals = [vertex_normals(m.points, m.triangles) for m in meshes]
         self._touching: dict[int, np.ndarray] = {}  # FaceDefMesh id -> triangles using its vertices
+        # (mesh, FaceDefMesh ids) -> the vertices they move and the triangles touching them
+        self._moving: dict[tuple[object, ...], tuple[np.ndarray, np.ndarray]] = {}
         if face is not None:
             for table in [*face.tables.values(), *face.high_level_tables.values()]:
                 for fdm in table.meshes:
@@ -198,12 +200,16 @@ class Figure:
     def _normals(self, mesh: Mesh, points: np.ndarray, pose: FacePose, k: int) -> np.ndarray:
         """Vertex normals after a deformation, recomputed only for the vertices that moved."""
         tables = [fdm for fdm in pose.active if fdm.mesh == mesh.name]
-        vertices = np.unique(np.concatenate([fdm.coord_index for fdm in tables]))
-        if len(vertices) > len(points) // 2:
+        key = (mesh.name, *(id(fdm) for fdm in tables))
+        if key not in self._moving:  # the same tables move the face frame after frame
+            if len(self._moving) > 256:
+                self._moving.clear()
+            vertices = np.unique(np.concatenate([fdm.coord_index for fdm in tables]))
+            touching = np.unique(np.concatenate([self._touching[id(fdm)] for fdm in tables]))
+            self._moving[key] = (vertices, mesh.triangles[touching])
+        vertices, tris = self._moving[key]
+        if len(vertices) > len(points) * 9 // 10:
             return vertex_normals(points, mesh.triangles)
-        tris = mesh.triangles[
-            np.unique(np.concatenate([self._touching[id(fdm)] for fdm in tables]))
-        ]
         a, b, c = points[tris[:, 0]], points[tris[:, 1]], points[tris[:, 2]]
         face = np.cross(b - a, c - a)
         flat = tris.reshape(-1)

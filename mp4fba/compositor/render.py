@@ -36,10 +36,13 @@ out vec3 v_normal;
 out vec3 v_color;
 out vec3 v_position;
 void main() {
-    mat4 skin = in_weights.x * joint_matrices[in_joints.x]
-              + in_weights.y * joint_matrices[in_joints.y]
-              + in_weights.z * joint_matrices[in_joints.z]
-              + in_weights.w * joint_matrices[in_joints.w];
+    mat4 skin = joint_matrices[in_joints.x];
+    if (in_weights.x < 1.0) {  // most vertices have one influence: llvmpipe gathers slowly
+        skin = in_weights.x * skin
+             + in_weights.y * joint_matrices[in_joints.y]
+             + in_weights.z * joint_matrices[in_joints.z]
+             + in_weights.w * joint_matrices[in_joints.w];
+    }
     vec4 world = skin * vec4(in_position, 1.0);
     v_normal = mat3(skin) * in_normal;
     v_color = in_color;
