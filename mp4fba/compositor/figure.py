@@ -59,7 +59,7 @@ class Figure:
         self.rest_normals = [vertex_normals(m.points, m.triangles) for m in meshes]
         self._touching: dict[int, np.ndarray] = {}  # FaceDefMesh id -> triangles using its vertices
         # (mesh, FaceDefMesh ids) -> the vertices they move and the triangles touching them
-        self._moving: dict[tuple[object, ...], tuple[np.ndarray, np.ndarray]] = {}
+        self._moving: dict[tuple[object, ...], tuple[np.ndarray, ...]] = {}
         if face is not None:
             for table in [*face.tables.values(), *face.high_level_tables.values()]:
                 for fdm in table.meshes:
@@ -206,16 +206,20 @@ class Figure:
                 self._moving.clear()
             vertices = np.unique(np.concatenate([fdm.coord_index for fdm in tables]))
             touching = np.unique(np.concatenate([self._touching[id(fdm)] for fdm in tables]))
-            self._moving[key] = (vertices, mesh.triangles[touching])
-        vertices, tris = self._moving[key]
+            # the touched triangles over their own vertices only, and where the moved ones are
+            used, local = np.unique(mesh.triangles[touching], return_inverse=True)
+            self._moving[key] = (vertices, used, local.reshape(-1, 3),
+                                 np.searchsorted(used, vertices))
+        vertices, used, tris, moved = self._moving[key]
         if len(vertices) > len(points) * 9 // 10:
             return vertex_normals(points, mesh.triangles)
-        a, b, c = points[tris[:, 0]], points[tris[:, 1]], points[tris[:, 2]]
+        p = points[used]
+        a, b, c = p[tris[:, 0]], p[tris[:, 1]], p[tris[:, 2]]
         face = np.cross(b - a, c - a)
         flat = tris.reshape(-1)
         sums = np.stack(
             [
-                np.bincount(flat, np.repeat(face[:, i], 3), minlength=len(points))[vertices]
+                np.bincount(flat, np.repeat(face[:, i], 3), minlength=len(used))[moved]
                 for i in range(3)
             ],
             axis=1,
