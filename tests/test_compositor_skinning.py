@@ -210,3 +210,17 @@ def test_the_pixel_check_sees_a_gap_at_the_joint() -> None:
     figure = Figure(None, BodyModel(segments, leg.centers))
     image, pixel, posed = _bend_view(figure, bap_frame(l_knee_flexion=-157080), KNEE[1])
     assert background_inside_limb(image, pixel, posed, KNEE[3]) > 20
+
+
+def test_raising_an_arm_leaves_the_torso_below_the_collarbone_in_place():
+    """The collarbone's segment blends with the torso round its own joint, not lower down the
+    spine where the path between their joints starts."""
+    figure = Figure(None, default_body())
+    torso = figure.mesh_slice("Torso")
+    raised = bap_frame(l_sternoclavicular_abduct=30000, l_acromioclavicular_abduct=20000,
+                       l_shoulder_abduct=150000)
+    rest = figure.points(None, None)[torso]
+    moved = np.linalg.norm(figure.points(None, raised)[torso] - rest, axis=1) > 1e-9
+    collarbone = SKELETON.joint("l_sternoclavicular").center
+    assert moved.any()
+    assert rest[moved][:, 1].min() > collarbone[1] - 0.15

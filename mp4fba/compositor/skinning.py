@@ -2,7 +2,7 @@
 
 A BDP gives segments bound to joints and nothing about skin weights, so the weights are derived
 from the geometry (docs/decisions.md): where a segment meets the nearest segment above it in the
-skeleton, at the first joint between them, vertices of both blend the two joints' transforms
+skeleton, at the lower segment's own joint, vertices of both blend the two joints' transforms
 over a band a little wider than the limb there. The band runs across the plane through the
 joint centre whose normal bisects the directions of the two segments (from the upper segment's
 centroid to the joint, from the joint to the lower segment's centroid), and it fades out beyond
@@ -79,15 +79,13 @@ def _seams(body: BodyModel, skeleton: Skeleton) -> list[_Seam]:
     for k, segment in enumerate(body.segments):
         if first_segment[segment.joint] != k:
             continue  # a joint's second mesh moves with its first
-        path = [segment.joint]
         parent = skeleton.joint(segment.joint).parent
         while parent is not None and parent not in first_segment:
-            path.append(parent)
             parent = skeleton.joint(parent).parent
         if parent is None:
             continue  # the topmost segment: nothing above to blend with
         upper = first_segment[parent]
-        center = skeleton.joint(path[-1]).center  # the first joint below the upper segment
+        center = skeleton.joint(segment.joint).center  # the lower segment's own joint
         down = np.array([0.0, -1.0, 0.0])
         into_upper = _unit(center - centroids[upper], down)
         into_lower = _unit(centroids[k] - center, into_upper)
