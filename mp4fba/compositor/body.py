@@ -1,5 +1,6 @@
-"""Body posing: the BAPs turn the H-Anim skeleton (``mp4fba.body.skeleton``), segments follow;
-BodyDefTables first displace segment vertices (in the segment's own coordinates)."""
+"""Body posing: the BAPs turn the H-Anim skeleton (``mp4fba.body.skeleton``), the segments'
+vertices follow their joints' matrices blended (``skinning.py``); BodyDefTables first displace
+segment vertices (in the segment's own coordinates)."""
 
 from __future__ import annotations
 
@@ -35,20 +36,6 @@ class BodyPoser:
         if self._cache is None or self._cache[0] != key:
             self._cache = (key, self.skeleton.pose(values, mask))
         return self._cache[1]
-
-    def segment_points(
-        self,
-        matrices: dict[str, np.ndarray],
-        bap_values: np.ndarray | None = None,
-        mask: np.ndarray | None = None,
-    ) -> list[np.ndarray]:
-        """Each segment's points in the posed body, in the model's segment order."""
-        local = self.local_points(bap_values, mask)
-        result = []
-        for segment, points in zip(self.model.segments, local):
-            m = matrices[segment.joint]
-            result.append(points @ m[:3, :3].T + m[:3, 3])
-        return result
 
     def local_points(
         self, bap_values: np.ndarray | None, mask: np.ndarray | None = None
