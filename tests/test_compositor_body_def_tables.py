@@ -105,7 +105,10 @@ def test_the_table_deforms_before_the_joint_turns_the_segment(example: BodyModel
     figure = Figure(None, example)
     arm = figure.mesh_slice("lUpperArm")
     turned = frame(b38=80000)  # the elbow bends: the upper arm itself does not turn
-    shift = figure.points(None, turned)[arm] - figure.points(None, frame())[arm]
+    # the table moves the rest-place points, in the segment's own coordinates; skinning then
+    # poses them (this box's corners by the elbow blend with the forearm)
+    rest = next(s.mesh.points for s in example.segments if s.mesh.name == "lUpperArm")
+    shift = figure.pose(None, turned).points[arm] - rest
     assert np.allclose(shift[4:], [0, 0, 0.015], atol=1e-7)
     assert np.allclose(shift[:4], 0.0)
 
