@@ -12,7 +12,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bifs.codec import decode_scene, encode_scene
-from bifs.codec.bits import BitReader, BitWriter, bits_for
 from bifs.codec.config import BIFSConfig, decode_config, encode_config
 from bifs.codec.fields import (
     mf_uses_list,
@@ -28,6 +27,7 @@ from bifs.fields import SFImageValue
 from bifs.nodes import make_node
 from bifs.scene import AccessUnit, FieldReplace, SceneDocument, SceneReplace, canonical
 from bifs.xmt import read_xmt, read_xmt_file, write_xmt
+from mp4fba.bits import BitReader, BitWriter, bits_for
 from mp4fba.errors import Mp4fbaError
 from tests.conftest import shared_path
 

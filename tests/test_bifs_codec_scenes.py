@@ -13,7 +13,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bifs.codec import decode_scene, encode_scene
-from bifs.codec.bits import BitWriter
 from bifs.codec.config import BIFSConfig, decode_config, encode_config
 from bifs.codec.container import BifsFile, build_bifs_file, parse_bifs_file
 from bifs.fields import SFImageValue, sf_type
@@ -37,6 +36,7 @@ from bifs.scene import (
     canonical,
 )
 from bifs.xmt import read_xmt, read_xmt_file, write_xmt
+from mp4fba.bits import BitWriter
 from mp4fba.cli import scene as scene_cli
 from mp4fba.errors import Mp4fbaError
 from tests.bifs_strategies import scenes as model_scenes

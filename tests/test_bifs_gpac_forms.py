@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 
 from bifs.check import check
 from bifs.codec import decode_scene, encode_scene, gpac_version
-from bifs.codec.bits import BitReader
 from bifs.codec.config import encode_config
 from bifs.codec.nodes import NodeDecoder
 from bifs.nodes import NODE_TYPES, Node, Use
@@ -30,6 +29,7 @@ from bifs.scene import (
     canonical,
 )
 from bifs.xmt import read_xmt, write_xmt
+from mp4fba.bits import BitReader
 from mp4fba.errors import Mp4fbaError
 from tests.bifs_strategies import FBA_NODES
 from tests.bifs_strategies import scenes as model_scenes

@@ -5,7 +5,6 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bifs.codec.bits import BitReader, BitWriter
 from bifs.codec.quant import (
     Quant,
     read_quantized,
@@ -13,6 +12,7 @@ from bifs.codec.quant import (
     write_quantized,
     write_quantized_bulk,
 )
+from mp4fba.bits import BitReader, BitWriter
 
 FLOATS = st.floats(-3.0, 3.0, allow_nan=False, width=32)
 

@@ -9,8 +9,9 @@ from conftest import require_compiled_coder
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mp4fba.bits import BitWriter
 from mp4fba.errors import Mp4fbaError
-from mp4fba.fba.arith import AdaptiveModel, BitSink, decode_segment, encode_segment
+from mp4fba.fba.arith import AdaptiveModel, decode_segment, encode_segment
 
 
 class NaiveModel:
@@ -97,10 +98,10 @@ def code_both(sizes: list[int], segments: list[list[tuple[int, int]]]) -> tuple[
     naive_models = [NaiveModel(n) for n in sizes]
     fast_models = [AdaptiveModel(n) for n in sizes]
     expected = naive_encode([[(s, naive_models[i]) for i, s in seg] for seg in segments])
-    sink = BitSink()
+    sink = BitWriter()
     for seg in segments:
         encode_segment(sink, [s for _, s in seg], [fast_models[i] for i, _ in seg], adapt=True)
-    assert sink.bit_count == len(expected)
+    assert sink.tell() == len(expected)
     return expected, sink.getvalue()
 
 
@@ -138,7 +139,7 @@ def test_halving_at_16383_matches_the_reference():
 
 
 def test_uniform_int_model_is_a_fresh_model():
-    sink_a, sink_b = BitSink(), BitSink()
+    sink_a, sink_b = BitWriter(), BitWriter()
     encode_segment(sink_a, [5, 0, 930], [931, 931, 931], adapt=False)
     encode_segment(sink_b, [5, 0, 930], [AdaptiveModel(931) for _ in range(3)], adapt=True)
     assert sink_a.getvalue() == sink_b.getvalue()
@@ -149,7 +150,7 @@ def test_stuffing_is_inserted_and_checked():
     symbols = [3720] * 12
     naive = naive_encode([[(s, NaiveModel(3721)) for s in symbols]])
     assert "0" * 22 + "1" in naive
-    sink = BitSink()
+    sink = BitWriter()
     encode_segment(sink, symbols, [3721] * 12, adapt=False)
     data = sink.getvalue()
     assert data == pack(naive)
@@ -164,9 +165,9 @@ def test_stuffing_is_inserted_and_checked():
 
 
 def test_truncated_segment_is_an_error_with_the_bit_offset():
-    sink = BitSink()
+    sink = BitWriter()
     encode_segment(sink, [100, 200, 300], [3721] * 3, adapt=False)
-    n = sink.bit_count
+    n = sink.tell()
     data = sink.getvalue()
     with pytest.raises(Mp4fbaError) as error:
         decode_segment(data + bytes(16), n - 3, 0, [3721] * 3, False)
@@ -186,7 +187,7 @@ def test_compiled_kernels_give_the_same_bits_as_pure_python(segments, frames, se
     gaps = [rng.randint(0, 2) for _ in segments]
     fast = PartModels(segments, gaps, adaptive, fast=True)
     slow = PartModels(segments, gaps, adaptive, fast=False)
-    sink_fast, sink_slow = BitSink(), BitSink()
+    sink_fast, sink_slow = BitWriter(), BitWriter()
     coded = []
     for _ in range(frames):
         symbols = [[min(n - 1, max(0, int(rng.gauss(n / 2, n / 50 + 1)))) for n in seg]
@@ -195,7 +196,7 @@ def test_compiled_kernels_give_the_same_bits_as_pure_python(segments, frames, se
         fast.encode(sink_fast, symbols, fixed)
         slow.encode(sink_slow, symbols, fixed)
         coded.append((symbols, fixed))
-    assert sink_fast.getvalue() == sink_slow.getvalue() and sink_fast.bit_count == sink_slow.bit_count
+    assert sink_fast.getvalue() == sink_slow.getvalue() and sink_fast.tell() == sink_slow.tell()
     data = sink_fast.getvalue() + bytes(16)
     lengths = []
     for backend in (True, False):
@@ -203,9 +204,9 @@ def test_compiled_kernels_give_the_same_bits_as_pure_python(segments, frames, se
         pos = 0
         costs: list[list[float]] = []
         for symbols, fixed in coded:
-            got, bits, pos = reader.decode(data, sink_fast.bit_count, pos, costs)
+            got, bits, pos = reader.decode(data, sink_fast.tell(), pos, costs)
             assert [list(map(int, g)) for g in got] == symbols and bits == fixed
-        assert pos == sink_fast.bit_count
+        assert pos == sink_fast.tell()
         lengths.append(costs)
     assert lengths[0] == lengths[1]  # the ideal code lengths (info's bits per group) too
 
@@ -222,7 +223,7 @@ def test_compiled_models_halve_as_the_pure_python_ones():
               for _ in range(16500)]
     sinks = []
     for fast in (True, False):
-        models, sink = PartModels(segments, [0], adaptive=True, fast=fast), BitSink()
+        models, sink = PartModels(segments, [0], adaptive=True, fast=fast), BitWriter()
         for symbols in frames:
             models.encode(sink, symbols, [])
         sinks.append(sink)
@@ -231,6 +232,6 @@ def test_compiled_models_halve_as_the_pure_python_ones():
     reader = PartModels(segments, [0], adaptive=True, fast=True)
     pos = 0
     for symbols in frames:
-        got, _, pos = reader.decode(data, sinks[0].bit_count, pos)
+        got, _, pos = reader.decode(data, sinks[0].tell(), pos)
         assert [int(v) for v in got[0]] == symbols[0]
-    assert pos == sinks[0].bit_count
+    assert pos == sinks[0].tell()

@@ -9,10 +9,11 @@ import pytest
 from conftest import require_compiled_coder
 
 from mp4fba.animation import FaceTrack, Track
+from mp4fba.bits import BitWriter
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba import EncoderSettings, decode, encode
 from mp4fba.fba import syntax as S
-from mp4fba.fba.arith import AdaptiveModel, BitSink, PartModels, decode_segment, encode_segment
+from mp4fba.fba.arith import AdaptiveModel, PartModels, decode_segment, encode_segment
 from mp4fba.fba.dectxt import format_dec_txt
 from mp4fba.fba.layout import DEFAULT_FAP_I_RANGE, DEFAULT_FAP_P_RANGE
 
@@ -84,7 +85,7 @@ def test_ranges_not_sent_use_the_table_defaults():
     assert DEFAULT_FAP_I_RANGE[3] == 18 and DEFAULT_FAP_P_RANGE[3] == 6  # open_jaw 1080 / 360
     assert DEFAULT_FAP_I_RANGE[19] == -(-1860 // 60) or DEFAULT_FAP_I_RANGE[19] >= 1
     # write an I frame with the is_*_new_* flags 0 by hand: FAP 3 only, fap_quant 1
-    sink = BitSink()
+    sink = BitWriter()
     sink.write(S.FBA_OBJECT_START_CODE, 32)
     sink.write_bitbytes(S.fba_object_plane_header.build({
         "is_intra": 1, "fba_paramset_mask": 1,
@@ -105,7 +106,7 @@ def test_ranges_not_sent_use_the_table_defaults():
     # default I range of open_jaw: v = 18, so L = 1080 at fap_quant 1: value 400 = level 100
     # (step 4) is symbol 1180 of 2161
     encode_segment(sink, [1180], [2161], adapt=False)
-    stream = finish("".join(f"{b:08b}" for b in sink.getvalue())[:sink.bit_count])
+    stream = finish("".join(f"{b:08b}" for b in sink.getvalue())[:sink.tell()])
     decoded = decode(stream)
     assert decoded.track.face is not None and decoded.track.face.values[0, 2] == 400
 
@@ -114,9 +115,9 @@ def find_segment_ending_in_zeros(min_zeros: int) -> list[int]:
     rng = random.Random(11)
     for _ in range(20000):
         symbols = [rng.randrange(3721) for _ in range(rng.randint(1, 3))]
-        sink = BitSink()
+        sink = BitWriter()
         encode_segment(sink, symbols, [3721] * len(symbols), adapt=False)
-        bits = "".join(f"{b:08b}" for b in sink.getvalue())[:sink.bit_count]
+        bits = "".join(f"{b:08b}" for b in sink.getvalue())[:sink.tell()]
         if len(bits) - len(bits.rstrip("0")) >= min_zeros:
             return symbols
     raise AssertionError("no such segment found")
@@ -127,9 +128,9 @@ def test_stuffing_in_the_look_ahead_does_not_move_the_segment_end(fast):
     if fast:
         require_compiled_coder()
     symbols = find_segment_ending_in_zeros(8)
-    sink = BitSink()
+    sink = BitWriter()
     encode_segment(sink, symbols, [3721] * len(symbols), adapt=False)
-    seg_bits = "".join(f"{b:08b}" for b in sink.getvalue())[:sink.bit_count]
+    seg_bits = "".join(f"{b:08b}" for b in sink.getvalue())[:sink.tell()]
     # the fixed bits after it are zeros: the look-ahead sees 22 zeros and a '0' where a stuffed
     # '1' would be; the reference's raw rewind would still land right here, but only by luck
     bits = seg_bits + "0" * 16 + "1" * 8
@@ -165,7 +166,7 @@ def hand_written_viseme_stream(p_select_symbol: int, p_blend_symbol: int = 63) -
     """I frame: FAP 1 only, viseme_select1 = 14; P frame: select1 symbol as given (offset 14)."""
     from mp4fba.fba.layout import viseme_models
 
-    sink = BitSink()
+    sink = BitWriter()
     sink.write(S.FBA_OBJECT_START_CODE, 32)
     sink.write_bitbytes(S.fba_object_plane_header.build({
         "is_intra": 1, "fba_paramset_mask": 1,
@@ -193,7 +194,7 @@ def hand_written_viseme_stream(p_select_symbol: int, p_blend_symbol: int = 63) -
         "number_of_frames_to_skip": None}))
     PartModels([list(m.p_sizes), []], [1, 0], adaptive=True, fast=False).encode(
         sink, [[p_select_symbol, 14, p_blend_symbol], []], [1])
-    return finish("".join(f"{b:08b}" for b in sink.getvalue())[:sink.bit_count])
+    return finish("".join(f"{b:08b}" for b in sink.getvalue())[:sink.tell()])
 
 
 def test_check_reports_visemes_outside_the_table():

@@ -19,9 +19,9 @@ from bifs.scene import (
     SceneReplace,
     assign_node_ids,
 )
+from mp4fba.bits import bits_for
 from mp4fba.errors import Mp4fbaError
 
-from .bits import bits_for
 from .commands import decode_command_buffers, decode_commands, encode_commands
 from .config import BIFSConfig, decode_config, encode_config
 from .nodes import NodeDecoder, NodeEncoder, NodeIds

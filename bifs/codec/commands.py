@@ -32,9 +32,9 @@ from bifs.scene import (
     RouteReplace,
     SceneReplace,
 )
+from mp4fba.bits import BitReader, BitWriter, bits_for
 from mp4fba.errors import Mp4fbaError
 
-from .bits import BitReader, BitWriter, bits_for
 from .nodes import NodeDecoder, NodeEncoder, plug_command_buffer, plug_routes, qp_values
 
 INSERT, DELETE, REPLACE, SCENE_REPLACE = 0, 1, 2, 3
@@ -530,10 +530,15 @@ def read_extended(dec: NodeDecoder, reader: BitReader) -> Any:
     raise reader.error(f"extended update type {kind} is unknown (GPAC knows 0-6)", bit=start)
 
 
+def au_reader(data: bytes) -> BitReader:
+    """The bit reader of one BIFS access unit (its messages name the access unit)."""
+    return BitReader(data, unit="the access unit", hint=" (truncated or corrupt BIFS)")
+
+
 def decode_commands(dec: NodeDecoder, data: bytes, routes: dict[int, str],
                     reader: BitReader | None = None) -> list[Any]:
     """Every command of one access unit (the padding after the last must be zero bits)."""
-    reader = reader or BitReader(data)
+    reader = reader or au_reader(data)
     commands: list[Any] = []
     while True:
         commands.append(read_command(dec, reader, routes))
@@ -577,7 +582,7 @@ def decode_command_buffers(dec: NodeDecoder, routes: dict[int, str]) -> None:
             try:
                 scope = routes if proto is None else {
                     route_id: name for name, route_id in proto.route_ids.items()}
-                commands[:] = decode_commands(dec, data, scope, BitReader(data))
+                commands[:] = decode_commands(dec, data, scope, au_reader(data))
             except Mp4fbaError as error:
                 if error.bit is not None:
                     error.bit += start

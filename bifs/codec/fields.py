@@ -17,9 +17,8 @@ import struct
 from typing import Any
 
 from bifs.fields import SFImageValue
+from mp4fba.bits import BitReader, BitWriter, bits_for
 from mp4fba.errors import Mp4fbaError
-
-from .bits import BitReader, BitWriter, bits_for
 
 MAX_MF_ITEMS = 1 << 24  # a list longer than this is refused (it cannot fit a sane AU anyway)
 

@@ -32,9 +32,9 @@ from bifs.protos import (
     ProtoField,
     proto_of,
 )
+from mp4fba.bits import BitReader, BitWriter, bits_for
 from mp4fba.errors import Mp4fbaError
 
-from .bits import BitReader, BitWriter, bits_for
 from .config import BIFSConfig
 from .fields import (
     FLOAT_COUNTS,

@@ -22,9 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from mp4fba.bits import BitReader, BitWriter
 from mp4fba.errors import Mp4fbaError
-
-from .bits import BitReader, BitWriter
 
 F32 = np.float32
 FLOAT32_MAX = float(np.finfo(np.float32).max)

@@ -15,9 +15,8 @@ from collections import deque
 from typing import Any
 
 from bifs.jstokens import VALUE_KINDS, Token, script_text, tokens
+from mp4fba.bits import BitWriter, bits_for
 from mp4fba.errors import Mp4fbaError
-
-from .bits import BitWriter, bits_for
 
 # statement types (3 bits) and expression types (6 bits)
 ST_IF, ST_FOR, ST_WHILE, ST_RETURN, ST_COMPOUND, ST_BREAK, ST_CONTINUE, ST_SWITCH = range(8)

@@ -22,6 +22,7 @@ from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
+from mp4fba.bits import BitWriter, bit_at, read_bits_at
 from mp4fba.errors import Mp4fbaError
 
 Q1 = 16384
@@ -116,52 +117,7 @@ class AdaptiveModel:
         return [1] * self.n if self.freq is None else list(self.freq)
 
 
-class BitSink:
-    """Collects bits MSB first into bytes; `bit_count` is the number of bits written so far."""
-
-    __slots__ = ("acc", "nacc", "out")
-
-    def __init__(self) -> None:
-        self.out = bytearray()
-        self.acc = 0
-        self.nacc = 0
-
-    @property
-    def bit_count(self) -> int:
-        """Bits written so far."""
-        return len(self.out) * 8 + self.nacc
-
-    def write(self, value: int, n: int) -> None:
-        """Append the n low bits of value."""
-        acc = (self.acc << n) | (value & ((1 << n) - 1))
-        nacc = self.nacc + n
-        if nacc >= 64:
-            keep = nacc & 7
-            whole = nacc - keep
-            self.out += (acc >> keep).to_bytes(whole >> 3, "big")
-            acc &= (1 << keep) - 1
-            nacc = keep
-        self.acc = acc
-        self.nacc = nacc
-
-    def write_bitbytes(self, bits: bytes) -> None:
-        """Append bits given one per byte (0 or 1), as construct builds them."""
-        if bits:
-            self.write(int(bits.translate(_BIT_CHARS), 2), len(bits))
-
-    def getvalue(self) -> bytes:
-        """The bytes so far, the last one padded with zero bits."""
-        out = bytes(self.out)
-        if self.nacc:
-            pad = (-self.nacc) & 7
-            out += (self.acc << pad).to_bytes((self.nacc + pad) >> 3, "big")
-        return out
-
-
-_BIT_CHARS = bytes.maketrans(b"\x00\x01", b"01")
-
-
-def encode_segment(sink: BitSink, symbols: list[int], models: list[AdaptiveModel | int],
+def encode_segment(sink: BitWriter, symbols: list[int], models: list[AdaptiveModel | int],
                    adapt: bool) -> None:
     """Code one segment (decoder_reset .. flush): symbols[i] with models[i], then the flush.
 
@@ -252,7 +208,6 @@ def decode_segment(data: bytes, nbits: int, start: int, models: list[AdaptiveMod
     zerorun = 0
     read_count = 0  # coded (destuffed) bits read
     stuffed: list[tuple[int, int, bool]] = []  # (coded index it precedes, raw bit, was a '1')
-    from_bytes = int.from_bytes
 
     # the first 16 bits of the code register
     code, pos, zerorun = _read_bits(data, pos, LOOKAHEAD, zerorun, read_count, stuffed)
@@ -318,9 +273,7 @@ def decode_segment(data: bytes, nbits: int, start: int, models: list[AdaptiveMod
         if shift:
             # fast path of the stuffing filter: no run of 22 zeros can end inside these bits
             if zerorun + shift <= STUFFING_RUN:
-                byte = pos >> 3
-                bits = (from_bytes(data[byte:byte + 5], "big") >> (40 - (pos & 7) - shift)) & (
-                    (1 << shift) - 1)
+                bits = read_bits_at(data, pos, shift)
                 pos += shift
                 zerorun = zerorun + shift if bits == 0 else (bits & -bits).bit_length() - 1
             else:
@@ -351,11 +304,10 @@ def _read_bits(data: bytes, pos: int, count: int, zerorun: int, read_count: int,
     value = 0
     for i in range(count):
         if zerorun == STUFFING_RUN:
-            raw = (data[pos >> 3] >> (7 - (pos & 7))) & 1
-            stuffed.append((read_count + i, pos, raw == 1))
+            stuffed.append((read_count + i, pos, bit_at(data, pos) == 1))
             pos += 1
             zerorun = 0
-        b = (data[pos >> 3] >> (7 - (pos & 7))) & 1
+        b = bit_at(data, pos)
         pos += 1
         value = (value << 1) | b
         zerorun = 0 if b else zerorun + 1
@@ -494,11 +446,11 @@ class PartModels:
                 raise Mp4fbaError("the stream ends inside a plane", bit=nbits,
                                   rule="14496-2 FBA syntax")
             for _ in range(gap):
-                fixed.append((raw[pos >> 3] >> (7 - (pos & 7))) & 1)
+                fixed.append(bit_at(raw, pos))
                 pos += 1
         return symbols, fixed, pos
 
-    def encode(self, sink: BitSink, symbols: list[Any], fixed: list[int]) -> None:
+    def encode(self, sink: BitWriter, symbols: list[Any], fixed: list[int]) -> None:
         """Code the part: each segment's symbols, its flush, then its fixed bits."""
         if not self.fast:
             g = 0

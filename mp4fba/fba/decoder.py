@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from construct import ConstructError
 
 from mp4fba.bitgrammar import expand_bits
+from mp4fba.bits import bit_at, read_bits_at
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba import layout as L
 from mp4fba.fba import syntax as S
@@ -229,15 +230,12 @@ class _Decoder:
     def bit(self, pos: int) -> int:
         if pos >= self.nbits:
             raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits, rule=S.RULE)
-        return (self.data[pos >> 3] >> (7 - (pos & 7))) & 1
+        return bit_at(self.data, pos)
 
     def bits_at(self, pos: int, n: int) -> int:
         if pos + n > self.nbits:
             raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits, rule=S.RULE)
-        first = pos >> 3
-        last = (pos + n + 7) >> 3
-        return (int.from_bytes(self.data[first:last], "big") >> (last * 8 - pos - n)) & (
-            (1 << n) - 1)
+        return read_bits_at(self.data, pos, n)
 
     def parse(self, grammar: Any, pos: int, **context: Any) -> tuple[Any, int]:
         """Parse a grammar at bit `pos`; returns (value, next bit).

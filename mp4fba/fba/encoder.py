@@ -16,10 +16,11 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from mp4fba.animation import Track
+from mp4fba.bits import BitWriter
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba import layout as L
 from mp4fba.fba import syntax as S
-from mp4fba.fba.arith import BitSink, PartModels
+from mp4fba.fba.arith import PartModels
 from mp4fba.fba.rate import frame_rate_of, sixteenths_rate
 from mp4fba.params import (
     BAP_GROUPS,
@@ -377,7 +378,7 @@ class _Encoder:
     # -- writing ----------------------------------------------------------------------------
     def write(self, intra: np.ndarray, plans: dict[str, _PartPlan],
               sub: _SubSymbols | None) -> bytes:
-        sink = BitSink()
+        sink = BitWriter()
         sink.write(S.FBA_OBJECT_START_CODE, 32)
         face, body = self.track.face, self.track.body
         rate, seconds, offset = self.rate_fields
@@ -447,7 +448,7 @@ class _Encoder:
                 PartModels(p_segments, gaps, adaptive=True), i_lo, p_lo)
 
     @staticmethod
-    def write_part(sink: BitSink, coder: tuple[PartModels, PartModels, np.ndarray, np.ndarray],
+    def write_part(sink: BitWriter, coder: tuple[PartModels, PartModels, np.ndarray, np.ndarray],
                    levels: np.ndarray, is_i: bool, segments: list[Any], fixed: list[int]) -> None:
         i_models, p_models, i_lo, p_lo = coder
         if is_i:
@@ -455,7 +456,7 @@ class _Encoder:
         else:
             p_models.encode(sink, segments + [levels + p_lo], fixed)
 
-    def write_intra_header(self, sink: BitSink, kind: str, mask: np.ndarray,
+    def write_intra_header(self, sink: BitWriter, kind: str, mask: np.ndarray,
                            ranges: _Ranges) -> None:
         """The I-frame header of the FAP ("fap") or BAP ("bap") part: quant, group masks,
         gender, coding type and range flags (built once per mask), then the range lists."""
@@ -478,16 +479,16 @@ class _Encoder:
         self.write_ranges(sink, range_lists, mask, ranges)
 
     @staticmethod
-    def write_ranges(sink: BitSink, grammar: Any, mask: np.ndarray, ranges: _Ranges) -> None:
+    def write_ranges(sink: BitWriter, grammar: Any, mask: np.ndarray, ranges: _Ranges) -> None:
         i_max, i_min, p_max, p_min = ranges
         flags = {name: 1 for name in S.RANGE_LISTS}
         obj = {"i_new_max": i_max, "i_new_min": i_min, "p_new_max": p_max, "p_new_min": p_min}
         sink.write_bitbytes(grammar.build(obj, mask=mask, flags=flags))
 
 
-def write_next_start_code(sink: BitSink) -> None:
+def write_next_start_code(sink: BitWriter) -> None:
     """next_start_code(): a '0', then '1's up to the byte boundary (a whole 0x7F if aligned)."""
-    n = 8 - (sink.bit_count & 7)
+    n = 8 - (sink.tell() & 7)
     sink.write((1 << (n - 1)) - 1, n)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mp4fba.bits import BitReader, BitWriter
 from mp4fba.errors import Mp4fbaError
 from mp4fba.tts.ttsi import (
     AUDIO_OBJECT_TYPE_TTSI,
@@ -36,10 +37,12 @@ def fba_decoder_specific_info(profile_and_level_indication: int = SIMPLE_FBA_L1)
     The VisualObject byte is is_visual_object_identifier = 0, visual_object_type = 0100 and
     next_start_code() stuffing 0 11: 0x23 (the bytes MP4Box and Bento4 accept, validators.md).
     """
-    stuffing = 0b011
-    visual_object = (0 << 7) | (VISUAL_OBJECT_TYPE_FBA << 3) | stuffing
+    visual_object = BitWriter()
+    visual_object.write(0, 1)  # is_visual_object_identifier
+    visual_object.write(VISUAL_OBJECT_TYPE_FBA, 4)
+    visual_object.write(0b011, 3)  # next_start_code() stuffing
     return (VISUAL_OBJECT_SEQUENCE_START_CODE + bytes([profile_and_level_indication])
-            + VISUAL_OBJECT_START_CODE + bytes([visual_object]))
+            + VISUAL_OBJECT_START_CODE + visual_object.getvalue())
 
 
 @dataclass
@@ -56,9 +59,12 @@ def parse_fba_decoder_specific_info(data: bytes) -> FbaVisualConfig:
             data[5:9] != VISUAL_OBJECT_START_CODE:
         raise Mp4fbaError("the DecoderSpecificInfo is not a 14496-2 visual object sequence "
                           "header (000001B0 pl 000001B5 ...)", byte=0)
-    if data[9] & 0x80:
-        return FbaVisualConfig(data[4], data[10] >> 4 if len(data) > 10 else -1)
-    return FbaVisualConfig(data[4], (data[9] >> 3) & 0xF)
+    header = BitReader(data, start_bit=9 * 8)
+    if header.read_bool("is_visual_object_identifier"):
+        if len(data) <= 10:
+            return FbaVisualConfig(data[4], -1)
+        header.read(7, "visual_object_verid and visual_object_priority")
+    return FbaVisualConfig(data[4], header.read(4, "visual_object_type"))
 
 
 def tts_audio_specific_config(tts_sequence: dict[str, int | bool]) -> bytes:
@@ -76,11 +82,11 @@ def parse_audio_specific_config(data: bytes) -> dict[str, int | bool]:
     """audioObjectType, samplingFrequencyIndex, channelConfiguration and (AOT 12) TTS_Sequence."""
     if not data:
         raise Mp4fbaError("the AudioSpecificConfig is empty", byte=0)
-    aot = data[0] >> 3
+    head = BitReader(data[:2].ljust(2, b"\0"))
+    aot = head.read(5, "audioObjectType")
     if aot != AUDIO_OBJECT_TYPE_TTSI:
-        head = int.from_bytes(data[:2].ljust(2, b"\0"), "big")
-        return dict(audioObjectType=aot, samplingFrequencyIndex=(head >> 7) & 0xF,
-                    channelConfiguration=(head >> 3) & 0xF)
+        return dict(audioObjectType=aot, samplingFrequencyIndex=head.read(4),
+                    channelConfiguration=head.read(4))
     config = decode_config(data)
     frequency = config.sampling_frequency
     index = SAMPLING_FREQUENCIES.index(frequency) if frequency in SAMPLING_FREQUENCIES else 15

@@ -35,6 +35,7 @@ from construct import (
 )
 from construct.core import stream_read, stream_write
 
+from mp4fba.bits import BitReader, BitWriter
 from mp4fba.errors import Mp4fbaError
 
 # 14496-1 Table 1 (descriptor tags); facts in ../shared/spec/systems.md §4.1.
@@ -462,11 +463,9 @@ def _read_sl_config(data: bytes | memoryview, start: int, end: int,
             count = (bits + 7) // 8
             if count > end - position:
                 raise _fail("the start time stamps of an SLConfigDescriptor are cut off", position)
-            value = int.from_bytes(bytes(data[position:position + count]), "big")
-            value >>= 8 * count - bits
-            mask = (1 << slc.time_stamp_length) - 1
-            slc.start_decoding_time_stamp = value >> slc.time_stamp_length
-            slc.start_composition_time_stamp = value & mask
+            stamps = BitReader(bytes(data[position:position + count]))
+            slc.start_decoding_time_stamp = stamps.read(slc.time_stamp_length)
+            slc.start_composition_time_stamp = stamps.read(slc.time_stamp_length)
             position += count
     slc.extension = bytes(data[position:end])
     return slc
@@ -655,11 +654,10 @@ def _body_sl_config(slc: SLConfigDescriptor) -> bytes:
                 timeScale=slc.time_scale, accessUnitDuration=slc.access_unit_duration,
                 compositionUnitDuration=slc.composition_unit_duration))
         if not slc.use_time_stamps_flag:
-            length = slc.time_stamp_length
-            bits = 2 * length
-            count = (bits + 7) // 8
-            value = (slc.start_decoding_time_stamp << length | slc.start_composition_time_stamp)
-            out += (value << (8 * count - bits)).to_bytes(count, "big")
+            stamps = BitWriter()
+            stamps.write(slc.start_decoding_time_stamp, slc.time_stamp_length)
+            stamps.write(slc.start_composition_time_stamp, slc.time_stamp_length)
+            out += stamps.getvalue()
     return out + slc.extension
 
 
@@ -755,11 +753,9 @@ def _read_command(data: bytes | memoryview, offset: int, end: int) -> tuple[ODCo
     if tag == OBJECT_DESCRIPTOR_UPDATE_TAG:
         command = ObjectDescriptorUpdate(_read_list(data, start, stop, 0))
     elif tag == OBJECT_DESCRIPTOR_REMOVE_TAG:
-        bits = int.from_bytes(bytes(data[start:stop]), "big")
-        count = (stop - start) * 8 // 10
-        spare = (stop - start) * 8 - 10 * count
-        command = ObjectDescriptorRemove(
-            [(bits >> (spare + 10 * (count - 1 - i))) & 0x3FF for i in range(count)])
+        od_ids = BitReader(bytes(data[start:stop]))
+        command = ObjectDescriptorRemove([od_ids.read(10)
+                                          for _ in range((stop - start) * 8 // 10)])
     elif tag in (ES_DESCRIPTOR_UPDATE_TAG, ES_DESCRIPTOR_REMOVE_TAG):
         if stop - start < 2:
             raise _fail("an ES descriptor command needs its 16-bit objectDescriptorId field", start)
@@ -795,13 +791,10 @@ def _command_body(command: ODCommand) -> tuple[int, bytes]:
     if isinstance(command, ObjectDescriptorUpdate):
         return OBJECT_DESCRIPTOR_UPDATE_TAG, _build_list(command.object_descriptors)
     if isinstance(command, ObjectDescriptorRemove):
-        ids = command.object_descriptor_ids
-        count = (10 * len(ids) + 7) // 8
-        value = 0
-        for od_id in ids:
-            value = value << 10 | od_id & 0x3FF
-        return OBJECT_DESCRIPTOR_REMOVE_TAG, (value << (8 * count - 10 * len(ids))).to_bytes(
-            count, "big")
+        od_ids = BitWriter()
+        for od_id in command.object_descriptor_ids:
+            od_ids.write(od_id, 10)
+        return OBJECT_DESCRIPTOR_REMOVE_TAG, od_ids.getvalue()
     if isinstance(command, ESDescriptorUpdate):
         head = (command.object_descriptor_id << 6 | command.reserved).to_bytes(2, "big")
         return ES_DESCRIPTOR_UPDATE_TAG, head + _build_list(command.es_descriptors)

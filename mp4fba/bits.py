@@ -1,8 +1,12 @@
-"""Bit-level writer and reader for BIFS access units (MSB first, as GPAC's `gf_bs_*`).
+"""The package's bit reader and bit writer: fields of any width, most significant bit first.
 
-A BIFS access unit is one bit string: commands follow each other with no alignment until the
-final zero padding (ISO/IEC 14496-11 command frame). The reader raises `Mp4fbaError` with the
-bit offset for every read past the end, so a truncated AU never escapes as another exception.
+Every bit syntax of the standards here is written MSB first with no alignment between fields:
+the FBA stream (14496-2), BIFS commands (14496-11, as GPAC's `gf_bs_*`), the SL packet header
+and OD commands (14496-1), the decoder configs. `BitReader` and `BitWriter` serve them all;
+`read_bits_at` is the positional read of the decoders that keep their own bit offset (the FBA
+decoder). Reading past the end raises `Mp4fbaError` with the bit offset, so a cut stream never
+escapes as another exception. The compiled arithmetic coder (mp4fba/fba/_sac.pyx) keeps its
+own inner loop; the grammars over bit-expanded bytes are in `mp4fba.bitgrammar`.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import struct
 from mp4fba.errors import Mp4fbaError
 
 _FLUSH_BITS = 1024  # the writer moves whole bytes out of its accumulator past this size
+_DIGITS = bytes.maketrans(b"\x00\x01", b"01")
 
 
 def bits_for(value: int) -> int:
@@ -19,8 +24,23 @@ def bits_for(value: int) -> int:
     return int(value).bit_length() if value > 0 else 0
 
 
+def read_bits_at(data: bytes, pos: int, nbits: int) -> int:
+    """The unsigned `nbits`-bit field at bit `pos` of `data` (the caller checks the end)."""
+    first = pos >> 3
+    last = (pos + nbits + 7) >> 3
+    return (int.from_bytes(data[first:last], "big") >> (last * 8 - pos - nbits)) & (
+        (1 << nbits) - 1)
+
+
+def bit_at(data: bytes, pos: int) -> int:
+    """The bit at offset `pos` of `data`."""
+    return (data[pos >> 3] >> (7 - (pos & 7))) & 1
+
+
 class BitWriter:
     """Append bit fields MSB first; `getvalue()` pads the last byte with zeros."""
+
+    __slots__ = ("_acc", "_nacc", "_out", "trace")
 
     def __init__(self, trace: list[tuple[int, int, int]] | None = None) -> None:
         self._out = bytearray()
@@ -56,6 +76,11 @@ class BitWriter:
         for byte in data:
             self.write(byte, 8)
 
+    def write_bitbytes(self, bits: bytes) -> None:
+        """Append bits given one per byte (0 or 1), as construct's bit grammars build them."""
+        if bits:
+            self.write(int(bits.translate(_DIGITS), 2), len(bits))
+
     def tell(self) -> int:
         """Bits written so far."""
         return len(self._out) * 8 + self._nacc
@@ -76,12 +101,19 @@ class BitWriter:
 
 
 class BitReader:
-    """Read bit fields MSB first from bytes; every overrun is an `Mp4fbaError` with the bit."""
+    """Read bit fields MSB first from bytes; every overrun is an `Mp4fbaError` with the bit.
 
-    def __init__(self, data: bytes, *, start_bit: int = 0, end_bit: int | None = None) -> None:
+    `unit` names the data in the messages ("the access unit"), `hint` follows them ("
+    (truncated or corrupt BIFS)").
+    """
+
+    def __init__(self, data: bytes, *, start_bit: int = 0, end_bit: int | None = None,
+                 unit: str = "the data", hint: str = "") -> None:
         self.data = bytes(data)
         self.pos = start_bit
         self.end = len(self.data) * 8 if end_bit is None else end_bit
+        self.unit = unit
+        self.hint = hint
 
     def remaining(self) -> int:
         """Bits left before the end of the data."""
@@ -97,15 +129,10 @@ class BitReader:
             return 0
         pos = self.pos
         if pos + nbits > self.end:
-            raise self.error(
-                f"the access unit ends at bit {self.end}, but {what} needs {nbits} bits here "
-                "(truncated or corrupt BIFS)")
-        first = pos >> 3
-        last = (pos + nbits + 7) >> 3
-        chunk = int.from_bytes(self.data[first:last], "big")
-        shift = last * 8 - pos - nbits
+            raise self.error(f"{self.unit} ends at bit {self.end}, but {what} needs {nbits} bits "
+                             f"here{self.hint}")
         self.pos = pos + nbits
-        return (chunk >> shift) & ((1 << nbits) - 1)
+        return read_bits_at(self.data, pos, nbits)
 
     def read_signed(self, nbits: int, what: str = "a signed field") -> int:
         """Read a two's-complement `nbits`-bit integer."""
@@ -129,8 +156,8 @@ class BitReader:
     def read_bytes(self, count: int, what: str = "a byte string") -> bytes:
         """Read `count` whole bytes at the current (possibly unaligned) position."""
         if count < 0 or self.pos + 8 * count > self.end:
-            raise self.error(
-                f"{what} of {count} bytes runs past the end of the access unit at bit {self.end}")
+            raise self.error(f"{what} of {count} bytes runs past the end of {self.unit} at bit "
+                             f"{self.end}")
         if self.pos % 8 == 0:
             start = self.pos >> 3
             self.pos += 8 * count
