@@ -15,7 +15,7 @@ import struct
 
 from mp4fba.errors import Mp4fbaError
 
-_FLUSH_BITS = 1024  # the writer moves whole bytes out of its accumulator past this size
+_FLUSH_BITS = 64  # the writer moves whole bytes out of its accumulator past this size
 _DIGITS = bytes.maketrans(b"\x00\x01", b"01")
 
 
