@@ -105,3 +105,22 @@ def test_info_on_an_fba_stream_imports_no_numpy(tmp_path: Path) -> None:
     loaded = modules_loaded_by("info", str(stream))
     assert "mp4fba.fba.report" in loaded
     assert not {m for m in loaded if m == "numpy" or m.startswith("numpy.")}
+
+
+def test_decode_to_a_listing_imports_no_numpy(tmp_path: Path) -> None:
+    """`decode x.fba --dec-txt OUT` (what the C reference decoder does) runs without numpy."""
+    from mp4fba.animation import BodyTrack, Track
+    from mp4fba.fba import encode
+
+    body = BodyTrack.empty(5)
+    body.mask[:, [0, 40, 100]] = True
+    body.values[:, [0, 40, 100]] = [[-300, 7, 1200]]
+    stream = tmp_path / "small.fba"
+    stream.write_bytes(encode(Track(fps=25.0, body=body)))
+    loaded = modules_loaded_by("decode", str(stream), "--dec-txt", str(tmp_path / "out.txt"))
+    assert "mp4fba.fba.dectxt" in loaded
+    assert not {m for m in loaded if m == "numpy" or m.startswith("numpy.")}
+    bap_lines = [line.split() for line in (tmp_path / "out.txt").read_text().splitlines()
+                 if line.startswith("BAP ")]
+    assert [line[1] for line in bap_lines] == ["0", "1", "2", "3", "4"]
+    assert all(len(line) == 5 for line in bap_lines)  # "BAP", n and the three values

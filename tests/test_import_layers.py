@@ -26,7 +26,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("codecs and file formats", ("mp4fba.fba", "mp4fba.tts", "bifs", "mp4fba.mocap",
                                  "mp4fba.formats")),
     ("tables, model and errors", ("mp4fba.errors", "mp4fba.inputs", "mp4fba.outputs",
-                                  "mp4fba.bitgrammar", "mp4fba.bits", "mp4fba.params",
+                                  "mp4fba.bitgrammar", "mp4fba.bits", "mp4fba.textlines",
+                                  "mp4fba._lines", "mp4fba.params",
                                   "mp4fba.animation",
                                   "mp4fba.body")),
 ]

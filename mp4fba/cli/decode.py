@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 from mp4fba.cli._common import add_bap_steps_option, add_command, report_stream
 
 if TYPE_CHECKING:
-    from mp4fba.animation import Track
+    from mp4fba.fba.decoder import DecodedStream
 
 DESCRIPTION = """\
 Decode an MPEG-4 FBA elementary stream (predictive mode) into a .fap file (FAPs, version
@@ -42,20 +42,20 @@ def run(args: argparse.Namespace) -> int:
     decoded, written = decode_to_files(args.input, fap=args.fap, bap=args.bap,
                                        dec_txt=args.dec_txt, bap_steps=args.bap_steps)
     intra = sum(f.is_intra for f in decoded.frames)
-    print(f"{args.input}: {len(decoded.frames)} frames at {decoded.track.fps:g} fps ({intra} I, "
+    print(f"{args.input}: {len(decoded.frames)} frames at {decoded.fps:g} fps ({intra} I, "
           f"{len(decoded.frames) - intra} P)" + "".join(f"; wrote {p}" for p in written),
           file=report_stream(args.fap, args.bap, args.dec_txt))
     if not written:
-        print(nothing_written(decoded.track), file=sys.stderr)
+        print(nothing_written(decoded), file=sys.stderr)
     return 0
 
 
-def nothing_written(track: Track) -> str:
+def nothing_written(decoded: DecodedStream) -> str:
     """What a decode without output options would have written."""
     options = []
-    if track.face is not None:
+    if decoded.face_rows is not None:
         options.append("--fap OUT.fap (the FAPs)")
-    if track.body is not None:
+    if decoded.body_rows is not None:
         options.append("--bap OUT.bap (the BAPs)")
     options.append("--dec-txt OUT.txt (the fbaref-style listing)")
     return "nothing written: give " + ", ".join(options)

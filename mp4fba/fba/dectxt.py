@@ -1,12 +1,16 @@
 """The `.dec.txt` listing of a decoded stream, character for character as fbaref writes it
-(refstreams/README.md §5): the reference decoder's view, quirky timestamps included."""
+(refstreams/README.md §5): the reference decoder's view, quirky timestamps included.
+
+Written from the decoder's own rows (no numpy, no Track): a mask line once per I frame, the
+values of each frame from its coding-order row, BAPs put in ascending number.
+"""
 
 from __future__ import annotations
 
-from typing import Any
+from array import array
 
-from mp4fba.fba.decoder import DecodedStream
-from mp4fba.formats._ascii import int_lines, int_text, mask_runs, mask_text
+from mp4fba.fba.decoder import DecodedStream, _Rows
+from mp4fba.textlines import int_text, ordered_lines
 
 HEADER = (
     "# FRAME <n> intra=<0|1> set=<paramset> pts=<ms> fap_quant bap_quant frame_rate seconds "
@@ -14,63 +18,60 @@ HEADER = (
     "# FAPMASK <68>; FAP <n> <values: [v1 v2 blend def] [e1 i1 e2 i2 init def] llFAPs...>\n"
     "# BAPMASK <296>; BAP <n> <values of masked BAPs in index order>\n"
 )
+_MASK_DIGITS = bytes.maketrans(b"\x00\x01", b"01")
 
 
 def format_dec_txt(decoded: DecodedStream, stream_name: str) -> str:
     """The .dec.txt text of a decoded stream; `stream_name` is the .fba file name it names."""
     lines = [f"# fbaref decode of {stream_name}\n", HEADER]
-    track = decoded.track
-    face, body = track.face, track.body
-    # the frames after an I frame share its mask: each mask line is made once per run
-    face_runs = _run_of_frame(face.mask) if face is not None else []
-    body_runs = _run_of_frame(body.mask) if body is not None else []
-    face_lines: dict[int, str] = {}
-    body_lines: dict[int, str] = {}
-    body_data = _bap_lines(body, [f.number for f in decoded.frames]) if body is not None else []
+    numbers = [info.number for info in decoded.frames]
+    face = _part_lines(decoded.face_rows, "FAP", numbers)
+    body = _part_lines(decoded.body_rows, "BAP", numbers)
     for i, info in enumerate(decoded.frames):
-        n = info.number
         lines.append(
-            f"FRAME {n} intra={int(info.is_intra)} set={info.paramset} pts={info.ref_pts} "
-            f"fap_quant={info.fap_quant} bap_quant={info.bap_quant} frame_rate={info.frame_rate} "
-            f"seconds={info.seconds} freq_offset={info.frequency_offset} skip={info.skip}\n")
-        if info.paramset & 1 and face is not None:
-            mask = face.mask[i]
-            run = face_runs[i]
-            if run not in face_lines:
-                face_lines[run] = "FAPMASK " + mask_text(mask) + "\n"
-            lines.append(face_lines[run])
-            values: list[int] = [n]
-            if mask[0]:
-                values += face.viseme[i].tolist()
-            if mask[1]:
-                values += face.expression[i].tolist()
-            values += face.values[i, 2:][mask[2:]].tolist()
-            lines.append("FAP " + int_text(values) + "\n")
-        if info.paramset & 2 and body is not None:
-            mask = body.mask[i]
-            run = body_runs[i]
-            if run not in body_lines:
-                body_lines[run] = "BAPMASK " + mask_text(mask) + "\n"
-            lines.append(body_lines[run])
-            lines.append(body_data[i])
+            f"FRAME {info.number} intra={int(info.is_intra)} set={info.paramset} "
+            f"pts={info.ref_pts} fap_quant={info.fap_quant} bap_quant={info.bap_quant} "
+            f"frame_rate={info.frame_rate} seconds={info.seconds} "
+            f"freq_offset={info.frequency_offset} skip={info.skip}\n")
+        if info.paramset & 1 and face:
+            lines += face[i]
+        if info.paramset & 2 and body:
+            lines += body[i]
     return "".join(lines)
 
 
-def _bap_lines(body: Any, numbers: list[int]) -> list[str]:
-    """Each frame's BAP line ("BAP n v..."), made a run of equal masks at a time."""
-    import numpy as np
+def _mask_line(kind: str, mask: bytes) -> str:
+    return f"{kind}MASK " + " ".join(mask.translate(_MASK_DIGITS).decode("ascii")) + "\n"
 
-    out: list[str] = []
-    for start, end in mask_runs(body.mask):
-        block = np.column_stack([np.array(numbers[start:end], np.int64),
-                                 body.values[start:end][:, body.mask[start]]])
-        out += int_lines(block, prefix="BAP ").splitlines(keepends=True)
+
+def _part_lines(rows: _Rows | None, kind: str, numbers: list[int]) -> list[tuple[str, str]]:
+    """Per frame, its mask line and values line of one part (empty where it has none)."""
+    if rows is None:
+        return []
+    out: list[tuple[str, str]] = [("", "")] * len(numbers)
+    frames_of: list[list[int]] = [[] for _ in rows.epochs]
+    for i, epoch in enumerate(rows.frame_epoch):
+        if epoch >= 0:
+            frames_of[epoch].append(i)
+    for (mask, coded), frames in zip(rows.epochs, frames_of):
+        if not frames:
+            continue
+        mask_line = _mask_line(kind, mask)
+        if kind == "FAP":  # FAP 1 and 2's fields first, then the low-level FAPs (coding order)
+            for i in frames:
+                values = array("q")
+                values.frombytes(rows.values[i])
+                vis, expr = rows.extras[i]
+                fields = [numbers[i], *(vis if mask[0] else ()), *(expr if mask[1] else ()),
+                          *values.tolist()]
+                out[i] = (mask_line, "FAP " + int_text(fields) + "\n")
+            continue
+        # BAPs in ascending number: the coding-order columns sorted by BAP number
+        order = sorted(range(len(coded)), key=coded.__getitem__)
+        flat = array("q")
+        flat.frombytes(b"".join(rows.values[i] for i in frames))
+        text = ordered_lines([numbers[i] for i in frames], flat, len(coded), order,
+                             prefix="BAP ")
+        for i, line in zip(frames, text.splitlines(keepends=True)):
+            out[i] = (mask_line, line)
     return out
-
-
-def _run_of_frame(mask: Any) -> list[int]:
-    """For each frame, the index of its run of equal mask rows."""
-    run_of: list[int] = []
-    for run, (start, end) in enumerate(mask_runs(mask)):
-        run_of += [run] * (end - start)
-    return run_of

@@ -10,8 +10,6 @@ from pathlib import Path
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba.decoder import DecodedStream, decode
 from mp4fba.fba.dectxt import format_dec_txt
-from mp4fba.formats.bapfile import format_bap
-from mp4fba.formats.fapfile import format_fap
 from mp4fba.inputs import read_input
 from mp4fba.outputs import check_outputs, write_outputs
 
@@ -29,18 +27,21 @@ def decode_to_files(path: PathLike, *, fap: PathLike | None = None, bap: PathLik
         decoded = decode(read_input(path), bap_steps=bap_steps, name=Path(name).stem)
     except Mp4fbaError as error:
         raise error.located(file=name) from None
-    track = decoded.track
     files: list[tuple[PathLike, bytes | str]] = []
     if fap is not None:
-        if track.face is None:
+        if decoded.face_rows is None:
             raise Mp4fbaError("the stream carries no FAPs, so there is no .fap file to write",
                               file=name)
-        files.append((fap, format_fap(track)))
+        from mp4fba.formats.fapfile import format_fap  # numpy: only for the files that need it
+
+        files.append((fap, format_fap(decoded.track)))
     if bap is not None:
-        if track.body is None:
+        if decoded.body_rows is None:
             raise Mp4fbaError("the stream carries no BAPs, so there is no .bap file to write",
                               file=name)
-        files.append((bap, format_bap(track, "3.2")))
+        from mp4fba.formats.bapfile import format_bap
+
+        files.append((bap, format_bap(decoded.track, "3.2")))
     if dec_txt is not None:
         files.append((dec_txt, format_dec_txt(decoded, Path(name).name)))
     write_outputs(files, inputs=[path])

@@ -18,12 +18,12 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 
 from mp4fba.animation import Track
 from mp4fba.errors import Mp4fbaError
+from mp4fba.textlines import ordered_lines
 
 MAX_FILE_BYTES = 1 << 29  # 512 MiB: larger animation files are refused before they are read
 VALUE_LIMIT = (1 << 31) - 1  # values are C longs in every known reader; beyond is nonsense
@@ -300,33 +300,12 @@ def check_writable(values: np.ndarray, what: str) -> None:
                           f"{frame}, outside the range ±{VALUE_LIMIT} that .fap/.bap files hold")
 
 
-def int_text(values: list[int]) -> str:
-    """Integers separated by single spaces (the fast way: one C-level repr of the list)."""
-    return str(values)[1:-1].replace(", ", " ")
-
-
-def _compiled_lines() -> ModuleType | None:
-    """The compiled row writer (_lines), or None where it was not built or MP4FBA_PURE_PYTHON=1
-    asks for pure Python."""
-    if os.environ.get("MP4FBA_PURE_PYTHON", "") == "1":
-        return None
-    try:
-        from mp4fba.formats import _lines
-    except ImportError:
-        return None
-    return _lines
-
-
-_LINES = _compiled_lines()
-
-
 def int_lines(rows: np.ndarray, before: str = "", prefix: str = "") -> str:
-    """One line per row of an integer array: `before` (e.g. a mask line and its line feed),
-    `prefix`, the row's numbers separated by single spaces, a line feed."""
-    if _LINES is not None and before.isascii() and prefix.isascii():
-        block = np.ascontiguousarray(rows, np.int64)
-        return str(_LINES.int_rows(block, before.encode(), prefix.encode()).decode("ascii"))
-    return "".join([f"{before}{prefix}{int_text(row)}\n" for row in rows.tolist()])
+    """One line per row of an integer array (at least one column): `before` (e.g. a mask line
+    and its line feed), `prefix`, the row's numbers separated by single spaces, a line feed."""
+    block = np.ascontiguousarray(rows, np.int64)
+    return ordered_lines(block[:, 0].copy(), block[:, 1:].ravel(), block.shape[1] - 1,
+                         list(range(block.shape[1] - 1)), before, prefix)
 
 
 def mask_runs(mask: np.ndarray) -> list[tuple[int, int]]:
