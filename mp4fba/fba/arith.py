@@ -22,7 +22,7 @@ from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
-from mp4fba.bits import BitWriter, bit_at, read_bits_at
+from mp4fba.bits import BitWriter, bit_at
 from mp4fba.errors import Mp4fbaError
 
 Q1 = 16384
@@ -208,6 +208,7 @@ def decode_segment(data: bytes, nbits: int, start: int, models: list[AdaptiveMod
     zerorun = 0
     read_count = 0  # coded (destuffed) bits read
     stuffed: list[tuple[int, int, bool]] = []  # (coded index it precedes, raw bit, was a '1')
+    from_bytes = int.from_bytes
 
     # the first 16 bits of the code register
     code, pos, zerorun = _read_bits(data, pos, LOOKAHEAD, zerorun, read_count, stuffed)
@@ -273,7 +274,10 @@ def decode_segment(data: bytes, nbits: int, start: int, models: list[AdaptiveMod
         if shift:
             # fast path of the stuffing filter: no run of 22 zeros can end inside these bits
             if zerorun + shift <= STUFFING_RUN:
-                bits = read_bits_at(data, pos, shift)
+                # mp4fba.bits.read_bits_at, inlined: this is the coder's innermost loop
+                byte = pos >> 3
+                bits = (from_bytes(data[byte:byte + 5], "big") >> (40 - (pos & 7) - shift)) & (
+                    (1 << shift) - 1)
                 pos += shift
                 zerorun = zerorun + shift if bits == 0 else (bits & -bits).bit_length() - 1
             else:
