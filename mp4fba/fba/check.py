@@ -26,6 +26,11 @@ def check(data: bytes, name: str, **options: Any) -> list[Mp4fbaError]:
         decoded = decode(data, bap_steps=options.get("bap_steps", "std"), name=name)
     except Mp4fbaError as error:
         return [error.located(file=name)]
+    return decoded_problems(decoded, name)
+
+
+def decoded_problems(decoded: DecodedStream, name: str) -> list[Mp4fbaError]:
+    """The value rules of `check` over a stream already decoded (no syntax error)."""
     problems: list[Mp4fbaError] = []
     face = decoded.track.face
     if face is not None:

@@ -298,7 +298,7 @@ def _fba_frames(track: _Samples, joined: Any, decoded: Any) -> list[Mp4fbaError]
 
 def _fba_track(track: _Samples, bap_steps: str) -> list[Mp4fbaError]:
     from mp4fba.fba import decode
-    from mp4fba.fba.check import check as check_fba
+    from mp4fba.fba.check import decoded_problems
     from mp4fba.systems.fba_samples import is_tiled, payload_bits, stream_of_samples
 
     if not track.data:
@@ -314,17 +314,26 @@ def _fba_track(track: _Samples, bap_steps: str) -> list[Mp4fbaError]:
         return problems
     joined = stream_of_samples(track.data)
     stream = joined.data
-    for error in check_fba(stream, "", bap_steps=bap_steps):
+    try:
+        decoded = decode(stream, bap_steps=bap_steps)
+    except Mp4fbaError as error:  # a syntax error: frames cannot be matched to samples
+        return _fba_stream_problems(track, joined, [error])
+    return (_fba_stream_problems(track, joined, decoded_problems(decoded, ""))
+            + _fba_frames(track, joined, decoded))
+
+
+def _fba_stream_problems(track: _Samples, joined: Any, found: list[Mp4fbaError]
+                         ) -> list[Mp4fbaError]:
+    """The FBA stream's problems, placed at their sample (its warnings are left out: they are
+    about elementary-stream decoders, and an MP4 reader passes the decoder samples)."""
+    problems = []
+    for error in found:
         if isinstance(error, Mp4fbaWarning):
-            continue  # about elementary-stream decoders; an MP4 reader passes it samples
+            continue
         bit = _bit_of(error)
         problems.append(track.in_track(f"FBA stream: {error.message}", error.rule) if bit is None
                         else _fba_locate(track, joined, bit, error))
-    try:
-        decoded = decode(stream, bap_steps=bap_steps)
-    except Mp4fbaError:
-        return problems  # the syntax error is reported above; frames cannot be matched
-    return problems + _fba_frames(track, joined, decoded)
+    return problems
 
 
 # BIFS (streamType 3): every access unit decoded with the config's objectTypeIndication.
@@ -423,6 +432,10 @@ def _stream(mp4: Mp4File, track: Mp4Track, trak: Box, bap_steps: str) -> list[Mp
     return _tts_track(found)
 
 
+# a reader failing with anything but Mp4fbaError: reported as a problem, and a bug to fix
+READER_FAILURE = "mp4fba reader failure"
+
+
 def _guarded(what: str, trak: Box | None, run: Callable[[], list[Mp4fbaError]]) \
         -> list[Mp4fbaError]:
     """`run()`, with a failure of a reader turned into a problem instead of a crash."""
@@ -434,7 +447,7 @@ def _guarded(what: str, trak: Box | None, run: Callable[[], list[Mp4fbaError]]) 
             OverflowError, AttributeError, ZeroDivisionError) as error:
         return [_problem(f"{what} could not be read ({type(error).__name__}: {error}); "
                          "mp4fba treats this as malformed input", trak,
-                         rule="mp4fba reader failure", byte=None if trak else 0)]
+                         rule=READER_FAILURE, byte=None if trak else 0)]
 
 
 def check(data: bytes, name: str, **options: Any) -> list[Mp4fbaError]:
@@ -444,8 +457,6 @@ def check(data: bytes, name: str, **options: Any) -> list[Mp4fbaError]:
     Options: `bap_steps` ("std"/"visage") for FBA tracks; `streams=False` checks the container
     only (boxes, tables, descriptors and the OD stream), not the FBA/BIFS/TTSI samples.
     """
-    bap_steps = str(options.get("bap_steps") or "std")
-    inside = bool(options.get("streams", True))
     files: list[Mp4File] = []
 
     def read() -> list[Mp4fbaError]:
@@ -454,14 +465,21 @@ def check(data: bytes, name: str, **options: Any) -> list[Mp4fbaError]:
 
     problems = _guarded("the file", None, read)
     if files:
-        mp4 = files[0]
-        problems += _guarded("the box tree", None, lambda: _structure(mp4) + _iod(mp4))
-        problems += _guarded("the movie fragments", None, lambda: fragment_problems(
-            mp4.fragments, {t.track_id: t.kind for t in mp4.tracks}))
-        moov = next(b for b in mp4.boxes if b.name == "moov")
-        for track, trak in zip(mp4.tracks, moov.all("trak")):
-            problems += _guarded(f"track {track.track_id}", trak,
-                                 _track_checks(mp4, track, trak, bap_steps, inside))
+        problems += check_file(files[0], name, **options)
+    return [p.located(file=name) for p in problems]
+
+
+def check_file(mp4: Mp4File, name: str, **options: Any) -> list[Mp4fbaError]:
+    """`check` of an MP4 file already read (`read_mp4`), with the same options."""
+    bap_steps = str(options.get("bap_steps") or "std")
+    inside = bool(options.get("streams", True))
+    problems = _guarded("the box tree", None, lambda: _structure(mp4) + _iod(mp4))
+    problems += _guarded("the movie fragments", None, lambda: fragment_problems(
+        mp4.fragments, {t.track_id: t.kind for t in mp4.tracks}))
+    moov = next(b for b in mp4.boxes if b.name == "moov")
+    for track, trak in zip(mp4.tracks, moov.all("trak")):
+        problems += _guarded(f"track {track.track_id}", trak,
+                             _track_checks(mp4, track, trak, bap_steps, inside))
     return [p.located(file=name) for p in problems]
 
 

@@ -34,8 +34,14 @@ SHARED_SEEDS = {
 }
 LIBFUZZER_DEFAULTS = ["-rss_limit_mb=1024", "-timeout=10"]
 # per target: the pure-Python FBA decoder takes milliseconds per frame, so its inputs are kept
-# short (a few frames) to keep the rate up; the others take their longest seed
-TARGET_DEFAULTS = {"fba": ["-max_len=768"], "mp4": ["-max_len=4096"]}
+# short (a few frames) to keep the rate up; a BIFS access unit or MP4 of 4 KB holds every
+# command, node or box kind (the longer GPAC seeds are cut there); the others take their
+# longest seed
+TARGET_DEFAULTS = {
+    "fba": ["-max_len=768"],
+    "mp4": ["-max_len=4096"],
+    "bifs_au": ["-max_len=4096"],
+}
 
 
 def prepare_corpus(target: str) -> Path:
@@ -55,7 +61,11 @@ def prepare_corpus(target: str) -> Path:
 def main(argv: list[str]) -> int:
     """Fuzz the target named in argv[1]; the rest goes to libFuzzer."""
     sys.path.insert(0, str(REPO))
-    os.environ.setdefault("MP4FBA_PURE_PYTHON", "1")  # the Python decoder path is instrumented
+    if argv[1:2] == ["fba"]:
+        # the FBA decoder's own target runs the pure-Python arithmetic decoder, so that its
+        # branches are instrumented and guide the fuzzer; the other targets reach FBA payloads
+        # only on their way (MP4 samples) and run the compiled coder, several times faster
+        os.environ.setdefault("MP4FBA_PURE_PYTHON", "1")
     from tests.fuzz.targets import TARGETS, run_target
 
     if len(argv) < 2 or argv[1] in ("-h", "--help"):

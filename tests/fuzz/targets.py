@@ -106,17 +106,23 @@ def od(data: bytes) -> None:
 
 
 def mp4(data: bytes) -> None:
-    """ISO BMFF boxes, the tracks' sample tables and samples, then `check` of the file."""
-    from mp4fba.systems.check import check
+    """ISO BMFF boxes, the tracks' sample tables and samples, then `check` of the file read.
+
+    `check` reports a reader that fails with anything but Mp4fbaError as a problem of the
+    file (so that a user still sees the rest): here that is a bug, raised as such.
+    """
+    from mp4fba.systems.check import READER_FAILURE, check_file
     from mp4fba.systems.demux import read_mp4, samples
 
-    try:
-        parsed = read_mp4(data)
+    parsed = read_mp4(data)
+    with contextlib.suppress(_project_error()):
         for track in parsed.tracks:
             samples(parsed, track)
-    except _project_error():
-        pass
-    _raise_first(check(data, "fuzz.mp4"))
+    problems = check_file(parsed, "fuzz.mp4")
+    failures = [p for p in problems if p.rule == READER_FAILURE]
+    if failures:
+        raise AssertionError(failures[0].message)
+    _raise_first(problems)
 
 
 def ttsi(data: bytes) -> None:
