@@ -11,9 +11,14 @@ from mp4fba.body.skeleton import SKELETON, joint_positions
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba import EncoderSettings, encode
 from mp4fba.formats.bvh import Bvh, BvhJoint, euler_angles, read_bvh, with_rotation_order, write_bvh
-from mp4fba.mocap.retarget import CODABLE_LIMIT, END_EFFECTORS, bvh_to_track
+from mp4fba.mocap.retarget import CODABLE_LIMIT, END_EFFECTORS, GIMBAL_TOLERANCE, bvh_to_track
 from mp4fba.mocap.rigs import detect_rig, load_rig, parse_rig_map
-from mp4fba.mocap.rotations import continuous_euler, unwrap_within
+from mp4fba.mocap.rotations import (
+    continuous_euler,
+    rotation_from_vector,
+    steady_near_gimbal,
+    unwrap_within,
+)
 from mp4fba.params import bap_by_name
 from tests.conftest import shared_path
 
@@ -188,12 +193,13 @@ def test_resampling_to_another_frame_rate():
     result = bvh_to_track(bvh, "cmu", fps=25)
     assert result.track.fps == 25 and result.track.n_frames == 51
     assert np.allclose(result.frame_times, np.arange(51) / 25)
-    native = bvh_to_track(bvh, "cmu").track.body.values
-    # frames at common times (every 0.2 s) agree, up to whole turns (each path unwraps its own way)
-    difference = (result.track.body.values[::5] - native[::6]).astype(float)
-    turn = 2 * np.pi / 1e-5
-    difference[:, :180] -= turn * np.round(difference[:, :180] / turn)  # the rotation BAPs
-    assert np.abs(difference).max() <= 2
+    native = bvh_to_track(bvh, "cmu")
+    # frames at common times (every 0.2 s) give the same pose: each path unwraps its own way and
+    # holds a joint near its Euler lock its own way, within GIMBAL_TOLERANCE of the rotation
+    ours = result.skeleton.positions(result.track.body.values[::5], result.track.body.mask[::5])
+    theirs = native.skeleton.positions(native.track.body.values[::6], native.track.body.mask[::6])
+    apart = max(float(np.linalg.norm(ours[name] - theirs[name], axis=1).max()) for name in ours)
+    assert apart < 2 * GIMBAL_TOLERANCE * 0.6  # two lags, on an arm of about 0.6 m
     _assert_end_effectors(bvh, result, set(END_EFFECTORS))
 
 
@@ -406,6 +412,72 @@ def test_cmu_shoulders_stay_within_what_a_stream_codes(seed):
     # the hinges follow their bend smoothly: no jump between frames beyond the motion's own
     for name in ("l_elbow_flexion", "r_knee_flexion"):
         assert np.abs(np.diff(_degrees(result, name))).max() < 3
+
+
+def _t_pose_take(seed: int, frames: int = 720) -> Bvh:
+    """A CMU take at 120 Hz: arms held in the rig's T-pose (about 75 degrees of abduction) with
+    capture jitter for 1 s, then raised and lowered through the horizontal (the BAP shoulder's
+    Euler lock) at an arm's pace; elbows and knees bent, the rest calm."""
+    bvh = cmu_bvh(frames=frames, seed=seed)
+    bvh.frame_time = 1 / 120
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames) / 120
+    for joint in bvh.joints:
+        channels = slice(joint.channel_start + (3 if joint.parent is None else 0),
+                         joint.channel_start + len(joint.channels))
+        n = channels.stop - channels.start
+        if joint.name in ("LeftArm", "RightArm"):
+            raised = np.clip(t - 1.0, 0, 1)[:, None]
+            swing = 40 * np.sin(2 * np.pi * rng.uniform(0.2, 0.5, n) * t[:, None] + rng.uniform(0, 6, n))
+            bvh.motion[:, channels] = rng.normal(0, 0.3, (frames, n)) + raised * swing
+        else:
+            bvh.motion[:, channels] *= 0.25
+    for name in ("LeftForeArm", "RightForeArm"):
+        _set_rotation(bvh, name, {"Y": 30 + 20 * np.sin(2 * t)})
+    for name in ("LeftLeg", "RightLeg"):
+        _set_rotation(bvh, name, {"X": -(15 + 10 * np.sin(3 * t))})
+    return bvh
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_cmu_t_pose_shoulders_move_no_faster_than_the_bvh(seed):
+    """The issue's take: shoulders swung 54-73 degrees per frame. In the T-pose hold a shoulder
+    BAP moves no more than the BVH's own channels do; passing the Euler lock it moves as fast as
+    that lock asks within GIMBAL_TOLERANCE (the old code: 87 degrees per frame on seed 2)."""
+    bvh = _t_pose_take(seed)
+    result = bvh_to_track(bvh, "cmu")
+    _assert_end_effectors(bvh, result, set(END_EFFECTORS))
+    own_step = np.abs(np.diff(bvh.motion[:, 6:], axis=0)).max()  # every rotation channel
+    for side in "lr":
+        flexion, abduct, twisting = (_degrees(result, f"{side}_shoulder_{n}")
+                                     for n in ("flexion", "abduct", "twisting"))
+        steps = np.maximum(np.abs(np.diff(flexion)), np.abs(np.diff(twisting)))
+        steps = np.minimum(steps, np.abs(steps - 360))  # a whole turn kept within the codable range
+        from_lock = np.minimum(np.abs(np.abs(abduct[1:]) - 90), np.abs(np.abs(abduct[:-1]) - 90))
+        assert steps[:119].max() <= 2.5 * own_step, (side, steps[:119].max(), own_step)
+        assert steps.max() < 45, (side, steps.max())
+        assert np.all(steps[from_lock > 7] <= 10 * own_step), side
+
+
+def test_steady_near_gimbal_holds_the_locked_angles_within_the_tolerance():
+    frames = 200
+    t = np.linspace(0, 1, frames)
+    b = np.radians(89.8 + 0.1 * np.sin(6 * t))  # a shoulder held a fraction of a degree off the lock
+    a = np.pi * np.clip((t - 0.45) * 10, 0, 1)  # whose exact a (and c) swing half a turn in 20 frames
+    exact = np.stack([a, b, a + 0.4 + 0.3 * t], axis=1)  # c - a slow, as at a real lock
+
+    def matrices(angles):  # R = Rx(a) Rz(b) Ry(c)
+        x, z, y = (angles[:, k, None] * np.eye(3)[axis] for k, axis in ((0, 0), (1, 2), (2, 1)))
+        return rotation_from_vector(x) @ rotation_from_vector(z) @ rotation_from_vector(y)
+
+    steps = np.full(frames, 0.05)
+    held = steady_near_gimbal(exact, steps, 0.02)
+    between = np.swapaxes(matrices(exact), 1, 2) @ matrices(held)
+    missed = np.arccos(np.clip((np.trace(between, axis1=1, axis2=2) - 1) / 2, -1, 1))
+    assert missed.max() <= 0.02 + 1e-6
+    # a at the rotation's own pace, c with it plus the slow drift of c - a
+    assert np.abs(np.diff(held[:, [0, 2]], axis=0)).max() <= 0.05 + 0.3 / (frames - 1) + 1e-9
+    assert np.abs(np.diff(exact[:, 0])).max() > 0.15
 
 
 def test_continuous_euler_picks_the_set_nearest_the_frame_before():

@@ -40,6 +40,7 @@ from mp4fba.mocap.rotations import (
     rotation_from_vector,
     rotation_vector,
     slerp,
+    steady_near_gimbal,
     unwrap_within,
 )
 from mp4fba.params import BAP_STEP_TABLES, NUM_BAPS, bap_steps
@@ -67,6 +68,9 @@ END_EFFECTORS = ("l_wrist", "r_wrist", "l_ankle", "r_ankle", "skullbase")
 # towards +z. A BVH hand is aligned so that its own palm normal lands there.
 HANIM_PALM = np.array([0.0, 0.0, 1.0])
 HAND_PARTS = ("wrist", "thumb", "index", "middle", "ring", "pinky")
+# A 3-DOF joint near its Euler lock (a T-pose shoulder) may miss its rotation by this much
+# (radians; 1 cm at the end of an arm) to keep its angles from swinging between frames.
+GIMBAL_TOLERANCE = 0.02
 MIN_PALM_SPREAD = 0.2  # the knuckle line (or thumb) must be this far across the hand, as a share
 
 
@@ -257,11 +261,20 @@ def _fit_angles(target: np.ndarray, joint: str, bone: np.ndarray) -> dict[str, n
     letters = {d.axis_letter for d in dofs}
     used = (("x" in letters), ("z" in letters), ("y" in letters))
     full = continuous_euler(np.radians(euler_angles(target, "XZY")), used)  # R = Rx Rz Ry
+    if all(used):
+        full = steady_near_gimbal(full, _turn_per_frame(target), GIMBAL_TOLERANCE)
     by_letter = {letter: full[:, k] for k, letter in enumerate("xzy")}
     angles = {d.role: by_letter[d.axis_letter] * d.axis_sign for d in dofs}
     if len(dofs) == 3 or not dofs:
         return angles
     return _refine(target, dofs, angles, bone)
+
+
+def _turn_per_frame(rotations: np.ndarray) -> np.ndarray:
+    """The angle (rad) each rotation (frames, 3, 3) turns from the frame before (the first: 0)."""
+    between = np.swapaxes(rotations[:-1], 1, 2) @ rotations[1:]
+    cos = (np.trace(between, axis1=1, axis2=2) - 1) / 2
+    return np.concatenate([[0.0], np.arccos(np.clip(cos, -1.0, 1.0))])
 
 
 def _rotation_of(dofs: list[Dof], params: np.ndarray) -> np.ndarray:

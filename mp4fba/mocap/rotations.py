@@ -216,3 +216,41 @@ def unwrap_within(angles: np.ndarray, limit: np.ndarray) -> np.ndarray:
 def _wrapped_array(angles: np.ndarray) -> np.ndarray:
     return np.asarray((angles + math.pi) % TURN - math.pi)
 
+
+
+def steady_near_gimbal(angles: np.ndarray, steps: np.ndarray, tolerance: float) -> np.ndarray:
+    """Euler angles (frames, 3) of R = Rx(a) Rz(b) Ry(c), radians, whose a and c move no faster
+    than the rotation itself where b nears +-90 degrees, missing it by at most `tolerance`.
+
+    Near that lock (a shoulder raised sideways to the horizontal, whose abduction is b) only
+    c - a (at +90) or c + a (at -90) sets the rotation: the exact a and c swing by up to half a
+    turn in a few frames for a small move. Turning a by d and c by +-d turns the rotation by
+    d * sqrt(2 - 2 |sin b|) only, and the other angle set (a + pi, pi - b, c + pi) lies on that
+    line too; so each frame takes, of the exact sets and their whole turns, the a nearest the a
+    before, follows it with steps no larger than `steps` (per frame: how far the rotation
+    itself turns), and lags behind it as far as `tolerance` (radians of rotation) allows.
+    """
+    chosen = np.array(angles, float)
+    previous: list[float] | None = None
+    for k, (a, b, c) in enumerate(chosen.tolist()):
+        if previous is not None:
+            a, b, c = _nearest_set(a, b, c, previous[0])
+            cost = math.sqrt(max(2.0 - 2.0 * abs(math.sin(b)), 0.0))  # rotation per radian
+            reach = tolerance / cost if cost > 0 else math.inf
+            limit = float(steps[k])
+            followed = previous[0] + min(max(a - previous[0], -limit), limit)
+            held = min(max(followed, a - reach), a + reach)
+            c += (1.0 if math.sin(b) >= 0 else -1.0) * (held - a)
+            a = held
+        chosen[k] = previous = [a, b, c]
+    return chosen
+
+
+def _nearest_set(a: float, b: float, c: float, reference: float) -> tuple[float, float, float]:
+    """Of the two Euler sets of (a, b, c) and their whole turns, the one whose a is nearest
+    `reference` (each angle of the other set in [-pi, pi) of its exact value)."""
+    sets = [(a, b, c), (a + math.pi, _nearest(math.pi - b, b), c + math.pi)]
+    best = min(sets, key=lambda s: abs(_nearest(s[0], reference) - reference))
+    turned = _nearest(best[0], reference) - best[0]
+    sign = 1.0 if math.sin(best[1]) >= 0 else -1.0
+    return best[0] + turned, best[1], best[2] + sign * turned
