@@ -231,26 +231,29 @@ def steady_near_gimbal(angles: np.ndarray, steps: np.ndarray, tolerance: float) 
     itself turns), and lags behind it as far as `tolerance` (radians of rotation) allows.
     """
     chosen = np.array(angles, float)
-    previous: list[float] | None = None
-    for k, (a, b, c) in enumerate(chosen.tolist()):
-        if previous is not None:
-            a, b, c = _nearest_set(a, b, c, previous[0])
-            cost = math.sqrt(max(2.0 - 2.0 * abs(math.sin(b)), 0.0))  # rotation per radian
-            reach = tolerance / cost if cost > 0 else math.inf
-            limit = float(steps[k])
-            followed = previous[0] + min(max(a - previous[0], -limit), limit)
-            held = min(max(followed, a - reach), a + reach)
-            c += (1.0 if math.sin(b) >= 0 else -1.0) * (held - a)
-            a = held
-        chosen[k] = previous = [a, b, c]
-    return chosen
+    if len(chosen) < 2:
+        return chosen
+    sin_b = np.sin(chosen[:, 1])
+    cost = np.sqrt(np.maximum(2.0 - 2.0 * np.abs(sin_b), 0.0))  # rotation per radian of d
+    reaches = (tolerance / np.maximum(cost, 1e-300)).tolist()  # the other set: the same cost
+    signs = np.where(sin_b >= 0, 1.0, -1.0).tolist()
+    limits = np.asarray(steps, float).tolist()
+    rows = chosen.tolist()
+    previous = rows[0][0]
+    for k in range(1, len(rows)):
+        a, b, c = _nearest_set(*rows[k], previous)
+        reach, limit = reaches[k], limits[k]
+        followed = previous + min(max(a - previous, -limit), limit)
+        held = min(max(followed, a - reach), a + reach)
+        rows[k] = [held, b, c + signs[k] * (held - a)]
+        previous = held
+    return np.array(rows)
 
 
 def _nearest_set(a: float, b: float, c: float, reference: float) -> tuple[float, float, float]:
     """Of the two Euler sets of (a, b, c) and their whole turns, the one whose a is nearest
-    `reference` (each angle of the other set in [-pi, pi) of its exact value)."""
-    sets = [(a, b, c), (a + math.pi, _nearest(math.pi - b, b), c + math.pi)]
-    best = min(sets, key=lambda s: abs(_nearest(s[0], reference) - reference))
-    turned = _nearest(best[0], reference) - best[0]
-    sign = 1.0 if math.sin(best[1]) >= 0 else -1.0
-    return best[0] + turned, best[1], best[2] + sign * turned
+    `reference` (b of the other set taken nearest b)."""
+    if abs(_nearest(a, reference) - reference) > math.pi / 2:
+        a, b, c = a + math.pi, _nearest(math.pi - b, b), c + math.pi
+    turned = _nearest(a, reference) - a
+    return a + turned, b, c + (turned if math.sin(b) >= 0 else -turned)
