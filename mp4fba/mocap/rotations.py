@@ -241,7 +241,7 @@ def steady_near_gimbal(angles: np.ndarray, steps: np.ndarray, tolerance: float) 
     rows = chosen.tolist()
     previous = rows[0][0]
     for k in range(1, len(rows)):
-        a, b, c = _nearest_set(*rows[k], previous)
+        a, b, c = _nearest_set(rows[k][0], rows[k][1], rows[k][2], previous)
         reach, limit = reaches[k], limits[k]
         followed = previous + min(max(a - previous, -limit), limit)
         held = min(max(followed, a - reach), a + reach)
