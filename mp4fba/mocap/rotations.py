@@ -216,3 +216,44 @@ def unwrap_within(angles: np.ndarray, limit: np.ndarray) -> np.ndarray:
 def _wrapped_array(angles: np.ndarray) -> np.ndarray:
     return np.asarray((angles + math.pi) % TURN - math.pi)
 
+
+
+def steady_near_gimbal(angles: np.ndarray, steps: np.ndarray, tolerance: float) -> np.ndarray:
+    """Euler angles (frames, 3) of R = Rx(a) Rz(b) Ry(c), radians, whose a and c move no faster
+    than the rotation itself where b nears +-90 degrees, missing it by at most `tolerance`.
+
+    Near that lock (a shoulder raised sideways to the horizontal, whose abduction is b) only
+    c - a (at +90) or c + a (at -90) sets the rotation: the exact a and c swing by up to half a
+    turn in a few frames for a small move. Turning a by d and c by +-d turns the rotation by
+    d * sqrt(2 - 2 |sin b|) only, and the other angle set (a + pi, pi - b, c + pi) lies on that
+    line too; so each frame takes, of the exact sets and their whole turns, the a nearest the a
+    before, follows it with steps no larger than `steps` (per frame: how far the rotation
+    itself turns), and lags behind it as far as `tolerance` (radians of rotation) allows.
+    """
+    chosen = np.array(angles, float)
+    if len(chosen) < 2:
+        return chosen
+    sin_b = np.sin(chosen[:, 1])
+    cost = np.sqrt(np.maximum(2.0 - 2.0 * np.abs(sin_b), 0.0))  # rotation per radian of d
+    reaches = (tolerance / np.maximum(cost, 1e-300)).tolist()  # the other set: the same cost
+    signs = np.where(sin_b >= 0, 1.0, -1.0).tolist()
+    limits = np.asarray(steps, float).tolist()
+    rows = chosen.tolist()
+    previous = rows[0][0]
+    for k in range(1, len(rows)):
+        a, b, c = _nearest_set(rows[k][0], rows[k][1], rows[k][2], previous)
+        reach, limit = reaches[k], limits[k]
+        followed = previous + min(max(a - previous, -limit), limit)
+        held = min(max(followed, a - reach), a + reach)
+        rows[k] = [held, b, c + signs[k] * (held - a)]
+        previous = held
+    return np.array(rows)
+
+
+def _nearest_set(a: float, b: float, c: float, reference: float) -> tuple[float, float, float]:
+    """Of the two Euler sets of (a, b, c) and their whole turns, the one whose a is nearest
+    `reference` (b of the other set taken nearest b)."""
+    if abs(_nearest(a, reference) - reference) > math.pi / 2:
+        a, b, c = a + math.pi, _nearest(math.pi - b, b), c + math.pi
+    turned = _nearest(a, reference) - a
+    return a + turned, b, c + (turned if math.sin(b) >= 0 else -turned)
