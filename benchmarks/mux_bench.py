@@ -23,7 +23,8 @@ import numpy as np
 
 from mp4fba.systems.configs import fba_decoder_specific_info, tts_audio_specific_config
 from mp4fba.systems.demux import open_mp4, samples
-from mp4fba.systems.mux import ElementaryStream, Sample, mux, mux_bytes
+from mp4fba.systems.mux import mux, mux_bytes
+from mp4fba.systems.stream import ElementaryStream, Sample, StreamKind
 
 TEXT = ("The quick brown fox jumps over the lazy dog while the five boxing wizards jump "
         "quickly. A talking head needs very few bits when the encoder sends only what moves. "
@@ -56,8 +57,8 @@ def session(minutes: float, fps: int) -> list[ElementaryStream]:
         dts = index * 1000 // fps
         fba.append(Sample(blob[position:position + size], dts, dts, intra))
     sentences = [Sample(blob[i:i + 80], i * 4000) for i in range(int(minutes * 15))]
-    return [ElementaryStream("fba", fba_decoder_specific_info(), fba),
-            ElementaryStream("tts", tts_audio_specific_config(SEQUENCE), sentences)]
+    return [ElementaryStream(StreamKind.FBA, fba_decoder_specific_info(), fba),
+            ElementaryStream(StreamKind.TTSI, tts_audio_specific_config(SEQUENCE), sentences)]
 
 
 def overhead(au_ms: float) -> None:

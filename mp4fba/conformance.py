@@ -14,15 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mp4fba.errors import Mp4fbaError
-
-# kind of input -> module whose `check(data: bytes, name: str, **options) -> list[Mp4fbaError]`
-# returns every problem found, each with its place and the rule it breaks.
-CHECKERS = {
-    "xml": "bifs.check",
-    "ttsi": "mp4fba.tts.report",
-    "fba": "mp4fba.fba.check",
-    "mp4": "mp4fba.systems.check",
-}
+from mp4fba.systems.files import CHECKERS  # which module checks which kind of file
 
 EXIT_CLEAN = 0  # every file conforms
 EXIT_PROBLEMS = 1  # some file breaks a rule

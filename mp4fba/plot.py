@@ -147,14 +147,15 @@ _KIND_NAMES = {"xml": "an XML document", "ttsi": "a .ttsi speech file (text to s
 def fba_stream_of_mp4(path: str | os.PathLike[str]) -> bytes:
     """The FBA elementary stream of the first FBA track of an MP4 file (either sample layout)."""
     from mp4fba.systems.demux import open_mp4, samples
-    from mp4fba.systems.sources import fba_stream_of
+    from mp4fba.systems.kinds.fba import fba_stream_of
+    from mp4fba.systems.stream import StreamKind
 
     try:
         mp4 = open_mp4(path)
     except Mp4fbaError as error:
         error.message = f"this looks like an MP4 file but it cannot be read: {error.message}"
         raise
-    track = next((t for t in mp4.tracks if t.kind == "fba"), None)
+    track = next((t for t in mp4.tracks if t.kind == StreamKind.FBA), None)
     if track is None:
         kinds = ", ".join(f"{t.track_id} ({t.kind})" for t in mp4.tracks) or "none"
         raise Mp4fbaError("this MP4 file has no FBA track (visual stream, objectTypeIndication "

@@ -16,8 +16,9 @@ from mp4fba.plot import fba_stream_of_mp4
 from mp4fba.systems.check import check
 from mp4fba.systems.demux import read_mp4
 from mp4fba.systems.fba_samples import stream_of_samples
-from mp4fba.systems.mux import Sample, mux, mux_bytes
+from mp4fba.systems.mux import mux, mux_bytes
 from mp4fba.systems.sources import extract, fba_stream, fba_stream_of
+from mp4fba.systems.stream import Sample
 
 END = b"\x00\x00\x01\xb1"
 START = b"\x00\x00\x01\xba"

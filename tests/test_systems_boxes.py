@@ -15,7 +15,8 @@ from mp4fba.systems.boxes import Box, build_box, make, read_boxes
 from mp4fba.systems.check import check
 from mp4fba.systems.configs import fba_decoder_specific_info, tts_audio_specific_config
 from mp4fba.systems.demux import read_mp4
-from mp4fba.systems.mux import ElementaryStream, Sample, mux_bytes
+from mp4fba.systems.mux import mux_bytes
+from mp4fba.systems.stream import ElementaryStream, Sample
 from tests.conftest import need_tool
 
 SEQUENCE = dict(TTS_Sequence_ID=0, Language_Code=0, Gender_Enable=False, Age_Enable=False,

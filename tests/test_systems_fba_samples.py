@@ -13,8 +13,9 @@ from mp4fba.fba import EncoderSettings, access_units, decode, encode
 from mp4fba.systems.check import check
 from mp4fba.systems.demux import read_mp4, samples
 from mp4fba.systems.fba_samples import frame_samples, payload_bits, stream_of_samples
-from mp4fba.systems.mux import ElementaryStream, Sample, mux_bytes
+from mp4fba.systems.mux import mux_bytes
 from mp4fba.systems.sources import fba_stream
+from mp4fba.systems.stream import ElementaryStream, Sample
 
 
 def face(frames: int, seed: int, fps: float = 30.0) -> Track:

@@ -32,7 +32,8 @@ from mp4fba.systems.fragmenter import (
     write_fragmented,
     write_segments,
 )
-from mp4fba.systems.mux import ElementaryStream, mux_bytes
+from mp4fba.systems.mux import mux_bytes
+from mp4fba.systems.stream import ElementaryStream
 from tests.conftest import REPO
 from tests.test_systems_mux import fba, tts
 

@@ -17,8 +17,10 @@ from mp4fba.systems.configs import (
     parse_fba_decoder_specific_info,
     tts_audio_specific_config,
 )
-from mp4fba.systems.demux import open_mp4, read_mp4, restore_od_access_unit, samples, streams
-from mp4fba.systems.mux import ElementaryStream, Sample, mux, mux_bytes
+from mp4fba.systems.demux import open_mp4, read_mp4, samples, streams
+from mp4fba.systems.kinds.od import restore_od_access_unit
+from mp4fba.systems.mux import mux, mux_bytes
+from mp4fba.systems.stream import ElementaryStream, Sample
 from tests.conftest import shared_path
 
 TTS_SEQUENCE = dict(TTS_Sequence_ID=3, Language_Code=0x1D5A3, Gender_Enable=True,

@@ -13,7 +13,8 @@ from mp4fba.systems import descriptors as od
 from mp4fba.systems.boxes import walk
 from mp4fba.systems.configs import fba_decoder_specific_info, tts_audio_specific_config
 from mp4fba.systems.demux import open_mp4, samples
-from mp4fba.systems.mux import ElementaryStream, Sample, mux
+from mp4fba.systems.mux import mux
+from mp4fba.systems.stream import ElementaryStream, Sample
 from tests.conftest import REPO, missing, need_tool
 
 PYMP4 = REPO / ".venv-pymp4" / "bin" / "python"

@@ -13,8 +13,9 @@ from hypothesis import strategies as st
 from mp4fba.compositor.video import Mp4Writer, ffmpeg_rate
 from mp4fba.systems.configs import fba_decoder_specific_info, tts_audio_specific_config
 from mp4fba.systems.demux import open_mp4, read_mp4, streams
-from mp4fba.systems.mux import ElementaryStream, Sample, mux_bytes
+from mp4fba.systems.mux import mux_bytes
 from mp4fba.systems.sources import tts_stream_of, write_streams
+from mp4fba.systems.stream import ElementaryStream, Sample
 from mp4fba.tts.espeak import synthesize
 from mp4fba.tts.ttsi import format_ttsi, read_ttsi_file, ttsi_stream
 from tests.test_systems_judges import tool

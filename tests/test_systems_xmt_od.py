@@ -16,8 +16,9 @@ from mp4fba.errors import Mp4fbaError
 from mp4fba.systems import descriptors as od
 from mp4fba.systems import xmt_od
 from mp4fba.systems.demux import read_mp4, samples
-from mp4fba.systems.mux import ElementaryStream, Sample, mux_bytes
+from mp4fba.systems.mux import mux_bytes
 from mp4fba.systems.sources import scene_input
+from mp4fba.systems.stream import ElementaryStream, Sample
 from tests.conftest import shared_path
 
 R3 = ("spec", "bifs", "reference", "r3_fit_tts_od")

@@ -27,7 +27,7 @@ from mp4fba.errors import Mp4fbaError
 
 if TYPE_CHECKING:
     from mp4fba.systems.demux import Mp4File, Mp4Track
-    from mp4fba.systems.mux import Sample
+    from mp4fba.systems.stream import Sample, StreamKind
 
 
 @dataclass
@@ -298,16 +298,17 @@ def load_mp4(path: str | Path, bap_steps: str = "std") -> Presentation:
     """Demux an MP4, decode its scene, FBA (BAPs with the `bap_steps` table) and TTSI
     streams, and bind them."""
     from mp4fba.systems.demux import open_mp4, samples
-    from mp4fba.systems.sources import fba_stream_of
+    from mp4fba.systems.kinds.fba import fba_stream_of
+    from mp4fba.systems.stream import StreamKind
 
     name = str(path)
     mp4 = open_mp4(path)
     presentation = Presentation()
-    by_kind: dict[str, list[Mp4Track]] = {}
+    by_kind: dict[StreamKind, list[Mp4Track]] = {}
     for track in mp4.tracks:
         by_kind.setdefault(track.kind, []).append(track)
-    fba_tracks = by_kind.get("fba", [])
-    tts_tracks = by_kind.get("tts", [])
+    fba_tracks = by_kind.get(StreamKind.FBA, [])
+    tts_tracks = by_kind.get(StreamKind.TTSI, [])
     if fba_tracks:
         track = fba_tracks[0]
         units = samples(mp4, track)
@@ -326,7 +327,7 @@ def load_mp4(path: str | Path, bap_steps: str = "std") -> Presentation:
             "the file has no FBA stream: the face and body do not move "
             "except as the speech drives the face"
         )
-    scene = _decode_scene_track(mp4, by_kind.get("bifs", []), name)
+    scene = _decode_scene_track(mp4, by_kind.get(StreamKind.BIFS, []), name)
     if tts_tracks:
         track = _bound_tts_track(mp4, by_kind, scene, presentation.notes)
         units = samples(mp4, track)
@@ -406,11 +407,13 @@ def _decode_scene_track(
 def object_descriptor_streams(mp4: Mp4File) -> dict[int, list[int]]:
     """ObjectDescriptorID -> the ES_IDs (track IDs) of its streams, from every OD track."""
     from mp4fba.systems import descriptors as od
-    from mp4fba.systems.demux import restore_od_access_unit, samples
+    from mp4fba.systems.demux import samples
+    from mp4fba.systems.kinds.od import restore_od_access_unit
+    from mp4fba.systems.stream import StreamKind
 
     streams: dict[int, list[int]] = {}
     for track in mp4.tracks:
-        if track.kind != "od":
+        if track.kind != StreamKind.OD:
             continue
         for unit in samples(mp4, track):
             for command in od.parse_od_commands(restore_od_access_unit(mp4, track, unit.data)):
@@ -424,15 +427,16 @@ def object_descriptor_streams(mp4: Mp4File) -> dict[int, list[int]]:
 
 def _bound_tts_track(
     mp4: Mp4File,
-    by_kind: dict[str, list[Mp4Track]],
+    by_kind: dict[StreamKind, list[Mp4Track]],
     scene: tuple[object, object] | None,
     notes: list[str],
 ) -> Mp4Track:
     """The TTSI track the Face's ttsSource names through its object descriptor, else the first."""
     from bifs.nodes import Node, Use
     from mp4fba.compositor.scene import defs_of, find_nodes
+    from mp4fba.systems.stream import StreamKind
 
-    tts_tracks = by_kind["tts"]
+    tts_tracks = by_kind[StreamKind.TTSI]
     if scene is None:
         return tts_tracks[0]
     root = scene[1]

@@ -42,8 +42,8 @@ from mp4fba.systems.fragmenter import (
     init_segment,
     prepare_tracks,
 )
-from mp4fba.systems.mux import ElementaryStream
 from mp4fba.systems.speech_audio import FRAME_SAMPLES, AacEncoder
+from mp4fba.systems.stream import ElementaryStream, StreamKind
 from mp4fba.tts import parse_text, speech_to_track, synthesize
 from mp4fba.tts.espeak import DEFAULT_RATE_WPM, DEFAULT_VOICE
 from mp4fba.tts.ttsi import TtsSentence, TtsSequence, encode_sentence, encode_sequence, ttsi_stream
@@ -117,11 +117,11 @@ def track_defaults(settings: LiveSettings) -> dict[int, TrackDefaults]:
 def session_init_segment(settings: LiveSettings) -> bytes:
     """'ftyp' + 'moov' for the three tracks (the same for every session of a server)."""
     streams = [
-        ElementaryStream("fba", fba_decoder_specific_info(), [], es_id=FBA_TRACK,
+        ElementaryStream(StreamKind.FBA, fba_decoder_specific_info(), [], es_id=FBA_TRACK,
                          timescale=TIMESCALE, name="mp4fba live FBA"),
-        ElementaryStream("tts", encode_sequence(tts_sequence(settings), SAMPLE_RATE), [],
+        ElementaryStream(StreamKind.TTSI, encode_sequence(tts_sequence(settings), SAMPLE_RATE), [],
                          es_id=TTSI_TRACK, timescale=TIMESCALE, name="mp4fba live TTSI"),
-        ElementaryStream("aac", AacEncoder(SAMPLE_RATE).config, [], es_id=AAC_TRACK,
+        ElementaryStream(StreamKind.AAC, AacEncoder(SAMPLE_RATE).config, [], es_id=AAC_TRACK,
                          timescale=SAMPLE_RATE, name="mp4fba live speech (AAC)"),
     ]
     return init_segment(prepare_tracks(streams), defaults=track_defaults(settings))

@@ -6,7 +6,6 @@ Reads from bytes or an mmap without copying the media data; every size and table
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -15,15 +14,10 @@ from mp4fba.errors import Mp4fbaError
 from mp4fba.inputs import map_file
 from mp4fba.systems import descriptors as od
 from mp4fba.systems.boxes import Box, read_boxes
-from mp4fba.systems.configs import (
-    VISUAL_OBJECT_TYPE_FBA,
-    parse_audio_specific_config,
-    parse_fba_decoder_specific_info,
-)
 from mp4fba.systems.fragments import TrackFragment, extend_layouts
-from mp4fba.systems.mux import KIND_OF_STREAM_TYPE, ElementaryStream, Sample
+from mp4fba.systems.kinds import kind_of_es_descriptor
+from mp4fba.systems.stream import ElementaryStream, Sample, StreamKind, ms_of_ticks, track_samples
 from mp4fba.systems.tables import SampleLayout, read_sample_layout
-from mp4fba.tts.ttsi import AUDIO_OBJECT_TYPE_TTSI
 
 
 @dataclass
@@ -32,7 +26,7 @@ class Mp4Track:
 
     track_id: int
     handler: str
-    kind: str  # "fba" | "tts" | "bifs" | "od" | "other"
+    kind: StreamKind  # by streamType and DecoderSpecificInfo (systems/kinds/)
     sample_entry: str
     timescale: int
     es_descriptor: od.ESDescriptor | None
@@ -83,34 +77,6 @@ class Mp4File:
         raise Mp4fbaError(f"the file has no track {track_id}")
 
 
-AUDIO_OBJECT_TYPES_AAC = (2, 5, 29)  # AAC LC, SBR (HE-AAC), PS (HE-AAC v2)
-
-
-def _ms(ticks: int, timescale: int) -> int | float:
-    whole, rest = divmod(ticks * 1000, timescale)
-    return whole if not rest else ticks * 1000 / timescale
-
-
-def _kind(handler: str, esd: od.ESDescriptor | None) -> str:
-    if esd is None or esd.decoder_config is None:
-        return "other"
-    stream_type = esd.decoder_config.stream_type
-    kind = KIND_OF_STREAM_TYPE.get(stream_type, "other")
-    dsi = esd.decoder_config.decoder_specific_info
-    data = dsi.data if dsi is not None else b""
-    try:
-        if kind == "fba":
-            config = parse_fba_decoder_specific_info(data)
-            return "fba" if config.visual_object_type == VISUAL_OBJECT_TYPE_FBA else "other"
-        if kind == "tts":
-            aot = parse_audio_specific_config(data)["audioObjectType"]
-            return "tts" if aot == AUDIO_OBJECT_TYPE_TTSI else \
-                "aac" if aot in AUDIO_OBJECT_TYPES_AAC else "other"
-    except Mp4fbaError:
-        return "other"
-    return kind
-
-
 def _need(parent: Box, path: str) -> Box:
     box = parent.find(path)
     if box is None:
@@ -158,7 +124,7 @@ def _read_track(trak: Box, movie_timescale: int, file_size: int) -> Mp4Track:
     name = bytes(hdlr.fields["name"]).split(b"\0")[0].decode("utf-8", "replace")  # type: ignore
     return Mp4Track(
         track_id=int(tkhd.fields["track_ID"]), handler=handler,  # type: ignore[index]
-        kind=_kind(handler, esd), sample_entry=entry.name if entry is not None else "",
+        kind=kind_of_es_descriptor(esd), sample_entry=entry.name if entry is not None else "",
         timescale=timescale, es_descriptor=esd, references=references,
         layout=read_sample_layout(stbl, file_size),
         start=_leading_empty_edit(trak, movie_timescale, timescale),
@@ -214,16 +180,7 @@ def open_mp4(path: str | os.PathLike[str]) -> Mp4File:
 
 def samples(mp4: Mp4File, track: Mp4Track) -> list[Sample]:
     """The access units of `track`: bytes, DTS and CTS in ms, sync flag."""
-    layout = track.layout
-    out = []
-    for offset, size, dts, cts, sync in zip(layout.offsets.tolist(), layout.sizes.tolist(),
-                                            layout.dts.tolist(), layout.cts.tolist(),
-                                            layout.sync.tolist()):
-        out.append(Sample(bytes(mp4.data[offset:offset + size]),
-                          _ms(track.start + dts, track.timescale),
-                          _ms(track.start + cts, track.timescale),
-                          bool(sync)))
-    return out
+    return track_samples(mp4, track)
 
 
 def streams(mp4: Mp4File) -> list[ElementaryStream]:
@@ -235,42 +192,6 @@ def streams(mp4: Mp4File) -> list[ElementaryStream]:
             kind=track.kind, decoder_config=track.decoder_config, samples=samples(mp4, track),
             es_id=track.track_id, object_type=track.object_type, stream_type=track.stream_type,
             timescale=track.timescale,
-            last_duration_ms=_ms(last, track.timescale),
+            last_duration_ms=ms_of_ticks(last, track.timescale),
             name=track.name, references=track.references))
     return out
-
-
-def restore_od_access_unit(mp4: Mp4File, od_track: Mp4Track, data: bytes) -> bytes:
-    """An OD AU with each ES_ID_Ref replaced by the referenced track's ES_Descriptor.
-
-    This is the form a 14496-1 terminal sees (GPAC `Media_RewriteODFrame`): MP4_OD becomes
-    ObjectDescriptor, and the ES_Descriptor gets ES_ID = track ID. Unresolvable refs are dropped.
-    """
-    mpod = od_track.references.get("mpod", [])
-    by_id = {t.track_id: t for t in mp4.tracks}
-
-    def resolve(refs: list[od.ESIDRefDescriptor]) -> list[od.ESDescriptor]:
-        found = []
-        for ref in refs:
-            if 1 <= ref.ref_index <= len(mpod) and mpod[ref.ref_index - 1] in by_id:
-                track = by_id[mpod[ref.ref_index - 1]]
-                if track.es_descriptor is not None:
-                    found.append(dataclasses.replace(track.es_descriptor, es_id=track.track_id))
-        return found
-
-    commands = od.parse_od_commands(data)
-    for command in commands:
-        if isinstance(command, od.ObjectDescriptorUpdate):
-            for item in command.object_descriptors:
-                if isinstance(item, (od.ObjectDescriptor, od.InitialObjectDescriptor)) and \
-                        item.tag in (od.MP4_OD_TAG, od.MP4_IOD_TAG):
-                    item.es_descriptors = item.es_descriptors + resolve(item.es_id_refs)
-                    item.es_id_refs = []
-                    item.tag = od.OBJECT_DESCRIPTOR_TAG if item.tag == od.MP4_OD_TAG else \
-                        od.INITIAL_OBJECT_DESCRIPTOR_TAG
-        elif isinstance(command, od.ESDescriptorUpdate):
-            refs = [e for e in command.es_descriptors if isinstance(e, od.ESIDRefDescriptor)]
-            others = [e for e in command.es_descriptors if not isinstance(e, od.ESIDRefDescriptor)]
-            command.es_descriptors = [*others, *resolve(refs)]
-    return od.build_od_commands(commands)
-

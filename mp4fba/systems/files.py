@@ -9,20 +9,20 @@ from typing import Any
 
 from mp4fba.errors import Mp4fbaError
 from mp4fba.inputs import sniff_kind
+from mp4fba.systems.kinds import REGISTERED
 
 # kind -> module whose `check(data: bytes, name: str, **options) -> list[Mp4fbaError]` returns
-# every problem found, each with its place and the rule it breaks
+# every problem found, each with its place and the rule it breaks: the scene, each stream kind's
+# own file (systems/kinds/), the MP4 file
 CHECKERS = {
     "xml": "bifs.check",
-    "ttsi": "mp4fba.tts.report",
-    "fba": "mp4fba.fba.check",
+    **{k.file_kind: k.file_checker for k in REGISTERED if k.file_kind and k.file_checker},
     "mp4": "mp4fba.systems.check",
 }
 # kind -> module whose `info_report(data, name, **options) -> dict` and `format_report(dict)
 # -> str` describe it
 REPORTERS = {
-    "ttsi": "mp4fba.tts.report",
-    "fba": "mp4fba.fba.report",
+    **{k.file_kind: k.file_reporter for k in REGISTERED if k.file_kind and k.file_reporter},
     "mp4": "mp4fba.systems.report",
 }
 

@@ -28,7 +28,8 @@ from mp4fba.outputs import atomic_output, write_bytes_atomic
 from mp4fba.systems import descriptors as od
 from mp4fba.systems.boxes import Box, box_header, build_box, make, walk
 from mp4fba.systems.boxes import fragment as frag
-from mp4fba.systems.mux import ElementaryStream, MuxResult, _movie_box, _Track, timed_tracks
+from mp4fba.systems.mux import MuxResult, _movie_box, _Track, timed_tracks
+from mp4fba.systems.stream import ElementaryStream, StreamKind
 from mp4fba.systems.tables import build_sample_table_boxes
 
 FRAGMENTED_FILE_TYPE = make("ftyp", {"major_brand": "isom", "minor_version": 1,
@@ -228,7 +229,7 @@ def init_segment(prepared: FragmentedTracks, *, duration_ms: int | None = None,
 
 def _leading(tracks: list[_Track]) -> _Track | None:
     with_samples = [t for t in tracks if t.samples]
-    return next((t for t in with_samples if t.stream.kind == "fba"),
+    return next((t for t in with_samples if t.stream.kind == StreamKind.FBA),
                 with_samples[0] if with_samples else None)
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from mp4fba.errors import Mp4fbaError
 from mp4fba.systems.boxes import Box
 from mp4fba.systems.boxes import fragment as frag
+from mp4fba.systems.stream import StreamKind
 from mp4fba.systems.tables import SampleLayout
 
 RULE = "ISO/IEC 14496-12 §8.8"
@@ -199,7 +200,8 @@ RULE_DECODABLE = ("ISO/IEC 14496-12 §8.8 with CMAF's rule that a fragment start
                   "sample (for FBA, an I plane)")
 
 
-def fragment_problems(fragments: list[TrackFragment], kinds: dict[int, str]) -> list[Mp4fbaError]:
+def fragment_problems(fragments: list[TrackFragment], kinds: dict[int, StreamKind]
+                      ) -> list[Mp4fbaError]:
     """Sequence numbers that do not increase, 'tfdt's that leave a gap or overlap, and FBA
     track fragments that do not begin with a sync sample (so cannot be decoded on their own)."""
     problems = []
@@ -220,7 +222,7 @@ def fragment_problems(fragments: list[TrackFragment], kinds: dict[int, str]) -> 
                 f"track {fragment.track_id}: 'tfdt' says {fragment.decode_time} ticks but the "
                 f"samples before end at {fragment.expected_time}: {gap} in decoding time",
                 path=traf.path, byte=traf.offset, rule=RULE_DECODE_TIME))
-        if kinds.get(fragment.track_id) == "fba" and fragment.first_sync is False:
+        if kinds.get(fragment.track_id) == StreamKind.FBA and fragment.first_sync is False:
             problems.append(Mp4fbaError(
                 f"track {fragment.track_id}: fragment {fragment.sequence_number} begins with a "
                 "sample that is not a sync sample, so it cannot be decoded on its own",

@@ -1,6 +1,6 @@
 """The MP4 muxer: FBA, TTSI, BIFS and OD elementary streams into one ISO/IEC 14496-14 file.
 
-One track per stream (handler, sample entry, stream type and OTI by kind, systems.md §4.4-4.7),
+One track per stream (handler, sample entry, stream type and OTI by kind: systems/kinds/),
 the IOD in 'iods' with ES_ID_Inc, the OD stream's ES_Descriptors rewritten to ES_ID_Ref +
 'mpod' as GPAC does, samples interleaved in chunks by decoding time, moov before mdat.
 """
@@ -20,66 +20,12 @@ from mp4fba.errors import Mp4fbaError
 from mp4fba.outputs import atomic_output
 from mp4fba.systems import descriptors as od
 from mp4fba.systems.boxes import Box, box_header, build_box, make
+from mp4fba.systems.kinds import OD, REGISTERED, Kind, find
+from mp4fba.systems.stream import ElementaryStream, Sample, StreamKind
 from mp4fba.systems.tables import build_sample_table_boxes
 
 MOVIE_TIMESCALE = 1000
 MAX_SAMPLE_BYTES = 1 << 30  # an access unit larger than 1 GiB is refused
-
-
-@dataclass
-class Sample:
-    """One access unit: its bytes, decoding and composition time (ms) and whether it is a RAP."""
-
-    data: bytes
-    dts_ms: float  # an int where the time is a whole number of ms
-    cts_ms: float | None = None  # None: same as dts_ms
-    is_sync: bool = True
-
-    def __post_init__(self) -> None:
-        if self.cts_ms is None:
-            self.cts_ms = self.dts_ms
-
-
-@dataclass
-class ElementaryStream:
-    """An elementary stream to mux: kind, DecoderSpecificInfo bytes and access units."""
-
-    kind: str  # "fba" | "tts" | "bifs" | "od"
-    decoder_config: bytes
-    samples: list[Sample]
-    es_id: int | None = None  # the ES_ID = track_ID; None: from the scene, or the next free one
-    object_type: int | None = None  # objectTypeIndication; None: by kind (BIFS: 0x01)
-    stream_type: int | None = None  # None: by kind
-    timescale: int = 1000  # media timescale; sample times are converted exactly from ms
-    last_duration_ms: float | None = None  # duration of the last sample; None: the previous delta
-    name: str = ""
-    references: dict[str, list[int]] = field(default_factory=dict)  # tref, e.g. {"mpod": [..]}
-
-
-@dataclass(frozen=True)
-class TrackKind:
-    """How a kind of stream is stored (systems.md §4.3, §4.4, §4.7)."""
-
-    handler: str
-    stream_type: int
-    object_type: int
-    sample_entry: str
-    media_header: str
-    label: str
-
-
-KINDS = {
-    # a 'vide' track takes a VisualSampleEntry, 'mp4v' for MPEG-4 visual (14496-14 §3.1.3)
-    "fba": TrackKind("vide", 0x04, 0x20, "mp4v", "vmhd", "FBA"),
-    "tts": TrackKind("soun", 0x05, 0x40, "mp4a", "smhd", "TTSI"),
-    "bifs": TrackKind("sdsm", 0x03, 0x01, "mp4s", "nmhd", "BIFS"),
-    "od": TrackKind("odsm", 0x01, 0x01, "mp4s", "nmhd", "OD"),
-    "aac": TrackKind("soun", 0x05, 0x40, "mp4a", "smhd", "AAC"),  # the speech (speech_audio.py)
-}
-# An FBA object has no picture: the sample entry gives the size the reference compositor
-# renders by default, since readers refuse a visual track of size 0 (docs/decisions.md).
-FBA_PICTURE_SIZE = (640, 480)
-KIND_OF_STREAM_TYPE = {kind.stream_type: name for name, kind in KINDS.items() if name != "aac"}
 
 
 @dataclass(frozen=True)
@@ -88,7 +34,7 @@ class TrackCost:
     the elementary stream its samples give back (without plane start codes)."""
 
     track_id: int
-    kind: str
+    kind: StreamKind
     sample_bytes: int
     table_bytes: int  # the whole 'trak' box: headers, sample description and sample tables
     seconds: float
@@ -130,7 +76,7 @@ class MuxResult:
 @dataclass
 class _Track:
     stream: ElementaryStream
-    kind: TrackKind
+    kind: Kind
     track_id: int
     samples: list[Sample]
     scene_esd: od.ESDescriptor | None = None
@@ -155,10 +101,11 @@ def _ticks(ms: float, timescale: int, what: str) -> int:
     return int(ticks)
 
 
-def _check_stream(stream: ElementaryStream, index: int) -> TrackKind:
-    if stream.kind not in KINDS:
+def _check_stream(stream: ElementaryStream, index: int) -> Kind:
+    kind = find(stream.kind)
+    if kind is None:
         raise Mp4fbaError(f"stream {index + 1}: kind {stream.kind!r} is not one of "
-                          f"{', '.join(KINDS)}")
+                          f"{', '.join(k.kind for k in REGISTERED)}")
     if not 1 <= stream.timescale <= 0xFFFFFFFF:
         raise Mp4fbaError(f"stream {index + 1}: timescale {stream.timescale} is out of range")
     previous = None
@@ -170,7 +117,7 @@ def _check_stream(stream: ElementaryStream, index: int) -> TrackKind:
             raise Mp4fbaError(f"stream {index + 1}, access unit {number}: decoding time "
                               f"{sample.dts_ms} ms is negative or before the previous one")
         previous = sample.dts_ms
-    return KINDS[stream.kind]
+    return kind
 
 
 # --- binding streams to the scene's descriptors ---------------------------------------------------
@@ -211,7 +158,7 @@ def _assign_track_ids(tracks: list[_Track], iod: od.InitialObjectDescriptor | No
     for track in tracks:
         if track.track_id:
             continue
-        pool = sources if track.stream.kind in ("bifs", "od") else declared + sources
+        pool = sources if track.kind.in_scene_description else declared + sources
         for esd in pool:
             if _stream_type_of(esd) == track.kind.stream_type and esd.es_id not in claimed \
                     and esd.es_id not in taken and esd.es_id:
@@ -219,7 +166,7 @@ def _assign_track_ids(tracks: list[_Track], iod: od.InitialObjectDescriptor | No
                 track.scene_esd = esd
                 claimed.add(esd.es_id)
                 taken.add(esd.es_id)
-                if track.stream.kind in ("fba", "tts"):
+                if track.kind.scene_media:
                     dropped = " (its URL dropped: the stream is now inside the file)" \
                         if esd.url is not None else ""
                     notes.append(f"{track.kind.label} stream bound to ES_ID {esd.es_id} declared "
@@ -287,13 +234,13 @@ def _rewrite_commands(au: list[od.ODCommand], mpod: list[int], tracks_by_id: dic
 
 def _bind_scene(tracks: list[_Track], iod: od.InitialObjectDescriptor | None,
                 notes: list[str]) -> od.InitialObjectDescriptor:
-    od_tracks = [t for t in tracks if t.stream.kind == "od"]
+    od_tracks = [t for t in tracks if t.kind is OD]
     commands = [_od_commands(t.stream) for t in od_tracks]
     declared = [esd for c in commands for esd in _declared_esds(c)]
     _assign_track_ids(tracks, iod, declared, notes)
     tracks_by_id = {t.track_id: t for t in tracks}
     bound = {t.scene_esd.es_id for t in tracks if t.scene_esd is not None}
-    has_scene = any(t.stream.kind in ("bifs", "od") for t in tracks)
+    has_scene = any(t.kind.in_scene_description for t in tracks)
 
     for track, track_commands in zip(od_tracks, commands):
         mpod = track.references.setdefault("mpod", [])
@@ -306,7 +253,7 @@ def _bind_scene(tracks: list[_Track], iod: od.InitialObjectDescriptor | None,
         if not mpod:
             del track.references["mpod"]
 
-    media = [t for t in tracks if t.stream.kind in ("fba", "tts")]
+    media = [t for t in tracks if t.kind.scene_media]
     referenced = {i for t in od_tracks for i in t.references.get("mpod", [])}
     unbound = [t for t in media if t.track_id not in bound | referenced and t.scene_esd is None]
     if has_scene and unbound:
@@ -321,8 +268,8 @@ def _add_object_descriptors(tracks: list[_Track], od_tracks: list[_Track],
             for command in au if isinstance(command, od.ObjectDescriptorUpdate)
             for item in command.object_descriptors}
     if not od_tracks:
-        stream = ElementaryStream("od", b"", [], name="OD stream added by mp4fba mux")
-        track = _Track(stream, KINDS["od"], 0, [])
+        stream = ElementaryStream(StreamKind.OD, b"", [], name="OD stream added by mp4fba mux")
+        track = _Track(stream, OD, 0, [])
         taken = {t.track_id for t in tracks}
         track.track_id = next(i for i in range(1, 0x10000) if i not in taken)
         tracks.append(track)
@@ -351,16 +298,15 @@ def _add_object_descriptors(tracks: list[_Track], od_tracks: list[_Track],
 
 def _root_descriptor(tracks: list[_Track], iod: od.InitialObjectDescriptor | None,
                      has_scene: bool, notes: list[str]) -> od.InitialObjectDescriptor:
-    kinds = {t.stream.kind for t in tracks}
     if iod is None:
-        root = od.InitialObjectDescriptor(
-            object_descriptor_id=1,
-            od_profile_level_indication=0xFE if "od" in kinds else 0xFF,
-            scene_profile_level_indication=0xFE if "bifs" in kinds else 0xFF,
-            audio_profile_level_indication=0xFE if "tts" in kinds else 0xFF,
-            visual_profile_level_indication=0x63 if "fba" in kinds else 0xFF,
-            graphics_profile_level_indication=0xFE if "bifs" in kinds else 0xFF)
-        listed = [t for t in tracks if t.stream.kind in ("bifs", "od")] if has_scene else tracks
+        # every profile-level indication 0xFF ("no capability required", 14496-1 §7.2.6.4)
+        # but those the kinds present set
+        root = od.InitialObjectDescriptor(object_descriptor_id=1)
+        for kind in REGISTERED:
+            if any(t.kind is kind for t in tracks):
+                for name, level in kind.profile_levels.items():
+                    setattr(root, name, level)
+        listed = [t for t in tracks if t.kind.in_scene_description] if has_scene else tracks
         if not has_scene:
             notes.append("no scene: the IOD lists the tracks directly")
     else:
@@ -435,22 +381,16 @@ def _esds(track: _Track) -> Box:
 
 
 def _sample_entry(track: _Track) -> Box:
-    name = track.kind.sample_entry
-    fields: dict[str, Any] = {}
-    if name == "mp4a":
-        rate = track.stream.timescale if track.stream.kind == "aac" else 22050
-        fields = {"channelcount": 1, "samplesize": 16, "samplerate": rate << 16}
-    elif name == "mp4v":
-        width, height = FBA_PICTURE_SIZE
-        fields = {"width": width, "height": height}
-    return make(name, fields, [_esds(track)])
+    return make(track.kind.sample_entry, track.kind.sample_entry_fields(track.stream),
+                [_esds(track)])
 
 
 def _presentation_size(track: _Track) -> dict[str, int]:
     """tkhd width and height (16.16) of a visual track: the sample entry's size."""
-    if track.kind.sample_entry != "mp4v":
+    size = track.kind.picture_size()
+    if size is None:
         return {}
-    width, height = FBA_PICTURE_SIZE
+    width, height = size
     return {"width": width << 16, "height": height << 16}
 
 
@@ -621,20 +561,12 @@ def write_mp4(streams: list[ElementaryStream], handle: IO[bytes], *, interleave_
 
 
 def _cost(track: _Track, large_offsets: bool) -> TrackCost:
-    from mp4fba.systems.fba_samples import stream_of_samples
-
     table = len(build_box(_track_box(track, 0, large_offsets)))
     data = [s.data for s in track.samples]
     scale = track.stream.timescale
     seconds = (int(track.dts[-1]) + track.last_duration) / scale if len(track.dts) else 0.0
-    stream = None
-    if track.stream.kind == "fba" and data:
-        try:
-            stream = len(stream_of_samples(data).data)
-        except Mp4fbaError:
-            stream = None  # samples that are not FBA planes: no stream to compare with
     return TrackCost(track.track_id, track.stream.kind, sum(len(d) for d in data), table,
-                     seconds, stream)
+                     seconds, track.kind.stream_bytes(data))
 
 
 def mux(streams: list[ElementaryStream], out_path: str | os.PathLike[str], *,

@@ -2,40 +2,19 @@
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
 
-from mp4fba.errors import Mp4fbaError
-from mp4fba.systems import descriptors as od
+from mp4fba.systems import kinds
 from mp4fba.systems.boxes import Box
 from mp4fba.systems.demux import Mp4File, Mp4Track, read_mp4
+from mp4fba.systems.describe import descriptor_lines, to_json
 
 STREAM_TYPES = {1: "ObjectDescriptor", 2: "ClockReference", 3: "SceneDescription", 4: "Visual",
                 5: "Audio", 6: "MPEG7", 7: "IPMP", 8: "OCI", 9: "MPEGJ", 10: "Interaction"}
 OBJECT_TYPES = {1: "MPEG-4 Systems v1", 2: "MPEG-4 Systems v2", 0x20: "MPEG-4 Visual",
                 0x40: "MPEG-4 Audio"}
-
-
-def to_json(value: Any) -> Any:
-    """Descriptors, numpy values and bytes as plain JSON values (bytes as hex)."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        out = {"descriptor": type(value).__name__}
-        out.update({f.name: to_json(getattr(value, f.name)) for f in dataclasses.fields(value)
-                    if f.name != "size_field_bytes" or getattr(value, f.name)})
-        return out
-    if isinstance(value, (bytes, bytearray, memoryview)):
-        return bytes(value).hex()
-    if isinstance(value, (list, tuple)):
-        return [to_json(v) for v in value]
-    if isinstance(value, dict):
-        return {str(k): to_json(v) for k, v in value.items() if k != "_io"}
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 def _box_tree(boxes: list[Box]) -> list[dict[str, Any]]:
@@ -67,19 +46,6 @@ def _kbit_per_second(track: Mp4Track) -> float:
     return round(float(layout.sizes.sum()) * 8 / 1000 / seconds, 3) if seconds else 0.0
 
 
-def _od_units(mp4: Mp4File, track: Mp4Track) -> list[dict[str, Any]]:
-    from mp4fba.systems.demux import samples
-
-    units = []
-    for sample in samples(mp4, track):
-        try:
-            commands: Any = to_json(od.parse_od_commands(sample.data))
-        except Mp4fbaError as error:
-            commands = f"unreadable: {error}"
-        units.append({"dts_ms": sample.dts_ms, "size": len(sample.data), "commands": commands})
-    return units
-
-
 def _track_report(mp4: Mp4File, track: Mp4Track) -> dict[str, Any]:
     report = {
         "track_id": track.track_id, "kind": track.kind, "handler": track.handler,
@@ -90,8 +56,9 @@ def _track_report(mp4: Mp4File, track: Mp4Track) -> dict[str, Any]:
         "es_descriptor": to_json(track.es_descriptor), "references": track.references,
         "sample_table": _table_summary(track), "kbit_per_s": _kbit_per_second(track),
     }
-    if track.kind == "od":
-        report["od_access_units"] = _od_units(mp4, track)
+    kind = kinds.find(track.kind)
+    if kind is not None:
+        report.update(kind.report(mp4, track))
     return report
 
 
@@ -114,26 +81,6 @@ def _tree_lines(boxes: list[dict[str, Any]], depth: int = 0) -> list[str]:
     return lines
 
 
-def _descriptor_lines(value: Any, depth: int) -> list[str]:
-    pad = "  " * depth
-    if not isinstance(value, dict):
-        return [f"{pad}{value}"]
-    lines = [f"{pad}{value.get('descriptor', '')}"]
-    for key, item in value.items():
-        if key == "descriptor" or item in (None, [], "") or key == "reserved":
-            continue
-        if isinstance(item, dict):
-            lines.append(f"{pad}  {key}:")
-            lines += _descriptor_lines(item, depth + 2)
-        elif isinstance(item, list) and item and isinstance(item[0], dict):
-            lines.append(f"{pad}  {key}:")
-            for entry in item:
-                lines += _descriptor_lines(entry, depth + 2)
-        else:
-            lines.append(f"{pad}  {key} = {item}")
-    return lines
-
-
 def format_report(report: dict[str, Any]) -> str:
     """The report as text: box tree, IOD, then one block per track."""
     lines = [f"{report['file']}: {report['size']} bytes, brand {report['major_brand']} "
@@ -143,7 +90,7 @@ def format_report(report: dict[str, Any]) -> str:
         lines += ["", f"fragmented: {report['movie_fragments']} movie fragments ('moof'); the "
                   "sample counts below include their samples"]
     if report["iod"] is not None:
-        lines += ["", "iods:"] + _descriptor_lines(report["iod"], 1)
+        lines += ["", "iods:"] + descriptor_lines(report["iod"], 1)
     for track in report["tracks"]:
         table = track["sample_table"]
         stream = STREAM_TYPES.get(track["stream_type"], track["stream_type"])
@@ -160,10 +107,8 @@ def format_report(report: dict[str, Any]) -> str:
         if track["references"]:
             lines.append(f"  references: {track['references']}")
         if track["es_descriptor"] is not None:
-            lines += _descriptor_lines(track["es_descriptor"], 1)
-        for unit in track.get("od_access_units", []):
-            lines.append(f"  OD AU at {unit['dts_ms']} ms ({unit['size']} bytes):")
-            commands = unit["commands"]
-            for command in commands if isinstance(commands, list) else [commands]:
-                lines += _descriptor_lines(command, 2)
+            lines += descriptor_lines(track["es_descriptor"], 1)
+        kind = kinds.find(track["kind"])
+        if kind is not None:
+            lines += kind.report_lines(track)
     return "\n".join(lines)

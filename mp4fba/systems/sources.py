@@ -1,198 +1,33 @@
 """Glue between the stream parts and the container: files in, `ElementaryStream`s out, and back.
 
-`.fba` via `mp4fba.fba.access_units`, `.ttsi` via `mp4fba.tts.ttsi`, scenes (`.xmt` / `.bifs`)
-via `mp4fba.systems.scene`; `mux_files` puts them in one MP4. The reverse direction
-(`extract`) rebuilds those files from a demuxed MP4.
+Each kind of stream reads and writes its own file (`systems/kinds/`: `.fba`, `.ttsi`, scenes as
+`.xmt` / `.bifs`); `mux_files` puts them in one MP4, `extract` rebuilds those files from a
+demuxed MP4.
 """
 
 from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from fractions import Fraction
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from mp4fba.errors import Mp4fbaError
-from mp4fba.fba.rate import USUAL_TIMESCALES, media_timescale, ticks
-from mp4fba.inputs import read_input, sniff_file
+from mp4fba.inputs import read_input
 from mp4fba.outputs import check_outputs, write_outputs
-from mp4fba.systems import demux, scene, xmt_od
+from mp4fba.systems import demux, kinds
 from mp4fba.systems import descriptors as od
-from mp4fba.systems.configs import fba_decoder_specific_info
-from mp4fba.systems.descriptors import InitialObjectDescriptor
-from mp4fba.systems.fba_samples import DEFAULT_AU_MS, frame_samples, stream_of_samples
-from mp4fba.systems.mux import ElementaryStream, Sample, mux
+from mp4fba.systems.fba_samples import DEFAULT_AU_MS
+from mp4fba.systems.kinds.bifs import SceneInput, scene_input
+from mp4fba.systems.kinds.fba import fba_stream, fba_stream_of
+from mp4fba.systems.kinds.ttsi import pick_timescale, tts_stream, tts_stream_of
+from mp4fba.systems.mux import mux
+from mp4fba.systems.stream import ElementaryStream
 
-EXACT = 1e-6  # ticks closer than this to a whole number count as whole
-
-
-def pick_timescale(times_ms: Sequence[float]) -> int:
-    """The first usual media timescale in which every time (float ms: TTSI sentences) is a
-    whole number of ticks."""
-    for scale in USUAL_TIMESCALES:
-        if all(abs(t * scale / 1000 - round(t * scale / 1000)) < EXACT for t in times_ms):
-            return scale
-    return 1000  # the times are rounded to the millisecond (docs/decisions.md)
-
-
-def _round_ms(value: float, scale: int) -> float | int:
-    count = round(value * scale / 1000)
-    ms = count * 1000 / scale
-    return int(ms) if ms == int(ms) else ms
-
-
-def _exact_ms(seconds: Fraction, scale: int) -> float | int:
-    """An exact time as the muxer's milliseconds: an int when whole, else the float nearest to
-    a whole number of ticks of `scale` (the muxer turns it back into exactly those ticks)."""
-    ms = Fraction(ticks(seconds, scale) * 1000, scale)
-    return ms.numerator if ms.denominator == 1 else float(ms)
-
-
-# --- FBA ------------------------------------------------------------------------------------------
-
-def fba_stream(data: bytes, *, name: str = "", au_ms: float = DEFAULT_AU_MS,
-               notes: list[str] | None = None) -> ElementaryStream:
-    """An `.fba` stream as an FBA ES: whole planes, at most `au_ms` of them per sample, no start
-    codes; a sample is a sync sample when it begins with an I plane (`fba_samples`).
-
-    `notes` gets a line when the demuxer cannot give these exact bytes back.
-    """
-    framing = frame_samples(data, au_ms, name=name)
-    scale = media_timescale([*framing.frame_times, framing.duration])  # exact: fba.rate
-    samples = []
-    for unit in framing.samples:
-        time = _exact_ms(unit.time, scale)
-        samples.append(Sample(unit.data, time, time, unit.is_sync))
-    last = None
-    if framing.samples:
-        last = _exact_ms(max(framing.duration - framing.samples[-1].time, Fraction(0)), scale)
-    if notes is not None and not framing.exact:
-        layout = "--start-codes" if framing.had_start_codes else "plain"
-        notes.append(f"{name or 'the FBA stream'} is not in the layout `mp4fba encode` writes "
-                     f"(its stuffing or the bytes after its end code differ): demux gives back "
-                     f"the same planes in the {layout} layout, not these exact bytes")
-    return ElementaryStream("fba", fba_decoder_specific_info(), samples, timescale=scale,
-                            last_duration_ms=last, name="mp4fba FBA")
-
-
-def fba_stream_of(samples: Sequence[bytes]) -> bytes:
-    """The FBA elementary stream an FBA track carries (either sample layout: systems/
-    fba_samples.py), ending with the end code 0x000001B1 even where another muxer left it
-    out."""
-    return stream_of_samples(samples).data if samples else b""
-
-
-# --- TTSI -----------------------------------------------------------------------------------------
-
-def tts_stream_of(ttsi: Any) -> ElementaryStream:
-    """A `mp4fba.tts.ttsi.TtsiStream` as a TTSI ES (AudioSpecificConfig = its config)."""
-    times = [t for t, _au in ttsi.sentences]
-    extra = [ttsi.duration_ms] if ttsi.duration_ms is not None else []
-    scale = pick_timescale(times + extra)
-    samples = [Sample(au, _round_ms(t, scale), _round_ms(t, scale), True)
-               for t, au in ttsi.sentences]
-    last = None
-    if ttsi.duration_ms is not None and times:
-        last = _round_ms(ttsi.duration_ms - times[-1], scale)
-    return ElementaryStream("tts", ttsi.config, samples, timescale=scale, last_duration_ms=last,
-                            name="mp4fba TTSI")
-
-
-def tts_stream(path: str | os.PathLike[str]) -> ElementaryStream:
-    """A `.ttsi` file as a TTSI ES."""
-    from mp4fba.tts.ttsi import read_ttsi_file
-
-    return tts_stream_of(read_ttsi_file(path))
-
-
-# --- scenes ---------------------------------------------------------------------------------------
-
-@dataclass
-class SceneInput:
-    """What a scene gives the muxer."""
-
-    bifs: ElementaryStream
-    od: ElementaryStream | None
-    iod: InitialObjectDescriptor | None
-
-
-def _seconds_to_samples(units: Sequence[tuple[float, bytes]], rap_first: bool) -> list[Sample]:
-    out = []
-    for index, (seconds, data) in enumerate(units):
-        ms = round(seconds * 1000)
-        out.append(Sample(data, ms, ms, index == 0 or not rap_first))
-    return out
-
-
-# what a file given as the scene is instead, by its first bytes, and the option that takes it
-_NOT_A_SCENE = ((b"\x00\x00\x01\xba", "an FBA stream", "--fba"),
-                (b"\x00\x00\x01\x01", "an FBA stream", "--fba"),
-                (b"TTSI", "a TTSI stream", "--tts"))
-
-
-def _refuse_other_streams_as_scene(path: Path) -> None:
-    """A sentence for an FBA or TTSI stream (or an MP4 file) given where a scene belongs."""
-    try:
-        with open(path, "rb") as handle:
-            head = handle.read(12)
-    except OSError:
-        return  # the scene reader says why it cannot be read
-    for magic, what, option in _NOT_A_SCENE:
-        if head.startswith(magic):
-            raise Mp4fbaError(f"this is {what}, not a scene (XMT-A or .bifs): give it with "
-                              f"{option}", file=str(path), byte=0)
-    if head[4:8] in (b"ftyp", b"moov", b"mdat"):
-        raise Mp4fbaError("this is an MP4 file, not a scene (XMT-A or .bifs)", file=str(path),
-                          byte=0)
-
-
-def scene_input(path: str | os.PathLike[str]) -> SceneInput:
-    """An XMT-A scene (coded here) or a `.bifs` file as BIFS + OD streams and the IOD."""
-    path = Path(path)
-    _refuse_other_streams_as_scene(path)
-    kind = sniff_file(path)
-    if kind not in ("bifs", "xml"):
-        raise Mp4fbaError("this is not a scene: give an XMT-A document (.xmt) or a .bifs file "
-                          "from `mp4fba scene encode`", file=str(path), byte=0)
-    if kind == "bifs":
-        content = scene.read_bifs_file(path)
-        bifs = ElementaryStream("bifs", content.config,
-                                _seconds_to_samples(content.access_units, True),
-                                object_type=content.object_type_indication, name="mp4fba BIFS")
-        ods = ElementaryStream("od", b"", _seconds_to_samples(content.od_access_units, False),
-                               name="mp4fba OD") if content.od_access_units else None
-        return SceneInput(bifs, ods, None)
-    coded = scene.scene_streams(path)
-    names = xmt_od.Names()
-    iod = xmt_od.initial_object_descriptor(coded.iod, names) if coded.iod is not None else None
-    bifs = ElementaryStream("bifs", coded.config, _seconds_to_samples(coded.access_units, True),
-                            object_type=coded.object_type_indication, name="mp4fba BIFS")
-    od_samples = []
-    for unit in coded.od_access_units:
-        ms = round(unit.time * 1000)
-        try:
-            data = od.build_od_commands(xmt_od.od_commands(unit.commands, names))
-        except Mp4fbaError as error:
-            raise error.located(file=str(path)) from None
-        od_samples.append(Sample(data, ms, ms, False))
-    ods = ElementaryStream("od", b"", od_samples, name="mp4fba OD") if od_samples else None
-    if iod is not None:
-        _bind_iod_to_streams(iod, bifs, ods)
-    return SceneInput(bifs, ods, iod)
-
-
-def _bind_iod_to_streams(iod: od.InitialObjectDescriptor, bifs: ElementaryStream,
-                         ods: ElementaryStream | None) -> None:
-    """The scene and OD streams take the ES_IDs the IOD gives them."""
-    for esd in iod.es_descriptors:
-        stream_type = esd.decoder_config.stream_type if esd.decoder_config else None
-        if stream_type == 3 and bifs.es_id is None:
-            bifs.es_id = esd.es_id
-        elif stream_type == 1 and ods is not None and ods.es_id is None:
-            ods.es_id = esd.es_id
+# the readers of each kind's file, kept importable from here
+__all__ = ["SceneInput", "extract", "fba_stream", "fba_stream_of", "mux_files", "pick_timescale",
+           "scene_input", "track_summary", "tts_stream", "tts_stream_of", "write_streams"]
 
 
 # --- files into one MP4 ----------------------------------------------------------------------
@@ -260,10 +95,6 @@ def mux_files(output: str | os.PathLike[str], *, scene: str | os.PathLike[str] |
 
 # --- writing streams back out ---------------------------------------------------------------------
 
-def _seconds(ms: float) -> float:
-    return ms / 1000
-
-
 def extract(mp4: demux.Mp4File, out_dir: str | os.PathLike[str], *,
             start_codes: bool = False) -> list[Path]:
     """Write each track's stream into `out_dir` (.fba, .ttsi, .bifs) and `tracks.json`;
@@ -282,33 +113,15 @@ def write_streams(mp4: Any, streams: list[ElementaryStream], out_dir: Path, *,
     `--start-codes` layout; MP4s of the earlier layout give their samples back joined."""
     files: list[tuple[Path, bytes | str]] = []
     summary = []
-    od_tracks = [(t, s) for t, s in zip(mp4.tracks, streams) if t.kind == "od"]
-    for track, stream in zip(mp4.tracks, streams):
+    demuxed = list(zip(mp4.tracks, streams))
+    for track, stream in demuxed:
         target: Path | None = None
-        if track.kind == "fba":
-            target = out_dir / f"track{track.track_id}.fba"
-            files.append((target, stream_of_samples([s.data for s in stream.samples],
-                                                    start_codes=start_codes).data))
-        elif track.kind == "tts":
-            from mp4fba.tts.ttsi import TtsiStream, format_ttsi
-
-            target = out_dir / f"track{track.track_id}.ttsi"
-            duration = None
-            if stream.samples and stream.last_duration_ms is not None:
-                duration = float(stream.samples[-1].dts_ms) + float(stream.last_duration_ms)
-            files.append((target, format_ttsi(TtsiStream(
-                stream.decoder_config, [(float(s.dts_ms), s.data) for s in stream.samples],
-                duration))))
-        elif track.kind == "bifs":
-            from bifs.codec.container import BifsFile, build_bifs_file
-
-            target = out_dir / f"track{track.track_id}.bifs"
-            od_units = [(_seconds(float(s.dts_ms)), demux.restore_od_access_unit(mp4, t, s.data))
-                        for t, st in od_tracks for s in st.samples]
-            od_units.sort(key=lambda unit: unit[0])
-            files.append((target, build_bifs_file(BifsFile(
-                track.object_type or 1, stream.decoder_config,
-                [(_seconds(float(s.dts_ms)), s.data) for s in stream.samples], od_units))))
+        kind = kinds.find(track.kind)
+        content = kind.stream_file(mp4, track, stream, demuxed, start_codes=start_codes) \
+            if kind is not None and kind.file_suffix else None
+        if kind is not None and content is not None:
+            target = out_dir / f"track{track.track_id}{kind.file_suffix}"
+            files.append((target, content))
         summary.append(track_summary(track, stream, target))
     files.append((out_dir / "tracks.json", json.dumps({"tracks": summary}, indent=1) + "\n"))
     write_outputs(files)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from mp4fba.errors import Mp4fbaError
-from mp4fba.systems.mux import ElementaryStream, Sample
+from mp4fba.systems.stream import ElementaryStream, Sample, StreamKind
 
 FRAME_SAMPLES = 1024  # AAC-LC access unit (14496-3 §4.5.2.1, frameLengthFlag 0)
 DEFAULT_BITRATE = 32000
@@ -103,7 +103,7 @@ def aac_stream(pcm: np.ndarray[Any, Any], sample_rate: int, *, bitrate: int = DE
     """The audio `pcm` (int16 mono) as an AAC track starting at 0."""
     encoder = AacEncoder(sample_rate, bitrate)
     units = encoder.encode(pcm) + encoder.flush()
-    return ElementaryStream("aac", encoder.config, aac_samples(units, sample_rate),
+    return ElementaryStream(StreamKind.AAC, encoder.config, aac_samples(units, sample_rate),
                             timescale=sample_rate,
                             last_duration_ms=FRAME_SAMPLES * 1000 / sample_rate, name=name)
 
