@@ -145,7 +145,7 @@ def test_a_session_speaks_and_its_segments_make_a_valid_file(caplog) -> None:
     assert [t.kind for t in mp4.tracks] == ["fba", "tts", "aac"]
     from mp4fba.tts.ttsi import decode_sentence
 
-    sentences = [decode_sentence(s.data, mp4.tracks[1].decoder_config)
+    sentences = [decode_sentence(s.data, mp4.tracks[1].decoder_specific_info)
                  for s in samples(mp4, mp4.tracks[1])]
     assert any("how are you?" in s.text for s in sentences)
     assert any(s.silence for s in sentences)  # the rest before the speech

@@ -72,7 +72,7 @@ def test_ttsi_has_no_gap_and_carries_the_text(session) -> None:
     layout = track.layout
     ends = layout.dts[:-1] + np.diff(layout.dts)
     assert np.array_equal(ends, layout.dts[1:]) and layout.dts[0] == 0
-    sentences = [decode_sentence(s.data, track.decoder_config) for s in samples(mp4, track)]
+    sentences = [decode_sentence(s.data, track.decoder_specific_info) for s in samples(mp4, track)]
     assert [s.text for s in sentences if not s.silence] == ["Hello <FAP 2 1 40 400>there. ",
                                                              "I am glad to see you."] or \
         "glad to see you" in "".join(s.text for s in sentences)

@@ -84,7 +84,7 @@ def test_files_with_one_plane_per_sample_and_start_codes_still_read() -> None:
     units = access_units(data)
     tiled = [Sample(data[u.offset:u.offset + u.size] if i + 1 < len(units) else data[u.offset:],
                     round(u.time_ms * 0.03) * 100 / 3, None, u.is_intra) for i, u in enumerate(units)]
-    config = fba_stream(data).decoder_config
+    config = fba_stream(data).decoder_specific_info
     file = mux_bytes([ElementaryStream("fba", config, tiled, timescale=30000)])[0]
     mp4 = read_mp4(file)
     joined = stream_of_samples([s.data for s in samples(mp4, mp4.tracks[0])])

@@ -44,8 +44,8 @@ FFPROBE = shutil.which("ffprobe")
 def same_streams(a: list[ElementaryStream], b: list[ElementaryStream]) -> None:
     assert [s.kind for s in a] == [s.kind for s in b]
     for x, y in zip(a, b):
-        assert (x.decoder_config, x.es_id, x.object_type, x.stream_type, x.last_duration_ms) == \
-            (y.decoder_config, y.es_id, y.object_type, y.stream_type, y.last_duration_ms)
+        assert (x.decoder_specific_info, x.es_id, x.object_type, x.stream_type, x.last_duration_ms) == \
+            (y.decoder_specific_info, y.es_id, y.object_type, y.stream_type, y.last_duration_ms)
         assert [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in x.samples] == \
             [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in y.samples]
 

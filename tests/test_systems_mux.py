@@ -43,7 +43,7 @@ def tts(times: tuple[int, ...] = (0, 900, 2500)) -> ElementaryStream:
 def assert_same_samples(given_stream: ElementaryStream, back: ElementaryStream) -> None:
     assert [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in back.samples] == \
         [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in given_stream.samples]
-    assert back.decoder_config == given_stream.decoder_config
+    assert back.decoder_specific_info == given_stream.decoder_specific_info
 
 
 def test_fba_and_tts_configs_say_what_validators_accept() -> None:
@@ -221,7 +221,7 @@ def test_the_track_takes_the_es_id_the_scene_declares() -> None:
     assert added.object_descriptors[0].es_id_refs == [od.ESIDRefDescriptor(2)]
     esd = mp4.track(20).es_descriptor
     assert esd is not None and esd.url is None and esd.es_id == 0 and esd.stream_priority == 7
-    assert esd.decoder_config.decoder_specific_info.data == tts().decoder_config
+    assert esd.decoder_config.decoder_specific_info.data == tts().decoder_specific_info
     restored = od.parse_od_commands(restore_od_access_unit(mp4, od_track,
                                                            samples(mp4, od_track)[0].data))
     (back,) = restored[0].object_descriptors[0].es_descriptors

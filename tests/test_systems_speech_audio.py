@@ -34,7 +34,7 @@ def chirp(seconds: float = 1.5) -> np.ndarray:
 def test_the_track_starts_at_zero_in_frames_of_1024_samples() -> None:
     stream = aac_stream(chirp(), RATE)
     assert stream.kind == "aac" and stream.timescale == RATE
-    assert stream.decoder_config[0] >> 3 == 2  # AudioSpecificConfig: AAC LC
+    assert stream.decoder_specific_info[0] >> 3 == 2  # AudioSpecificConfig: AAC LC
     times = [round(s.dts_ms * RATE / 1000) for s in stream.samples]
     assert times[0] == 0 and set(np.diff(times)) == {FRAME_SAMPLES}
     assert len(times) * FRAME_SAMPLES >= len(chirp())

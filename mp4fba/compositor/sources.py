@@ -332,7 +332,7 @@ def load_mp4(path: str | Path, bap_steps: str = "std") -> Presentation:
         track = _bound_tts_track(mp4, by_kind, scene, presentation.notes)
         units = samples(mp4, track)
         presentation.speech = speech_from_ttsi(
-            track.decoder_config,
+            track.decoder_specific_info,
             [(float(u.cts_ms or 0), u.data) for u in units],
             name,
             _stream_end_ms(track, units),
@@ -395,7 +395,7 @@ def _decode_scene_track(
     units = samples(mp4, track)
     try:
         doc = decode_scene(
-            track.decoder_config,
+            track.decoder_specific_info,
             [(float(u.cts_ms or 0) / 1000.0, u.data) for u in units],
             object_type_indication=track.object_type or 1,
         )

@@ -38,7 +38,7 @@ class Mp4Track:
     name: str = ""
 
     @property
-    def decoder_config(self) -> bytes:
+    def decoder_specific_info(self) -> bytes:
         """The DecoderSpecificInfo bytes (b"" when there is none)."""
         esd = self.es_descriptor
         dsi = esd.decoder_config.decoder_specific_info if esd and esd.decoder_config else None
@@ -189,7 +189,8 @@ def streams(mp4: Mp4File) -> list[ElementaryStream]:
     for track in mp4.tracks:
         last = track.layout.last_duration
         out.append(ElementaryStream(
-            kind=track.kind, decoder_config=track.decoder_config, samples=samples(mp4, track),
+            kind=track.kind, decoder_specific_info=track.decoder_specific_info,
+            samples=samples(mp4, track),
             es_id=track.track_id, object_type=track.object_type, stream_type=track.stream_type,
             timescale=track.timescale,
             last_duration_ms=ms_of_ticks(last, track.timescale),

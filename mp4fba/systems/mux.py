@@ -370,8 +370,8 @@ def _esds(track: _Track) -> Box:
         else track.kind.stream_type,
         buffer_size_db=min(buffer_size, 0xFFFFFF), max_bitrate=min(max_bitrate, 0xFFFFFFFF),
         avg_bitrate=min(avg_bitrate, 0xFFFFFFFF),
-        decoder_specific_info=od.DecoderSpecificInfo(stream.decoder_config)
-        if stream.decoder_config else None)
+        decoder_specific_info=od.DecoderSpecificInfo(stream.decoder_specific_info)
+        if stream.decoder_specific_info else None)
     scene = track.scene_esd
     # GPAC writes ES_ID 0 and no OCR_ES_ID in esds: the track ID names the stream (§4.7).
     esd = od.ESDescriptor(es_id=0, stream_priority=scene.stream_priority if scene else 0,

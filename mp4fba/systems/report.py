@@ -52,7 +52,7 @@ def _track_report(mp4: Mp4File, track: Mp4Track) -> dict[str, Any]:
         "name": track.name, "sample_entry": track.sample_entry, "timescale": track.timescale,
         "duration_ms": round(track.duration * 1000 / track.timescale, 3),
         "stream_type": track.stream_type, "object_type_indication": track.object_type,
-        "decoder_specific_info": track.decoder_config.hex(),
+        "decoder_specific_info": track.decoder_specific_info.hex(),
         "es_descriptor": to_json(track.es_descriptor), "references": track.references,
         "sample_table": _table_summary(track), "kbit_per_s": _kbit_per_second(track),
     }

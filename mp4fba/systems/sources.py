@@ -135,7 +135,7 @@ def track_summary(track: Any, stream: ElementaryStream, target: Path | None) -> 
         "track_id": track.track_id, "kind": track.kind, "handler": track.handler,
         "sample_entry": track.sample_entry, "timescale": track.timescale,
         "object_type_indication": track.object_type, "stream_type": track.stream_type,
-        "decoder_specific_info_hex": track.decoder_config.hex(),
+        "decoder_specific_info_hex": track.decoder_specific_info.hex(),
         "es_descriptor_hex": od.build_descriptor(esd).hex() if esd is not None else None,
         "references": track.references, "file": target.name if target else None,
         "samples": [{"dts_ms": s.dts_ms, "cts_ms": s.cts_ms, "size": len(s.data),

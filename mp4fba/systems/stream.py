@@ -42,7 +42,7 @@ class ElementaryStream:
     """An elementary stream to mux: kind, DecoderSpecificInfo bytes and access units."""
 
     kind: StreamKind
-    decoder_config: bytes
+    decoder_specific_info: bytes  # the DecoderSpecificInfo bytes (14496-1 §7.2.6.7)
     samples: list[Sample]
     es_id: int | None = None  # the ES_ID = track_ID; None: from the scene, or the next free one
     object_type: int | None = None  # objectTypeIndication; None: by kind (BIFS: 0x01)

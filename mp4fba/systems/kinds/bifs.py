@@ -124,7 +124,7 @@ def check_bifs_track(track: TrackSamples) -> list[Mp4fbaError]:
     oti = track.track.object_type or 1
     times = [cts / track.track.timescale for cts in track.cts]
     try:
-        doc = decode_scene(track.track.decoder_config, list(zip(times, track.data)),
+        doc = decode_scene(track.track.decoder_specific_info, list(zip(times, track.data)),
                            object_type_indication=oti)
     except Mp4fbaError as error:
         found = _BIFS_AU.search(error.path or "")
@@ -163,7 +163,7 @@ class BifsKind(Kind):
                     for t, st in demuxed if t.kind == StreamKind.OD for s in st.samples]
         od_units.sort(key=lambda unit: unit[0])
         return build_bifs_file(BifsFile(
-            track.object_type or 1, stream.decoder_config,
+            track.object_type or 1, stream.decoder_specific_info,
             [(_seconds(float(s.dts_ms)), s.data) for s in stream.samples], od_units))
 
 

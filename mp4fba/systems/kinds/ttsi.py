@@ -79,7 +79,7 @@ def _text_start(au: bytes, config: bytes) -> int:
 
 
 def _sample_problem(track: TrackSamples, number: int, error: Mp4fbaError) -> Mp4fbaError:
-    au, config = track.data[number - 1], track.track.decoder_config
+    au, config = track.data[number - 1], track.track.decoder_specific_info
     message = f"TTS_Sentence: {error.message}"
     if error.bit is not None:
         bit = error.bit
@@ -96,7 +96,7 @@ def check_ttsi_track(track: TrackSamples) -> list[Mp4fbaError]:
     """Every TTS_Sentence of a TTSI track decoded with the stream's config."""
     from mp4fba.tts.ttsi import decode_config, decode_sentence
 
-    config = track.track.decoder_config
+    config = track.track.decoder_specific_info
     try:
         decode_config(config)
     except Mp4fbaError:
@@ -140,7 +140,7 @@ class TtsiKind(Kind):
         if stream.samples and stream.last_duration_ms is not None:
             duration = float(stream.samples[-1].dts_ms) + float(stream.last_duration_ms)
         return format_ttsi(TtsiStream(
-            stream.decoder_config, [(float(s.dts_ms), s.data) for s in stream.samples],
+            stream.decoder_specific_info, [(float(s.dts_ms), s.data) for s in stream.samples],
             duration))
 
 
