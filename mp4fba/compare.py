@@ -22,8 +22,8 @@ from mp4fba.errors import Mp4fbaError
 from mp4fba.fba.efficient import held_body
 from mp4fba.fba.fill import FitRule, after_fill
 from mp4fba.fba.layout import FAP_QP
-from mp4fba.inputs import read_input
-from mp4fba.params import bap, bap_steps, fap
+from mp4fba.inputs import read_input, sniff_kind
+from mp4fba.params import NUM_BAPS, NUM_FAPS, bap, bap_steps, fap
 
 
 @dataclass
@@ -69,9 +69,10 @@ def load(path: str | os.PathLike[str], *, bap_steps_table: str = "std",
 
     data = read_input(path)
     name = str(path)
-    if data[:4] in (b"\x00\x00\x01\xba", b"\x00\x00\x01\x01"):
+    kind = sniff_kind(data)
+    if kind == "fba":
         return decode(data, bap_steps=bap_steps_table, name=name).track, data
-    if len(data) >= 8 and data[4:8] in (b"ftyp", b"moov", b"mdat", b"free", b"skip", b"wide"):
+    if kind == "mp4":
         from mp4fba.plot import fba_stream_of_mp4
 
         stream = fba_stream_of_mp4(path)
@@ -110,14 +111,14 @@ def compare_tracks(ref: Track, out: Track, table: str = "std",
 
 def _face(track: Track, fit: Sequence[FitRule] = ()) -> tuple[np.ndarray, np.ndarray]:
     if track.face is None:
-        return np.zeros((track.n_frames, 68)), np.zeros((track.n_frames, 68), bool)
+        return np.zeros((track.n_frames, NUM_FAPS)), np.zeros((track.n_frames, NUM_FAPS), bool)
     values, shown = after_fill(track.face, fit)
     return np.where(shown, values, 0.0), shown
 
 
 def _body(track: Track) -> tuple[np.ndarray, np.ndarray]:
     if track.body is None:
-        return np.zeros((track.n_frames, 296)), np.zeros((track.n_frames, 296), bool)
+        return np.zeros((track.n_frames, NUM_BAPS)), np.zeros((track.n_frames, NUM_BAPS), bool)
     return held_body(track.body)
 
 

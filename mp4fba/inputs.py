@@ -18,7 +18,9 @@ from mp4fba.errors import Mp4fbaError
 MAX_INPUT_BYTES = 1 << 31  # 2 GiB: larger inputs are refused before they are read
 
 BIFS_FILE_MAGIC = b"MP4FBIFS"  # the .bifs container (bifs.codec.container, docs/decisions.md)
-FBA_START_CODES = (b"\x00\x00\x01\xba", b"\x00\x00\x01\x01")  # FBA object / object plane
+# fba_object_start_code and the earlier streams' object start code: mp4fba.fba.syntax's
+# OBJECT_START_CODES as bytes (a test says so; this layer cannot import the codec)
+FBA_START_CODES = (b"\x00\x00\x01\xba", b"\x00\x00\x01\x01")
 MP4_TOP_BOXES = (b"ftyp", b"moov", b"mdat", b"free", b"skip", b"wide")
 
 FileKind = Literal["fba", "ttsi", "bifs", "mp4", "xml", "text"]

@@ -92,3 +92,12 @@ def test_the_file_checkers_and_reporters_come_from_the_kinds() -> None:
     assert files.REPORTERS == {"fba": "mp4fba.fba.report", "ttsi": "mp4fba.tts.report",
                                "mp4": "mp4fba.systems.report"}
     assert conformance.CHECKERS is files.CHECKERS
+
+
+def test_the_start_codes_the_sniffer_knows_are_the_fba_syntax_ones() -> None:
+    from mp4fba.fba import syntax
+    from mp4fba.inputs import FBA_START_CODES
+    from mp4fba.systems import fba_samples
+
+    assert tuple(c.to_bytes(4, "big") for c in syntax.OBJECT_START_CODES) == FBA_START_CODES
+    assert fba_samples.END_CODE == b"\x00\x00\x01\xb1"

@@ -20,7 +20,7 @@ from importlib import resources
 import numpy as np
 
 from mp4fba.errors import Mp4fbaError
-from mp4fba.params import NUM_BAPS
+from mp4fba.params import NUM_BAPS, NUM_PREDEFINED_BAPS
 
 ANGLE_UNIT = 1e-5  # radians per BAP rotation unit
 TRANSLATION_UNIT = 1e-3  # metres per BAP translation unit (HumanoidRoot 181-183: mm)
@@ -212,7 +212,7 @@ class Skeleton:
         frames (frames, 296): the DOF rotations multiplied in ``AXIS_ORDER``, and the
         HumanoidRoot translations. A joint turns about its centre."""
         values = np.asarray(bap_frames, dtype=np.float64)
-        if values.ndim != 2 or values.shape[1] not in (NUM_BAPS, 186):
+        if values.ndim != 2 or values.shape[1] not in (NUM_BAPS, NUM_PREDEFINED_BAPS):
             raise Mp4fbaError(
                 f"BAP frames must be an array of frames x {NUM_BAPS}, not {values.shape}"
             )

@@ -30,6 +30,7 @@ from mp4fba.compositor.figure import FACE_ON_BODY_JOINT, Figure
 from mp4fba.compositor.render import Camera
 from mp4fba.compositor.timeline import BodySchedule
 from mp4fba.errors import Mp4fbaError
+from mp4fba.params import NUM_BAPS
 
 CAMERA_MODES = ("face", "upper", "full")
 DEFAULT_CAMERA = "upper"
@@ -68,7 +69,7 @@ def _poses(schedule: BodySchedule | None) -> Iterator[tuple[np.ndarray | None, n
         return
     both = np.concatenate([schedule.values, schedule.known.astype(np.float64)], axis=1)
     for row in np.unique(both, axis=0):
-        yield row[:296], row[296:].astype(bool)
+        yield row[:NUM_BAPS], row[NUM_BAPS:].astype(bool)
 
 
 def _box_of_pose(

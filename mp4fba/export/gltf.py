@@ -53,7 +53,7 @@ from mp4fba.compositor.sources import Presentation
 from mp4fba.errors import Mp4fbaError
 from mp4fba.export.source import Sampled
 from mp4fba.mocap.rotations import matrix_to_quaternion
-from mp4fba.params import bap, fap
+from mp4fba.params import NUM_FAPS, bap, fap
 
 MAP_VERSION = 1
 GENERATOR = "mp4fba export"
@@ -563,7 +563,7 @@ def export_glb(presentation: Presentation, sampled: Sampled | None = None) -> by
         )
     )
     figure = Figure(face, body)
-    units = FaceDeformer(face).units if face is not None else np.zeros(68)
+    units = FaceDeformer(face).units if face is not None else np.zeros(NUM_FAPS)
     roots: list[int] = []
     if body is not None:
         joint_root, body_node = _add_body(b, body, figure.rest_normals[figure.n_face_meshes :])

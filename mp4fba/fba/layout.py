@@ -11,6 +11,7 @@ from mp4fba.fba.syntax import RANGE_DELTA, RANGE_MAX
 from mp4fba.params import (
     BAP_GROUPS,
     BAP_PRED_SCALE,
+    BAP_STEP_TABLES,
     FAP_GROUPS,
     FAPS,
     NUM_BAPS,
@@ -113,6 +114,6 @@ def expression_models(fap_quant: int) -> SubModels:
 
 def check_bap_table(table: str) -> str:
     """Refuse an unknown BAP step table name."""
-    if table not in ("std", "visage"):
-        raise Mp4fbaError(f"unknown BAP step table {table!r}: use std or visage")
+    if table not in BAP_STEP_TABLES:
+        raise Mp4fbaError(f"unknown BAP step table {table!r}: use {' or '.join(BAP_STEP_TABLES)}")
     return table

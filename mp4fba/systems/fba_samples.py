@@ -24,12 +24,14 @@ from typing import Any
 import numpy as np
 
 from mp4fba.errors import Mp4fbaError
+from mp4fba.fba import syntax
 from mp4fba.fba.rate import FrameRate
 
-OBJECT_START = b"\x00\x00\x01\xba"
-LEGACY_OBJECT_START = b"\x00\x00\x01\x01"
-PLANE_START = b"\x00\x00\x01\xbb"
-END_CODE = b"\x00\x00\x01\xb1"
+# the start codes and the end code of the FBA stream (14496-2 §6.2.9), as bytes
+OBJECT_START = syntax.FBA_OBJECT_START_CODE.to_bytes(4, "big")
+LEGACY_OBJECT_START = syntax.LEGACY_OBJECT_START_CODE.to_bytes(4, "big")
+PLANE_START = syntax.FBA_OBJECT_PLANE_START_CODE.to_bytes(4, "big")
+END_CODE = syntax.END_CODE.to_bytes(4, "big")
 DEFAULT_AU_MS = 500
 RULE = "mp4fba FBA sample layout (docs/decisions.md)"
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from mp4fba.errors import Mp4fbaError
-from mp4fba.inputs import sniff_file
+from mp4fba.inputs import sniff_file, sniff_kind
 from mp4fba.systems import descriptors as od
 from mp4fba.systems.boxes import Box
 from mp4fba.systems.descriptors import InitialObjectDescriptor
@@ -43,10 +43,8 @@ def _seconds_to_samples(units: Sequence[tuple[float, bytes]], rap_first: bool) -
     return out
 
 
-# what a file given as the scene is instead, by its first bytes, and the option that takes it
-_NOT_A_SCENE = ((b"\x00\x00\x01\xba", "an FBA stream", "--fba"),
-                (b"\x00\x00\x01\x01", "an FBA stream", "--fba"),
-                (b"TTSI", "a TTSI stream", "--tts"))
+# what a file given as the scene is instead, by its kind, and the option that takes it
+_NOT_A_SCENE = {"fba": ("an FBA stream", "--fba"), "ttsi": ("a TTSI stream", "--tts")}
 
 
 def _refuse_other_streams_as_scene(path: Path) -> None:
@@ -56,10 +54,11 @@ def _refuse_other_streams_as_scene(path: Path) -> None:
             head = handle.read(12)
     except OSError:
         return  # the scene reader says why it cannot be read
-    for magic, what, option in _NOT_A_SCENE:
-        if head.startswith(magic):
-            raise Mp4fbaError(f"this is {what}, not a scene (XMT-A or .bifs): give it with "
-                              f"{option}", file=str(path), byte=0)
+    kind = sniff_kind(head)
+    if kind in _NOT_A_SCENE:
+        what, option = _NOT_A_SCENE[kind]
+        raise Mp4fbaError(f"this is {what}, not a scene (XMT-A or .bifs): give it with "
+                          f"{option}", file=str(path), byte=0)
     if head[4:8] in (b"ftyp", b"moov", b"mdat"):
         raise Mp4fbaError("this is an MP4 file, not a scene (XMT-A or .bifs)", file=str(path),
                           byte=0)
