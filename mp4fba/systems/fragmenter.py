@@ -28,9 +28,11 @@ from mp4fba.outputs import atomic_output, write_bytes_atomic
 from mp4fba.systems import descriptors as od
 from mp4fba.systems.boxes import Box, box_header, build_box, make, walk
 from mp4fba.systems.boxes import fragment as frag
-from mp4fba.systems.mux import MuxResult, _movie_box, _Track, timed_tracks
+from mp4fba.systems.mux import MuxResult, timed_tracks
+from mp4fba.systems.mux_track import MuxTrack
 from mp4fba.systems.stream import ElementaryStream, StreamKind
 from mp4fba.systems.tables import build_sample_table_boxes
+from mp4fba.systems.track_boxes import movie_box
 
 FRAGMENTED_FILE_TYPE = make("ftyp", {"major_brand": "isom", "minor_version": 1,
                                      "compatible_brands": ["isom", "iso6", "mp41"]})
@@ -168,7 +170,7 @@ def build_fragment(sequence: int, runs: list[TrackRun], *, segment_type: bool = 
 class FragmentedTracks:
     """Tracks ready to fragment: made, bound to the scene and timed by the muxer."""
 
-    tracks: list[_Track]
+    tracks: list[MuxTrack]
     root: od.InitialObjectDescriptor
     notes: list[str]
     stream_count: int
@@ -210,7 +212,7 @@ def init_segment(prepared: FragmentedTracks, *, duration_ms: int | None = None,
     known, one 'trex' per track, with `defaults` where given)."""
     defaults = defaults or {}
     tracks = [copy.copy(t) for t in prepared.tracks]
-    moov = _movie_box(tracks, prepared.root, False)
+    moov = movie_box(tracks, prepared.root, False)
     _without_samples(moov)
     mvex = make("mvex")
     if duration_ms is not None:
@@ -227,13 +229,13 @@ def init_segment(prepared: FragmentedTracks, *, duration_ms: int | None = None,
 
 # --- a whole stream cut into fragments ------------------------------------------------------------
 
-def _leading(tracks: list[_Track]) -> _Track | None:
+def _leading(tracks: list[MuxTrack]) -> MuxTrack | None:
     with_samples = [t for t in tracks if t.samples]
     return next((t for t in with_samples if t.stream.kind == StreamKind.FBA),
                 with_samples[0] if with_samples else None)
 
 
-def _boundaries(leader: _Track, fragment_ms: int) -> np.ndarray[Any, Any]:
+def _boundaries(leader: MuxTrack, fragment_ms: int) -> np.ndarray[Any, Any]:
     """Start times (leader's ticks) of the fragments: sync samples `fragment_ms` apart."""
     scale = leader.stream.timescale
     step = fragment_ms * scale / 1000
@@ -244,7 +246,7 @@ def _boundaries(leader: _Track, fragment_ms: int) -> np.ndarray[Any, Any]:
     return np.array(starts, np.int64)
 
 
-def _durations(track: _Track) -> np.ndarray[Any, Any]:
+def _durations(track: MuxTrack) -> np.ndarray[Any, Any]:
     return np.append(np.diff(track.dts), track.last_duration).astype(np.int64) \
         if len(track.dts) else np.zeros(0, np.int64)
 
