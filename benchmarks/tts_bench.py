@@ -16,7 +16,8 @@ from collections.abc import Callable
 
 from mp4fba.tts.converter import speech_to_track
 from mp4fba.tts.espeak import Speech, synthesize
-from mp4fba.tts.ttsi import format_ttsi, ttsi_stream
+from mp4fba.tts.ttsi_file import format_ttsi
+from mp4fba.tts.ttsi_speech import ttsi_stream
 
 SENTENCES = [
     "The talking head follows every word that the synthesizer speaks.",

@@ -11,7 +11,8 @@ from mp4fba.cli._common import BAP_STEP_CHOICES
 from mp4fba.errors import Mp4fbaError
 from mp4fba.inputs import read_input, sniff_kind
 from mp4fba.params import BAP_STEP_TABLES
-from mp4fba.tts.ttsi import format_ttsi, text_stream, write_ttsi_file
+from mp4fba.tts.ttsi_file import format_ttsi, write_ttsi_file
+from mp4fba.tts.ttsi_speech import text_stream
 
 
 @pytest.mark.parametrize(("head", "kind"), [

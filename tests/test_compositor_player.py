@@ -348,7 +348,8 @@ def test_the_faces_tts_source_picks_its_stream_through_the_object_descriptor(
     spoken, fba_file: Path, tmp_path: Path
 ) -> None:
     from mp4fba.systems.sources import mux_files
-    from mp4fba.tts.ttsi import ttsi_stream, write_ttsi_file
+    from mp4fba.tts.ttsi_file import write_ttsi_file
+    from mp4fba.tts.ttsi_speech import ttsi_stream
 
     ttsi = tmp_path / "speech.ttsi"
     write_ttsi_file(ttsi, ttsi_stream(spoken))
@@ -362,7 +363,8 @@ def test_the_faces_tts_source_picks_its_stream_through_the_object_descriptor(
 
 def test_a_tts_only_file_shows_the_default_face_speaking(spoken, tmp_path: Path) -> None:
     from mp4fba.systems.sources import mux_files
-    from mp4fba.tts.ttsi import ttsi_stream, write_ttsi_file
+    from mp4fba.tts.ttsi_file import write_ttsi_file
+    from mp4fba.tts.ttsi_speech import ttsi_stream
 
     ttsi = tmp_path / "speech.ttsi"
     write_ttsi_file(ttsi, ttsi_stream(spoken))

@@ -20,7 +20,8 @@ from mp4fba.compositor.sources import object_descriptor_streams
 from mp4fba.fba.encoder import encode
 from mp4fba.systems.demux import open_mp4
 from mp4fba.systems.sources import mux_files
-from mp4fba.tts.ttsi import text_stream, write_ttsi_file
+from mp4fba.tts.ttsi_file import write_ttsi_file
+from mp4fba.tts.ttsi_speech import text_stream
 
 
 @pytest.fixture(scope="module")

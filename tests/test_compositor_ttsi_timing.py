@@ -15,16 +15,9 @@ from mp4fba.compositor.sources import Presentation, load_mp4
 from mp4fba.compositor.speech import place, rate_wpm_for, sounding_length
 from mp4fba.errors import Mp4fbaError
 from mp4fba.systems.sources import mux_files
-from mp4fba.tts.ttsi import (
-    DEFAULT_SEQUENCE,
-    TtsiStream,
-    TtsSentence,
-    encode_sentence,
-    encode_sequence,
-    speech_rate_level,
-    ttsi_stream,
-    write_ttsi_file,
-)
+from mp4fba.tts.ttsi import DEFAULT_SEQUENCE, TtsSentence, encode_sentence, encode_sequence
+from mp4fba.tts.ttsi_file import TtsiStream, write_ttsi_file
+from mp4fba.tts.ttsi_speech import speech_rate_level, ttsi_stream
 from tests.conftest import missing
 
 pytestmark = pytest.mark.usefixtures("needs_moderngl")

@@ -190,7 +190,8 @@ def test_mp4_input_plots_its_first_fba_track(tmp_path: Path, capsys) -> None:
 
 def test_an_mp4_without_an_fba_track_is_a_clear_error(tmp_path: Path, capsys) -> None:
     from mp4fba.systems.sources import mux_files
-    from mp4fba.tts.ttsi import text_stream, write_ttsi_file
+    from mp4fba.tts.ttsi_file import write_ttsi_file
+    from mp4fba.tts.ttsi_speech import text_stream
 
     speech = tmp_path / "speech.ttsi"
     write_ttsi_file(speech, text_stream([(0.0, "hello")], duration_ms=800.0))

@@ -19,7 +19,8 @@ from mp4fba.systems.demux import Mp4Track, read_mp4, streams
 from mp4fba.systems.fba_samples import payload_bits, stream_of_samples
 from mp4fba.systems.mux import mux_bytes
 from mp4fba.systems.sources import mux_files
-from mp4fba.tts.ttsi import text_stream, write_ttsi_file
+from mp4fba.tts.ttsi_file import write_ttsi_file
+from mp4fba.tts.ttsi_speech import text_stream
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FRAMES = 30

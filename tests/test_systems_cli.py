@@ -17,7 +17,8 @@ from tests.conftest import REPO, shared_path
 def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     from mp4fba.fba import EncoderSettings, encode
     from mp4fba.formats.fapfile import read_fap
-    from mp4fba.tts.ttsi import text_stream, write_ttsi_file
+    from mp4fba.tts.ttsi_file import write_ttsi_file
+    from mp4fba.tts.ttsi_speech import text_stream
 
     folder = tmp_path_factory.mktemp("inputs")
     track = read_fap(REPO / "examples" / "xface_joy.fap")

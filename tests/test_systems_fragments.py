@@ -59,7 +59,8 @@ def fragmented(given: list[ElementaryStream], fragment_ms: int = 500, **options:
 @pytest.fixture(scope="module")
 def scene_streams() -> tuple[list[ElementaryStream], object]:
     """The example scene (BIFS + OD), a real FBA stream with I planes every 10 frames, TTSI."""
-    from mp4fba.tts.ttsi import format_ttsi, text_stream
+    from mp4fba.tts.ttsi_file import format_ttsi
+    from mp4fba.tts.ttsi_speech import text_stream
 
     track = read_fap(REPO / "examples" / "xface_joy.fap")
     data = encode(track, EncoderSettings(start_codes=True, intra_period=10))

@@ -18,7 +18,8 @@ from mp4fba.formats.fapfile import read_fap
 from mp4fba.systems.check import check
 from mp4fba.systems.demux import open_mp4
 from mp4fba.systems.sources import mux_files
-from mp4fba.tts.ttsi import text_stream, write_ttsi_file
+from mp4fba.tts.ttsi_file import write_ttsi_file
+from mp4fba.tts.ttsi_speech import text_stream
 from tests.conftest import REPO
 
 MISREADINGS = ("overread", "stsd", "Invalid data", "invalid", "width=7")

@@ -17,7 +17,8 @@ from mp4fba.systems.mux import mux_bytes
 from mp4fba.systems.sources import tts_stream_of, write_streams
 from mp4fba.systems.stream import ElementaryStream, Sample
 from mp4fba.tts.espeak import synthesize
-from mp4fba.tts.ttsi import format_ttsi, read_ttsi_file, ttsi_stream
+from mp4fba.tts.ttsi_file import format_ttsi, read_ttsi_file
+from mp4fba.tts.ttsi_speech import ttsi_stream
 from tests.test_systems_judges import tool
 
 SEQUENCE = dict(TTS_Sequence_ID=0, Language_Code=0, Gender_Enable=False, Age_Enable=False,

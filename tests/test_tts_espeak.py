@@ -14,7 +14,8 @@ from mp4fba.tts import espeak
 from mp4fba.tts.bookmarks import parse_text, split_sentences
 from mp4fba.tts.converter import speech_to_track
 from mp4fba.tts.espeak import build_ssml, load_library, synthesize, write_wav
-from mp4fba.tts.ttsi import decode_sentence, ttsi_stream
+from mp4fba.tts.ttsi import decode_sentence
+from mp4fba.tts.ttsi_speech import ttsi_stream
 
 pytestmark = pytest.mark.usefixtures("needs_espeak")
 

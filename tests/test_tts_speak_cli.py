@@ -12,7 +12,7 @@ from mp4fba.cli import main
 from mp4fba.cli.speak import demo_step
 from mp4fba.fba.rate import fba_frame_rate
 from mp4fba.formats.fapfile import read_fap
-from mp4fba.tts.ttsi import read_ttsi_file
+from mp4fba.tts.ttsi_file import read_ttsi_file
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

@@ -15,7 +15,6 @@ from mp4fba.errors import Mp4fbaError
 from mp4fba.tts.ttsi import (
     DEFAULT_SEQUENCE,
     PhonemeProsody,
-    TtsiStream,
     TtsProsody,
     TtsSentence,
     TtsSequence,
@@ -24,15 +23,17 @@ from mp4fba.tts.ttsi import (
     decode_sentence,
     encode_sentence,
     encode_sequence,
-    format_ttsi,
     language_code,
     language_letters,
+)
+from mp4fba.tts.ttsi_file import (
+    TtsiStream,
+    format_ttsi,
     parse_ttsi,
     read_ttsi_file,
-    speech_rate_level,
-    voice_language,
     write_ttsi_file,
 )
+from mp4fba.tts.ttsi_speech import speech_rate_level, voice_language
 
 FLAGS = st.booleans()
 SEQUENCES = st.builds(TtsSequence, st.integers(0, 31), st.integers(0, (1 << 18) - 1),

@@ -241,7 +241,7 @@ def speech_from_ttsi(
 
 def speech_from_ttsi_file(path: str | Path, notes: list[str] | None = None) -> Speech:
     """A .ttsi file spoken on its own time base (its duration, when stated, is its end)."""
-    from mp4fba.tts.ttsi import read_ttsi_file
+    from mp4fba.tts.ttsi_file import read_ttsi_file
 
     stream = read_ttsi_file(path)
     end = stream.duration_ms

@@ -9,7 +9,7 @@ sounds for all its length. The speech lasts to the end of the last sentence's sa
 the stream's own end when the file states a later one.
 
 Of the sentence fields, Speech_Rate sets espeak-ng's rate (the inverse of
-``mp4fba.tts.ttsi.speech_rate_level``); Gender, Age, the prosody, video and lip-shape parts
+``mp4fba.tts.ttsi_speech.speech_rate_level``); Gender, Age, the prosody, video and lip-shape parts
 are not used, since the binding chooses the voice by language only and makes its own prosody.
 """
 
@@ -24,7 +24,8 @@ import numpy as np
 from mp4fba.errors import Mp4fbaError
 from mp4fba.tts import espeak
 from mp4fba.tts.bookmarks import Bookmark, ParsedText, Sentence
-from mp4fba.tts.ttsi import NORMAL_RATE_WPM, WPM_PER_RATE_STEP, TtsSentence
+from mp4fba.tts.ttsi import TtsSentence
+from mp4fba.tts.ttsi_speech import NORMAL_RATE_WPM, WPM_PER_RATE_STEP
 
 VOICES = {"eng": "en", "fra": "fr", "deu": "de", "spa": "es", "ita": "it"}
 MIN_RATE_WPM, MAX_RATE_WPM = 80, 450  # what `espeak.synthesize` accepts

@@ -46,7 +46,8 @@ from mp4fba.systems.speech_audio import FRAME_SAMPLES, AacEncoder
 from mp4fba.systems.stream import ElementaryStream, StreamKind
 from mp4fba.tts import parse_text, speech_to_track, synthesize
 from mp4fba.tts.espeak import DEFAULT_RATE_WPM, DEFAULT_VOICE
-from mp4fba.tts.ttsi import TtsSentence, TtsSequence, encode_sentence, encode_sequence, ttsi_stream
+from mp4fba.tts.ttsi import TtsSentence, TtsSequence, encode_sentence, encode_sequence
+from mp4fba.tts.ttsi_speech import ttsi_stream
 
 TIMESCALE = 30000
 FRAME_TICKS = TIMESCALE // FPS
@@ -98,7 +99,8 @@ def _slice(face: FaceTrack, start: int, stop: int) -> FaceTrack:
 
 def tts_sequence(settings: LiveSettings) -> TtsSequence:
     """The TTS_Sequence of every session (the language of the voice, speech rate on)."""
-    from mp4fba.tts.ttsi import language_code, voice_language
+    from mp4fba.tts.ttsi import language_code
+    from mp4fba.tts.ttsi_speech import voice_language
 
     return TtsSequence(language_code=language_code(voice_language(settings.voice)),
                        speech_rate_enable=True)

@@ -10,17 +10,15 @@ from mp4fba.tts.bookmarks import Bookmark, ParsedText, Sentence, parse_text, spl
 from mp4fba.tts.converter import speech_to_track
 from mp4fba.tts.espeak import Phoneme, Speech, TimedBookmark, synthesize, write_wav
 from mp4fba.tts.ttsi import (
-    TtsiStream,
     TtsSentence,
     TtsSequence,
     decode_config,
     decode_sentence,
     encode_sentence,
     encode_sequence,
-    read_ttsi_file,
-    ttsi_stream,
-    write_ttsi_file,
 )
+from mp4fba.tts.ttsi_file import TtsiStream, read_ttsi_file, write_ttsi_file
+from mp4fba.tts.ttsi_speech import ttsi_stream
 
 __all__ = [
     "Bookmark", "ParsedText", "Phoneme", "Sentence", "Speech", "TimedBookmark", "TtsSentence",

@@ -9,7 +9,8 @@ from __future__ import annotations
 from typing import Any
 
 from mp4fba.errors import Mp4fbaError
-from mp4fba.tts.ttsi import FILE_MAGIC, decode_config, decode_sentence, parse_ttsi
+from mp4fba.tts.ttsi import decode_config, decode_sentence
+from mp4fba.tts.ttsi_file import FILE_MAGIC, parse_ttsi
 
 TEXT_PREVIEW = 60
 

@@ -13,7 +13,8 @@ from mp4fba.formats.fapfile import format_fap
 from mp4fba.outputs import check_outputs, write_outputs
 from mp4fba.tts.converter import speech_to_track
 from mp4fba.tts.espeak import DEFAULT_RATE_WPM, DEFAULT_VOICE, Speech, synthesize, wav_bytes
-from mp4fba.tts.ttsi import format_ttsi, ttsi_stream
+from mp4fba.tts.ttsi_file import format_ttsi
+from mp4fba.tts.ttsi_speech import ttsi_stream
 
 MOUTH_MODES = ("both", "visemes", "faps")
 POLICIES = ("efficient", "reference")

@@ -89,7 +89,8 @@ def _scene_seeds(folder: Path) -> None:
 
 
 def _ttsi_seeds() -> None:
-    from mp4fba.tts.ttsi import format_ttsi, text_stream
+    from mp4fba.tts.ttsi_file import format_ttsi
+    from mp4fba.tts.ttsi_speech import text_stream
 
     stream = text_stream([(0.0, "Hello there."), (900.0, "Good <FAP 2 1 60 300>day.")])
     _write("ttsi_file", "hello.ttsi", format_ttsi(stream))

@@ -131,7 +131,7 @@ def ttsi(data: bytes) -> None:
 def ttsi_file(data: bytes) -> None:
     """A .ttsi file, read and every sentence decoded, then `check` of it."""
     from mp4fba.tts.report import check
-    from mp4fba.tts.ttsi import parse_ttsi
+    from mp4fba.tts.ttsi_file import parse_ttsi
 
     parse_ttsi(data).decoded()
     _raise_first(check(data, "fuzz.ttsi"))

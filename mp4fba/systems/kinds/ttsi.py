@@ -40,7 +40,7 @@ def _round_ms(value: float, scale: int) -> float | int:
 
 
 def tts_stream_of(ttsi: Any) -> ElementaryStream:
-    """A `mp4fba.tts.ttsi.TtsiStream` as a TTSI ES (AudioSpecificConfig = its config)."""
+    """A `mp4fba.tts.ttsi_file.TtsiStream` as a TTSI ES (AudioSpecificConfig = its config)."""
     times = [t for t, _au in ttsi.sentences]
     extra = [ttsi.duration_ms] if ttsi.duration_ms is not None else []
     scale = pick_timescale(times + extra)
@@ -55,7 +55,7 @@ def tts_stream_of(ttsi: Any) -> ElementaryStream:
 
 def tts_stream(path: str | os.PathLike[str]) -> ElementaryStream:
     """A `.ttsi` file as a TTSI ES."""
-    from mp4fba.tts.ttsi import read_ttsi_file
+    from mp4fba.tts.ttsi_file import read_ttsi_file
 
     return tts_stream_of(read_ttsi_file(path))
 
@@ -134,7 +134,7 @@ class TtsiKind(Kind):
     def stream_file(self, mp4: Any, track: Any, stream: ElementaryStream,
                     demuxed: Sequence[tuple[Any, ElementaryStream]], *,
                     start_codes: bool = False) -> bytes | str | None:
-        from mp4fba.tts.ttsi import TtsiStream, format_ttsi
+        from mp4fba.tts.ttsi_file import TtsiStream, format_ttsi
 
         duration = None
         if stream.samples and stream.last_duration_ms is not None:
