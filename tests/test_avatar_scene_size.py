@@ -10,7 +10,7 @@ from bifs.codec import decode_scene, encode_scene
 from mp4fba.compositor.avatar import default_body, default_face
 from mp4fba.compositor.framing import camera_box
 from mp4fba.compositor.scene import avatar_document
-from mp4fba.compositor.sources import Presentation, _first_root, models_from_scene
+from mp4fba.compositor.sources import Presentation, first_root, models_from_scene
 from mp4fba.params import fap_by_name
 
 MAX_BYTES = 1_000_000
@@ -24,7 +24,7 @@ def coded() -> tuple[bytes, Presentation]:
     doc = decode_scene(encoded.config, [(0.0, au)],
                        object_type_indication=encoded.object_type_indication)
     presentation = Presentation()
-    models_from_scene(_first_root(doc, "avatar"), presentation, want_face=True, want_body=True)
+    models_from_scene(first_root(doc, "avatar"), presentation, want_face=True, want_body=True)
     return au, presentation
 
 

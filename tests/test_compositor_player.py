@@ -221,10 +221,10 @@ def test_the_avatar_scene_reads_back_through_the_xmt_reader(tmp_path: Path) -> N
     from bifs.xmt import read_xmt
     from mp4fba.compositor.avatar import write_avatar_scenes
     from mp4fba.compositor.scene import face_model_from_node, find_nodes
-    from mp4fba.compositor.sources import _first_root
+    from mp4fba.compositor.sources import first_root
 
     [path] = write_avatar_scenes(tmp_path, only=("avatar_face.xmt",))
-    root = _first_root(read_xmt(path.read_bytes(), str(path)), str(path))
+    root = first_root(read_xmt(path.read_bytes(), str(path)), str(path))
     model, notes = face_model_from_node(find_nodes(root, "Face")[0])
     assert notes == [] and sorted(model.tables) == list(range(3, 69))
     faps = np.zeros(68)
