@@ -11,6 +11,7 @@ nav:
   - Functions: api.md
   - Types: types.md
   - Errors: errors.md
+  - Standards relied on: standards.md
 plugins:
   - search
   - mkdocstrings:
