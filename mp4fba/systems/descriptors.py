@@ -19,7 +19,6 @@ from typing import Any, TypeAlias
 from construct import (
     BitsInteger,
     BitStruct,
-    Construct,
     ConstructError,
     Flag,
     GreedyBytes,
@@ -30,10 +29,8 @@ from construct import (
     Int32ub,
     Prefixed,
     Struct,
-    Tell,
     this,
 )
-from construct.core import stream_read, stream_write
 
 from mp4fba.errors import Mp4fbaError
 
@@ -65,24 +62,6 @@ MAX_NESTING = 64  # descriptors nest a handful of levels deep; deeper input is r
 
 # --- the expandable size field (14496-1 §8.3.3) -----------------------------------------------
 
-class ExpandableSize(Construct):  # type: ignore[misc]
-    """sizeOfInstance: 7 bits a byte, MSB first, 0x80 on every byte but the last (1-4 bytes)."""
-
-    def _parse(self, stream: Any, context: Any, path: str) -> int:
-        value = 0
-        for _ in range(MAX_SIZE_FIELD_BYTES):
-            byte: int = stream_read(stream, 1, path)[0]
-            value = value << 7 | byte & 0x7F
-            if not byte & 0x80:
-                return value
-        raise ConstructError("a descriptor size field is longer than 4 bytes")
-
-    def _build(self, obj: int, stream: Any, context: Any, path: str) -> int:
-        encoded = encode_size(obj)
-        stream_write(stream, encoded, len(encoded), path)
-        return obj
-
-
 def encode_size(size: int, width: int = 0) -> bytes:
     """The expandable size field for `size`, in `width` bytes (0: as few as possible)."""
     if not 0 <= size < 1 << 28:
@@ -94,13 +73,6 @@ def encode_size(size: int, width: int = 0) -> bytes:
     groups = [(size >> (7 * shift)) & 0x7F for shift in range(width - 1, -1, -1)]
     return bytes([g | 0x80 for g in groups[:-1]] + [groups[-1]])
 
-
-DescriptorHeader = Struct(
-    "tag" / Int8ub,
-    "size_start" / Tell,
-    "sizeOfInstance" / ExpandableSize(),
-    "size_end" / Tell,
-)
 
 # --- fixed parts of the bodies, one grammar per syntax table ---------------------------------
 
