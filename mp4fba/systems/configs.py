@@ -86,3 +86,12 @@ def parse_audio_specific_config(data: bytes) -> dict[str, int | bool]:
     index = SAMPLING_FREQUENCIES.index(frequency) if frequency in SAMPLING_FREQUENCIES else 15
     return dict(audioObjectType=aot, samplingFrequencyIndex=index,
                 channelConfiguration=config.channels, **config.sequence.syntax_fields())
+
+
+def audio_object_type(data: bytes) -> int | None:
+    """The audioObjectType of an AudioSpecificConfig (14496-3 §1.6.2.1), None when it cannot be
+    read."""
+    try:
+        return int(parse_audio_specific_config(data)["audioObjectType"])
+    except Mp4fbaError:
+        return None

@@ -6,8 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from mp4fba.errors import Mp4fbaError
-from mp4fba.systems.configs import parse_audio_specific_config
+from mp4fba.systems.configs import audio_object_type
 from mp4fba.systems.kinds.base import Kind
 from mp4fba.systems.stream import ElementaryStream, StreamKind
 
@@ -19,11 +18,7 @@ class AacKind(Kind):
     """AAC audio: read by players, not by mp4fba's compositor."""
 
     def claims(self, decoder_specific_info: bytes) -> bool:
-        try:
-            aot = parse_audio_specific_config(decoder_specific_info)["audioObjectType"]
-        except Mp4fbaError:
-            return False
-        return aot in AUDIO_OBJECT_TYPES_AAC
+        return audio_object_type(decoder_specific_info) in AUDIO_OBJECT_TYPES_AAC
 
     def sample_entry_fields(self, stream: ElementaryStream) -> dict[str, Any]:
         # the media timescale is the sampling rate (14496-14 §3.1.3: AudioSampleEntry)

@@ -14,7 +14,7 @@ from typing import Any
 from mp4fba.errors import Mp4fbaError
 from mp4fba.fba.rate import USUAL_TIMESCALES
 from mp4fba.systems.boxes import Box
-from mp4fba.systems.configs import parse_audio_specific_config
+from mp4fba.systems.configs import audio_object_type, parse_audio_specific_config
 from mp4fba.systems.kinds.base import Kind
 from mp4fba.systems.problems import TrackSamples, samples_of
 from mp4fba.systems.stream import ElementaryStream, Sample, StreamKind
@@ -115,11 +115,7 @@ class TtsiKind(Kind):
     """A TTSI stream in an audio track."""
 
     def claims(self, decoder_specific_info: bytes) -> bool:
-        try:
-            aot = parse_audio_specific_config(decoder_specific_info)["audioObjectType"]
-        except Mp4fbaError:
-            return False
-        return aot == AUDIO_OBJECT_TYPE_TTSI
+        return audio_object_type(decoder_specific_info) == AUDIO_OBJECT_TYPE_TTSI
 
     def sample_entry_fields(self, stream: ElementaryStream) -> dict[str, Any]:
         return {"channelcount": 1, "samplesize": 16, "samplerate": 22050 << 16}
