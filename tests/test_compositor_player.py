@@ -221,10 +221,10 @@ def test_the_avatar_scene_reads_back_through_the_xmt_reader(tmp_path: Path) -> N
     from bifs.xmt import read_xmt
     from mp4fba.compositor.avatar import write_avatar_scenes
     from mp4fba.compositor.scene import face_model_from_node, find_nodes
-    from mp4fba.compositor.sources import _first_root
+    from mp4fba.compositor.sources import first_root
 
     [path] = write_avatar_scenes(tmp_path, only=("avatar_face.xmt",))
-    root = _first_root(read_xmt(path.read_bytes(), str(path)), str(path))
+    root = first_root(read_xmt(path.read_bytes(), str(path)), str(path))
     model, notes = face_model_from_node(find_nodes(root, "Face")[0])
     assert notes == [] and sorted(model.tables) == list(range(3, 69))
     faps = np.zeros(68)
@@ -348,7 +348,8 @@ def test_the_faces_tts_source_picks_its_stream_through_the_object_descriptor(
     spoken, fba_file: Path, tmp_path: Path
 ) -> None:
     from mp4fba.systems.sources import mux_files
-    from mp4fba.tts.ttsi import ttsi_stream, write_ttsi_file
+    from mp4fba.tts.ttsi_file import write_ttsi_file
+    from mp4fba.tts.ttsi_speech import ttsi_stream
 
     ttsi = tmp_path / "speech.ttsi"
     write_ttsi_file(ttsi, ttsi_stream(spoken))
@@ -362,7 +363,8 @@ def test_the_faces_tts_source_picks_its_stream_through_the_object_descriptor(
 
 def test_a_tts_only_file_shows_the_default_face_speaking(spoken, tmp_path: Path) -> None:
     from mp4fba.systems.sources import mux_files
-    from mp4fba.tts.ttsi import ttsi_stream, write_ttsi_file
+    from mp4fba.tts.ttsi_file import write_ttsi_file
+    from mp4fba.tts.ttsi_speech import ttsi_stream
 
     ttsi = tmp_path / "speech.ttsi"
     write_ttsi_file(ttsi, ttsi_stream(spoken))

@@ -13,8 +13,9 @@ from mp4fba.fba import EncoderSettings, access_units, decode, encode
 from mp4fba.systems.check import check
 from mp4fba.systems.demux import read_mp4, samples
 from mp4fba.systems.fba_samples import frame_samples, payload_bits, stream_of_samples
-from mp4fba.systems.mux import ElementaryStream, Sample, mux_bytes
+from mp4fba.systems.mux import mux_bytes
 from mp4fba.systems.sources import fba_stream
+from mp4fba.systems.stream import ElementaryStream, Sample
 
 
 def face(frames: int, seed: int, fps: float = 30.0) -> Track:
@@ -83,7 +84,7 @@ def test_files_with_one_plane_per_sample_and_start_codes_still_read() -> None:
     units = access_units(data)
     tiled = [Sample(data[u.offset:u.offset + u.size] if i + 1 < len(units) else data[u.offset:],
                     round(u.time_ms * 0.03) * 100 / 3, None, u.is_intra) for i, u in enumerate(units)]
-    config = fba_stream(data).decoder_config
+    config = fba_stream(data).decoder_specific_info
     file = mux_bytes([ElementaryStream("fba", config, tiled, timescale=30000)])[0]
     mp4 = read_mp4(file)
     joined = stream_of_samples([s.data for s in samples(mp4, mp4.tracks[0])])

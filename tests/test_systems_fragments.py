@@ -32,7 +32,8 @@ from mp4fba.systems.fragmenter import (
     write_fragmented,
     write_segments,
 )
-from mp4fba.systems.mux import ElementaryStream, mux_bytes
+from mp4fba.systems.mux import mux_bytes
+from mp4fba.systems.stream import ElementaryStream
 from tests.conftest import REPO
 from tests.test_systems_mux import fba, tts
 
@@ -43,8 +44,8 @@ FFPROBE = shutil.which("ffprobe")
 def same_streams(a: list[ElementaryStream], b: list[ElementaryStream]) -> None:
     assert [s.kind for s in a] == [s.kind for s in b]
     for x, y in zip(a, b):
-        assert (x.decoder_config, x.es_id, x.object_type, x.stream_type, x.last_duration_ms) == \
-            (y.decoder_config, y.es_id, y.object_type, y.stream_type, y.last_duration_ms)
+        assert (x.decoder_specific_info, x.es_id, x.object_type, x.stream_type, x.last_duration_ms) == \
+            (y.decoder_specific_info, y.es_id, y.object_type, y.stream_type, y.last_duration_ms)
         assert [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in x.samples] == \
             [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in y.samples]
 
@@ -58,7 +59,8 @@ def fragmented(given: list[ElementaryStream], fragment_ms: int = 500, **options:
 @pytest.fixture(scope="module")
 def scene_streams() -> tuple[list[ElementaryStream], object]:
     """The example scene (BIFS + OD), a real FBA stream with I planes every 10 frames, TTSI."""
-    from mp4fba.tts.ttsi import format_ttsi, text_stream
+    from mp4fba.tts.ttsi_file import format_ttsi
+    from mp4fba.tts.ttsi_speech import text_stream
 
     track = read_fap(REPO / "examples" / "xface_joy.fap")
     data = encode(track, EncoderSettings(start_codes=True, intra_period=10))

@@ -16,17 +16,15 @@ if TYPE_CHECKING:
     from mp4fba.tts.converter import speech_to_track
     from mp4fba.tts.espeak import Phoneme, Speech, TimedBookmark, synthesize, write_wav
     from mp4fba.tts.ttsi import (
-        TtsiStream,
         TtsSentence,
         TtsSequence,
         decode_config,
         decode_sentence,
         encode_sentence,
         encode_sequence,
-        read_ttsi_file,
-        ttsi_stream,
-        write_ttsi_file,
     )
+    from mp4fba.tts.ttsi_file import TtsiStream, read_ttsi_file, write_ttsi_file
+    from mp4fba.tts.ttsi_speech import ttsi_stream
 
 # name -> the module that defines it: imported when the name is first used, so that reading a
 # TTSI stream (mp4fba info on an MP4) does not import espeak-ng's driver, the converter, numpy
@@ -35,9 +33,10 @@ _HOMES = {
                     "bookmarks"),
     "speech_to_track": "converter",
     **dict.fromkeys(("Phoneme", "Speech", "TimedBookmark", "synthesize", "write_wav"), "espeak"),
-    **dict.fromkeys(("TtsiStream", "TtsSentence", "TtsSequence", "decode_config",
-                     "decode_sentence", "encode_sentence", "encode_sequence", "read_ttsi_file",
-                     "ttsi_stream", "write_ttsi_file"), "ttsi"),
+    **dict.fromkeys(("TtsSentence", "TtsSequence", "decode_config", "decode_sentence",
+                     "encode_sentence", "encode_sequence"), "ttsi"),
+    **dict.fromkeys(("TtsiStream", "read_ttsi_file", "write_ttsi_file"), "ttsi_file"),
+    "ttsi_stream": "ttsi_speech",
 }
 
 
