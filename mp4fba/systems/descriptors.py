@@ -422,7 +422,7 @@ def _read_sl_config(data: bytes | memoryview, start: int, end: int,
         custom, position = _parse_fixed(SLConfigCustom, data, position, end, "SLConfigDescriptor")
         for name, value in custom.items():
             if name != "_io":
-                setattr(slc, _SL_NAMES[name], value)
+                setattr(slc, SL_CUSTOM_FIELDS[name], value)
         if slc.duration_flag:
             duration, position = _parse_fixed(SLConfigDuration, data, position, end,
                                               "SLConfigDescriptor duration")
@@ -444,7 +444,9 @@ def _read_sl_config(data: bytes | memoryview, start: int, end: int,
     return slc
 
 
-_SL_NAMES = {
+# the custom SLConfigDescriptor fields (14496-1 §7.3.2.3.1): the standard's name -> the field of
+# SLConfigDescriptor, in syntax order (the one map: the XMT-A reader and writer use it too)
+SL_CUSTOM_FIELDS = {
     "useAccessUnitStartFlag": "use_access_unit_start_flag",
     "useAccessUnitEndFlag": "use_access_unit_end_flag",
     "useRandomAccessPointFlag": "use_random_access_point_flag",
@@ -621,7 +623,8 @@ def _build_list(items: list[Any]) -> bytes:
 def _body_sl_config(slc: SLConfigDescriptor) -> bytes:
     out = bytes([slc.predefined])
     if slc.predefined == SL_PREDEFINED_CUSTOM:
-        out += SLConfigCustom.build({name: getattr(slc, attr) for name, attr in _SL_NAMES.items()})
+        out += SLConfigCustom.build({name: getattr(slc, attr)
+                                     for name, attr in SL_CUSTOM_FIELDS.items()})
         if slc.duration_flag:
             out += SLConfigDuration.build(dict(
                 timeScale=slc.time_scale, accessUnitDuration=slc.access_unit_duration,

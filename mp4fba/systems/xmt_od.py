@@ -22,18 +22,11 @@ OTI_NAMES = {"mpeg4systems1": 0x01, "mpeg4systems2": 0x02, "mpeg4visual": 0x20,
 STREAM_TYPE_NAMES = {"objectdescriptor": 0x01, "clockreference": 0x02, "scenedescription": 0x03,
                      "visual": 0x04, "audio": 0x05, "mpeg7": 0x06, "ipmp": 0x07, "oci": 0x08,
                      "mpegj": 0x09, "interaction": 0x0A, "text": 0x0D}
-SL_FLAGS = {"useAccessUnitStartFlag": "use_access_unit_start_flag",
-            "useAccessUnitEndFlag": "use_access_unit_end_flag",
-            "useRandomAccessPointFlag": "use_random_access_point_flag",
-            "hasRandomAccessUnitsOnlyFlag": "has_random_access_units_only_flag",
-            "usePaddingFlag": "use_padding_flag", "useTimeStampsFlag": "use_time_stamps_flag",
-            "useIdleFlag": "use_idle_flag", "durationFlag": "duration_flag"}
-SL_NUMBERS = {"timeStampResolution": "time_stamp_resolution", "OCRResolution": "ocr_resolution",
-              "timeStampLength": "time_stamp_length", "OCRLength": "ocr_length",
-              "AU_Length": "au_length", "instantBitrateLength": "instant_bitrate_length",
-              "degradationPriorityLength": "degradation_priority_length",
-              "AU_seqNumLength": "au_seq_num_length",
-              "packetSeqNumLength": "packet_seq_num_length"}
+# the custom SLConfigDescriptor fields as XMT-A attributes (the standard's names): the flags and
+# the numbers, from the descriptor model's one map
+SL_FLAGS = {name: field for name, field in od.SL_CUSTOM_FIELDS.items() if name.endswith("Flag")}
+SL_NUMBERS = {name: field for name, field in od.SL_CUSTOM_FIELDS.items()
+              if not name.endswith("Flag") and name != "reserved"}
 
 
 class Element(Protocol):
