@@ -18,7 +18,7 @@ from mp4fba.compositor.model import BodyDefTable, FaceDefMesh
 from mp4fba.compositor.player import Player
 from mp4fba.compositor.scene import FEATURE_POINTS
 from mp4fba.compositor.scene_document import avatar_document
-from mp4fba.compositor.sources import Presentation, _first_root, load_parts, models_from_scene
+from mp4fba.compositor.sources import Presentation, first_root, load_parts, models_from_scene
 from mp4fba.compositor.texture import (
     default_texture_coordinates,
     fan_triangles,
@@ -231,7 +231,7 @@ def test_a_textured_model_writes_and_reads_back(example: Presentation) -> None:
     assert example.body is not None
     again = read_xmt(write_xmt(avatar_document(None, example.body)), "again.xmt")
     presentation = Presentation()
-    models_from_scene(_first_root(again, "again.xmt"), presentation, want_face=False,
+    models_from_scene(first_root(again, "again.xmt"), presentation, want_face=False,
                       want_body=False, base=EXAMPLES)
     assert presentation.body is not None
     before, after = example.body.segments[0].mesh, presentation.body.segments[0].mesh
@@ -246,9 +246,9 @@ def test_the_textured_scene_round_trips_through_bifs() -> None:
     back = decode_scene(coded.config, coded.access_units,
                         object_type_indication=coded.object_type_indication)
     original, decoded = Presentation(), Presentation()
-    models_from_scene(_first_root(doc, "a"), original, want_face=False, want_body=False,
+    models_from_scene(first_root(doc, "a"), original, want_face=False, want_body=False,
                       base=EXAMPLES)
-    models_from_scene(_first_root(back, "b"), decoded, want_face=False, want_body=False,
+    models_from_scene(first_root(back, "b"), decoded, want_face=False, want_body=False,
                       base=EXAMPLES)
     assert original.body is not None and decoded.body is not None
     a, b = original.body.segments[0].mesh, decoded.body.segments[0].mesh
@@ -282,7 +282,7 @@ def test_a_face_mesh_of_its_own_keeps_its_texture_on_through_its_face_def_tables
     geometry.fields["texCoordIndex"] = tex_index
     skin.get("appearance").fields["texture"] = make_node("ImageTexture", url=["skin.png"])
     again = read_xmt(write_xmt(document), "face.xmt")
-    face_node = find_nodes(_first_root(again, "face.xmt"), "Face")[0]
+    face_node = find_nodes(first_root(again, "face.xmt"), "Face")[0]
     model, _ = face_model_from_node(face_node)
     assert model is not None
     mesh = model.mesh("Skin")
