@@ -1,9 +1,10 @@
 """The web player in a real headless browser: the page's picture is `mp4fba render`'s frame
-for chosen times of a face and a body animation, bad files show a message and leave the page
+for chosen times of a face and a body animation and of the textured avatar, bad files show a message and leave the page
 working, and a live session's avatar opens its mouth while it speaks."""
 
 from __future__ import annotations
 
+import shutil
 import time
 from pathlib import Path
 
@@ -39,6 +40,11 @@ def files(tmp_path_factory):
     (folder / "wave.fba").write_bytes(wave)
     mux_files(folder / "joy.mp4", fba=folder / "joy.fba")
     mux_files(folder / "wave.mp4", scene=EXAMPLES / "face_body_tts.xmt", fba=folder / "wave.fba")
+    # the textured avatar with its images next to the MP4, smiling from the stream (its scene's
+    # own commands start at 1 s: the frames asked come before them)
+    for image in ("textured_face.png", "textured_chest.png"):
+        shutil.copy(EXAMPLES / image, folder / image)
+    mux_files(folder / "textured.mp4", scene=EXAMPLES / "textured_avatar.xmt", fba=folder / "joy.fba")
     (folder / "not_an.mp4").write_text("this is a text file, not an MP4\n")
     mux_files(folder / "no_fba.mp4", scene=EXAMPLES / "face_body_tts.xmt")
     broken = bytearray((folder / "joy.mp4").read_bytes())
@@ -71,7 +77,8 @@ def silhouette(image: np.ndarray) -> np.ndarray:
     return np.abs(image - np.array(BACKGROUND) * 255).max(axis=2) > 6
 
 
-@pytest.mark.parametrize("name, times", [("joy", (0.4, 1.0, 2.5)), ("wave", (0.5, 2.0, 3.5))])
+@pytest.mark.parametrize("name, times", [("joy", (0.4, 1.0, 2.5)), ("wave", (0.5, 2.0, 3.5)),
+                                         ("textured", (0.3, 0.8))])
 def test_the_page_draws_the_compositors_frames(browser, server, files, tmp_path, name, times):  # noqa: F811
     open_page(browser, f"{server.url}/player/?file={name}.mp4")
     assert message(browser) == ""

@@ -1,6 +1,7 @@
 // The picture: the exported avatar in three.js, lit and shaded as the reference compositor
 // shades it (mp4fba/compositor/render.py: key, fill and rim lights, a specular highlight, a
-// gamma of 1.15, sRGB vertex colours, back faces culled), seen by the compositor's camera.
+// gamma of 1.15, sRGB vertex colours, a textured mesh's texel in place of its colour, back
+// faces culled), seen by the compositor's camera.
 import * as THREE from "three";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 import { MeshoptSimplifier } from "meshoptimizer/meshopt_simplifier.js";
@@ -23,7 +24,13 @@ const VERTEX = `
 #include <skinning_pars_vertex>
 varying vec3 vNormalW;
 varying vec3 vPositionW;
+#ifdef TEXTURED
+varying vec2 vUv;
+#endif
 void main() {
+  #ifdef TEXTURED
+  vUv = uv;
+  #endif
   #include <color_vertex>
   #include <beginnormal_vertex>
   #include <morphnormal_vertex>
@@ -43,7 +50,16 @@ const FRAGMENT = `
 uniform vec3 eye;
 varying vec3 vNormalW;
 varying vec3 vPositionW;
+#ifdef TEXTURED
+uniform sampler2D image;
+varying vec2 vUv;
+#endif
 void main() {
+  #ifdef TEXTURED
+  vec3 base = vColor.rgb * texture2D(image, vUv).rgb; // COLOR_0 is white: the texel alone
+  #else
+  vec3 base = vColor.rgb;
+  #endif
   vec3 n = normalize(vNormalW);
   vec3 view = normalize(eye - vPositionW);
   vec3 key = normalize(vec3(0.45, 0.55, 0.75));
@@ -52,7 +68,7 @@ void main() {
   float diffuse = 0.72 * max(dot(n, key), 0.0) + 0.28 * max(dot(n, fill), 0.0)
                 + 0.25 * max(dot(n, rim), 0.0);
   float spec = pow(max(dot(n, normalize(key + view)), 0.0), 40.0) * 0.18;
-  vec3 color = vColor.rgb * (0.30 + diffuse) + vec3(spec);
+  vec3 color = base * (0.30 + diffuse) + vec3(spec);
   gl_FragColor = vec4(pow(clamp(color, 0.0, 1.0), vec3(1.0 / 1.15)), 1.0);
 }`;
 
@@ -71,7 +87,24 @@ export class View {
       vertexShader: VERTEX, fragmentShader: FRAGMENT, vertexColors: true,
       side: THREE.FrontSide, uniforms: { eye: { value: new THREE.Vector3() } },
     });
+    this.texturedMaterials = new Map(); // a glTF baseColorTexture -> the material that samples it
     this.avatar = null;
+  }
+
+  /** The compositor's shading for a mesh: its texture's texels (when it has one) lit in place
+   * of its vertex colours. The texels are used as stored, sRGB values, as the compositor does. */
+  materialFor(texture) {
+    if (!texture) return this.material;
+    let material = this.texturedMaterials.get(texture);
+    if (!material) {
+      texture.colorSpace = THREE.NoColorSpace; // no sRGB decoding: the compositor samples bytes
+      texture.needsUpdate = true;
+      material = this.material.clone();
+      material.defines = { TEXTURED: "" };
+      material.uniforms = { eye: this.material.uniforms.eye, image: { value: texture } };
+      this.texturedMaterials.set(texture, material);
+    }
+    return material;
   }
 
   /** Load the avatar (a .glb as ArrayBuffer) and give every mesh the compositor's shading. */
@@ -79,12 +112,14 @@ export class View {
     const json = glbJson(buffer);
     const gltf = await new GLTFLoader().parseAsync(buffer, "");
     if (this.avatar) this.scene.remove(this.avatar.root);
+    for (const material of this.texturedMaterials.values()) material.dispose();
+    this.texturedMaterials.clear();
     const nodes = await gltf.parser.getDependencies("node");
     const morphed = new Map(); // mesh object -> its CPU morph state
     const converted = new WeakSet();
     gltf.scene.traverse((object) => {
       if (object.isMesh) {
-        object.material = this.material;
+        object.material = this.materialFor(object.material.map ?? null);
         srgbColours(object.geometry, converted);
         object.frustumCulled = false;
         const morph = cpuMorph(object);
@@ -121,19 +156,28 @@ export class View {
       errors.set(geometry, Math.min(errors.get(geometry) ?? Infinity, error));
     });
     for (const [geometry, error] of errors) {
-      // normals and colours count as much as positions: the shading stays as it was
+      // normals and colours count as much as positions: the shading stays as it was; a
+      // texture coordinate counts as the distance one unit of it spans on the mesh (its size)
       const full = geometry.userData.fullIndex;
       const positions = Float32Array.from(geometry.attributes.position.array);
       const count = geometry.attributes.position.count;
-      const attributes = new Float32Array(count * 6);
+      const uv = geometry.attributes.uv;
+      const width = uv ? 8 : 6;
+      const attributes = new Float32Array(count * width);
       for (let i = 0; i < count; i++) {
         for (let k = 0; k < 3; k++) {
-          attributes[i * 6 + k] = geometry.attributes.normal?.getComponent(i, k) ?? 0;
-          attributes[i * 6 + 3 + k] = geometry.attributes.color?.getComponent(i, k) ?? 0;
+          attributes[i * width + k] = geometry.attributes.normal?.getComponent(i, k) ?? 0;
+          attributes[i * width + 3 + k] = geometry.attributes.color?.getComponent(i, k) ?? 0;
+        }
+        if (uv) {
+          attributes[i * width + 6] = uv.getX(i);
+          attributes[i * width + 7] = uv.getY(i);
         }
       }
+      const size = 2 * geometry.boundingSphere.radius;
+      const weights = uv ? [1, 1, 1, 1, 1, 1, size, size] : [1, 1, 1, 1, 1, 1];
       const [index] = MeshoptSimplifier.simplifyWithAttributes(Uint32Array.from(full.array),
-        positions, 3, attributes, 6, [1, 1, 1, 1, 1, 1], geometry.userData.moved ?? null,
+        positions, 3, attributes, width, weights, geometry.userData.moved ?? null,
         0, error, ["LockBorder", "ErrorAbsolute"]);
       const kept = full.array.constructor === Uint16Array ? Uint16Array.from(index) : index;
       geometry.setIndex(new THREE.BufferAttribute(kept, 1));
