@@ -1,5 +1,6 @@
 """The web player in a real headless browser: the page's picture is `mp4fba render`'s frame
-for chosen times of a face and a body animation and of the textured avatar, bad files show a message and leave the page
+for chosen times of a face and a body animation, of the textured avatar and of a body with
+BodyDefTables, bad files show a message and leave the page
 working, and a live session's avatar opens its mouth while it speaks."""
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from mp4fba.formats.bapfile import read_bap
 from mp4fba.formats.fapfile import read_fap
 from mp4fba.systems.sources import mux_files
 from tests.browser import Server, browser, canvas_at, message, open_page, run_in_page  # noqa: F401
+from tests.test_web_player_pose import breathing
 
 pytest.importorskip("aiohttp", reason="the page is served by mp4fba serve ([serve] extra)")
 pytest.importorskip("pygltflib", reason="the page loads the avatar as glTF ([export] extra)")
@@ -45,6 +47,10 @@ def files(tmp_path_factory):
     for image in ("textured_face.png", "textured_chest.png"):
         shutil.copy(EXAMPLES / image, folder / image)
     mux_files(folder / "textured.mp4", scene=EXAMPLES / "textured_avatar.xmt", fba=folder / "joy.fba")
+    # BodyDefTables: the chest breathes and the upper arm bulges from the stream's BAPs
+    (folder / "breathing.fba").write_bytes(encode(breathing(), EncoderSettings(bap_quant=2)))
+    mux_files(folder / "tables.mp4", scene=EXAMPLES / "body_def_tables.xmt",
+              fba=folder / "breathing.fba")
     (folder / "not_an.mp4").write_text("this is a text file, not an MP4\n")
     mux_files(folder / "no_fba.mp4", scene=EXAMPLES / "face_body_tts.xmt")
     broken = bytearray((folder / "joy.mp4").read_bytes())
@@ -78,7 +84,7 @@ def silhouette(image: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("name, times", [("joy", (0.4, 1.0, 2.5)), ("wave", (0.5, 2.0, 3.5)),
-                                         ("textured", (0.3, 0.8))])
+                                         ("textured", (0.3, 0.8)), ("tables", (0.4, 0.75))])
 def test_the_page_draws_the_compositors_frames(browser, server, files, tmp_path, name, times):  # noqa: F811
     open_page(browser, f"{server.url}/player/?file={name}.mp4")
     assert message(browser) == ""
@@ -157,3 +163,16 @@ def test_playing_prints_the_frame_rate_and_times_each_stage(browser, server):  #
     assert list(times) == ["timeline", "face weights", "morph", "skeleton", "render", "page text"]
     assert all(ms >= 0 for ms in times.values())
     assert times["morph"] > 0 and times["render"] > 0  # the face moves and is drawn
+
+
+def test_the_body_def_tables_move_the_page_as_they_move_the_compositor(browser, server, files, tmp_path):  # noqa: F811
+    # where the compositor's outline moves between rest (t = 0: the tables' first keys) and a
+    # frame with the chest breathed out and the upper arm bulged, the page's moves the same
+    open_page(browser, f"{server.url}/player/?file=tables.mp4")
+    rest = silhouette(reference_frame(files / "tables.mp4", 0.0, tmp_path / "rest"))
+    for t in (0.4, 0.75):
+        moved = silhouette(reference_frame(files / "tables.mp4", t, tmp_path / f"at{t}"))
+        page = silhouette(canvas_at(browser, t))
+        changed = moved ^ rest
+        assert changed.sum() > 200, t  # the outline moves by hundreds of pixels
+        assert (changed & (page ^ moved)).sum() <= 0.05 * changed.sum(), t

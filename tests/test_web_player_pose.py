@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mp4fba.animation import FaceTrack, Track
+from mp4fba.animation import BodyTrack, FaceTrack, Track
 from mp4fba.fba import EncoderSettings, encode
 from mp4fba.formats.bapfile import read_bap
 from mp4fba.formats.fapfile import read_fap
@@ -27,6 +27,7 @@ from mp4fba.export.source import load_avatar, sample
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"
 SCENE = EXAMPLES / "face_body_tts.xmt"
+TABLES_SCENE = EXAMPLES / "body_def_tables.xmt"
 POSE = REPO / "mp4fba" / "web" / "player" / "pose_cli.js"
 
 
@@ -50,16 +51,27 @@ def talking(frames: int = 60) -> Track:
     return Track(30.0, face=face, name="talking")
 
 
+def breathing(frames: int = 24) -> Track:
+    """The BodyDefTables' BAPs swept past their keys (188 over 0..1000 and beyond, the elbow
+    over 0..160000), for 0.8 s: the scene's own commands start at 1 s."""
+    body = BodyTrack.empty(frames)
+    t = np.arange(frames) / (frames - 1)
+    body.mask[:, [37, 187]] = True
+    body.values[:, 187] = np.round(1300 * t - 150).astype(np.int64)
+    body.values[:, 37] = np.round(170000 * np.sin(np.pi * t / 2)).astype(np.int64)
+    return Track(30.0, body=body, name="breathing")
+
+
 @pytest.fixture(scope="module")
 def cases(tmp_path_factory):
     folder = tmp_path_factory.mktemp("pose")
     tracks = {"joy": read_fap(EXAMPLES / "xface_joy.fap"), "wave": read_bap(EXAMPLES / "wave.bap"),
-              "talking": talking()}
+              "talking": talking(), "breathing": breathing()}
     made = {}
     for name, track in tracks.items():
         fba = folder / f"{name}.fba"
         fba.write_bytes(encode(track, EncoderSettings(fap_quant=2, bap_quant=2)))
-        presentation = load_avatar(SCENE, fba)
+        presentation = load_avatar(TABLES_SCENE if name == "breathing" else SCENE, fba)
         sampled = sample(presentation)
         glb = folder / f"{name}.glb"
         glb.write_bytes(export_glb(presentation, sampled))
@@ -73,7 +85,7 @@ def page_poses(node_exe: str, glb: Path, fba: Path, frames: list[int]) -> dict:
     return json.loads(run.stdout)
 
 
-@pytest.mark.parametrize("name", ["joy", "wave", "talking"])
+@pytest.mark.parametrize("name", ["joy", "wave", "talking", "breathing"])
 def test_the_page_shows_what_the_compositor_shows(node, cases, name):  # noqa: F811
     fba, glb_path, sampled = cases[name]
     frames = [0, sampled.n_frames // 3, sampled.n_frames // 2, sampled.n_frames - 1]
@@ -86,10 +98,14 @@ def test_the_page_shows_what_the_compositor_shows(node, cases, name):  # noqa: F
         assert np.allclose(np.array(page["baps"]), sampled.baps, atol=1e-9)
     glb = read_glb(glb_path.read_bytes(), str(glb_path))
     gltf_nodes = glb.gltf.nodes
+    tables = (glb.gltf.extras["mp4fba"].get("body") or {}).get("bodyDefTables", [])
     checked = 0
     for k in frames:
         animated = glb._animated(float(sampled.times[k]))
         pose = page["poses"][str(k)]
+        for table in tables:  # the Body's BodyDefTable weights are the animation's
+            assert animated.get((table["node"], "weights")) is not None
+            assert str(table["node"]) in pose["weights"], k
         for node_index, weights in pose["weights"].items():
             expected = animated.get((int(node_index), "weights"))
             if expected is None:

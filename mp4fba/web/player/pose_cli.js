@@ -1,13 +1,15 @@
 #!/usr/bin/env node
 // node mp4fba/web/player/pose_cli.js AVATAR.glb STREAM.fba [--bap-steps T] [FRAME...]
 // Prints JSON: per decoded frame the 68 FAP amplitudes and 296 BAP values the page shows, and
-// for the FRAMEs asked the morph weights per node and rotations per node (tests compare them
+// for the FRAMEs asked the morph weights per node (face targets, the Body's BodyDefTable
+// targets) and rotations per node (tests compare them
 // with the compositor's).
 import { readFileSync } from "node:fs";
 import { dirname, join } from "node:path";
 import { fileURLToPath } from "node:url";
 
 import { decodeFba, loadTables } from "../fba/index.js";
+import { bodyTableWeights } from "./body_tables.js";
 import { glbJson, restTransforms, targetCounts } from "./glbjson.js";
 import { bodyPose, facePose } from "./rig.js";
 import { bodyValues, faceAmplitudes, parseHighLevel } from "./timeline.js";
@@ -41,7 +43,11 @@ for (const k of frames) {
     for (const [node, t] of face.nodes) pose.rotations[node] = t.rotation;
   }
   if (baps && map.body) {
-    for (const [node, t] of bodyPose(map.body, baps.subarray(k * 296, (k + 1) * 296), rest)) {
+    const frame = baps.subarray(k * 296, (k + 1) * 296);
+    for (const [node, w] of bodyTableWeights(map.body.bodyDefTables, frame, counts)) {
+      pose.weights[node] = Array.from(w);
+    }
+    for (const [node, t] of bodyPose(map.body, frame, rest)) {
       pose.rotations[node] = t.rotation;
       pose.translations[node] = t.translation;
     }

@@ -7,6 +7,7 @@ import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 import { MeshoptSimplifier } from "meshoptimizer/meshopt_simplifier.js";
 
 import { glbJson, restTransforms, targetCounts } from "./glbjson.js";
+import { bodyTableWeights } from "./body_tables.js";
 import { bodyPose, facePose } from "./rig.js";
 import { FACE_WEIGHTS, MORPH, SKELETON } from "./stats.js";
 
@@ -200,7 +201,8 @@ export class View {
   }
 
   /**
-   * Pose the avatar: 68 FAP amplitudes and 296 BAP values (either may be null); `stats`, a
+   * Pose the avatar: 68 FAP amplitudes and 296 BAP values (either may be null; the BAPs turn
+   * the joints and weigh the Body mesh's BodyDefTable targets); `stats`, a
    * FrameStats, gets the time of each stage when given.
    */
   pose(amplitudes, baps, stats = null) {
@@ -217,6 +219,9 @@ export class View {
       stats?.lap(MORPH);
     }
     if (map.body && baps) {
+      for (const [node, weights] of bodyTableWeights(map.body.bodyDefTables, baps, targets)) {
+        for (const morph of morphsUnder(avatar, node)) morph.apply(weights);
+      }
       for (const [node, t] of bodyPose(map.body, baps, rest)) applyTransform(nodes[node], t);
     }
     this.scene.updateMatrixWorld();
