@@ -4,9 +4,8 @@ JSON. Shared by `systems/report.py` and the stream kinds' report hooks (`systems
 from __future__ import annotations
 
 import dataclasses
+import sys
 from typing import Any
-
-import numpy as np
 
 
 def to_json(value: Any) -> Any:
@@ -22,9 +21,10 @@ def to_json(value: Any) -> Any:
         return [to_json(v) for v in value]
     if isinstance(value, dict):
         return {str(k): to_json(v) for k, v in value.items() if k != "_io"}
-    if isinstance(value, np.ndarray):
+    numpy = sys.modules.get("numpy")  # a value can be an array only when numpy is loaded
+    if numpy is not None and isinstance(value, numpy.ndarray):
         return value.tolist()
-    if isinstance(value, np.generic):
+    if numpy is not None and isinstance(value, numpy.generic):
         return value.item()
     return value
 

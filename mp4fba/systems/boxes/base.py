@@ -13,9 +13,8 @@ from __future__ import annotations
 import io
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
 from construct import (
     Adapter,
     BitsInteger,
@@ -29,6 +28,9 @@ from construct import (
     Int24ub,
     Struct,
 )
+
+if TYPE_CHECKING:  # numpy is imported when a table is read: an .fba stream's info needs none
+    import numpy as np
 from construct.core import evaluate, stream_read, stream_write
 
 from mp4fba.errors import Mp4fbaError
@@ -120,6 +122,8 @@ class NumpyTable(Construct):  # type: ignore[misc]
         self.dtype = dtype
 
     def _dtype(self, context: Any) -> np.dtype[Any]:
+        import numpy as np
+
         dtype: np.dtype[Any] = np.dtype(evaluate(self.dtype, context))
         return dtype
 
@@ -132,9 +136,13 @@ class NumpyTable(Construct):  # type: ignore[misc]
         if count * dtype.itemsize > left:
             raise ConstructError(f"the table claims {count} entries of {dtype.itemsize} bytes "
                                  f"but the box has {left} bytes left")
+        import numpy as np
+
         return np.frombuffer(stream_read(stream, count * dtype.itemsize, path), dtype).copy()
 
     def _build(self, obj: Any, stream: Any, context: Any, path: str) -> Any:
+        import numpy as np
+
         data = np.asarray(obj).astype(self._dtype(context), copy=False).tobytes()
         stream_write(stream, data, len(data), path)
         return obj

@@ -6,12 +6,11 @@ without start codes (`systems/fba_samples.py`), checked plane by plane and writt
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
-
-import numpy as np
 
 from mp4fba.errors import Mp4fbaError, Mp4fbaWarning
 from mp4fba.fba.rate import media_timescale, ticks
@@ -22,17 +21,18 @@ from mp4fba.systems.configs import (
     fba_decoder_specific_info,
     parse_fba_decoder_specific_info,
 )
-from mp4fba.systems.fba_samples import (
-    DEFAULT_AU_MS,
-    RULE,
-    frame_samples,
-    is_tiled,
-    payload_bits,
-    stream_of_samples,
-)
 from mp4fba.systems.kinds.base import Kind
 from mp4fba.systems.problems import TrackSamples, bit_of, samples_of
 from mp4fba.systems.stream import ElementaryStream, Sample, StreamKind
+
+
+def _layout() -> Any:
+    """`systems/fba_samples` (it needs numpy), imported when samples are framed or joined, so
+    that describing an .fba file imports no numpy."""
+    from mp4fba.systems import fba_samples
+
+    return fba_samples
+
 
 # An FBA object has no picture: the sample entry gives the size the reference compositor
 # renders by default, since readers refuse a visual track of size 0 (docs/decisions.md).
@@ -49,14 +49,16 @@ def _exact_ms(seconds: Fraction, scale: int) -> float | int:
     return ms.numerator if ms.denominator == 1 else float(ms)
 
 
-def fba_stream(data: bytes, *, name: str = "", au_ms: float = DEFAULT_AU_MS,
+def fba_stream(data: bytes, *, name: str = "", au_ms: float | None = None,
                notes: list[str] | None = None) -> ElementaryStream:
     """An `.fba` stream as an FBA ES: whole planes, at most `au_ms` of them per sample, no start
     codes; a sample is a sync sample when it begins with an I plane (`fba_samples`).
 
     `notes` gets a line when the demuxer cannot give these exact bytes back.
     """
-    framing = frame_samples(data, au_ms, name=name)
+    layout = _layout()
+    framing = layout.frame_samples(data, layout.DEFAULT_AU_MS if au_ms is None else au_ms,
+                                   name=name)
     scale = media_timescale([*framing.frame_times, framing.duration])  # exact: fba.rate
     samples = []
     for unit in framing.samples:
@@ -78,7 +80,7 @@ def fba_stream_of(samples: Sequence[bytes]) -> bytes:
     """The FBA elementary stream an FBA track carries (either sample layout: systems/
     fba_samples.py), ending with the end code 0x000001B1 even where another muxer left it
     out."""
-    return stream_of_samples(samples).data if samples else b""
+    return _layout().stream_of_samples(samples).data if samples else b""
 
 
 # -- the checks of an FBA track ----------------------------------------------------------------
@@ -87,7 +89,7 @@ def _locate(track: TrackSamples, joined: Any, stream_bit: int,
             error: Mp4fbaError) -> Mp4fbaError:
     """`error`, found at bit `stream_bit` of the rebuilt stream, placed in its sample."""
     starts = joined.sample_bits
-    number = max(1, int(np.searchsorted(starts, stream_bit, side="right")))
+    number = max(1, bisect_right(starts, stream_bit))
     return track.at(number, max(stream_bit - int(starts[number - 1]), 0), error.message,
                     error.rule)
 
@@ -101,7 +103,7 @@ def _frames_of_samples(joined: Any, decoded: Any) -> list[list[Any]]:
             frame.bit_offset
         if joined.tiled:
             first = first // 8 * 8  # a start code's stuffing may begin in the sample before
-        number = int(np.searchsorted(starts, first, side="right"))
+        number = bisect_right(starts, first)
         per_sample[max(number, 1) - 1].append(frame)
     return per_sample
 
@@ -112,7 +114,7 @@ def _cuts(track: TrackSamples, joined: Any, decoded: Any) -> list[Mp4fbaError]:
         return []
     begins = {frame.bit_offset for frame in decoded.frames}
     return [track.at(number, 0, "the sample does not begin where an FBA plane begins (an "
-                     "access unit must hold whole planes)", RULE)
+                     "access unit must hold whole planes)", _layout().RULE)
             for number, start in enumerate(joined.sample_bits.tolist(), 1)
             if int(start) not in begins]
 
@@ -151,15 +153,16 @@ def check_fba_track(track: TrackSamples, bap_steps: str) -> list[Mp4fbaError]:
     if not track.data:
         return []
     problems: list[Mp4fbaError] = []
-    if not is_tiled(track.data):
+    if not _layout().is_tiled(track.data):
         for number, data in enumerate(track.data, 1):
             try:
-                payload_bits(data, number)
+                _layout().payload_bits(data, number)
             except Mp4fbaError as bad:
-                problems.append(track.at(number, 8 * (bad.byte or 0), bad.message, RULE))
+                problems.append(track.at(number, 8 * (bad.byte or 0), bad.message,
+                                         _layout().RULE))
     if problems:
         return problems
-    joined = stream_of_samples(track.data)
+    joined = _layout().stream_of_samples(track.data)
     stream = joined.data
     try:
         decoded = decode(stream, bap_steps=bap_steps)
@@ -205,7 +208,7 @@ class FbaKind(Kind):
         if not samples:
             return None
         try:
-            return len(stream_of_samples(samples).data)
+            return len(_layout().stream_of_samples(samples).data)
         except Mp4fbaError:
             return None  # samples that are not FBA planes: no stream to compare with
 
@@ -226,7 +229,8 @@ class FbaKind(Kind):
     def stream_file(self, mp4: Any, track: Any, stream: ElementaryStream,
                     demuxed: Sequence[tuple[Any, ElementaryStream]], *,
                     start_codes: bool = False) -> bytes | str | None:
-        return stream_of_samples([s.data for s in stream.samples], start_codes=start_codes).data
+        samples = [s.data for s in stream.samples]
+        return _layout().stream_of_samples(samples, start_codes=start_codes).data
 
 
 FBA = FbaKind(
