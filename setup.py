@@ -14,8 +14,10 @@ except ImportError:  # building without the build requirements (no isolation): n
     extensions = []
 else:
     extensions = cythonize(
-        [Extension("mp4fba.fba._sac", ["mp4fba/fba/_sac.pyx"], optional=True),
-         Extension("mp4fba._lines", ["mp4fba/_lines.pyx"], optional=True)],
+        [
+            Extension("mp4fba.fba._sac", ["mp4fba/fba/_sac.pyx"], optional=True),
+            Extension("mp4fba._lines", ["mp4fba/_lines.pyx"], optional=True),
+        ],
         compiler_directives={"language_level": "3"},
     )
 

@@ -18,17 +18,23 @@ from mp4fba.compositor.scene_nodes import COLOR_BITS, POSITION_BITS
 def main() -> None:
     """Print the avatar scene's size and coding time."""
     face, body = default_face(), default_body()
-    points = sum(len(m.points) for m in face.meshes) + sum(len(s.mesh.points)
-                                                            for s in body.segments)
-    vectors = sum(m.displacements.shape[0] * m.displacements.shape[1]
-                  for table in face.tables.values() for m in table.meshes)
+    points = sum(len(m.points) for m in face.meshes) + sum(
+        len(s.mesh.points) for s in body.segments
+    )
+    vectors = sum(
+        m.displacements.shape[0] * m.displacements.shape[1]
+        for table in face.tables.values()
+        for m in table.meshes
+    )
     start = time.perf_counter()
     coded = encode_scene(avatar_document(face, body))
     seconds = time.perf_counter() - start
     size = sum(len(data) for _time, data in coded.access_units)
     print(f"avatar: {points} points, {vectors} FaceDefMesh displacement vectors")
-    print(f"BIFS: {len(coded.access_units)} AU, {size} bytes ({size / 1e6:.3f} MB), "
-          f"positions {POSITION_BITS} bits, colours {COLOR_BITS} bits, coded in {seconds:.1f} s")
+    print(
+        f"BIFS: {len(coded.access_units)} AU, {size} bytes ({size / 1e6:.3f} MB), "
+        f"positions {POSITION_BITS} bits, colours {COLOR_BITS} bits, coded in {seconds:.1f} s"
+    )
 
 
 if __name__ == "__main__":

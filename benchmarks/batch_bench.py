@@ -43,12 +43,27 @@ def timed_run(tasks: list[batch.Task], work: object, workers: int) -> float:
     """Seconds for the tasks on a fresh cluster of `workers`, after one warm-up task each."""
     from dask.distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      host="127.0.0.1", dashboard_address=None, silence_logs=40) as cluster, \
-            Client(cluster) as client:
-        warm = [client.submit(work, tasks[i % len(tasks)], pure=False,
-                              workers=[address], allow_other_workers=False)
-                for i, address in enumerate(client.scheduler_info()["workers"])]
+    with (
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=40,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        warm = [
+            client.submit(
+                work,
+                tasks[i % len(tasks)],
+                pure=False,
+                workers=[address],
+                allow_other_workers=False,
+            )
+            for i, address in enumerate(client.scheduler_info()["workers"])
+        ]
         client.gather(warm)
         started = time.perf_counter()
         client.gather(client.map(work, tasks, pure=False))
@@ -58,8 +73,12 @@ def timed_run(tasks: list[batch.Task], work: object, workers: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--inputs", type=int, default=120, help="corpus size (default 120)")
-    parser.add_argument("--frames", type=int, default=900,
-                        help="frames per input (default 900, 30 s at 30 frames/s)")
+    parser.add_argument(
+        "--frames",
+        type=int,
+        default=900,
+        help="frames per input (default 900, 30 s at 30 frames/s)",
+    )
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         inputs = make_corpus(Path(tmp) / "in", args.inputs, args.frames)
@@ -67,13 +86,17 @@ def main() -> None:
         seconds = {n: timed_run(tasks, run_task, n) for n in (1, 2)}
         noop = [batch.Task(f"noop{i}", (), ()) for i in range(1000)]
         overhead = timed_run(noop, nothing, 2) / len(noop)
-    print(f"batch encode, {args.inputs} inputs of {args.frames} frames (30 s each), "
-          "steady state after warm-up")
+    print(
+        f"batch encode, {args.inputs} inputs of {args.frames} frames (30 s each), "
+        "steady state after warm-up"
+    )
     print("| workers | seconds | inputs/s | frames/s |")
     print("|---|---|---|---|")
     for workers, wall in seconds.items():
-        print(f"| {workers} | {wall:.2f} | {args.inputs / wall:.1f} | "
-              f"{args.inputs * args.frames / wall:,.0f} |")
+        print(
+            f"| {workers} | {wall:.2f} | {args.inputs / wall:.1f} | "
+            f"{args.inputs * args.frames / wall:,.0f} |"
+        )
     print(f"scaling 1 -> 2 workers: {seconds[1] / seconds[2]:.2f}x")
     print(f"scheduling overhead: {overhead * 1e3:.2f} ms per task (1000 empty tasks, 2 workers)")
 

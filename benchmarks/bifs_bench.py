@@ -41,20 +41,22 @@ def face_scene(vertices: int) -> bytes:
     borders = " ".join(str(i * 64) for i in range(8))
     indices = " ".join(str(i) for i in range(0, vertices, 97))
     displacements = " ".join("0 -0.01 0.002" for _ in range(0, vertices, 97))
-    tables = "".join(f"""
+    tables = "".join(
+        f"""
        <FaceDefTables fapID="{fap}" highLevelSelect="1"><faceDefMesh>
         <FaceDefMesh intervalBorders="{borders}" coordIndex="{indices}"
          displacements="{displacements}"><faceSceneGraphNode><Shape USE="SKIN"/>
         </faceSceneGraphNode></FaceDefMesh></faceDefMesh></FaceDefTables>"""
-                     for fap in range(3, 19))
+        for fap in range(3, 19)
+    )
     body = f"""<Body><par begin="0"><Replace><Scene><Group><children>
  <Face DEF="FACE"><fap><FAP DEF="FAPS" open_jaw="120"/></fap><fdp><FDP>
   <featurePointsCoord><Coordinate point="0 0 0 0.1 0.2 0.3 0.5 0.5 0.1"/></featurePointsCoord>
   <faceSceneGraph><Transform DEF="HEAD"><children><Shape DEF="SKIN">
    <appearance><Appearance><material><Material diffuseColor="0.9 0.7 0.6"/></material>
    </Appearance></appearance>
-   <geometry><IndexedFaceSet coordIndex="{' '.join(faces)}" solid="false">
-    <coord><Coordinate point="{', '.join(points)}"/></coord>
+   <geometry><IndexedFaceSet coordIndex="{" ".join(faces)}" solid="false">
+    <coord><Coordinate point="{", ".join(points)}"/></coord>
     <texCoord><TextureCoordinate point="{tex}"/></texCoord>
    </IndexedFaceSet></geometry></Shape></children></Transform></faceSceneGraph>
   <faceDefTables>{tables}</faceDefTables></FDP></fdp></Face>
@@ -75,8 +77,9 @@ def best_of(repeat: int, work):  # type: ignore[no-untyped-def]
 
 def main() -> None:
     """Run the three steps and print their rates."""
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--vertices", type=int, default=10_000)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
@@ -85,21 +88,35 @@ def main() -> None:
     nodes = node_count(doc)
     encode_s, coded = best_of(args.repeat, lambda: encode_scene(doc))
     size = sum(len(data) for _, data in coded.access_units)
-    decode_s, back = best_of(args.repeat, lambda: decode_scene(
-        coded.config, coded.access_units, object_type_indication=coded.object_type_indication))
+    decode_s, back = best_of(
+        args.repeat,
+        lambda: decode_scene(
+            coded.config, coded.access_units, object_type_indication=coded.object_type_indication
+        ),
+    )
     assert node_count(back) == nodes
     mb = 1e6
-    print(f"scene: {args.vertices} vertices, {nodes} nodes, XMT {len(text) / mb:.2f} MB, "
-          f"BIFS {size / mb:.3f} MB")
-    print(f"XMT parse   {parse_s * 1e3:8.1f} ms  {len(text) / mb / parse_s:7.2f} MB/s (XMT)   "
-          f"{nodes / parse_s:9.0f} nodes/s")
-    print(f"BIFS encode {encode_s * 1e3:8.1f} ms  {size / mb / encode_s:7.2f} MB/s (BIFS)  "
-          f"{nodes / encode_s:9.0f} nodes/s")
-    print(f"BIFS decode {decode_s * 1e3:8.1f} ms  {size / mb / decode_s:7.2f} MB/s (BIFS)  "
-          f"{nodes / decode_s:9.0f} nodes/s")
+    print(
+        f"scene: {args.vertices} vertices, {nodes} nodes, XMT {len(text) / mb:.2f} MB, "
+        f"BIFS {size / mb:.3f} MB"
+    )
+    print(
+        f"XMT parse   {parse_s * 1e3:8.1f} ms  {len(text) / mb / parse_s:7.2f} MB/s (XMT)   "
+        f"{nodes / parse_s:9.0f} nodes/s"
+    )
+    print(
+        f"BIFS encode {encode_s * 1e3:8.1f} ms  {size / mb / encode_s:7.2f} MB/s (BIFS)  "
+        f"{nodes / encode_s:9.0f} nodes/s"
+    )
+    print(
+        f"BIFS decode {decode_s * 1e3:8.1f} ms  {size / mb / decode_s:7.2f} MB/s (BIFS)  "
+        f"{nodes / decode_s:9.0f} nodes/s"
+    )
     total = parse_s + encode_s + decode_s
-    print(f"all three   {total * 1e3:8.1f} ms  {len(text) / mb / total:7.2f} MB/s (XMT in)  "
-          f"{nodes / total:9.0f} nodes/s")
+    print(
+        f"all three   {total * 1e3:8.1f} ms  {len(text) / mb / total:7.2f} MB/s (XMT in)  "
+        f"{nodes / total:9.0f} nodes/s"
+    )
 
 
 if __name__ == "__main__":

@@ -94,8 +94,9 @@ def synthetic_body(n: int, seed: int = 1) -> Track:
     freq = rng.uniform(0.1, 1.5, PREDEFINED_BAPS)
     phase = rng.uniform(0, 2 * np.pi, PREDEFINED_BAPS)
     values = np.zeros((n, 296), np.int64)
-    values[:, :PREDEFINED_BAPS] = np.rint(amp * np.sin(2 * np.pi * freq * t + phase)
-                                          + rng.normal(0, 30, (n, PREDEFINED_BAPS)))
+    values[:, :PREDEFINED_BAPS] = np.rint(
+        amp * np.sin(2 * np.pi * freq * t + phase) + rng.normal(0, 30, (n, PREDEFINED_BAPS))
+    )
     values[:, 180:183] //= 20  # translations stay small
     mask = np.zeros((n, 296), bool)
     mask[:, :PREDEFINED_BAPS] = True
@@ -109,8 +110,9 @@ def synthetic_face(n: int, seed: int = 2) -> Track:
     face.mask[:, :] = True
     t = np.arange(n)[:, None] / 30.0
     amp = rng.uniform(20, 300, 66)
-    face.values[:, 2:] = np.rint(amp * np.sin(2 * np.pi * rng.uniform(0.2, 3, 66) * t)
-                                 + rng.normal(0, 3, (n, 66)))
+    face.values[:, 2:] = np.rint(
+        amp * np.sin(2 * np.pi * rng.uniform(0.2, 3, 66) * t) + rng.normal(0, 3, (n, 66))
+    )
     face.viseme[:, 0] = rng.integers(0, 15, n)
     face.viseme[:, 1] = rng.integers(0, 15, n)
     face.viseme[:, 2] = rng.integers(0, 64, n)
@@ -125,8 +127,10 @@ def main() -> int:
     args = parser.parse_args()
     min_seconds = 0.05 if args.quick else 0.3
     results: dict[tuple[str, int], dict[str, float]] = {}
-    print(f"{'file':32} {'q':>2} {'bytes':>7} {'I':>3} {'kbit/s':>8} {'@30fps':>8} {'maxerr':>6} "
-          f"{'meanerr':>7} {'enc f/s':>8} {'dec f/s':>8}")
+    print(
+        f"{'file':32} {'q':>2} {'bytes':>7} {'I':>3} {'kbit/s':>8} {'@30fps':>8} {'maxerr':>6} "
+        f"{'meanerr':>7} {'enc f/s':>8} {'dec f/s':>8}"
+    )
     files = sorted((SHARED / "fap").glob("*.fap")) + sorted((SHARED / "bap").glob("*.bap"))
     if not files:
         print(f"no shared data in {SHARED}: only the synthetic runs follow")
@@ -137,43 +141,59 @@ def main() -> int:
             s = EncoderSettings(fap_quant=q, bap_quant=q)
             r = measure(track, s, min_seconds)
             results[(path.stem, q)] = r
-            print(f"{path.name:32} {q:>2} {r['bytes']:>7} {r['intra']:>3} {r['kbit_s']:>8.3f} "
-                  f"{r['kbit_s_30']:>8.3f} {r['max_err']:>6.3f} {r['mean_err']:>7.3f} "
-                  f"{r['enc_fps']:>8.0f} {r['dec_fps']:>8.0f}")
+            print(
+                f"{path.name:32} {q:>2} {r['bytes']:>7} {r['intra']:>3} {r['kbit_s']:>8.3f} "
+                f"{r['kbit_s_30']:>8.3f} {r['max_err']:>6.3f} {r['mean_err']:>7.3f} "
+                f"{r['enc_fps']:>8.0f} {r['dec_fps']:>8.0f}"
+            )
     if any(k[0] == "xface_joy" for k in results) and any(k[0] == "vreng_hi" for k in results):
         body = read_bap(SHARED / "bap" / "vreng_hi.bap")
         full = all_predefined(body)
         print("\nTable 3 shape: kbit/s normalised to 30 fps (std BAP steps; reference ranges)")
-        print("  face = xface_joy.fap (42 FAPs); body = vreng_hi.bap (20 BAPs sent; 'all' = all "
-              "186")
+        print(
+            "  face = xface_joy.fap (42 FAPs); body = vreng_hi.bap (20 BAPs sent; 'all' = all 186"
+        )
         print("  predefined BAPs sent, unsent ones as 0); both = face + body")
-        print(f"{'Quant':>5} | {'Face only':>9} | {'Body all, I only':>16} | "
-              f"{'Body all, 1st I + P':>19} | {'Body, sent BAPs':>15} | {'Face and body':>13}")
+        print(
+            f"{'Quant':>5} | {'Face only':>9} | {'Body all, I only':>16} | "
+            f"{'Body all, 1st I + P':>19} | {'Body, sent BAPs':>15} | {'Face and body':>13}"
+        )
         for q in QUANTS:
             face_rate = results[("xface_joy", q)]["kbit_s_30"]
             all_i = measure(full, EncoderSettings(bap_quant=q, intra_period=1), 0.0)["kbit_s_30"]
             all_p = measure(full, EncoderSettings(bap_quant=q), 0.0)["kbit_s_30"]
             sent = results[("vreng_hi", q)]["kbit_s_30"]
-            print(f"{q:>5} | {face_rate:>9.3f} | {all_i:>16.3f} | {all_p:>19.3f} | {sent:>15.3f} | "
-                  f"{face_rate + sent:>13.3f}")
+            print(
+                f"{q:>5} | {face_rate:>9.3f} | {all_i:>16.3f} | {all_p:>19.3f} | {sent:>15.3f} | "
+                f"{face_rate + sent:>13.3f}"
+            )
     print("\nSpeed on synthetic 30 fps tracks (one core, CPU time, best of repeated runs):")
     for label, track, target in (
-            ("full body, 186 BAPs", synthetic_body(600), 1000),
-            ("face, 66 FAPs + viseme + expression", synthetic_face(600), 10000)):
+        ("full body, 186 BAPs", synthetic_body(600), 1000),
+        ("face, 66 FAPs + viseme + expression", synthetic_face(600), 10000),
+    ):
         for q in (1, 8):
             r = measure(track, EncoderSettings(fap_quant=q, bap_quant=q), min_seconds)
-            print(f"  {label}, quant {q}: {r['kbit_s']:.2f} kbit/s, max err "
-                  f"{r['max_err']:.3f} steps; encode {r['enc_fps']:.0f} frames/s (target "
-                  f"{target // 2}), decode {r['dec_fps']:.0f} frames/s (target {target})")
-    for label, track in (("full body, 186 BAPs, every frame I", synthetic_body(200)),
-                         ("face, 66 FAPs, every frame I", synthetic_face(200))):
+            print(
+                f"  {label}, quant {q}: {r['kbit_s']:.2f} kbit/s, max err "
+                f"{r['max_err']:.3f} steps; encode {r['enc_fps']:.0f} frames/s (target "
+                f"{target // 2}), decode {r['dec_fps']:.0f} frames/s (target {target})"
+            )
+    for label, track in (
+        ("full body, 186 BAPs, every frame I", synthetic_body(200)),
+        ("face, 66 FAPs, every frame I", synthetic_face(200)),
+    ):
         r = measure(track, EncoderSettings(intra_period=1), min_seconds)
-        print(f"  {label}, quant 1: {r['kbit_s']:.2f} kbit/s; encode {r['enc_fps']:.0f} frames/s, "
-              f"decode {r['dec_fps']:.0f} frames/s")
+        print(
+            f"  {label}, quant 1: {r['kbit_s']:.2f} kbit/s; encode {r['enc_fps']:.0f} frames/s, "
+            f"decode {r['dec_fps']:.0f} frames/s"
+        )
     if ("xface_joy", 1) in results:
         r = results[("xface_joy", 1)]
-        print(f"  real face (xface_joy, 42 FAPs), quant 1: encode {r['enc_fps']:.0f}, decode "
-              f"{r['dec_fps']:.0f} frames/s (targets 5000 / 10000)")
+        print(
+            f"  real face (xface_joy, 42 FAPs), quant 1: encode {r['enc_fps']:.0f}, decode "
+            f"{r['dec_fps']:.0f} frames/s (targets 5000 / 10000)"
+        )
     return 0
 
 

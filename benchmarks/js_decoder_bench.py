@@ -47,8 +47,12 @@ def main() -> int:
             path = Path(tmp) / f"{name.replace(' ', '_')}.fba"
             path.write_bytes(encode(track, EncoderSettings()))
             streams[name] = path
-        run = subprocess.run([node, str(BENCH), *map(str, streams.values())], check=True,
-                             capture_output=True, text=True)
+        run = subprocess.run(
+            [node, str(BENCH), *map(str, streams.values())],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
         figures = json.loads(run.stdout)
         print("| stream | frames | node frames/s | Python frames/s | target |")
         print("|---|---|---|---|---|")
@@ -56,8 +60,9 @@ def main() -> int:
             js = figures[str(path)]
             py = python_frames_per_second(path.read_bytes(), js["frames"])
             target = f"{TARGET_FACE:,}" if name == "face" else "-"
-            print(f"| {name} | {js['frames']} | {js['frames_per_second']:,} | {py:,.0f} | "
-                  f"{target} |")
+            print(
+                f"| {name} | {js['frames']} | {js['frames_per_second']:,} | {py:,.0f} | {target} |"
+            )
     return 0
 
 

@@ -26,22 +26,32 @@ from mp4fba.systems.demux import open_mp4, samples
 from mp4fba.systems.mux import mux, mux_bytes
 from mp4fba.systems.stream import ElementaryStream, Sample, StreamKind
 
-TEXT = ("The quick brown fox jumps over the lazy dog while the five boxing wizards jump "
-        "quickly. A talking head needs very few bits when the encoder sends only what moves. "
-        "This sentence is here to make the speech last about one minute at the usual rate, "
-        "so that the sample tables of the track can be measured against the stream itself. "
-        "Each sample holds half a second of planes, and the sample table frames them without "
-        "any start code. Sync samples begin with an intra plane every two seconds, which is "
-        "what a player needs to start in the middle. The end of the text comes after this "
-        "last sentence, spoken slowly and clearly for everybody listening to it today. "
-        "Or rather, after a few more words about the weather, which was cold and grey this "
-        "morning, with a little rain over the hills and a wind from the north that kept the "
-        "birds in the trees; by noon the sun came out, and the children went down to the river "
-        "to watch the boats go by until it was time to walk home for dinner.")
+TEXT = (
+    "The quick brown fox jumps over the lazy dog while the five boxing wizards jump "
+    "quickly. A talking head needs very few bits when the encoder sends only what moves. "
+    "This sentence is here to make the speech last about one minute at the usual rate, "
+    "so that the sample tables of the track can be measured against the stream itself. "
+    "Each sample holds half a second of planes, and the sample table frames them without "
+    "any start code. Sync samples begin with an intra plane every two seconds, which is "
+    "what a player needs to start in the middle. The end of the text comes after this "
+    "last sentence, spoken slowly and clearly for everybody listening to it today. "
+    "Or rather, after a few more words about the weather, which was cold and grey this "
+    "morning, with a little rain over the hills and a wind from the north that kept the "
+    "birds in the trees; by noon the sun came out, and the children went down to the river "
+    "to watch the boats go by until it was time to walk home for dinner."
+)
 
-SEQUENCE = dict(TTS_Sequence_ID=0, Language_Code=0, Gender_Enable=False, Age_Enable=False,
-                Speech_Rate_Enable=True, Prosody_Enable=False, Video_Enable=False,
-                Lip_Shape_Enable=False, Trick_Mode_Enable=False)
+SEQUENCE = dict(
+    TTS_Sequence_ID=0,
+    Language_Code=0,
+    Gender_Enable=False,
+    Age_Enable=False,
+    Speech_Rate_Enable=True,
+    Prosody_Enable=False,
+    Video_Enable=False,
+    Lip_Shape_Enable=False,
+    Trick_Mode_Enable=False,
+)
 
 
 def session(minutes: float, fps: int) -> list[ElementaryStream]:
@@ -55,10 +65,12 @@ def session(minutes: float, fps: int) -> list[ElementaryStream]:
         size = 120 if intra else int(rng.integers(8, 40))
         position = (position + size) % ((1 << 20) - 200)
         dts = index * 1000 // fps
-        fba.append(Sample(blob[position:position + size], dts, dts, intra))
-    sentences = [Sample(blob[i:i + 80], i * 4000) for i in range(int(minutes * 15))]
-    return [ElementaryStream(StreamKind.FBA, fba_decoder_specific_info(), fba),
-            ElementaryStream(StreamKind.TTSI, tts_audio_specific_config(SEQUENCE), sentences)]
+        fba.append(Sample(blob[position : position + size], dts, dts, intra))
+    sentences = [Sample(blob[i : i + 80], i * 4000) for i in range(int(minutes * 15))]
+    return [
+        ElementaryStream(StreamKind.FBA, fba_decoder_specific_info(), fba),
+        ElementaryStream(StreamKind.TTSI, tts_audio_specific_config(SEQUENCE), sentences),
+    ]
 
 
 def overhead(au_ms: float) -> None:
@@ -70,8 +82,10 @@ def overhead(au_ms: float) -> None:
 
     speech = synthesize(TEXT)
     track = speech_to_track(speech, 30.0, visemes=True, mouth_faps=True)
-    print(f"animation-only MP4, --au-ms {au_ms:g}: {track.n_frames / 30:.1f} s of speech, "
-          "30 frames/s, I plane every 2 s")
+    print(
+        f"animation-only MP4, --au-ms {au_ms:g}: {track.n_frames / 30:.1f} s of speech, "
+        "30 frames/s, I plane every 2 s"
+    )
     print(f"{'fap_quant':>9} {'stream kbit/s':>14} {'track kbit/s':>13} {'overhead':>9}")
     for quant in (1, 4, 16, 31):
         data = encode(track, EncoderSettings(fap_quant=quant, intra_period=60))
@@ -79,8 +93,10 @@ def overhead(au_ms: float) -> None:
         (cost,) = result.costs
         rate = 8 / 1000 / cost.seconds
         total = cost.sample_bytes + cost.table_bytes
-        print(f"{quant:>9} {len(data) * rate:>14.3f} {total * rate:>13.3f} "
-              f"{100 * (cost.overhead or 0):>8.1f}%")
+        print(
+            f"{quant:>9} {len(data) * rate:>14.3f} {total * rate:>13.3f} "
+            f"{100 * (cost.overhead or 0):>8.1f}%"
+        )
 
 
 def main() -> None:
@@ -104,10 +120,14 @@ def main() -> None:
     assert sum(len(b) for b in back) == units
     megabytes = result.size / 1e6
     print(f"session: {args.minutes:g} min, {units} access units, {megabytes:.2f} MB file")
-    print(f"mux:   {mux_seconds:.2f} s  {units / mux_seconds:,.0f} AU/s  "
-          f"{megabytes / mux_seconds:.2f} MB/s")
-    print(f"demux: {demux_seconds:.2f} s  {units / demux_seconds:,.0f} AU/s  "
-          f"{megabytes / demux_seconds:.2f} MB/s")
+    print(
+        f"mux:   {mux_seconds:.2f} s  {units / mux_seconds:,.0f} AU/s  "
+        f"{megabytes / mux_seconds:.2f} MB/s"
+    )
+    print(
+        f"demux: {demux_seconds:.2f} s  {units / demux_seconds:,.0f} AU/s  "
+        f"{megabytes / demux_seconds:.2f} MB/s"
+    )
     overhead(args.au_ms)
 
 

@@ -40,8 +40,10 @@ CONFIGS = {
     "software": tuple(f for f in BROWSER_FLAGS if not f.startswith("--use-angle")),
     "tests": BROWSER_FLAGS,
 }
-SETUPS = {"software": "WebGL on SwiftShader, the page composited in software",
-          "tests": "--use-angle=swiftshader: WebGL and compositing on SwiftShader"}
+SETUPS = {
+    "software": "WebGL on SwiftShader, the page composited in software",
+    "tests": "--use-angle=swiftshader: WebGL and compositing on SwiftShader",
+}
 # the animation on the wall clock, round and round, so the avatar moves the whole time
 LOOP = """const p = window.mp4fbaPlayer;
 p.now = () => (performance.now() / 1000) % p.animation.duration;
@@ -56,8 +58,9 @@ def face_and_body(folder: Path) -> Path:
     n = face.face.n_frames
     track = Track(face.fps, face=face.face, body=BodyTrack(body.mask[:n], body.values[:n]))
     (folder / "talk.fba").write_bytes(encode(track, EncoderSettings()))
-    mux_files(folder / "talk.mp4", scene=REPO / "examples" / "face_body_tts.xmt",
-              fba=folder / "talk.fba")
+    mux_files(
+        folder / "talk.mp4", scene=REPO / "examples" / "face_body_tts.xmt", fba=folder / "talk.fba"
+    )
     return folder / "talk.mp4"
 
 
@@ -95,13 +98,15 @@ def measure(url: str, flags: tuple[str, ...], seconds: float) -> dict[str, objec
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             text = driver.execute_script(  # type: ignore[attr-defined]
-                "return document.getElementById('fps').textContent")
+                "return document.getElementById('fps').textContent"
+            )
             if text:
                 rates.append(float(str(text).split()[0]))
             time.sleep(1.0)
         cpu_after = browser_cpu_seconds()
         stats = driver.execute_script(  # type: ignore[attr-defined]
-            "const s = window.mp4fbaPlayer.stats; return [s.frames, s.perFrame()]")
+            "const s = window.mp4fbaPlayer.stats; return [s.frames, s.perFrame()]"
+        )
     finally:
         driver.quit()  # type: ignore[attr-defined]
     frames, stages = int(stats[0]), {str(name): float(ms) for name, ms in stats[1]}
@@ -119,25 +124,35 @@ def report(name: str, result: dict[str, object]) -> None:
         print("  the page showed no frame rate while playing")
         return
     median = statistics.median(rates)
-    print(f"  frames/s: median {median:.1f}, min {min(rates):.0f}, max {max(rates):.0f} "
-          f"over {len(rates)} s (target 30)")
+    print(
+        f"  frames/s: median {median:.1f}, min {min(rates):.0f}, max {max(rates):.0f} "
+        f"over {len(rates)} s (target 30)"
+    )
     stages = result["stages"]
     assert isinstance(stages, dict)
     script = sum(stages.values())
-    print(f"  per frame, ms ({result['frames']} frames): frame interval {1000 / median:.1f}, "
-          f"page script {script:.2f}")
+    print(
+        f"  per frame, ms ({result['frames']} frames): frame interval {1000 / median:.1f}, "
+        f"page script {script:.2f}"
+    )
     for stage, ms in stages.items():
         print(f"    {stage:14s} {ms:6.2f}")
     if result["cpu"] is not None:
-        print(f"  browser CPU (all processes, user+sys) {result['cpu']:.1f} ms per frame: "
-              "the page's script, software WebGL and compositing")
+        print(
+            f"  browser CPU (all processes, user+sys) {result['cpu']:.1f} ms per frame: "
+            "the page's script, software WebGL and compositing"
+        )
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=10.0, help="how long to play each")
-    parser.add_argument("--config", choices=[*CONFIGS, "both"], default="both",
-                        help="which browser set-up (see above)")
+    parser.add_argument(
+        "--config",
+        choices=[*CONFIGS, "both"],
+        default="both",
+        help="which browser set-up (see above)",
+    )
     args = parser.parse_args()
     names = list(CONFIGS) if args.config == "both" else [args.config]
     load_before = " ".join(load_average())
@@ -145,12 +160,16 @@ def main() -> int:
         mp4 = face_and_body(Path(tmp))
         server = Server(Path(tmp))
         try:
-            results = {name: measure(f"{server.url}/player/?file={mp4.name}", CONFIGS[name],
-                                     args.seconds) for name in names}
+            results = {
+                name: measure(f"{server.url}/player/?file={mp4.name}", CONFIGS[name], args.seconds)
+                for name in names
+            }
         finally:
             server.stop()
-    print("web player, default avatar (face and body), 640x480, headless Chromium, "
-          "software WebGL (SwiftShader)")
+    print(
+        "web player, default avatar (face and body), 640x480, headless Chromium, "
+        "software WebGL (SwiftShader)"
+    )
     print(f"load average before: {load_before}, after: {' '.join(load_average())}")
     for name, result in results.items():
         report(name, result)

@@ -140,8 +140,10 @@ def speech_budget(data: bytes, seconds: float) -> list[str]:
         return 4 * (skip // 15 + 1) if skip else 0
 
     fixed_p = 9  # is_intra, paramset, skip_frames; 2 flush bits; viseme_def; low-level flush
-    lines = [f"speech bit budget (60 s text, quant 31, {len(frames)} planes for "
-             f"{len(frames) + skipped} frames, {skipped} frames skipped):"]
+    lines = [
+        f"speech bit budget (60 s text, quant 31, {len(frames)} planes for "
+        f"{len(frames) + skipped} frames, {skipped} frames skipped):"
+    ]
     total = 0.0
     rows: list[tuple[str, float]] = []
     for name, group in (("I frames", intra), ("P planes", planes)):
@@ -151,20 +153,27 @@ def speech_budget(data: bytes, seconds: float) -> list[str]:
         heads = sum(f.header_bits for f in group) - skips
         segment = sum(f.bit_length - f.header_bits - 3 for f in group)  # less def + 2-bit run
         symbols = segment - 2 * len(group)
-        rows += [(f"{name} ({len(group)}): headers (+ I part header, ranges)", heads),
-                 (f"{name}: number_of_frames_to_skip", skips),
-                 (f"{name}: flush bits of the viseme segment (2 each)", 2 * len(group)),
-                 (f"{name}: viseme_def (1) and low-level segment (2)", 3 * len(group)),
-                 (f"{name}: viseme symbols (select1, select2, blend)", symbols)]
+        rows += [
+            (f"{name} ({len(group)}): headers (+ I part header, ranges)", heads),
+            (f"{name}: number_of_frames_to_skip", skips),
+            (f"{name}: flush bits of the viseme segment (2 each)", 2 * len(group)),
+            (f"{name}: viseme_def (1) and low-level segment (2)", 3 * len(group)),
+            (f"{name}: viseme symbols (select1, select2, blend)", symbols),
+        ]
     rows.append(("start code, end stuffing, end code", stuff))
     for label, bits in rows:
         total += bits
         lines.append(f"  {label:58} {bits:7.0f} bits {bits / seconds / 1000:6.3f} kbit/s")
     lines.append(f"  {'total':58} {total:7.0f} bits {total / seconds / 1000:6.3f} kbit/s")
-    floor = (fixed_p * len(frames) + sum(f.header_bits for f in intra)
-             - 4 * len(intra)) / seconds / 1000
-    lines.append(f"  every plane costs at least {fixed_p} bits besides its symbols; these planes "
-                 f"and I frames alone cost {floor:.3f} kbit/s (the paper: 0.300)")
+    floor = (
+        (fixed_p * len(frames) + sum(f.header_bits for f in intra) - 4 * len(intra))
+        / seconds
+        / 1000
+    )
+    lines.append(
+        f"  every plane costs at least {fixed_p} bits besides its symbols; these planes "
+        f"and I frames alone cost {floor:.3f} kbit/s (the paper: 0.300)"
+    )
     return lines
 
 
@@ -176,25 +185,38 @@ def speech_rows(quants: tuple[int, ...]) -> tuple[list[Row], list[str]]:
     speech = synthesize((REPO / "benchmarks" / "rd_speech.txt").read_text(encoding="utf-8"))
     track = speech_to_track(speech, 30.0)
     keys = viseme_keys(speech.phonemes, speech.voice)
-    rows, notes = [], [f"speech: {speech.duration:.1f} s, {len(speech.words)} words, "
-                       f"{len(keys.times)} phonemes"]
+    rows, notes = (
+        [],
+        [f"speech: {speech.duration:.1f} s, {len(speech.words)} words, {len(keys.times)} phonemes"],
+    )
     for q in quants:
         ref = encode(track, EncoderSettings(fap_quant=q))
-        eff = encode_speech_track(track, EncoderSettings(fap_quant=q, policy="efficient",
-                                                         intra_period=60)).data
+        eff = encode_speech_track(
+            track, EncoderSettings(fap_quant=q, policy="efficient", intra_period=60)
+        ).data
         share_r, worst_r = viseme_peaks(keys.times, keys.visemes, decode(ref).track)
         share_e, worst_e = viseme_peaks(keys.times, keys.visemes, held_track(decode(eff)))
-        rows.append(Row("speech 60 s", "speech", q, kbit_s(ref, track), speech_error(track, ref),
-                        kbit_s(eff, track), speech_error(track, eff),
-                        f"peaks <= 1 frame: ref {share_r:.0%} (worst {worst_r}), "
-                        f"eff {share_e:.0%} (worst {worst_e})"))
+        rows.append(
+            Row(
+                "speech 60 s",
+                "speech",
+                q,
+                kbit_s(ref, track),
+                speech_error(track, ref),
+                kbit_s(eff, track),
+                speech_error(track, eff),
+                f"peaks <= 1 frame: ref {share_r:.0%} (worst {worst_r}), "
+                f"eff {share_e:.0%} (worst {worst_e})",
+            )
+        )
         if q == 31:
             notes += speech_budget(eff, track.duration)
     return rows, notes
 
 
-def file_rows(name: str, kind: str, track: Track, quants: tuple[int, ...],
-              table: str = "std") -> list[Row]:
+def file_rows(
+    name: str, kind: str, track: Track, quants: tuple[int, ...], table: str = "std"
+) -> list[Row]:
     """One real input, both policies, at each quant (efficient: the default intra period)."""
     rows = []
     period = default_intra_period(track.fps)
@@ -203,21 +225,51 @@ def file_rows(name: str, kind: str, track: Track, quants: tuple[int, ...],
         try:
             ref = encode(track, settings)
         except Mp4fbaError as error:
-            rows.append(Row(name, kind, q, float("nan"), float("nan"), float("nan"),
-                            float("nan"), f"reference fails: {error.message[:60]}"))
+            rows.append(
+                Row(
+                    name,
+                    kind,
+                    q,
+                    float("nan"),
+                    float("nan"),
+                    float("nan"),
+                    float("nan"),
+                    f"reference fails: {error.message[:60]}",
+                )
+            )
             continue
-        eff = encode_efficient(track, EncoderSettings(
-            fap_quant=q, bap_quant=q, bap_steps=table, policy="efficient",
-            intra_period=period)).data
-        no_periodic = encode_efficient(track, EncoderSettings(
-            fap_quant=q, bap_quant=q, bap_steps=table, policy="efficient")).data
-        row = Row(name, kind, q, kbit_s(ref, track), max_error(track, ref, table),
-                  kbit_s(eff, track), max_error(track, eff, table),
-                  f"{track.n_frames} frames at {track.fps:g} fps", kbit_s(no_periodic, track))
+        eff = encode_efficient(
+            track,
+            EncoderSettings(
+                fap_quant=q, bap_quant=q, bap_steps=table, policy="efficient", intra_period=period
+            ),
+        ).data
+        no_periodic = encode_efficient(
+            track, EncoderSettings(fap_quant=q, bap_quant=q, bap_steps=table, policy="efficient")
+        ).data
+        row = Row(
+            name,
+            kind,
+            q,
+            kbit_s(ref, track),
+            max_error(track, ref, table),
+            kbit_s(eff, track),
+            max_error(track, eff, table),
+            f"{track.n_frames} frames at {track.fps:g} fps",
+            kbit_s(no_periodic, track),
+        )
         if kind == "face":
-            with_fit = encode_efficient(track, EncoderSettings(
-                fap_quant=q, bap_quant=q, bap_steps=table, policy="efficient",
-                intra_period=period), fit=True)
+            with_fit = encode_efficient(
+                track,
+                EncoderSettings(
+                    fap_quant=q,
+                    bap_quant=q,
+                    bap_steps=table,
+                    policy="efficient",
+                    intra_period=period,
+                ),
+                fit=True,
+            )
             row.fit_kbit = kbit_s(with_fit.data, track)
             row.fit_err = max_error(track, with_fit.data, table, with_fit.fit_rules)
         rows.append(row)
@@ -243,13 +295,17 @@ def real_inputs() -> list[tuple[str, str, Track, str]]:
 
 def print_table(rows: list[Row]) -> list[str]:
     """The table as text lines (also printed)."""
-    lines = [f"{'input':24} {'q':>2} | {'ref kbit/s':>10} {'ref err':>7} | {'eff kbit/s':>10} "
-             f"{'eff err':>7} | {'ratio':>5} | {'no per. I':>9} {'ratio':>5} | target"]
+    lines = [
+        f"{'input':24} {'q':>2} | {'ref kbit/s':>10} {'ref err':>7} | {'eff kbit/s':>10} "
+        f"{'eff err':>7} | {'ratio':>5} | {'no per. I':>9} {'ratio':>5} | target"
+    ]
     for r in rows:
-        lines.append(f"{r.name[:24]:24} {r.quant:>2} | {r.ref_kbit:>10.3f} {r.ref_err:>7.3g} | "
-                     f"{r.eff_kbit:>10.3f} {r.eff_err:>7.3g} | {r.ratio:>5.2f} | "
-                     f"{r.open_kbit:>9.3f} {r.open_kbit / r.ref_kbit:>5.2f} | {r.target()}"
-                     + (f"  [{r.note}]" if r.note else ""))
+        lines.append(
+            f"{r.name[:24]:24} {r.quant:>2} | {r.ref_kbit:>10.3f} {r.ref_err:>7.3g} | "
+            f"{r.eff_kbit:>10.3f} {r.eff_err:>7.3g} | {r.ratio:>5.2f} | "
+            f"{r.open_kbit:>9.3f} {r.open_kbit / r.ref_kbit:>5.2f} | {r.target()}"
+            + (f"  [{r.note}]" if r.note else "")
+        )
     for line in lines:
         print(line)
     return lines
@@ -271,8 +327,12 @@ def save_png(lines: list[str], path: Path) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--png", type=Path, default=REPO / "build" / "rd_bench.png",
-                        help="where to write the table as PNG")
+    parser.add_argument(
+        "--png",
+        type=Path,
+        default=REPO / "build" / "rd_bench.png",
+        help="where to write the table as PNG",
+    )
     parser.add_argument("--quick", action="store_true", help="quants 1 and 31 only")
     args = parser.parse_args()
     quants = (1, 31) if args.quick else QUANTS
@@ -285,11 +345,13 @@ def main() -> int:
         notes.append(f"speech skipped: {error}")
     for name, kind, track, table in real_inputs():
         rows += file_rows(name, kind, track, quants, table)
-    print("kbit/s of whole elementary streams (no plane start codes); err = max error in steps "
-          "at quant 1 after the fill rules (speech: of the mouth as the viseme table resolves "
-          "it); ratio = efficient / reference bits; efficient with an I frame every 2 s, and "
-          "without periodic I frames ('no per. I'); faces also with a FIT for the FAPs that copy "
-          "another (encode --fit)")
+    print(
+        "kbit/s of whole elementary streams (no plane start codes); err = max error in steps "
+        "at quant 1 after the fill rules (speech: of the mouth as the viseme table resolves "
+        "it); ratio = efficient / reference bits; efficient with an I frame every 2 s, and "
+        "without periodic I frames ('no per. I'); faces also with a FIT for the FAPs that copy "
+        "another (encode --fit)"
+    )
     lines = print_table(rows)
     for note in notes:
         print(note)

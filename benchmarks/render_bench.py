@@ -51,8 +51,9 @@ def talking_presentation(frames: int, fps: float) -> Presentation:
     return Presentation(face=default_face(), body=default_body(), track=track, times=t)
 
 
-def render_figures(presentation: Presentation, size: tuple[int, int], frames: int,
-                   fps: float) -> None:
+def render_figures(
+    presentation: Presentation, size: tuple[int, int], frames: int, fps: float
+) -> None:
     """Time each stage of the frames at one size and print ms/frame, CPU and frames/s."""
     width, height = size
     player = Player(presentation, (width, height), fps)
@@ -91,8 +92,11 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--frames", type=int, default=150)
-    parser.add_argument("--sizes", default="640x480,1280x720",
-                        help="frame sizes, comma-separated (the first is also encoded)")
+    parser.add_argument(
+        "--sizes",
+        default="640x480,1280x720",
+        help="frame sizes, comma-separated (the first is also encoded)",
+    )
     parser.add_argument("--no-encoding", action="store_true", help="skip the H.264 run")
     args = parser.parse_args()
     sizes = [tuple(int(v) for v in size.split("x")) for size in args.sizes.split(",")]
@@ -104,10 +108,15 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory() as folder:
         result = render_to_files(
-            presentation, os.path.join(folder, "bench.mp4"), size=sizes[0], fps=fps  # type: ignore[arg-type]
+            presentation,
+            os.path.join(folder, "bench.mp4"),
+            size=sizes[0],
+            fps=fps,  # type: ignore[arg-type]
         )
-    print(f"frames/s with H.264 encoding (render_to_files) at {sizes[0][0]}x{sizes[0][1]}: "
-          f"{result.fps:.1f}")
+    print(
+        f"frames/s with H.264 encoding (render_to_files) at {sizes[0][0]}x{sizes[0][1]}: "
+        f"{result.fps:.1f}"
+    )
 
 
 if __name__ == "__main__":

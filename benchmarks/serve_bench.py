@@ -54,9 +54,21 @@ def start_server(max_sessions: int) -> tuple[subprocess.Popen[str], str]:
     """The server process and its URL (once it listens)."""
     root = Path(__file__).resolve().parent.parent
     process = subprocess.Popen(
-        [sys.executable, "-m", "mp4fba", "serve", "--port", "0", "--max-sessions",
-         str(max_sessions)], cwd=root, env={**os.environ, "PYTHONPATH": str(root)},
-        stderr=subprocess.PIPE, text=True)
+        [
+            sys.executable,
+            "-m",
+            "mp4fba",
+            "serve",
+            "--port",
+            "0",
+            "--max-sessions",
+            str(max_sessions),
+        ],
+        cwd=root,
+        env={**os.environ, "PYTHONPATH": str(root)},
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     assert process.stderr is not None
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline:
@@ -135,8 +147,9 @@ def sequence_and_start(segment: bytes) -> tuple[int, float]:
     return int(mfhd.fields["sequence_number"]), start
 
 
-async def session(http: aiohttp.ClientSession, url: str, texts: int, seconds: float,
-                  number: int) -> dict[str, Any]:
+async def session(
+    http: aiohttp.ClientSession, url: str, texts: int, seconds: float, number: int
+) -> dict[str, Any]:
     """One client: texts one after the other until `texts` are said or `seconds` spoken."""
     latencies: list[float] = []
     numbers: list[int] = []
@@ -183,8 +196,13 @@ async def session(http: aiohttp.ClientSession, url: str, texts: int, seconds: fl
         async for message in ws:
             if message.type == aiohttp.WSMsgType.BINARY:
                 arrived(message.data)
-    return {"latencies": latencies, "in_order": numbers == list(range(1, len(numbers) + 1)),
-            "segments": len(numbers), "spoken": spoken, "lateness": lateness}
+    return {
+        "latencies": latencies,
+        "in_order": numbers == list(range(1, len(numbers) + 1)),
+        "segments": len(numbers),
+        "spoken": spoken,
+        "lateness": lateness,
+    }
 
 
 async def load(url: str, sessions: int, texts: int, seconds: float, pid: int) -> dict[str, Any]:
@@ -201,50 +219,68 @@ async def load(url: str, sessions: int, texts: int, seconds: float, pid: int) ->
     cpu, load_before = cpu_seconds(pid), load_average()
     connector = aiohttp.TCPConnector(limit=0)
     async with aiohttp.ClientSession(connector=connector) as http:
-        results = await asyncio.gather(*(session(http, url, texts, seconds, n)
-                                         for n in range(sessions)), return_exceptions=True)
+        results = await asyncio.gather(
+            *(session(http, url, texts, seconds, n) for n in range(sessions)),
+            return_exceptions=True,
+        )
     watcher.cancel()
     failures = [r for r in results if isinstance(r, BaseException)]
     done = [r for r in results if not isinstance(r, BaseException)]
-    return {"results": done, "failures": failures, "wall": time.perf_counter() - started,
-            "memory": peak, "cpu": [b - a for a, b in zip(cpu, cpu_seconds(pid))],
-            "load": f"{load_before} before, {load_average()} after"}
+    return {
+        "results": done,
+        "failures": failures,
+        "wall": time.perf_counter() - started,
+        "memory": peak,
+        "cpu": [b - a for a, b in zip(cpu, cpu_seconds(pid))],
+        "load": f"{load_before} before, {load_average()} after",
+    }
 
 
 def percentiles(values: list[float]) -> str:
     if not values:
         return "no samples"
     array = np.array(values) * 1000
-    return (f"p50 {np.percentile(array, 50):.0f} ms, p95 {np.percentile(array, 95):.0f} ms, "
-            f"max {array.max():.0f} ms over {len(array)} texts")
+    return (
+        f"p50 {np.percentile(array, 50):.0f} ms, p95 {np.percentile(array, 95):.0f} ms, "
+        f"max {array.max():.0f} ms over {len(array)} texts"
+    )
 
 
 def report_load(title: str, outcome: dict[str, Any]) -> None:
     results = outcome["results"]
     latencies = [x for r in results for x in r["latencies"]]
     print(f"{title}: {percentiles(latencies)}")
-    print(f"  {len(results)} sessions finished, {len(outcome['failures'])} failed"
-          f"{': ' + str(outcome['failures'][0]) if outcome['failures'] else ''}; "
-          f"every segment in order: {all(r['in_order'] for r in results)}; "
-          f"{sum(r['segments'] for r in results)} segments, "
-          f"{sum(r['spoken'] for r in results):.0f} s of speech in {outcome['wall']:.1f} s")
+    print(
+        f"  {len(results)} sessions finished, {len(outcome['failures'])} failed"
+        f"{': ' + str(outcome['failures'][0]) if outcome['failures'] else ''}; "
+        f"every segment in order: {all(r['in_order'] for r in results)}; "
+        f"{sum(r['segments'] for r in results)} segments, "
+        f"{sum(r['spoken'] for r in results):.0f} s of speech in {outcome['wall']:.1f} s"
+    )
     lateness = np.array([x for r in results for x in r["lateness"]])
     late = lateness[lateness > LATE_S]
-    print(f"  segments after their media time began (> {LATE_S * 1000:.0f} ms, a player would "
-          f"stall): {len(late)} of {len(lateness)}"
-          + (f", worst {late.max() * 1000:.0f} ms" if len(late) else ""))
+    print(
+        f"  segments after their media time began (> {LATE_S * 1000:.0f} ms, a player would "
+        f"stall): {len(late)} of {len(lateness)}"
+        + (f", worst {late.max() * 1000:.0f} ms" if len(late) else "")
+    )
     memory = outcome["memory"]
-    print(f"  server memory: {memory.get('VmRSS', 0):.0f} MiB resident at most "
-          f"(peak {memory.get('VmHWM', 0):.0f} MiB), {memory.get('tree', 0):.0f} MiB with its "
-          f"worker processes")
+    print(
+        f"  server memory: {memory.get('VmRSS', 0):.0f} MiB resident at most "
+        f"(peak {memory.get('VmHWM', 0):.0f} MiB), {memory.get('tree', 0):.0f} MiB with its "
+        f"worker processes"
+    )
     own, workers = outcome["cpu"]
     spoken = sum(r["spoken"] for r in results)
-    print(f"  server CPU time (user+sys): {own:.1f} s in the server process, {workers:.1f} s "
-          f"in its workers = {1000 * (own + workers) / max(spoken, 1e-9):.0f} ms a second of "
-          f"speech; load average {outcome['load']}")
+    print(
+        f"  server CPU time (user+sys): {own:.1f} s in the server process, {workers:.1f} s "
+        f"in its workers = {1000 * (own + workers) / max(spoken, 1e-9):.0f} ms a second of "
+        f"speech; load average {outcome['load']}"
+    )
 
 
 # --- overhead -----------------------------------------------------------------------------------
+
 
 def _fba_share(segments: list[bytes], track_id: int) -> tuple[int, int, int]:
     """(FBA sample bytes, the bytes of its 'traf's, and those plus an even share of each
@@ -293,26 +329,30 @@ def overhead_report() -> None:
     segments += [stream.idle_segment() for _ in range(4)]
     seconds = stream.time_ms / 1000
     payload, own, extra = _fba_share(segments, FBA_TRACK)
-    print(f"live stream at 0.5 s segments ({seconds:.1f} s): FBA elementary stream "
-          f"{payload * 8 / seconds / 1000:.2f} kbit/s; its 'traf's add "
-          f"{own * 8 / seconds / 1000:.2f} kbit/s = {100 * own / payload:.1f} %, with an even "
-          f"share of each segment's moof/mfhd/mdat headers "
-          f"{extra * 8 / seconds / 1000:.2f} kbit/s = {100 * extra / payload:.1f} %")
+    print(
+        f"live stream at 0.5 s segments ({seconds:.1f} s): FBA elementary stream "
+        f"{payload * 8 / seconds / 1000:.2f} kbit/s; its 'traf's add "
+        f"{own * 8 / seconds / 1000:.2f} kbit/s = {100 * own / payload:.1f} %, with an even "
+        f"share of each segment's moof/mfhd/mdat headers "
+        f"{extra * 8 / seconds / 1000:.2f} kbit/s = {100 * extra / payload:.1f} %"
+    )
 
     speech = synthesize(text)
-    data = encode(speech_to_track(speech, 30.0), EncoderSettings(start_codes=True,
-                                                                 intra_period=15))
+    data = encode(speech_to_track(speech, 30.0), EncoderSettings(start_codes=True, intra_period=15))
     buffer = io.BytesIO()
     write_fragmented([sources.fba_stream(data)], buffer, fragment_ms=500)
     boxes = read_boxes(buffer.getvalue())
-    pieces = [b"".join(_raw(b) for b in boxes[i:i + 2]) for i, b in enumerate(boxes)
-              if b.name == "moof"]
+    pieces = [
+        b"".join(_raw(b) for b in boxes[i : i + 2]) for i, b in enumerate(boxes) if b.name == "moof"
+    ]
     payload, own, extra = _fba_share(pieces, 1)
     seconds = speech.duration
-    print(f"mux --fragment 500 of the same speech as a file (one sample per frame): FBA "
-          f"{payload * 8 / seconds / 1000:.2f} kbit/s; its 'traf's add "
-          f"{own * 8 / seconds / 1000:.2f} kbit/s = {100 * own / payload:.1f} %, with the "
-          f"moof/mfhd/mdat headers {100 * extra / payload:.1f} %")
+    print(
+        f"mux --fragment 500 of the same speech as a file (one sample per frame): FBA "
+        f"{payload * 8 / seconds / 1000:.2f} kbit/s; its 'traf's add "
+        f"{own * 8 / seconds / 1000:.2f} kbit/s = {100 * own / payload:.1f} %, with the "
+        f"moof/mfhd/mdat headers {100 * extra / payload:.1f} %"
+    )
 
 
 def _raw(box: Box) -> bytes:
@@ -324,8 +364,9 @@ def _raw(box: Box) -> bytes:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sessions", type=int, default=50, help="0: the one-session run only")
-    parser.add_argument("--seconds", type=float, default=30.0,
-                        help="seconds of speech each session says under load")
+    parser.add_argument(
+        "--seconds", type=float, default=30.0, help="seconds of speech each session says under load"
+    )
     parser.add_argument("--texts", type=int, default=20, help="texts of the one-session run")
     parser.add_argument("--no-overhead", action="store_true", help="skip part 3")
     args = parser.parse_args()
@@ -338,8 +379,9 @@ def main() -> None:
         if args.sessions > 0:
             texts = int(args.seconds) + 1  # a sentence is 2-4 s: the seconds bound stops first
             under_load = asyncio.run(load(url, args.sessions, texts, args.seconds, process.pid))
-            report_load(f"{args.sessions} sessions at once, {args.seconds:g} s of speech each",
-                        under_load)
+            report_load(
+                f"{args.sessions} sessions at once, {args.seconds:g} s of speech each", under_load
+            )
     finally:
         process.send_signal(signal.SIGTERM)
         try:

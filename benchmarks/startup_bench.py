@@ -47,8 +47,14 @@ def run_once(argv: list[str]) -> tuple[float, float]:
     """(wall, CPU) seconds of one fresh process running argv, its output discarded."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True,
-                   env={**os.environ, "PYTHONPATH": str(REPO)}, cwd=REPO)
+    subprocess.run(
+        argv,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        check=True,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+        cwd=REPO,
+    )
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -59,8 +65,9 @@ def measure(argv: list[str], runs: int) -> Timing:
     """Median wall and CPU seconds of `runs` runs, after one run that warms the file cache."""
     run_once(argv)
     samples = [run_once(argv) for _ in range(runs)]
-    return Timing(statistics.median(s[0] for s in samples),
-                  statistics.median(s[1] for s in samples))
+    return Timing(
+        statistics.median(s[0] for s in samples), statistics.median(s[1] for s in samples)
+    )
 
 
 def make_inputs(folder: Path) -> tuple[Path, Path, Path]:
@@ -75,12 +82,17 @@ def make_inputs(folder: Path) -> tuple[Path, Path, Path]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--runs", type=int, default=5, help="runs per command (default 5)")
-    parser.add_argument("--reference-s", type=float, default=C_REFERENCE_DECODE_S,
-                        help="the C reference decoder's whole-process seconds on the body "
-                             f"stream (default {C_REFERENCE_DECODE_S}, issue 13)")
+    parser.add_argument(
+        "--reference-s",
+        type=float,
+        default=C_REFERENCE_DECODE_S,
+        help="the C reference decoder's whole-process seconds on the body "
+        f"stream (default {C_REFERENCE_DECODE_S}, issue 13)",
+    )
     args = parser.parse_args()
     py = sys.executable
     cli = [py, "-m", "mp4fba"]
@@ -96,27 +108,40 @@ def main() -> int:
             ("mp4fba info face100.fba", [*cli, "info", str(small)], 0.3),
             ("mp4fba info face100.mp4", [*cli, "info", str(small_mp4)], 0.3),
             ("mp4fba decode body3000.fba", [*cli, "decode", str(body)], args.reference_s),
-            ("mp4fba decode body3000.fba --dec-txt OUT", [*cli, "decode", str(body), "--dec-txt",
-                                                          str(folder / "out.txt")],
-             args.reference_s),
-            ("mp4fba decode body3000.fba --bap OUT", [*cli, "decode", str(body), "--bap",
-                                                      str(folder / "out.bap")], args.reference_s),
+            (
+                "mp4fba decode body3000.fba --dec-txt OUT",
+                [*cli, "decode", str(body), "--dec-txt", str(folder / "out.txt")],
+                args.reference_s,
+            ),
+            (
+                "mp4fba decode body3000.fba --bap OUT",
+                [*cli, "decode", str(body), "--bap", str(folder / "out.bap")],
+                args.reference_s,
+            ),
         ]
         load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
-        print(f"whole processes, medians of {args.runs} runs (wall = what the user waits; "
-              f"CPU = user + system, steadier on a busy machine); load average {load} on "
-              f"{os.cpu_count()} cores")
-        print(f"{'command':40} {'wall s':>7} {'CPU s':>7} {'target':>7} {'wall/target':>11} "
-              f"{'CPU/target':>10}")
+        print(
+            f"whole processes, medians of {args.runs} runs (wall = what the user waits; "
+            f"CPU = user + system, steadier on a busy machine); load average {load} on "
+            f"{os.cpu_count()} cores"
+        )
+        print(
+            f"{'command':40} {'wall s':>7} {'CPU s':>7} {'target':>7} {'wall/target':>11} "
+            f"{'CPU/target':>10}"
+        )
         for label, argv, target in cases:
             t = measure(argv, args.runs)
             if target is None:
                 print(f"{label:40} {t.wall:>7.3f} {t.cpu:>7.3f}")
             else:
-                print(f"{label:40} {t.wall:>7.3f} {t.cpu:>7.3f} {target:>7.2f} "
-                      f"{t.wall / target:>11.2f} {t.cpu / target:>10.2f}")
-    print(f"decode target: the C reference decoder, {args.reference_s} s for the same stream "
-          "with its text listing written (ratios below 1 are faster than it)")
+                print(
+                    f"{label:40} {t.wall:>7.3f} {t.cpu:>7.3f} {target:>7.2f} "
+                    f"{t.wall / target:>11.2f} {t.cpu / target:>10.2f}"
+                )
+    print(
+        f"decode target: the C reference decoder, {args.reference_s} s for the same stream "
+        "with its text listing written (ratios below 1 are faster than it)"
+    )
     return 0
 
 

@@ -66,8 +66,10 @@ def main() -> None:
     parser.add_argument("--fps", type=float, default=30.0)
     args = parser.parse_args()
     encode = encoder()
-    print(f"{'words':>6} {'speech s':>9} {'synth':>9} {'convert':>9} {'ttsi':>9} "
-          f"{'fba':>9} {'chain':>9}   (speech seconds per compute second)")
+    print(
+        f"{'words':>6} {'speech s':>9} {'synth':>9} {'convert':>9} {'ttsi':>9} "
+        f"{'fba':>9} {'chain':>9}   (speech seconds per compute second)"
+    )
     for words in args.words:
         text = make_text(words)
         synth_s, speech = timed(lambda: synthesize(text), args.repeat)  # noqa: B023
@@ -76,11 +78,15 @@ def main() -> None:
         ttsi_s, _ = timed(lambda: format_ttsi(ttsi_stream(speech)), args.repeat)  # noqa: B023
         fba_s = timed(lambda: encode(track), args.repeat)[0] if encode else 0.0  # noqa: B023
         total = synth_s + convert_s + ttsi_s + fba_s
-        rates = [speech.duration / s if s > 0 else float("inf")
-                 for s in (synth_s, convert_s, ttsi_s, fba_s, total)]
+        rates = [
+            speech.duration / s if s > 0 else float("inf")
+            for s in (synth_s, convert_s, ttsi_s, fba_s, total)
+        ]
         fba_text = f"{rates[3]:9.0f}" if encode else f"{'-':>9}"
-        print(f"{len(speech.words):6d} {speech.duration:9.1f} {rates[0]:9.0f} {rates[1]:9.0f} "
-              f"{rates[2]:9.0f} {fba_text} {rates[4]:9.1f}")
+        print(
+            f"{len(speech.words):6d} {speech.duration:9.1f} {rates[0]:9.0f} {rates[1]:9.0f} "
+            f"{rates[2]:9.0f} {fba_text} {rates[4]:9.1f}"
+        )
 
 
 if __name__ == "__main__":

@@ -54,10 +54,16 @@ PARAMETER_NUMBERS: dict[tuple[str, str], tuple[int, int, str]] = {
     ("FIT", "Graph"): (0, NUM_FAPS, "a FAP number (0 = none)"),
     ("Viseme", "viseme_select1"): (0, NUM_VISEMES - 1, "a viseme number of ISO/IEC 14496-2"),
     ("Viseme", "viseme_select2"): (0, NUM_VISEMES - 1, "a viseme number of ISO/IEC 14496-2"),
-    ("Expression", "expression_select1"): (0, NUM_EXPRESSIONS - 1,
-                                           "an expression number of ISO/IEC 14496-2"),
-    ("Expression", "expression_select2"): (0, NUM_EXPRESSIONS - 1,
-                                           "an expression number of ISO/IEC 14496-2"),
+    ("Expression", "expression_select1"): (
+        0,
+        NUM_EXPRESSIONS - 1,
+        "an expression number of ISO/IEC 14496-2",
+    ),
+    ("Expression", "expression_select2"): (
+        0,
+        NUM_EXPRESSIONS - 1,
+        "an expression number of ISO/IEC 14496-2",
+    ),
 }
 # FIT.FAPs lists FAP numbers, with -1 separating groups
 FIT_FAPS_RANGE = (1, NUM_FAPS)
@@ -101,6 +107,7 @@ def _unique(problems: list[Mp4fbaError]) -> list[Mp4fbaError]:
 @cache
 def _schema() -> etree.XMLSchema:
     from bifs.schema_gen import schema_bytes
+
     parser = etree.XMLParser(resolve_entities=False, no_network=True)
     return etree.XMLSchema(etree.fromstring(schema_bytes(), parser))
 
@@ -110,12 +117,20 @@ def schema_problems(root: etree._Element, name: str) -> list[Mp4fbaError]:
     schema = _schema()
     if schema.validate(root):
         return []
-    return [Mp4fbaError(entry.message, file=name, line=entry.line, column=entry.column or None,
-                        rule="XMT-A schema (schemas/xmt-a-mp4fba.xsd)")
-            for entry in schema.error_log]
+    return [
+        Mp4fbaError(
+            entry.message,
+            file=name,
+            line=entry.line,
+            column=entry.column or None,
+            rule="XMT-A schema (schemas/xmt-a-mp4fba.xsd)",
+        )
+        for entry in schema.error_log
+    ]
 
 
 # ---------------------------------------------------------------- semantic rules
+
 
 class _Checker:
     def __init__(self, doc: SceneDocument, name_notes: bool = False) -> None:
@@ -129,48 +144,68 @@ class _Checker:
         self.removed: set[str] = set()
         self.buffers: list[Any] = []  # command-buffer commands, checked at the end of the AU
 
-    def report(self, message: str, line: int | None, rule: str,
-               column: int | None = None) -> None:
-        self.problems.append(Mp4fbaError(message, file=self.file, line=line, column=column,
-                                         rule=rule))
+    def report(self, message: str, line: int | None, rule: str, column: int | None = None) -> None:
+        self.problems.append(
+            Mp4fbaError(message, file=self.file, line=line, column=column, rule=rule)
+        )
 
     # -- nodes
 
-    def slot(self, item: Node | Use | None, ndt_name: str | None, where: str,
-             line: int | None) -> None:
+    def slot(
+        self, item: Node | Use | None, ndt_name: str | None, where: str, line: int | None
+    ) -> None:
         """Check a node (or USE) placed where NDT `ndt_name` is expected, then its insides."""
         if item is None or ndt_name is None:
             return
         node = item if isinstance(item, Node) else item.node
         if isinstance(item, Use):
             if node is None:
-                self.report(f"USE {item.name!r} names no node DEF'd before it", item.line,
-                            "XMT-A DEF/USE", item.column)
+                self.report(
+                    f"USE {item.name!r} names no node DEF'd before it",
+                    item.line,
+                    "XMT-A DEF/USE",
+                    item.column,
+                )
                 return
             if item.type_name is not None and item.type_name != node.type.name:
-                self.report(f"<{item.type_name} USE={item.name!r}/> refers to a "
-                            f"{node.type.name} node", item.line, "XMT-A DEF/USE", item.column)
+                self.report(
+                    f"<{item.type_name} USE={item.name!r}/> refers to a {node.type.name} node",
+                    item.line,
+                    "XMT-A DEF/USE",
+                    item.column,
+                )
         assert node is not None
         if not node.type.in_ndt(ndt_name):
             allowed = ndt_name
-            self.report(f"a {node.type.name} node cannot be used in {where}: the field takes "
-                        f"{allowed} nodes, and {node.type.name} is not one of them",
-                        getattr(item, "line", None) or line, "BIFS node data type",
-                        getattr(item, "column", None))
+            self.report(
+                f"a {node.type.name} node cannot be used in {where}: the field takes "
+                f"{allowed} nodes, and {node.type.name} is not one of them",
+                getattr(item, "line", None) or line,
+                "BIFS node data type",
+                getattr(item, "column", None),
+            )
         if isinstance(item, Node):
             self.node(item)
 
     def node(self, node: Node) -> None:
         for name in node.connects:
             if name in node.fields:
-                self.report(f"{node.type.name}.{name} is IS-linked to the PROTO's "
-                            f"{node.connects[name]!r} and also given a value: BIFS codes only "
-                            "the IS link", node.field_lines.get(name) or node.line,
-                            "XMT-A PROTO", node.column)
+                self.report(
+                    f"{node.type.name}.{name} is IS-linked to the PROTO's "
+                    f"{node.connects[name]!r} and also given a value: BIFS codes only "
+                    "the IS link",
+                    node.field_lines.get(name) or node.line,
+                    "XMT-A PROTO",
+                    node.column,
+                )
         if node.def_name is not None:
             if node.def_name in self.defined and self.defined[node.def_name] is not node:
-                self.report(f"DEF name {node.def_name!r} is already used by another node of "
-                            "this scene", node.line, "XMT-A DEF/USE", node.column)
+                self.report(
+                    f"DEF name {node.def_name!r} is already used by another node of this scene",
+                    node.line,
+                    "XMT-A DEF/USE",
+                    node.column,
+                )
             self.defined[node.def_name] = node
         for name, value in node.fields.items():
             fdef = node.type.field(name)
@@ -184,25 +219,41 @@ class _Checker:
             elif fdef.type == "SFCommandBuffer":
                 self.buffers.extend(value)
             else:
-                self.value(node.type.name, fdef, value, line, fdef.type,
-                           node.field_columns.get(name))
+                self.value(
+                    node.type.name, fdef, value, line, fdef.type, node.field_columns.get(name)
+                )
 
     # -- values
 
-    def value(self, node_name: str, fdef: FieldDef, value: Any, line: int | None,
-              field_type: str, column: int | None = None) -> None:
+    def value(
+        self,
+        node_name: str,
+        fdef: FieldDef,
+        value: Any,
+        line: int | None,
+        field_type: str,
+        column: int | None = None,
+    ) -> None:
         """Bounds, parameter numbers and OD links of one field value (SF or MF)."""
         where = f"{node_name}.{fdef.name}"
         element = sf_type(field_type)
         if self.name_notes and is_other_parameter(node_name, fdef.name):
-            self.report(f"{where}: {field_name_note(node_name, fdef.name)}; check that the "
-                        "node field was meant", line, "FAP/BAP names (notice)", column)
+            self.report(
+                f"{where}: {field_name_note(node_name, fdef.name)}; check that the "
+                "node field was meant",
+                line,
+                "FAP/BAP names (notice)",
+                column,
+            )
         items = value if is_mf(field_type) else [value]
         note = field_name_note(node_name, fdef.name)
         suffix = f" ({note})" if note else ""
         bad: set[int] = set()
-        if fdef.bounds is not None and items and (
-                element in ("SFInt32", "SFFloat", "SFTime") or element in VECTOR_SIZES):
+        if (
+            fdef.bounds is not None
+            and items
+            and (element in ("SFInt32", "SFFloat", "SFTime") or element in VECTOR_SIZES)
+        ):
             numbers = np.asarray(items, dtype=np.float64).reshape(len(items), -1)
             inside = ((numbers >= fdef.bounds.min) & (numbers <= fdef.bounds.max)).all(axis=1)
             bad = {int(i) for i in np.flatnonzero(~inside)}
@@ -210,22 +261,36 @@ class _Checker:
                 first = min(bad)
                 row = numbers[first]
                 number = next(v for v in row if not fdef.bounds.contains_inclusive(v))
-                self.report(f"{_indexed(where, first, field_type)} = {_show(number)} is outside "
-                            f"the node table's bounds {fdef.bounds.raw}{suffix}"
-                            + _more(len(bad), len(items)), line, "node table bounds", column)
+                self.report(
+                    f"{_indexed(where, first, field_type)} = {_show(number)} is outside "
+                    f"the node table's bounds {fdef.bounds.raw}{suffix}"
+                    + _more(len(bad), len(items)),
+                    line,
+                    "node table bounds",
+                    column,
+                )
         rule = PARAMETER_NUMBERS.get((node_name, fdef.name))
         if (node_name, fdef.name) == ("FIT", "FAPs"):
             low, high = FIT_FAPS_RANGE
             rule = (low, high, f"a FAP number ({low}..{high}) or -1")
         if rule is not None and element == "SFInt32":
             low, high, what = rule
-            wrong = [i for i, item in enumerate(items) if i not in bad and not low <= item <= high
-                     and not (item == -1 and fdef.name == "FAPs")]
+            wrong = [
+                i
+                for i, item in enumerate(items)
+                if i not in bad
+                and not low <= item <= high
+                and not (item == -1 and fdef.name == "FAPs")
+            ]
             if wrong:
                 shown = what if "(" in what else f"{what} ({low}..{high})"
-                self.report(f"{_indexed(where, wrong[0], field_type)} = {items[wrong[0]]} is "
-                            f"not {shown}" + _more(len(wrong), len(items)), line,
-                            "FAP/BAP numbers", column)
+                self.report(
+                    f"{_indexed(where, wrong[0], field_type)} = {items[wrong[0]]} is "
+                    f"not {shown}" + _more(len(wrong), len(items)),
+                    line,
+                    "FAP/BAP numbers",
+                    column,
+                )
         if element == "SFURL":
             for item in items:
                 self.url(where, item, line)
@@ -233,22 +298,31 @@ class _Checker:
     def url(self, where: str, item: Any, line: int | None) -> None:
         if isinstance(item, int):
             if item not in self.od_names.values():
-                self.report(f"{where} points at object descriptor {item}, which no "
-                            "InitialObjectDescriptor or ObjectDescriptorUpdate of the document "
-                            "defines", line, "OD links")
+                self.report(
+                    f"{where} points at object descriptor {item}, which no "
+                    "InitialObjectDescriptor or ObjectDescriptorUpdate of the document "
+                    "defines",
+                    line,
+                    "OD links",
+                )
         elif isinstance(item, str) and item.strip().startswith("od:"):
-            self.report(f"{where} = {item!r} names no object descriptor of this document",
-                        line, "OD links")
+            self.report(
+                f"{where} = {item!r} names no object descriptor of this document", line, "OD links"
+            )
 
     # -- commands and routes
 
     def target(self, name: str, line: int | None) -> Node | None:
         node = self.defined.get(name)
         if node is None:
-            why = ("an earlier command deleted or replaced it" if name in self.removed
-                   else "it is not a node DEF'd before the command")
-            self.report(f"command target {name!r} does not exist at this time: {why}",
-                        line, "XMT-A DEF/USE")
+            why = (
+                "an earlier command deleted or replaced it"
+                if name in self.removed
+                else "it is not a node DEF'd before the command"
+            )
+            self.report(
+                f"command target {name!r} does not exist at this time: {why}", line, "XMT-A DEF/USE"
+            )
         return node
 
     def remove(self, name: str) -> None:
@@ -300,13 +374,18 @@ class _Checker:
             if target is not None:
                 child_ndt = target.type.child_ndt
                 if child_ndt is None:
-                    self.report(f"{target.type.name} {command.target!r} has no children field "
-                                "to insert a node into", line, "BIFS NodeInsertion")
+                    self.report(
+                        f"{target.type.name} {command.target!r} has no children field "
+                        "to insert a node into",
+                        line,
+                        "BIFS NodeInsertion",
+                    )
                 else:
                     self.slot(command.node, child_ndt, f"{command.target}'s children", line)
             self.position(command.position, MAX_NODE_INSERT_POSITION, line)
-        elif isinstance(command, (FieldReplace, IndexedValueInsert, IndexedValueReplace,
-                                  IndexedValueDelete)):
+        elif isinstance(
+            command, (FieldReplace, IndexedValueInsert, IndexedValueReplace, IndexedValueDelete)
+        ):
             target = self.target(command.target, line)
             if target is not None and target.type.has_field(command.field):
                 fdef = target.type.field(command.field)
@@ -328,45 +407,70 @@ class _Checker:
             self.route(command.route)
         elif isinstance(command, RouteDelete):
             if command.route not in self.routes:
-                self.report(f"route {command.route!r} is not a DEF'd route of the scene", line,
-                            "XMT-A DEF/USE")
+                self.report(
+                    f"route {command.route!r} is not a DEF'd route of the scene",
+                    line,
+                    "XMT-A DEF/USE",
+                )
         elif isinstance(command, RouteReplace):
             if command.route not in self.routes:
-                self.report(f"route {command.route!r} is not a DEF'd route of the scene", line,
-                            "XMT-A DEF/USE")
+                self.report(
+                    f"route {command.route!r} is not a DEF'd route of the scene",
+                    line,
+                    "XMT-A DEF/USE",
+                )
             self.route(command.new)
 
     def position(self, position: Any, limit: int, line: int | None) -> None:
         if isinstance(position, int) and position > limit:
-            self.report(f"position {position} does not fit the command's position field "
-                        f"(at most {limit})", line, "BIFS command syntax")
+            self.report(
+                f"position {position} does not fit the command's position field (at most {limit})",
+                line,
+                "BIFS command syntax",
+            )
 
     def route(self, route: Route) -> None:
         ends = []
         for node_name, field_name, mode, role in (
-                (route.from_node, route.from_field, "out", "source"),
-                (route.to_node, route.to_field, "in", "destination")):
+            (route.from_node, route.from_field, "out", "source"),
+            (route.to_node, route.to_field, "in", "destination"),
+        ):
             node = self.defined.get(node_name)
             if node is None:
-                self.report(f"ROUTE {role} node {node_name!r} is not DEF'd in the scene",
-                            route.line, "ROUTE")
+                self.report(
+                    f"ROUTE {role} node {node_name!r} is not DEF'd in the scene",
+                    route.line,
+                    "ROUTE",
+                )
                 continue
             if not node.type.has_field(field_name):
                 note = field_name_note(node.type.name, field_name)
-                self.report(f"ROUTE {role}: {node.type.name} has no field {field_name!r}"
-                            + (f" ({note})" if note else ""), route.line, "ROUTE")
+                self.report(
+                    f"ROUTE {role}: {node.type.name} has no field {field_name!r}"
+                    + (f" ({note})" if note else ""),
+                    route.line,
+                    "ROUTE",
+                )
                 continue
             fdef = node.type.field(field_name)
             if fdef.index[mode] is None:
                 kind = "eventOut or exposedField" if mode == "out" else "eventIn or exposedField"
-                self.report(f"ROUTE {role} {node_name}.{field_name} is {article(fdef.event)}; a "
-                            f"route {role} must be an {kind}", route.line, "ROUTE")
+                self.report(
+                    f"ROUTE {role} {node_name}.{field_name} is {article(fdef.event)}; a "
+                    f"route {role} must be an {kind}",
+                    route.line,
+                    "ROUTE",
+                )
                 continue
             ends.append(fdef)
         if len(ends) == 2 and ends[0].type != ends[1].type:
-            self.report(f"ROUTE {route.from_node}.{route.from_field} ({ends[0].type}) -> "
-                        f"{route.to_node}.{route.to_field} ({ends[1].type}): the field types "
-                        "differ", route.line, "ROUTE")
+            self.report(
+                f"ROUTE {route.from_node}.{route.from_field} ({ends[0].type}) -> "
+                f"{route.to_node}.{route.to_field} ({ends[1].type}): the field types "
+                "differ",
+                route.line,
+                "ROUTE",
+            )
         if route.def_name is not None:
             self.routes.add(route.def_name)
 
@@ -396,8 +500,13 @@ class _Checker:
 
 def scene_nodes(commands: list[Any]) -> list[Node]:
     """Every Node the commands carry, depth first (also inside nested command buffers)."""
-    return [item for command in commands for top in command_nodes(command)
-            for item in walk_items(top) if isinstance(item, Node)]
+    return [
+        item
+        for command in commands
+        for top in command_nodes(command)
+        for item in walk_items(top)
+        if isinstance(item, Node)
+    ]
 
 
 def _indexed(where: str, index: int, field_type: str) -> str:

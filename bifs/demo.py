@@ -27,10 +27,12 @@ def demo_step(examples: Path, out: Path) -> list[str]:
         write_bytes_atomic(target, written)
         same = canonical(read_xmt(written, str(target)), names=True) == canonical(doc, names=True)
         nodes = sum(1 for _ in doc.nodes())
-        lines.append(f"{path.name}: schema and semantic checks OK; {nodes} nodes, "
-                     f"{len(doc.node_ids)} DEF'd, {len(doc.stream_units('bifs'))} BIFS and "
-                     f"{len(doc.stream_units('od'))} OD access units -> {target} "
-                     f"({'reads back the same' if same else 'DIFFERS when read back'})")
+        lines.append(
+            f"{path.name}: schema and semantic checks OK; {nodes} nodes, "
+            f"{len(doc.node_ids)} DEF'd, {len(doc.stream_units('bifs'))} BIFS and "
+            f"{len(doc.stream_units('od'))} OD access units -> {target} "
+            f"({'reads back the same' if same else 'DIFFERS when read back'})"
+        )
     if not lines:
         lines.append(f"no .xmt scene in {examples}")
     return lines

@@ -57,10 +57,34 @@ NODE_TYPES = ("SFNode", "MFNode")
 _MF_ELEMENT = {"MFScript": "SFScript", "MFAttrRef": "SFAttrRef"}
 
 ALL_FIELD_TYPES = (
-    "SFBool", "SFInt32", "SFFloat", "SFTime", "SFString", "SFVec2f", "SFVec3f", "SFVec4f",
-    "SFColor", "SFRotation", "SFImage", "SFURL", "SFNode", "SFCommandBuffer",
-    "MFBool", "MFInt32", "MFFloat", "MFTime", "MFString", "MFVec2f", "MFVec3f", "MFVec4f",
-    "MFColor", "MFRotation", "MFURL", "MFNode", "MFScript", "MFAttrRef",
+    "SFBool",
+    "SFInt32",
+    "SFFloat",
+    "SFTime",
+    "SFString",
+    "SFVec2f",
+    "SFVec3f",
+    "SFVec4f",
+    "SFColor",
+    "SFRotation",
+    "SFImage",
+    "SFURL",
+    "SFNode",
+    "SFCommandBuffer",
+    "MFBool",
+    "MFInt32",
+    "MFFloat",
+    "MFTime",
+    "MFString",
+    "MFVec2f",
+    "MFVec3f",
+    "MFVec4f",
+    "MFColor",
+    "MFRotation",
+    "MFURL",
+    "MFNode",
+    "MFScript",
+    "MFAttrRef",
 )
 
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
@@ -91,11 +115,13 @@ def sf_type(field_type: str) -> str:
 def bad_value(field_type: str, text: str, why: str) -> Mp4fbaError:
     """The error for text that is not a valid value of `field_type`."""
     shown = text if len(text) <= 60 else text[:57] + "..."
-    return Mp4fbaError(f"{shown!r} is not a valid {field_type} value: {why}",
-                       rule="XMT-A field syntax")
+    return Mp4fbaError(
+        f"{shown!r} is not a valid {field_type} value: {why}", rule="XMT-A field syntax"
+    )
 
 
 # ---------------------------------------------------------------- reading
+
 
 def parse_value(field_type: str, text: str) -> Any:
     """Parse the XMT-A text of a non-node field value of `field_type` (Mp4fbaError if invalid)."""
@@ -128,8 +154,9 @@ def _parse_single(field_type: str, text: str) -> Any:
         return _parse_bool(field_type, words[0])
     size = VECTOR_SIZES.get(field_type, 1)
     if len(words) != size:
-        raise bad_value(field_type, text, f"expected {size} number{'s' if size > 1 else ''}, "
-                                          f"found {len(words)}")
+        raise bad_value(
+            field_type, text, f"expected {size} number{'s' if size > 1 else ''}, found {len(words)}"
+        )
     if field_type == "SFInt32":
         return _parse_int(field_type, words[0])
     numbers = tuple(_parse_float(field_type, w) for w in words)
@@ -145,12 +172,13 @@ def _parse_number_list(field_type: str, text: str) -> list[Any]:
         return _parse_int_list(field_type, text, words)
     size = VECTOR_SIZES.get(element, 1)
     if len(words) % size:
-        raise bad_value(field_type, text, f"{len(words)} numbers do not make whole "
-                                          f"{size}-component values")
+        raise bad_value(
+            field_type, text, f"{len(words)} numbers do not make whole {size}-component values"
+        )
     numbers = _parse_float_list(field_type, text, words)
     if size == 1:
         return numbers
-    return [tuple(numbers[i:i + size]) for i in range(0, len(numbers), size)]
+    return [tuple(numbers[i : i + size]) for i in range(0, len(numbers), size)]
 
 
 def _parse_int_list(field_type: str, text: str, words: list[str]) -> list[int]:
@@ -162,8 +190,9 @@ def _parse_int_list(field_type: str, text: str, words: list[str]) -> list[int]:
             values = list(map(int, words))
         except ValueError:
             values = None
-        if values is not None and (not values or (
-                min(values) >= INT32_MIN and max(values) <= INT32_MAX)):
+        if values is not None and (
+            not values or (min(values) >= INT32_MIN and max(values) <= INT32_MAX)
+        ):
             return values
     return [_parse_int(field_type, w) for w in words]
 
@@ -216,8 +245,12 @@ def _parse_pixel(word: str, components: int) -> int:
         raise bad_value("SFImage", word, "expected an integer pixel")
     value = int(word, 0) if "x" in word.lower() else int(word)
     if not 0 <= value < 1 << (8 * max(components, 1)):
-        raise bad_value("SFImage", word, f"a pixel of {components} component(s) is an unsigned "
-                                         f"number below 2^{8 * max(components, 1)}")
+        raise bad_value(
+            "SFImage",
+            word,
+            f"a pixel of {components} component(s) is an unsigned "
+            f"number below 2^{8 * max(components, 1)}",
+        )
     return value
 
 
@@ -230,8 +263,9 @@ def _parse_image(text: str) -> SFImageValue:
         raise bad_value("SFImage", text, "negative size or components outside 0-4")
     pixels = tuple(_parse_pixel(w, components) for w in words[3:])
     if len(pixels) != width * height:
-        raise bad_value("SFImage", text, f"{width}x{height} needs {width * height} pixels, "
-                                         f"found {len(pixels)}")
+        raise bad_value(
+            "SFImage", text, f"{width}x{height} needs {width * height} pixels, found {len(pixels)}"
+        )
     return SFImageValue(width, height, components, pixels)
 
 
@@ -283,6 +317,7 @@ def split_strings(text: str, field_type: str = "MFString") -> list[str]:
 
 # ---------------------------------------------------------------- writing
 
+
 def format_number(value: float) -> str:
     """Shortest text that reads back as the same float (integers without a fraction, and
     -0 keeps its sign: BIFS codes it with the sign bit set)."""
@@ -314,7 +349,7 @@ def format_value(field_type: str, value: Any) -> str:
         return " ".join(_format_single(element, item) for item in value)
     if field_type == "SFURL":
         text = _format_url(value)
-        return quote_string(text) if text[:1] in ("\"", "'") or text != text.strip() else text
+        return quote_string(text) if text[:1] in ('"', "'") or text != text.strip() else text
     return _format_single(field_type, value)
 
 
@@ -327,14 +362,16 @@ def _format_single(field_type: str, value: Any) -> str:
         return str(value)
     if field_type == "SFImage":
         image = SFImageValue(*value)
-        return " ".join(str(int(n)) for n in (image.width, image.height, image.components,
-                                              *image.pixels))
+        return " ".join(
+            str(int(n)) for n in (image.width, image.height, image.components, *image.pixels)
+        )
     if field_type in VECTOR_SIZES:
         return " ".join(format_number(v) for v in value)
     return format_number(value)
 
 
 # ---------------------------------------------------------------- values in code
+
 
 def validate_value(field_type: str, value: Any) -> None:
     """Raise Mp4fbaError unless `value` is a well-formed Python value of a non-node field type."""
@@ -348,20 +385,36 @@ def validate_value(field_type: str, value: Any) -> None:
     if field_type == "SFBool":
         ok = isinstance(value, bool)
     elif field_type == "SFInt32":
-        ok = isinstance(value, int) and not isinstance(value, bool) and \
-            INT32_MIN <= value <= INT32_MAX
+        ok = (
+            isinstance(value, int)
+            and not isinstance(value, bool)
+            and INT32_MIN <= value <= INT32_MAX
+        )
     elif field_type in ("SFFloat", "SFTime"):
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and \
-            math.isfinite(value) and (field_type == "SFTime" or abs(value) <= FLOAT32_MAX)
+        ok = (
+            isinstance(value, (int, float))
+            and not isinstance(value, bool)
+            and math.isfinite(value)
+            and (field_type == "SFTime" or abs(value) <= FLOAT32_MAX)
+        )
     elif field_type in ("SFString", "SFScript", "SFAttrRef"):
         ok = isinstance(value, str)
     elif field_type == "SFURL":
-        ok = isinstance(value, str) or (isinstance(value, int) and not isinstance(value, bool)
-                                        and 0 <= value < 1024)
+        ok = isinstance(value, str) or (
+            isinstance(value, int) and not isinstance(value, bool) and 0 <= value < 1024
+        )
     elif field_type in VECTOR_SIZES:
-        ok = isinstance(value, tuple) and len(value) == VECTOR_SIZES[field_type] and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            and abs(v) <= FLOAT32_MAX for v in value)
+        ok = (
+            isinstance(value, tuple)
+            and len(value) == VECTOR_SIZES[field_type]
+            and all(
+                isinstance(v, (int, float))
+                and not isinstance(v, bool)
+                and math.isfinite(v)
+                and abs(v) <= FLOAT32_MAX
+                for v in value
+            )
+        )
     elif field_type == "SFImage":
         ok = isinstance(value, tuple) and len(value) == 4 and len(value[3]) == value[0] * value[1]
     else:
@@ -403,12 +456,16 @@ def parse_table_default(field_type: str, text: str | None) -> Any:
             return ""
         return stripped[1:-1] if stripped[:1] == '"' and stripped[-1:] == '"' else stripped
     words = text.split()
-    if field_type in ("SFInt32", "SFFloat", "SFTime") and len(words) == 1 and words[0] in (
-            "+I", "I", "-I"):
+    if (
+        field_type in ("SFInt32", "SFFloat", "SFTime")
+        and len(words) == 1
+        and words[0] in ("+I", "I", "-I")
+    ):
         return -math.inf if words[0] == "-I" else math.inf
     if field_type in VECTOR_SIZES and any(w in ("+I", "I", "-I") for w in words):
-        return tuple(-math.inf if w == "-I" else math.inf if w in ("+I", "I") else float(w)
-                     for w in words)
+        return tuple(
+            -math.inf if w == "-I" else math.inf if w in ("+I", "I") else float(w) for w in words
+        )
     if field_type == "SFBool":
         return text.strip().upper() == "TRUE"
     if field_type == "SFFloat":

@@ -7,13 +7,73 @@ import re
 
 from mp4fba.errors import Mp4fbaError
 
-KEYWORDS = ("function", "if", "else", "for", "while", "return", "break", "continue", "new",
-            "switch", "case", "default", "var")
+KEYWORDS = (
+    "function",
+    "if",
+    "else",
+    "for",
+    "while",
+    "return",
+    "break",
+    "continue",
+    "new",
+    "switch",
+    "case",
+    "default",
+    "var",
+)
 OPERATORS = sorted(
-    ["{", "}", "(", ")", "[", "]", ".", "!", "~", "++", "--", "*", "/", "%", "+", "-", "<<",
-     ">>", ">>>", "<", "<=", ">", ">=", "==", "!=", "&", "^", "|", "&&", "||", "?", "=",
-     "+=", "-=", "*=", "/=", "%=", "<<=", ">>=", ">>>=", "&=", "^=", "|=", ",", ";", ":"],
-    key=len, reverse=True)
+    [
+        "{",
+        "}",
+        "(",
+        ")",
+        "[",
+        "]",
+        ".",
+        "!",
+        "~",
+        "++",
+        "--",
+        "*",
+        "/",
+        "%",
+        "+",
+        "-",
+        "<<",
+        ">>",
+        ">>>",
+        "<",
+        "<=",
+        ">",
+        ">=",
+        "==",
+        "!=",
+        "&",
+        "^",
+        "|",
+        "&&",
+        "||",
+        "?",
+        "=",
+        "+=",
+        "-=",
+        "*=",
+        "/=",
+        "%=",
+        "<<=",
+        ">>=",
+        ">>>=",
+        "&=",
+        "^=",
+        "|=",
+        ",",
+        ";",
+        ":",
+    ],
+    key=len,
+    reverse=True,
+)
 VALUE_KINDS = ("identifier", "number", "string", "boolean")
 PREFIXES = ("javascript:", "vrmlscript:", "ecmascript:", "mpeg4script:")
 
@@ -50,11 +110,14 @@ def tokens(text: str) -> list[Token]:
             match = re.compile(r"[A-Za-z0-9_]+").match(text, position)
             assert match is not None
             word = match.group()
-            kind = word if word in KEYWORDS else (
-                "boolean" if word.lower() in ("true", "false") else "identifier")
+            kind = (
+                word
+                if word in KEYWORDS
+                else ("boolean" if word.lower() in ("true", "false") else "identifier")
+            )
             found.append(Token(kind, word))
             position = match.end()
-        elif char.isdigit() or (char == "." and text[position + 1:position + 2].isdigit()):
+        elif char.isdigit() or (char == "." and text[position + 1 : position + 2].isdigit()):
             match = _NUMBER.match(text, position)
             assert match is not None
             found.append(Token("number", match.group()))
@@ -63,7 +126,7 @@ def tokens(text: str) -> list[Token]:
             end = text.find(char, position + 1)
             if end < 0:
                 raise Mp4fbaError("the script has a string that does not end")
-            found.append(Token("string", text[position + 1:end]))
+            found.append(Token("string", text[position + 1 : end]))
             position = end + 1
         else:
             operator = next((o for o in OPERATORS if text.startswith(o, position)), None)
@@ -79,11 +142,9 @@ def tokens(text: str) -> list[Token]:
 def script_text(url: str) -> str:
     """The script of a url item, without its `javascript:` (or similar) prefix."""
     for prefix in PREFIXES:
-        if url[:len(prefix)].lower() == prefix:
-            return url[len(prefix):]
+        if url[: len(prefix)].lower() == prefix:
+            return url[len(prefix) :]
     return url
-
-
 
 
 def script_tokens(url: str) -> tuple[tuple[str, str], ...] | str:

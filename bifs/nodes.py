@@ -136,8 +136,11 @@ class NodeType:
         """The field with index `index` in `mode` (Mp4fbaError if out of range)."""
         fields = self.fields_in(mode)
         if not 0 <= index < len(fields):
-            raise Mp4fbaError(f"{self.name} has {len(fields)} fields in {mode.upper()} mode; "
-                              f"index {index} is out of range", rule="node table")
+            raise Mp4fbaError(
+                f"{self.name} has {len(fields)} fields in {mode.upper()} mode; "
+                f"index {index} is out of range",
+                rule="node table",
+            )
         return fields[index]
 
     def in_ndt(self, ndt_name: str) -> bool:
@@ -157,6 +160,7 @@ class NdtTable:
 
 # ---------------------------------------------------------------- loading the tables
 
+
 def _table_text(name: str) -> str:
     return resources.files("bifs").joinpath("tables", name).read_text(encoding="utf-8")
 
@@ -172,14 +176,25 @@ def _bound(text: str) -> float:
 def _field_def(raw: dict[str, Any]) -> FieldDef:
     bounds = raw.get("bounds")
     return FieldDef(
-        name=raw["name"], event=raw["event"], type=raw["type"], ndt=raw["ndt"],
+        name=raw["name"],
+        event=raw["event"],
+        type=raw["type"],
+        ndt=raw["ndt"],
         default=parse_table_default(raw["type"], raw["default"]),
         gpac_default=parse_gpac_default(raw["type"], raw.get("gpac_default")),
         index={mode: raw[mode] for mode in MODES},
-        quant=raw["quant"], anim=raw["anim"], qt13_bits=raw["qt13_bits"],
-        bounds=None if not bounds else Bounds(
-            _bound(bounds["min"]), _bound(bounds["max"]), bounds["min_inclusive"],
-            bounds["max_inclusive"], bounds["raw"]),
+        quant=raw["quant"],
+        anim=raw["anim"],
+        qt13_bits=raw["qt13_bits"],
+        bounds=None
+        if not bounds
+        else Bounds(
+            _bound(bounds["min"]),
+            _bound(bounds["max"]),
+            bounds["min_inclusive"],
+            bounds["max_inclusive"],
+            bounds["raw"],
+        ),
         template_type=raw.get("template_type"),
         gpac_bounds=tuple(raw["gpac_bounds"]) if raw.get("gpac_bounds") else None,
         default_text=raw["default"],
@@ -189,11 +204,17 @@ def _field_def(raw: dict[str, Any]) -> FieldDef:
 def _node_type(raw: dict[str, Any]) -> NodeType:
     fields = tuple(_field_def(f) for f in raw["fields"])
     return NodeType(
-        name=raw["name"], version=raw["version"], coding=raw["coding"],
-        ndts={e["ndt"]: NdtEntry(e["code"], e["bits"], tuple(e["escape_widths"]))
-              for e in raw["ndts"]},
-        fields=fields, index_bits=dict(raw["index_bits"]), counts=dict(raw["counts"]),
-        child_ndt=raw["child_ndt"], _by_name={f.name: f for f in fields},
+        name=raw["name"],
+        version=raw["version"],
+        coding=raw["coding"],
+        ndts={
+            e["ndt"]: NdtEntry(e["code"], e["bits"], tuple(e["escape_widths"])) for e in raw["ndts"]
+        },
+        fields=fields,
+        index_bits=dict(raw["index_bits"]),
+        counts=dict(raw["counts"]),
+        child_ndt=raw["child_ndt"],
+        _by_name={f.name: f for f in fields},
     )
 
 
@@ -230,8 +251,9 @@ def node_type(name: str) -> NodeType:
     """The node type called `name` (Mp4fbaError if there is none)."""
     found = NODE_TYPES.get(name)
     if found is None:
-        raise Mp4fbaError(f"unknown node type {name!r}: not a BIFS node in the node tables",
-                          rule="node table")
+        raise Mp4fbaError(
+            f"unknown node type {name!r}: not a BIFS node in the node tables", rule="node table"
+        )
     return found
 
 
@@ -239,8 +261,9 @@ def ndt(name: str, version: int) -> NdtTable:
     """The table of NDT `name` in BIFS `version` (1-10), with its code width and members."""
     found = _load_ndts().get((name, version))
     if found is None:
-        raise Mp4fbaError(f"no node data type {name!r} in BIFS version {version}",
-                          rule="node table")
+        raise Mp4fbaError(
+            f"no node data type {name!r} in BIFS version {version}", rule="node table"
+        )
     return found
 
 
@@ -251,6 +274,7 @@ def node_in_ndt(node_name: str, ndt_name: str) -> bool:
 
 
 # ---------------------------------------------------------------- FAP / BAP name notes
+
 
 @cache
 def _iso_names(kind: str) -> tuple[dict[str, tuple[int, str]], dict[str, tuple[int, str]]]:
@@ -274,13 +298,15 @@ def field_name_note(node_name: str, field_name: str) -> str | None:
     if field_name in by_node:
         number, iso = by_node[field_name]
         if iso != field_name:
-            notes.append(f"node field {field_name} is {node_name} {number}, "
-                         f"called {iso} in ISO/IEC 14496-2")
+            notes.append(
+                f"node field {field_name} is {node_name} {number}, called {iso} in ISO/IEC 14496-2"
+            )
     if field_name in by_iso:
         number, node_field = by_iso[field_name]
         if node_field != field_name:
-            notes.append(f"ISO/IEC 14496-2 {node_name} {number} {field_name} is the node field "
-                         f"{node_field}")
+            notes.append(
+                f"ISO/IEC 14496-2 {node_name} {number} {field_name} is the node field {node_field}"
+            )
     return "; ".join(notes) if notes else None
 
 
@@ -295,8 +321,11 @@ def is_other_parameter(node_name: str, field_name: str) -> bool:
     if node_name not in ("FAP", "BAP"):
         return False
     by_node, by_iso = _iso_names(node_name)
-    return field_name in by_node and field_name in by_iso and \
-        by_iso[field_name][0] != by_node[field_name][0]
+    return (
+        field_name in by_node
+        and field_name in by_iso
+        and by_iso[field_name][0] != by_node[field_name][0]
+    )
 
 
 def unknown_field_message(node: NodeType, name: str) -> str:
@@ -309,6 +338,7 @@ def unknown_field_message(node: NodeType, name: str) -> str:
 
 
 # ---------------------------------------------------------------- scene nodes
+
 
 @dataclass(eq=True)
 class Node:

@@ -19,9 +19,23 @@ from bifs.nodes import FieldDef, NdtEntry, Node, NodeType, Use, ndt
 
 # GPAC's field type codes (6 bits in PROTO interfaces): SF types, MF = SF + 32, URLs apart
 FIELD_TYPE_CODES = {
-    "SFBool": 0, "SFFloat": 1, "SFTime": 2, "SFInt32": 3, "SFString": 4, "SFVec3f": 5,
-    "SFVec2f": 6, "SFColor": 7, "SFRotation": 8, "SFImage": 9, "SFNode": 10, "SFVec4f": 11,
-    "SFURL": 50, "MFURL": 51, "SFCommandBuffer": 52, "SFScript": 53, "MFScript": 54,
+    "SFBool": 0,
+    "SFFloat": 1,
+    "SFTime": 2,
+    "SFInt32": 3,
+    "SFString": 4,
+    "SFVec3f": 5,
+    "SFVec2f": 6,
+    "SFColor": 7,
+    "SFRotation": 8,
+    "SFImage": 9,
+    "SFNode": 10,
+    "SFVec4f": 11,
+    "SFURL": 50,
+    "MFURL": 51,
+    "SFCommandBuffer": 52,
+    "SFScript": 53,
+    "MFScript": 54,
 }
 for _name, _code in list(FIELD_TYPE_CODES.items()):
     if _code < 32 and _name not in ("SFImage",):
@@ -34,22 +48,46 @@ EVENTS_BY_CODE = {code: name for name, code in EVENT_CODES.items()}
 
 # XMT-A interface type names (<field type="Vector2">) <-> BIFS field types
 XMT_TYPES = {
-    "Boolean": "SFBool", "Integer": "SFInt32", "Float": "SFFloat", "Time": "SFTime",
-    "String": "SFString", "Vector2": "SFVec2f", "Vector3": "SFVec3f", "Color": "SFColor",
-    "Rotation": "SFRotation", "Image": "SFImage", "Node": "SFNode", "URL": "SFURL",
-    "Booleans": "MFBool", "Integers": "MFInt32", "Floats": "MFFloat", "Times": "MFTime",
-    "Strings": "MFString", "Vector2Array": "MFVec2f", "Vector3Array": "MFVec3f",
-    "Colors": "MFColor", "Rotations": "MFRotation", "Nodes": "MFNode", "URLs": "MFURL",
+    "Boolean": "SFBool",
+    "Integer": "SFInt32",
+    "Float": "SFFloat",
+    "Time": "SFTime",
+    "String": "SFString",
+    "Vector2": "SFVec2f",
+    "Vector3": "SFVec3f",
+    "Color": "SFColor",
+    "Rotation": "SFRotation",
+    "Image": "SFImage",
+    "Node": "SFNode",
+    "URL": "SFURL",
+    "Booleans": "MFBool",
+    "Integers": "MFInt32",
+    "Floats": "MFFloat",
+    "Times": "MFTime",
+    "Strings": "MFString",
+    "Vector2Array": "MFVec2f",
+    "Vector3Array": "MFVec3f",
+    "Colors": "MFColor",
+    "Rotations": "MFRotation",
+    "Nodes": "MFNode",
+    "URLs": "MFURL",
 }
 XMT_TYPE_NAMES = {bifs: xmt for xmt, bifs in XMT_TYPES.items()}
 XMT_TYPES.update({"Vector2s": "MFVec2f", "Vector3s": "MFVec3f"})  # GPAC reads these too
 
 # the value attribute of an interface field / fieldValue, by SF type (GPAC's dump names)
 VALUE_ATTRIBUTES = {
-    "SFBool": "booleanValue", "SFInt32": "intValue", "SFFloat": "floatValue",
-    "SFTime": "timeValue", "SFString": "stringValue", "SFVec2f": "vector2Value",
-    "SFVec3f": "vector3Value", "SFColor": "colorValue", "SFRotation": "rotationValue",
-    "SFImage": "imageValue", "SFURL": "urlValue",
+    "SFBool": "booleanValue",
+    "SFInt32": "intValue",
+    "SFFloat": "floatValue",
+    "SFTime": "timeValue",
+    "SFString": "stringValue",
+    "SFVec2f": "vector2Value",
+    "SFVec3f": "vector3Value",
+    "SFColor": "colorValue",
+    "SFRotation": "rotationValue",
+    "SFImage": "imageValue",
+    "SFURL": "urlValue",
 }
 
 
@@ -91,8 +129,11 @@ class ProtoNodeType(NodeType):
 
 def _mode_indices(fields: list[ProtoField]) -> list[dict[str, int | None]]:
     counters = {"all": 0, "def": 0, "in": 0, "out": 0}
-    members = {"def": ("field", "exposedField"), "in": ("eventIn", "exposedField"),
-               "out": ("eventOut", "exposedField")}
+    members = {
+        "def": ("field", "exposedField"),
+        "in": ("eventIn", "exposedField"),
+        "out": ("eventOut", "exposedField"),
+    }
     indices = []
     for item in fields:
         index: dict[str, int | None] = {"all": counters["all"], "dyn": None}
@@ -109,10 +150,18 @@ def _mode_indices(fields: list[ProtoField]) -> list[dict[str, int | None]]:
 
 def _field_def(item: ProtoField, index: dict[str, int | None]) -> FieldDef:
     return FieldDef(
-        name=item.name, event=item.event, type=item.type,
+        name=item.name,
+        event=item.event,
+        type=item.type,
         ndt="SFWorldNode" if is_node_field(item.type) else None,
-        default=item.value, gpac_default=item.value if not is_node_field(item.type) else None,
-        index=index, quant=None, anim=None, qt13_bits=None, bounds=None)
+        default=item.value,
+        gpac_default=item.value if not is_node_field(item.type) else None,
+        index=index,
+        quant=None,
+        anim=None,
+        qt13_bits=None,
+        bounds=None,
+    )
 
 
 @dataclass(eq=True)
@@ -139,14 +188,25 @@ class ProtoDeclaration:
     def node_type(self) -> ProtoNodeType:
         """The node type of this PROTO's instances (built once the interface is complete)."""
         if self._type is None or len(self._type.fields) != len(self.fields):
-            fields = tuple(_field_def(f, i) for f, i in zip(self.fields, _mode_indices(
-                self.fields)))
-            counts = {mode: sum(1 for f in fields if f.index[mode] is not None)
-                      for mode in ("all", "def", "in", "out", "dyn")}
+            fields = tuple(
+                _field_def(f, i) for f, i in zip(self.fields, _mode_indices(self.fields))
+            )
+            counts = {
+                mode: sum(1 for f in fields if f.index[mode] is not None)
+                for mode in ("all", "def", "in", "out", "dyn")
+            }
             self._type = ProtoNodeType(
-                name=self.name, version=2, coding="P", ndts=_AnyNdt(), fields=fields,
-                index_bits={}, counts=counts, child_ndt=None,
-                _by_name={f.name: f for f in fields}, proto=self)
+                name=self.name,
+                version=2,
+                coding="P",
+                ndts=_AnyNdt(),
+                fields=fields,
+                index_bits={},
+                counts=counts,
+                child_ndt=None,
+                _by_name={f.name: f for f in fields},
+                proto=self,
+            )
         return self._type
 
 
@@ -166,6 +226,7 @@ def all_protos(protos: list[ProtoDeclaration]) -> list[ProtoDeclaration]:
 
 # ---------------------------------------------------------------- Script interfaces
 
+
 @dataclass(frozen=True, eq=False)
 class ScriptNodeType(NodeType):
     """The node type of one Script node: the table's url, directOutput and mustEvaluate,
@@ -179,15 +240,25 @@ def script_type(base: NodeType, interface: list[ProtoField]) -> ScriptNodeType:
     counts = dict(base.counts)
     fields = list(base.fields)
     for item, index in zip(interface, _mode_indices(interface)):
-        shifted = {mode: None if value is None else value + counts.get(mode, 0)
-                   for mode, value in index.items()}
+        shifted = {
+            mode: None if value is None else value + counts.get(mode, 0)
+            for mode, value in index.items()
+        }
         fields.append(_field_def(item, shifted))
     for mode in ("all", "def", "in", "out"):
         counts[mode] = sum(1 for f in fields if f.index[mode] is not None)
     return ScriptNodeType(
-        name=base.name, version=base.version, coding=base.coding, ndts=dict(base.ndts),
-        fields=tuple(fields), index_bits={}, counts=counts, child_ndt=None,
-        _by_name={f.name: f for f in fields}, interface=tuple(interface))
+        name=base.name,
+        version=base.version,
+        coding=base.coding,
+        ndts=dict(base.ndts),
+        fields=tuple(fields),
+        index_bits={},
+        counts=counts,
+        child_ndt=None,
+        _by_name={f.name: f for f in fields},
+        interface=tuple(interface),
+    )
 
 
 def script_interface(node: Node) -> tuple[ProtoField, ...]:

@@ -175,6 +175,7 @@ class RouteReplace:
 # ---------------------------------------------------------------- GPAC's extended commands
 # (Insert + sub-code 1 + an 8-bit type; XMT-A `extended="..."`, README §4.10)
 
+
 @dataclass(eq=True)
 class MultipleReplace:
     """Replace several fields of node `target` at once (`extended="fields"`): field name ->
@@ -236,11 +237,19 @@ class ProtoInsert:
     line: int | None = dataclasses.field(default=None, compare=False)
 
 
-EXTENDED_COMMANDS = (MultipleReplace, MultipleIndexedReplace, GlobalQuantizer, NodeDeleteEx,
-                     ProtoDeleteAll, ProtoDelete, ProtoInsert)
+EXTENDED_COMMANDS = (
+    MultipleReplace,
+    MultipleIndexedReplace,
+    GlobalQuantizer,
+    NodeDeleteEx,
+    ProtoDeleteAll,
+    ProtoDelete,
+    ProtoInsert,
+)
 
 
 # ---------------------------------------------------------------- OD commands
+
 
 @dataclass(eq=True)
 class ObjectDescriptorUpdate:
@@ -276,17 +285,49 @@ class ESDescriptorRemove:
     line: int | None = dataclasses.field(default=None, compare=False)
 
 
-BIFS_COMMANDS = (SceneReplace, NodeInsert, NodeDelete, NodeReplace, FieldReplace,
-                 IndexedValueInsert, IndexedValueDelete, IndexedValueReplace,
-                 RouteInsert, RouteDelete, RouteReplace, *EXTENDED_COMMANDS)
-OD_COMMANDS = (ObjectDescriptorUpdate, ObjectDescriptorRemove, ESDescriptorUpdate,
-               ESDescriptorRemove)
+BIFS_COMMANDS = (
+    SceneReplace,
+    NodeInsert,
+    NodeDelete,
+    NodeReplace,
+    FieldReplace,
+    IndexedValueInsert,
+    IndexedValueDelete,
+    IndexedValueReplace,
+    RouteInsert,
+    RouteDelete,
+    RouteReplace,
+    *EXTENDED_COMMANDS,
+)
+OD_COMMANDS = (
+    ObjectDescriptorUpdate,
+    ObjectDescriptorRemove,
+    ESDescriptorUpdate,
+    ESDescriptorRemove,
+)
 Command: TypeAlias = (
-    SceneReplace | NodeInsert | NodeDelete | NodeReplace | FieldReplace | IndexedValueInsert
-    | IndexedValueDelete | IndexedValueReplace | RouteInsert | RouteDelete | RouteReplace
-    | ObjectDescriptorUpdate | ObjectDescriptorRemove | ESDescriptorUpdate | ESDescriptorRemove
-    | MultipleReplace | MultipleIndexedReplace | GlobalQuantizer | NodeDeleteEx | ProtoDeleteAll
-    | ProtoDelete | ProtoInsert
+    SceneReplace
+    | NodeInsert
+    | NodeDelete
+    | NodeReplace
+    | FieldReplace
+    | IndexedValueInsert
+    | IndexedValueDelete
+    | IndexedValueReplace
+    | RouteInsert
+    | RouteDelete
+    | RouteReplace
+    | ObjectDescriptorUpdate
+    | ObjectDescriptorRemove
+    | ESDescriptorUpdate
+    | ESDescriptorRemove
+    | MultipleReplace
+    | MultipleIndexedReplace
+    | GlobalQuantizer
+    | NodeDeleteEx
+    | ProtoDeleteAll
+    | ProtoDelete
+    | ProtoInsert
 )
 
 
@@ -361,6 +402,7 @@ class SceneDocument:
 
 # ---------------------------------------------------------------- traversal helpers
 
+
 def node_children(node: Node) -> Iterator[tuple[str, Node | Use]]:
     """(field name, child) for every node value in `node`'s explicitly given fields."""
     for name, value in node.fields.items():
@@ -396,8 +438,11 @@ def command_nodes(command: Any) -> Iterator[Node | Use]:
         if command.node is not None:
             yield command.node
     elif isinstance(command, (MultipleReplace, MultipleIndexedReplace)):
-        pieces = command.values.values() if isinstance(command, MultipleReplace) \
+        pieces = (
+            command.values.values()
+            if isinstance(command, MultipleReplace)
             else [value for _, value in command.items]
+        )
         for value in pieces:
             for item in value if isinstance(value, list) else [value]:
                 if isinstance(item, (Node, Use)):
@@ -507,10 +552,13 @@ def assign_proto_ids(protos: list[ProtoDeclaration]) -> None:
             proto.proto_id = max(used, default=0) + 1
             used.add(proto.proto_id)
         items = list(proto_items(proto))
-        proto.node_ids = _assign_ids((i.def_name for i in items if isinstance(i, Node)
-                                      and i.def_name is not None), _GPAC_NAME)
-        proto.route_ids = _assign_ids((r.def_name for r in proto.routes
-                                       if r.def_name is not None), _GPAC_ROUTE_NAME)
+        proto.node_ids = _assign_ids(
+            (i.def_name for i in items if isinstance(i, Node) and i.def_name is not None),
+            _GPAC_NAME,
+        )
+        proto.route_ids = _assign_ids(
+            (r.def_name for r in proto.routes if r.def_name is not None), _GPAC_ROUTE_NAME
+        )
         for item in items:
             name = item.def_name if isinstance(item, Node) else item.name
             if name is not None:
@@ -527,9 +575,15 @@ def max_node_id(doc: SceneDocument) -> int:
 
 # ---------------------------------------------------------------- canonical form
 
-def canonical(doc: SceneDocument, *, names: bool = False, header: bool = True,
-              single_precision: bool = True,
-              streams: tuple[str, ...] = ("bifs", "od")) -> tuple[Any, ...]:
+
+def canonical(
+    doc: SceneDocument,
+    *,
+    names: bool = False,
+    header: bool = True,
+    single_precision: bool = True,
+    streams: tuple[str, ...] = ("bifs", "od"),
+) -> tuple[Any, ...]:
     """A comparable form of the scene, equal for documents that code the same scene.
 
     Fields are in ALL order, fields equal to their GPAC default are dropped (an encoder
@@ -559,8 +613,12 @@ def _position(position: Position) -> Position:
 
 
 def _canon_descriptor(d: Descriptor) -> tuple[Any, ...]:
-    return (d.element, tuple(sorted(d.attributes.items())),
-            tuple(_canon_descriptor(c) for c in d.children), (d.text or "").strip())
+    return (
+        d.element,
+        tuple(sorted(d.attributes.items())),
+        tuple(_canon_descriptor(c) for c in d.children),
+        (d.text or "").strip(),
+    )
 
 
 class _Canon:
@@ -610,20 +668,43 @@ class _Canon:
             if fdef.name not in node.fields:
                 continue
             value = node.fields[fdef.name]
-            if not fdef.is_node and fdef.type != "SFCommandBuffer" and self.is_default(
-                    fdef.type, value, fdef.gpac_default):
+            if (
+                not fdef.is_node
+                and fdef.type != "SFCommandBuffer"
+                and self.is_default(fdef.type, value, fdef.gpac_default)
+            ):
                 continue
             if fdef.is_node and value in (None, []):
                 continue
             body.append((self.field_key(node, fdef), self.value(fdef.type, value)))
         interface = script_interface(node)
         if interface:
-            body.append(("interface", tuple(
-                (f.name, f.event, f.type, None if f.value is None else self.value(f.type, f.value))
-                for f in interface)))
+            body.append(
+                (
+                    "interface",
+                    tuple(
+                        (
+                            f.name,
+                            f.event,
+                            f.type,
+                            None if f.value is None else self.value(f.type, f.value),
+                        )
+                        for f in interface
+                    ),
+                )
+            )
         if node.connects:
-            body.append(("IS", tuple(sorted(
-                (name, self.interface_key(target)) for name, target in node.connects.items()))))
+            body.append(
+                (
+                    "IS",
+                    tuple(
+                        sorted(
+                            (name, self.interface_key(target))
+                            for name, target in node.connects.items()
+                        )
+                    ),
+                )
+            )
         proto = proto_of(node)
         kind = node.type.name if proto is None or self.names else ("PROTO", proto.proto_id)
         return (kind, mark, tuple(body))
@@ -682,29 +763,52 @@ class _Canon:
         outer = (self.labels, self.seen, self.defined)
         self.labels, self.seen, self.defined = {}, {}, {}
         self.protos.append(proto)
-        interface = tuple((f.name if self.names else None, f.event, f.type,
-                           None if f.value is None or f.event in ("eventIn", "eventOut")
-                           else self.value(f.type, f.value)) for f in proto.fields)
+        interface = tuple(
+            (
+                f.name if self.names else None,
+                f.event,
+                f.type,
+                None
+                if f.value is None or f.event in ("eventIn", "eventOut")
+                else self.value(f.type, f.value),
+            )
+            for f in proto.fields
+        )
         nested = tuple(self.proto(p) for p in proto.protos)
         body = tuple(self.item(n) for n in proto.nodes)
         routes = tuple(self.route(r) for r in proto.routes)
         self.protos.pop()
         self.labels, self.seen, self.defined = outer
         urls = tuple(proto.urls) if proto.urls is not None else None
-        return (proto.name if self.names else None, proto.proto_id, interface, nested, body,
-                routes, urls)
+        return (
+            proto.name if self.names else None,
+            proto.proto_id,
+            interface,
+            nested,
+            body,
+            routes,
+            urls,
+        )
 
     def route(self, route: Route) -> tuple[Any, ...]:
-        return (self.label(route.from_node), self.named_field(route.from_node, route.from_field),
-                self.label(route.to_node), self.named_field(route.to_node, route.to_field),
-                self.label(route.def_name, "route"))
+        return (
+            self.label(route.from_node),
+            self.named_field(route.from_node, route.from_field),
+            self.label(route.to_node),
+            self.named_field(route.to_node, route.to_field),
+            self.label(route.def_name, "route"),
+        )
 
     def named_field(self, target: str, field_name: str) -> Any:
         """A field named in a command or route: by index when it is a PROTO interface field
         and names are not kept (BIFS without USENAMES does not carry them)."""
         node = self.defined.get(target)
-        if node is None or self.names or proto_of(node) is None \
-                or not node.type.has_field(field_name):
+        if (
+            node is None
+            or self.names
+            or proto_of(node) is None
+            or not node.type.has_field(field_name)
+        ):
             return field_name
         return node.type.field(field_name).index["all"]
 
@@ -727,29 +831,48 @@ class _Canon:
         if isinstance(command, SceneReplace):
             protos = tuple(self.proto(p) for p in command.protos)
             root = self.item(command.root)
-            return (kind, protos, root, tuple(self.route(r) for r in command.routes),
-                    command.use_names)
+            return (
+                kind,
+                protos,
+                root,
+                tuple(self.route(r) for r in command.routes),
+                command.use_names,
+            )
         if isinstance(command, ProtoInsert):
             return (kind, tuple(self.proto(p) for p in command.protos))
         if isinstance(command, (NodeInsert,)):
-            return (kind, self.label(command.target), _position(command.position),
-                    self.item(command.node))
+            return (
+                kind,
+                self.label(command.target),
+                _position(command.position),
+                self.item(command.node),
+            )
         if isinstance(command, NodeReplace):
             return (kind, self.label(command.target), self.item(command.node))
         if isinstance(command, NodeDelete):
             return (kind, self.label(command.target))
         if isinstance(command, FieldReplace):
-            return (kind, self.label(command.target),
-                    self.named_field(command.target, command.field),
-                    self.target_value(command.target, command.field, command.value, False))
+            return (
+                kind,
+                self.label(command.target),
+                self.named_field(command.target, command.field),
+                self.target_value(command.target, command.field, command.value, False),
+            )
         if isinstance(command, (IndexedValueInsert, IndexedValueReplace)):
-            return (kind, self.label(command.target),
-                    self.named_field(command.target, command.field),
-                    _position(command.position),
-                    self.target_value(command.target, command.field, command.value, True))
+            return (
+                kind,
+                self.label(command.target),
+                self.named_field(command.target, command.field),
+                _position(command.position),
+                self.target_value(command.target, command.field, command.value, True),
+            )
         if isinstance(command, IndexedValueDelete):
-            return (kind, self.label(command.target),
-                    self.named_field(command.target, command.field), _position(command.position))
+            return (
+                kind,
+                self.label(command.target),
+                self.named_field(command.target, command.field),
+                _position(command.position),
+            )
         if isinstance(command, RouteInsert):
             return (kind, self.route(command.route))
         if isinstance(command, RouteDelete):
@@ -757,20 +880,33 @@ class _Canon:
         if isinstance(command, RouteReplace):
             return (kind, self.label(command.route, "route"), self.route(command.new))
         if isinstance(command, MultipleReplace):
-            values = {name: self.target_value(command.target, name, value, False)
-                      for name, value in command.values.items()}
+            values = {
+                name: self.target_value(command.target, name, value, False)
+                for name, value in command.values.items()
+            }
             return (kind, self.label(command.target), tuple(sorted(values.items())))
         if isinstance(command, MultipleIndexedReplace):
-            return (kind, self.label(command.target), command.field, tuple(
-                (position, self.target_value(command.target, command.field, value, True))
-                for position, value in command.items))
+            return (
+                kind,
+                self.label(command.target),
+                command.field,
+                tuple(
+                    (position, self.target_value(command.target, command.field, value, True))
+                    for position, value in command.items
+                ),
+            )
         if isinstance(command, GlobalQuantizer):
             return (kind, self.item(command.node))
         if isinstance(command, NodeDeleteEx):
             return (kind, self.label(command.target))
         if isinstance(command, ProtoDelete):
-            return (kind, tuple(name if self.names else self.proto_ids.get(name, name)
-                                for name in command.protos))
+            return (
+                kind,
+                tuple(
+                    name if self.names else self.proto_ids.get(name, name)
+                    for name in command.protos
+                ),
+            )
         if isinstance(command, ProtoDeleteAll):
             return (kind,)
         if isinstance(command, ObjectDescriptorUpdate):

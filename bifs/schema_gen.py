@@ -34,21 +34,35 @@ PATTERNS: dict[str, str | None] = {
     "SFInt32": r"\s*(" + _INTEGER + r")\s*",
     "SFFloat": r"\s*" + _NUMBER + r"\s*",
     "SFTime": r"\s*" + _NUMBER + r"\s*",
-    "SFVec2f": _vector(2), "SFVec3f": _vector(3), "SFColor": _vector(3),
-    "SFRotation": _vector(4), "SFVec4f": _vector(4),
+    "SFVec2f": _vector(2),
+    "SFVec3f": _vector(3),
+    "SFColor": _vector(3),
+    "SFRotation": _vector(4),
+    "SFVec4f": _vector(4),
     "SFImage": r"[\s,0-9a-fA-FxX+\-]*",
     "MFBool": r"[\s,a-zA-Z01]*",
     "MFInt32": r"[\s,0-9a-fA-FxX+\-]*",
-    "MFFloat": r"[\s,0-9eE+\-.]*", "MFTime": r"[\s,0-9eE+\-.]*",
-    "MFVec2f": r"[\s,0-9eE+\-.]*", "MFVec3f": r"[\s,0-9eE+\-.]*",
-    "MFColor": r"[\s,0-9eE+\-.]*", "MFRotation": r"[\s,0-9eE+\-.]*",
+    "MFFloat": r"[\s,0-9eE+\-.]*",
+    "MFTime": r"[\s,0-9eE+\-.]*",
+    "MFVec2f": r"[\s,0-9eE+\-.]*",
+    "MFVec3f": r"[\s,0-9eE+\-.]*",
+    "MFColor": r"[\s,0-9eE+\-.]*",
+    "MFRotation": r"[\s,0-9eE+\-.]*",
     "MFVec4f": r"[\s,0-9eE+\-.]*",
-    "SFString": None, "SFURL": None, "MFString": None, "MFURL": None, "MFScript": None,
+    "SFString": None,
+    "SFURL": None,
+    "MFString": None,
+    "MFURL": None,
+    "MFScript": None,
     "MFAttrRef": None,
 }
 COMMAND_ATTRIBUTES = ("atNode", "atField", "atRoute", "position", "value")
-OD_COMMANDS = ("ObjectDescriptorUpdate", "ObjectDescriptorRemove", "ES_DescriptorUpdate",
-               "ES_DescriptorRemove")
+OD_COMMANDS = (
+    "ObjectDescriptorUpdate",
+    "ObjectDescriptorRemove",
+    "ES_DescriptorUpdate",
+    "ES_DescriptorRemove",
+)
 
 
 def _xs(parent: etree._Element, tag: str, **attributes: str) -> etree._Element:
@@ -67,15 +81,17 @@ def _simple_types(schema: etree._Element) -> None:
     name = _xs(schema, "simpleType", name="NodeName")
     _xs(_xs(name, "restriction", base="xs:string"), "pattern", value=r"[^\s\"'<>&]+")
     position = _xs(schema, "simpleType", name="Position")
-    _xs(_xs(position, "restriction", base="xs:string"), "pattern",
-        value=r"\s*(BEGIN|END|[0-9]+)\s*")
+    _xs(
+        _xs(position, "restriction", base="xs:string"), "pattern", value=r"\s*(BEGIN|END|[0-9]+)\s*"
+    )
 
 
 def _ndt_groups(schema: etree._Element) -> None:
     """One model group per NDT: a choice of every member node (any version)."""
     for ndt_name in NDT_NAMES:
-        members = sorted({member for version in range(1, 11)
-                          for member in ndt(ndt_name, version).members})
+        members = sorted(
+            {member for version in range(1, 11) for member in ndt(ndt_name, version).members}
+        )
         group = _xs(schema, "group", name=f"NDT_{ndt_name}")
         choice = _xs(group, "choice")
         if not members:
@@ -88,8 +104,11 @@ def _ndt_groups(schema: etree._Element) -> None:
 def _node_element(schema: etree._Element, node: NodeType) -> None:
     element = _xs(schema, "element", name=node.name)
     complex_type = _xs(element, "complexType")
-    node_fields = [f for f in node.fields if not f.is_event
-                   and (f.is_node or f.type in ("SFCommandBuffer", "MFAttrRef"))]
+    node_fields = [
+        f
+        for f in node.fields
+        if not f.is_event and (f.is_node or f.type in ("SFCommandBuffer", "MFAttrRef"))
+    ]
     choice = _xs(complex_type, "choice", minOccurs="0", maxOccurs="unbounded")
     _xs(choice, "element", ref="x:IS")  # IS links, in a PROTO body
     if node.name == "Script":  # its interface declarations
@@ -99,20 +118,35 @@ def _node_element(schema: etree._Element, node: NodeType) -> None:
             holder = _xs(choice, "element", name=f.name)
             holder_type = _xs(holder, "complexType")
             if f.type == "MFAttrRef":  # GPAC's form: <store node=... field=.../>
-                store = _xs(_xs(holder_type, "sequence"), "element", name="store",
-                            minOccurs="0", maxOccurs="unbounded")
+                store = _xs(
+                    _xs(holder_type, "sequence"),
+                    "element",
+                    name="store",
+                    minOccurs="0",
+                    maxOccurs="unbounded",
+                )
                 store_type = _xs(store, "complexType")
                 for key in ("node", "field"):
                     _xs(store_type, "attribute", name=key, type="xs:string", use="required")
                 continue
             if f.type == "SFCommandBuffer":
-                _xs(_xs(holder_type, "sequence"), "group", ref="x:Commands", minOccurs="0",
-                    maxOccurs="unbounded")
+                _xs(
+                    _xs(holder_type, "sequence"),
+                    "group",
+                    ref="x:Commands",
+                    minOccurs="0",
+                    maxOccurs="unbounded",
+                )
                 continue
             if f.type == "SFNode":
                 holder_type.set("mixed", "true")  # NULL may be written as text
-            _xs(holder_type, "group", ref=f"x:NDT_{f.ndt}", minOccurs="0",
-                maxOccurs="1" if f.type == "SFNode" else "unbounded")
+            _xs(
+                holder_type,
+                "group",
+                ref=f"x:NDT_{f.ndt}",
+                minOccurs="0",
+                maxOccurs="1" if f.type == "SFNode" else "unbounded",
+            )
     _xs(complex_type, "attribute", name="DEF", type="x:NodeName")
     _xs(complex_type, "attribute", name="USE", type="x:NodeName")
     for f in node.fields:
@@ -125,8 +159,9 @@ def _proto_elements(schema: etree._Element) -> None:
     """ProtoDeclare (interface <field>s, nested PROTOs, body nodes, ROUTEs), ProtoInstance
     (<fieldValue>s) and IS/connect. Values are `*Value` attributes, checked by the reader."""
     links = _xs(_xs(schema, "element", name="IS"), "complexType")
-    connect = _xs(_xs(links, "sequence"), "element", name="connect", minOccurs="0",
-                  maxOccurs="unbounded")
+    connect = _xs(
+        _xs(links, "sequence"), "element", name="connect", minOccurs="0", maxOccurs="unbounded"
+    )
     connect_type = _xs(connect, "complexType")
     for key in ("nodeField", "protoField"):
         _xs(connect_type, "attribute", name=key, type="xs:string", use="required")
@@ -139,8 +174,13 @@ def _proto_elements(schema: etree._Element) -> None:
             holder_type = _xs(holder, "complexType", mixed="true")
         inner = _xs(holder_type, "choice", minOccurs="0", maxOccurs="unbounded")
         wrapper = _xs(inner, "element", name="node")
-        _xs(_xs(wrapper, "complexType", mixed="true"), "group", ref="x:NDT_SFWorldNode",
-            minOccurs="0", maxOccurs="unbounded")
+        _xs(
+            _xs(wrapper, "complexType", mixed="true"),
+            "group",
+            ref="x:NDT_SFWorldNode",
+            minOccurs="0",
+            maxOccurs="unbounded",
+        )
         _xs(inner, "group", ref="x:NDT_SFWorldNode")
         for key in required:
             _xs(holder_type, "attribute", name=key, type="xs:string", use="required")
@@ -193,8 +233,14 @@ def _command_elements(schema: etree._Element) -> None:
                 for holder in ("repField", "repValue"):  # GPAC's extended fields/indices
                     rep = _xs(choice, "element", name=holder)
                     rep_type = _xs(rep, "complexType", mixed="true")
-                    _xs(_xs(rep_type, "sequence"), "any", processContents="lax",
-                        minOccurs="0", maxOccurs="unbounded", namespace="##targetNamespace")
+                    _xs(
+                        _xs(rep_type, "sequence"),
+                        "any",
+                        processContents="lax",
+                        minOccurs="0",
+                        maxOccurs="unbounded",
+                        namespace="##targetNamespace",
+                    )
                     for key in ("atField", "position", "value"):
                         _xs(rep_type, "attribute", name=key, type="xs:string")
             else:
@@ -212,8 +258,14 @@ def _command_elements(schema: etree._Element) -> None:
     for tag in OD_COMMANDS:
         command = _xs(schema, "element", name=tag)
         command_type = _xs(command, "complexType")
-        _xs(_xs(command_type, "sequence"), "any", processContents="skip", minOccurs="0",
-            maxOccurs="unbounded", namespace="##targetNamespace")
+        _xs(
+            _xs(command_type, "sequence"),
+            "any",
+            processContents="skip",
+            minOccurs="0",
+            maxOccurs="unbounded",
+            namespace="##targetNamespace",
+        )
         for key in ("objectDescriptorId", "ES_ID"):
             _xs(command_type, "attribute", name=key, type="xs:string")
 
@@ -235,11 +287,18 @@ def _root_element(schema: etree._Element) -> None:
     sequence = _xs(root_type, "sequence")
     header = _xs(sequence, "element", name="Header", minOccurs="0")
     header_type = _xs(header, "complexType")
-    iod = _xs(_xs(header_type, "sequence"), "element", name="InitialObjectDescriptor",
-              minOccurs="0")
+    iod = _xs(
+        _xs(header_type, "sequence"), "element", name="InitialObjectDescriptor", minOccurs="0"
+    )
     iod_type = _xs(iod, "complexType")
-    _xs(_xs(iod_type, "sequence"), "any", processContents="skip", minOccurs="0",
-        maxOccurs="unbounded", namespace="##targetNamespace")
+    _xs(
+        _xs(iod_type, "sequence"),
+        "any",
+        processContents="skip",
+        minOccurs="0",
+        maxOccurs="unbounded",
+        namespace="##targetNamespace",
+    )
     _xs(iod_type, "anyAttribute", processContents="skip")
     _xs(sequence, "element", name="Body", type="x:Par")
 
@@ -250,9 +309,12 @@ def schema_bytes() -> bytes:
     schema = etree.Element(f"{{{XS}}}schema", nsmap={"xs": XS, "x": XMTA_NAMESPACE})
     schema.set("targetNamespace", XMTA_NAMESPACE)
     schema.set("elementFormDefault", "qualified")
-    schema.append(etree.Comment(
-        " XMT-A subset read by mp4fba. Generated by `python -m bifs.schema_gen` from the BIFS "
-        "node tables (bifs/tables/nodes.json, ndt.tsv); do not edit by hand. "))
+    schema.append(
+        etree.Comment(
+            " XMT-A subset read by mp4fba. Generated by `python -m bifs.schema_gen` from the BIFS "
+            "node tables (bifs/tables/nodes.json, ndt.tsv); do not edit by hand. "
+        )
+    )
     _root_element(schema)
     _command_elements(schema)
     _proto_elements(schema)

@@ -16,6 +16,17 @@ from bifs.xmt_reader import (
 )
 from bifs.xmt_writer import format_field, format_float32, write_xmt
 
-__all__ = ["EXTENDED", "MAX_DEPTH", "MAX_DOCUMENT_BYTES", "XMTA_NAMESPACE", "format_field",
-           "format_float32", "od_names", "parse_xml", "read_parsed", "read_xmt", "read_xmt_file",
-           "write_xmt"]
+__all__ = [
+    "EXTENDED",
+    "MAX_DEPTH",
+    "MAX_DOCUMENT_BYTES",
+    "XMTA_NAMESPACE",
+    "format_field",
+    "format_float32",
+    "od_names",
+    "parse_xml",
+    "read_parsed",
+    "read_xmt",
+    "read_xmt_file",
+    "write_xmt",
+]

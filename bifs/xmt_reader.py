@@ -85,8 +85,9 @@ MAX_DEPTH = 100
 descriptors accepted; libxml2 without XML_PARSE_HUGE refuses more than 256 elements."""
 RULE = "XMT-A"
 
-_MARKUP = re.compile(r"<!--.*?-->|<!\[CDATA\[.*?\]\]>|<\?.*?\?>|<!.*?>|<(?P<tag>[A-Za-z_][^\s/>]*)",
-                     re.DOTALL)
+_MARKUP = re.compile(
+    r"<!--.*?-->|<!\[CDATA\[.*?\]\]>|<\?.*?\?>|<!.*?>|<(?P<tag>[A-Za-z_][^\s/>]*)", re.DOTALL
+)
 _DOCTYPE = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
 _NAME = re.compile(r"[^\s\"'<>&]+")
 
@@ -123,7 +124,8 @@ class _Source:
         if attribute is not None:
             end = self.text.find(">", offset)
             match = re.compile(r"\s" + re.escape(attribute) + r"\s*=").search(
-                self.text, offset, end if end >= 0 else len(self.text))
+                self.text, offset, end if end >= 0 else len(self.text)
+            )
             if match:
                 offset = match.start() + 1
         return self.position(offset)
@@ -141,13 +143,13 @@ class _Context:
     protos: dict[str, ProtoDeclaration] = field(default_factory=dict)  # declared so far
     proto_stack: list[ProtoDeclaration] = field(default_factory=list)  # bodies being read
 
-    def error(self, message: str, element: Any = None, attribute: str | None = None,
-              rule: str = RULE) -> Mp4fbaError:
+    def error(
+        self, message: str, element: Any = None, attribute: str | None = None, rule: str = RULE
+    ) -> Mp4fbaError:
         line, column = self.source.where(element, attribute) if self.source else (None, None)
         return Mp4fbaError(message, file=self.file, line=line, column=column, rule=rule)
 
-    def locate(self, error: Mp4fbaError, element: Any, attribute: str | None = None
-               ) -> Mp4fbaError:
+    def locate(self, error: Mp4fbaError, element: Any, attribute: str | None = None) -> Mp4fbaError:
         line, column = self.source.where(element, attribute) if self.source else (None, None)
         return error.located(file=self.file, line=line, column=column)
 
@@ -165,20 +167,35 @@ class _Context:
 # ---------------------------------------------------------------- reading
 
 
-def parse_xml(data: bytes, name: str = "<xmt>", max_bytes: int = MAX_DOCUMENT_BYTES
-              ) -> tuple[etree._Element, _Source]:
+def parse_xml(
+    data: bytes, name: str = "<xmt>", max_bytes: int = MAX_DOCUMENT_BYTES
+) -> tuple[etree._Element, _Source]:
     """Parse XML safely (no DTD, entities or network; size and depth limited)."""
     if len(data) > max_bytes:
-        raise Mp4fbaError(f"the document is {len(data)} bytes, more than the {max_bytes} "
-                          "this reader accepts", file=name, rule=RULE)
+        raise Mp4fbaError(
+            f"the document is {len(data)} bytes, more than the {max_bytes} this reader accepts",
+            file=name,
+            rule=RULE,
+        )
     match = _DOCTYPE.search(data)
     if match:
         line = data.count(b"\n", 0, match.start()) + 1
-        raise Mp4fbaError("DOCTYPE and ENTITY declarations are not allowed in XMT-A documents "
-                          "(no DTDs, no entities)", file=name, line=line,
-                          column=match.start() - data.rfind(b"\n", 0, match.start()), rule=RULE)
-    parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False,
-                             load_dtd=False, dtd_validation=False, remove_blank_text=False)
+        raise Mp4fbaError(
+            "DOCTYPE and ENTITY declarations are not allowed in XMT-A documents "
+            "(no DTDs, no entities)",
+            file=name,
+            line=line,
+            column=match.start() - data.rfind(b"\n", 0, match.start()),
+            rule=RULE,
+        )
+    parser = etree.XMLParser(
+        resolve_entities=False,
+        no_network=True,
+        huge_tree=False,
+        load_dtd=False,
+        dtd_validation=False,
+        remove_blank_text=False,
+    )
     try:
         root = etree.fromstring(data, parser)
     except etree.XMLSyntaxError as error:
@@ -186,16 +203,22 @@ def parse_xml(data: bytes, name: str = "<xmt>", max_bytes: int = MAX_DOCUMENT_BY
         message = error.msg or str(error)
         if "depth" in message.lower():
             message = f"elements nested too deeply ({message})"
-        raise Mp4fbaError(f"not well-formed XML: {message}", file=name, line=line,
-                          column=column, rule="XML 1.0") from None
+        raise Mp4fbaError(
+            f"not well-formed XML: {message}", file=name, line=line, column=column, rule="XML 1.0"
+        ) from None
     if root.getroottree().docinfo.doctype:
         raise Mp4fbaError("DOCTYPE declarations are not allowed", file=name, line=1, rule=RULE)
     text = data.decode("utf-8", errors="replace")
     return root, _Source(text, root)
 
 
-def read_xmt(data: bytes, name: str = "<xmt>", *, max_bytes: int = MAX_DOCUMENT_BYTES,
-             problems: list[Mp4fbaError] | None = None) -> SceneDocument:
+def read_xmt(
+    data: bytes,
+    name: str = "<xmt>",
+    *,
+    max_bytes: int = MAX_DOCUMENT_BYTES,
+    problems: list[Mp4fbaError] | None = None,
+) -> SceneDocument:
     """Read an XMT-A document into a SceneDocument.
 
     Raises the first Mp4fbaError (file, line, column) unless `problems` is a list: then every
@@ -205,8 +228,9 @@ def read_xmt(data: bytes, name: str = "<xmt>", *, max_bytes: int = MAX_DOCUMENT_
     return read_parsed(root, source, name, problems)
 
 
-def read_parsed(root: etree._Element, source: _Source, name: str,
-                problems: list[Mp4fbaError] | None = None) -> SceneDocument:
+def read_parsed(
+    root: etree._Element, source: _Source, name: str, problems: list[Mp4fbaError] | None = None
+) -> SceneDocument:
     """`read_xmt` on a tree `parse_xml` already made (the checker parses once)."""
     return _read_document(root, _Context(name, source, problems, {}))
 
@@ -214,6 +238,7 @@ def read_parsed(root: etree._Element, source: _Source, name: str,
 def read_xmt_file(path: str) -> SceneDocument:
     """Read an XMT-A file (see `read_xmt`)."""
     from mp4fba.inputs import read_input
+
     return read_xmt(read_input(path, MAX_DOCUMENT_BYTES), str(path))
 
 
@@ -269,8 +294,10 @@ def _read_header(section: etree._Element, context: _Context) -> Descriptor | Non
     iod = None
     for child in _elements(section):
         if _local(child.tag) != "InitialObjectDescriptor":
-            raise context.error(f"<{_local(child.tag)}> is not allowed in <Header>; only "
-                                "<InitialObjectDescriptor>", child)
+            raise context.error(
+                f"<{_local(child.tag)}> is not allowed in <Header>; only <InitialObjectDescriptor>",
+                child,
+            )
         iod = read_descriptor(child, context)
     return iod
 
@@ -296,15 +323,20 @@ def _parse_time(element: etree._Element, context: _Context) -> float:
     try:
         value = float(parse_value("SFTime", text))
     except Mp4fbaError:
-        raise context.error(f"begin={element.get('begin')!r} is not a time in seconds",
-                            element, "begin") from None
+        raise context.error(
+            f"begin={element.get('begin')!r} is not a time in seconds", element, "begin"
+        ) from None
     if value < 0:
         raise context.error("begin must not be negative", element, "begin")
     return value
 
 
-def _read_body(element: etree._Element, time: float, units: dict[tuple[float, str], AccessUnit],
-               context: _Context) -> None:
+def _read_body(
+    element: etree._Element,
+    time: float,
+    units: dict[tuple[float, str], AccessUnit],
+    context: _Context,
+) -> None:
     _check_no_text(element, context)
     for child in _elements(element):
         tag = _local(child.tag)
@@ -323,20 +355,31 @@ def _read_body(element: etree._Element, time: float, units: dict[tuple[float, st
 
 # ---------------------------------------------------------------- commands
 
+
 def read_command(element: etree._Element, context: _Context) -> list[Any]:
     """One command element (Replace, Insert, Delete, OD commands) as command objects."""
     tag = _local(element.tag)
     readers: dict[str, Callable[[etree._Element, _Context], list[Any]]] = {
-        "Replace": _read_replace, "Insert": _read_insert, "Delete": _read_delete,
-        "ObjectDescriptorUpdate": _read_od_update, "ObjectDescriptorRemove": _read_od_remove,
-        "ES_DescriptorUpdate": _read_esd_update, "ES_DescriptorRemove": _read_esd_remove,
+        "Replace": _read_replace,
+        "Insert": _read_insert,
+        "Delete": _read_delete,
+        "ObjectDescriptorUpdate": _read_od_update,
+        "ObjectDescriptorRemove": _read_od_remove,
+        "ES_DescriptorUpdate": _read_esd_update,
+        "ES_DescriptorRemove": _read_esd_remove,
     }
     reader = readers.get(tag)
     if reader is None:
-        hint = (" (a PROTO is declared inside <Scene> or <Insert extended=\"protos\">)"
-                if tag.startswith("Proto") else "")
-        raise context.error(f"<{tag}> is not a command this reader supports{hint}; commands "
-                            f"are {', '.join(readers)}", element)
+        hint = (
+            ' (a PROTO is declared inside <Scene> or <Insert extended="protos">)'
+            if tag.startswith("Proto")
+            else ""
+        )
+        raise context.error(
+            f"<{tag}> is not a command this reader supports{hint}; commands "
+            f"are {', '.join(readers)}",
+            element,
+        )
     return reader(element, context)
 
 
@@ -348,8 +391,12 @@ def _allowed(element: etree._Element, context: _Context, names: tuple[str, ...])
     attributes = _attributes(element)
     for key in attributes:
         if key not in names:
-            raise context.error(f"<{_local(element.tag)}> has no attribute {key!r} here; "
-                                f"allowed: {', '.join(names) or 'none'}", element, key)
+            raise context.error(
+                f"<{_local(element.tag)}> has no attribute {key!r} here; "
+                f"allowed: {', '.join(names) or 'none'}",
+                element,
+                key,
+            )
     return attributes
 
 
@@ -360,8 +407,12 @@ def _target(element: etree._Element, context: _Context) -> tuple[str, Node | Non
         node = _buffer_target(element, name, context)
     if node is None:
         where = "in the document" if context.buffer_depth else "before this command"
-        raise context.error(f"atNode={name!r}: no node is DEF'd with this name {where}",
-                            element, "atNode", rule="XMT-A DEF/USE")
+        raise context.error(
+            f"atNode={name!r}: no node is DEF'd with this name {where}",
+            element,
+            "atNode",
+            rule="XMT-A DEF/USE",
+        )
     return name, node
 
 
@@ -378,20 +429,24 @@ def _buffer_target(element: etree._Element, name: str, context: _Context) -> Nod
     return Node(node_type(type_name)) if type_name is not None else None
 
 
-def _target_field(element: etree._Element, node: Node, context: _Context,
-                  mode: str = "in") -> FieldDef:
+def _target_field(
+    element: etree._Element, node: Node, context: _Context, mode: str = "in"
+) -> FieldDef:
     name = element.get("atField", "")
     if not node.type.has_field(name):
         raise context.error(unknown_field_message(node.type, name), element, "atField")
     fdef = node.type.field(name)
     if fdef.index[mode] is None:
-        raise context.error(f"{node.type.name}.{name} is {article(fdef.event)}; commands can only "
-                            "change eventIn/exposedField fields", element, "atField")
+        raise context.error(
+            f"{node.type.name}.{name} is {article(fdef.event)}; commands can only "
+            "change eventIn/exposedField fields",
+            element,
+            "atField",
+        )
     return fdef
 
 
-def _position(element: etree._Element, context: _Context, default: Position | None
-              ) -> Position:
+def _position(element: etree._Element, context: _Context, default: Position | None) -> Position:
     text = element.get("position")
     if text is None:
         if default is None:
@@ -402,12 +457,14 @@ def _position(element: etree._Element, context: _Context, default: Position | No
         return text
     if re.fullmatch(r"\d+", text):
         return int(text)
-    raise context.error(f"position={text!r} must be BEGIN, END or a non-negative integer",
-                        element, "position")
+    raise context.error(
+        f"position={text!r} must be BEGIN, END or a non-negative integer", element, "position"
+    )
 
 
-def _node_children(element: etree._Element, context: _Context,
-                   allow_null: bool) -> list[Node | Use | None]:
+def _node_children(
+    element: etree._Element, context: _Context, allow_null: bool
+) -> list[Node | Use | None]:
     """The node elements inside a command or field element (or NULL)."""
     nodes: list[Node | Use | None] = []
     text = (element.text or "").strip()
@@ -416,9 +473,11 @@ def _node_children(element: etree._Element, context: _Context,
         raise context.error(f"unexpected text inside <{_local(element.tag)}>", element)
     if text:
         if text != "NULL" or not allow_null or children:
-            raise context.error(f"unexpected text {text[:30]!r} inside <{_local(element.tag)}>"
-                                + ("; only NULL may be written here" if allow_null else ""),
-                                element)
+            raise context.error(
+                f"unexpected text {text[:30]!r} inside <{_local(element.tag)}>"
+                + ("; only NULL may be written here" if allow_null else ""),
+                element,
+            )
         return [None]
     for child in children:
         with context.attempt():
@@ -429,19 +488,26 @@ def _node_children(element: etree._Element, context: _Context,
 def _one_node(element: etree._Element, context: _Context) -> Node | Use | None:
     nodes = _node_children(element, context, allow_null=True)
     if len(nodes) != 1:
-        raise context.error(f"<{_local(element.tag)}> must hold exactly one node (or NULL), "
-                            f"it holds {len(nodes)}", element)
+        raise context.error(
+            f"<{_local(element.tag)}> must hold exactly one node (or NULL), it holds {len(nodes)}",
+            element,
+        )
     return nodes[0]
 
 
-def _field_value(element: etree._Element, fdef: FieldDef, context: _Context,
-                 element_value: bool) -> Any:
+def _field_value(
+    element: etree._Element, fdef: FieldDef, context: _Context, element_value: bool
+) -> Any:
     """The `value` attribute, or the child nodes, of a field command."""
     field_type = sf_type(fdef.type) if element_value else fdef.type
     if fdef.is_node:
         if "value" in element.attrib:
-            raise context.error(f"{fdef.name} is a node field: give the node as a child "
-                                "element, not a value attribute", element, "value")
+            raise context.error(
+                f"{fdef.name} is a node field: give the node as a child "
+                "element, not a value attribute",
+                element,
+                "value",
+            )
         if field_type == "MFNode":
             return [n for n in _node_children(element, context, False)]
         return _one_node(element, context)
@@ -451,17 +517,20 @@ def _field_value(element: etree._Element, fdef: FieldDef, context: _Context,
         raise context.error(f"a value attribute is required for {fdef.name}", element)
     _check_no_text(element, context)
     if _elements(element):
-        raise context.error(f"{fdef.name} is a {fdef.type} field: child elements are not "
-                            "allowed", element)
+        raise context.error(
+            f"{fdef.name} is a {fdef.type} field: child elements are not allowed", element
+        )
     try:
         return parse_value(field_type, element.attrib["value"])
     except Mp4fbaError as error:
         raise context.locate(error, element, "value") from None
 
 
-EXTENDED = {"Replace": ("globalQuant", "fields", "indices"),
-            "Insert": ("proto", "protos"),
-            "Delete": ("deleteOrder", "allProtos", "proto", "protos")}
+EXTENDED = {
+    "Replace": ("globalQuant", "fields", "indices"),
+    "Insert": ("proto", "protos"),
+    "Delete": ("deleteOrder", "allProtos", "proto", "protos"),
+}
 """GPAC's extended commands: `<Replace extended="fields">` etc., per command element."""
 
 
@@ -471,9 +540,12 @@ def _read_extended(element: etree._Element, context: _Context) -> list[Any]:
     kind = element.get("extended", "")
     line = _line(element, context)
     if kind not in EXTENDED[tag]:
-        raise context.error(f"<{tag} extended={kind!r}> is not one of GPAC's extended commands; "
-                            f"<{tag}> takes extended= {', '.join(EXTENDED[tag])}", element,
-                            "extended")
+        raise context.error(
+            f"<{tag} extended={kind!r}> is not one of GPAC's extended commands; "
+            f"<{tag}> takes extended= {', '.join(EXTENDED[tag])}",
+            element,
+            "extended",
+        )
     if kind == "globalQuant":
         _allowed(element, context, ("extended",))
         node = _one_node(element, context)
@@ -489,8 +561,11 @@ def _read_extended(element: etree._Element, context: _Context) -> list[Any]:
         assert node is not None
         fdef = _target_field(element, node, context)
         _require_mf(element, fdef, context)
-        return [MultipleIndexedReplace(target, fdef.name,
-                                       _replaced_values(element, fdef, context), line)]
+        return [
+            MultipleIndexedReplace(
+                target, fdef.name, _replaced_values(element, fdef, context), line
+            )
+        ]
     if kind == "deleteOrder":
         _allowed(element, context, ("extended", "atNode"))
         _check_no_text(element, context)
@@ -511,8 +586,11 @@ def _replaced_fields(element: etree._Element, node: Node, context: _Context) -> 
     _check_no_text(element, context)
     for child in _elements(element):
         if _local(child.tag) != "repField":
-            raise context.error(f"<{_local(child.tag)}> is not allowed here; a multiple field "
-                                "replace holds <repField> elements", child)
+            raise context.error(
+                f"<{_local(child.tag)}> is not allowed here; a multiple field "
+                "replace holds <repField> elements",
+                child,
+            )
         attributes = _allowed(child, context, ("atField", "value"))
         if "atField" in attributes:
             fdef = _target_field(child, node, context)
@@ -520,8 +598,7 @@ def _replaced_fields(element: etree._Element, node: Node, context: _Context) -> 
         else:
             inner = _elements(child)
             if len(inner) != 1:
-                raise context.error("<repField> needs atField, or one field element inside",
-                                    child)
+                raise context.error("<repField> needs atField, or one field element inside", child)
             holder = Node(node.type)
             _read_element_field(inner[0], holder, context)
             fdef = node.type.field(_local(inner[0].tag))
@@ -529,26 +606,36 @@ def _replaced_fields(element: etree._Element, node: Node, context: _Context) -> 
         if fdef.name in values:
             raise context.error(f"{node.type.name}.{fdef.name} is replaced twice", child)
         if fdef.index["def"] is None:
-            raise context.error(f"{node.type.name}.{fdef.name} is {article(fdef.event)}; a "
-                                "multiple replace sets fields and exposedFields", child)
+            raise context.error(
+                f"{node.type.name}.{fdef.name} is {article(fdef.event)}; a "
+                "multiple replace sets fields and exposedFields",
+                child,
+            )
         values[fdef.name] = value
     return values
 
 
-def _replaced_values(element: etree._Element, fdef: FieldDef, context: _Context
-                     ) -> list[tuple[int, Any]]:
+def _replaced_values(
+    element: etree._Element, fdef: FieldDef, context: _Context
+) -> list[tuple[int, Any]]:
     """The <repValue position=... value=.../> children of a multiple indexed replace."""
     items: list[tuple[int, Any]] = []
     _check_no_text(element, context)
     for child in _elements(element):
         if _local(child.tag) != "repValue":
-            raise context.error(f"<{_local(child.tag)}> is not allowed here; a multiple indexed "
-                                "replace holds <repValue> elements", child)
+            raise context.error(
+                f"<{_local(child.tag)}> is not allowed here; a multiple indexed "
+                "replace holds <repValue> elements",
+                child,
+            )
         _allowed(child, context, ("position", "value"))
         position = _position(child, context, None)
         if position == "END":
-            raise context.error("a multiple indexed replace needs explicit positions (or "
-                                "BEGIN), not END", child, "position")
+            raise context.error(
+                "a multiple indexed replace needs explicit positions (or BEGIN), not END",
+                child,
+                "position",
+            )
         value = _field_value(child, fdef, context, element_value=True)
         items.append((0 if position == "BEGIN" else int(position), value))
     return items
@@ -588,8 +675,12 @@ def _read_replace(element: etree._Element, context: _Context) -> list[Any]:
 
 def _require_mf(element: etree._Element, fdef: FieldDef, context: _Context) -> None:
     if not is_mf(fdef.type):
-        raise context.error(f"{fdef.name} is a {fdef.type} field: an indexed command needs "
-                            "a multiple-value (MF) field", element, "position")
+        raise context.error(
+            f"{fdef.name} is a {fdef.type} field: an indexed command needs "
+            "a multiple-value (MF) field",
+            element,
+            "position",
+        )
 
 
 def _read_insert(element: etree._Element, context: _Context) -> list[Any]:
@@ -609,8 +700,9 @@ def _read_insert(element: etree._Element, context: _Context) -> list[Any]:
         position = _position(element, context, "END")
         nodes = _node_children(element, context, False)
         if len(nodes) != 1 or nodes[0] is None:
-            raise context.error(f"<Insert atNode> must hold exactly one node, it holds "
-                                f"{len(nodes)}", element)
+            raise context.error(
+                f"<Insert atNode> must hold exactly one node, it holds {len(nodes)}", element
+            )
         return [NodeInsert(target, position, nodes[0], line)]
     _allowed(element, context, ("atNode", "atField", "position", "value"))
     fdef = _target_field(element, node, context)
@@ -646,19 +738,26 @@ def _route_children(element: etree._Element, context: _Context) -> list[etree._E
     children = _elements(element)
     for child in children:
         if _local(child.tag) != "ROUTE":
-            raise context.error(f"<{_local(child.tag)}> is not allowed here; expected <ROUTE>",
-                                child)
+            raise context.error(
+                f"<{_local(child.tag)}> is not allowed here; expected <ROUTE>", child
+            )
     return children
 
 
 def _read_route(element: etree._Element, context: _Context) -> Route:
-    attributes = _allowed(element, context, ("DEF", "fromNode", "fromField", "toNode",
-                                             "toField"))
+    attributes = _allowed(element, context, ("DEF", "fromNode", "fromField", "toNode", "toField"))
     for key in ("fromNode", "fromField", "toNode", "toField"):
         if not attributes.get(key):
             raise context.error(f"<ROUTE> needs a {key} attribute", element)
-    return Route(attributes["fromNode"], attributes["fromField"], attributes["toNode"],
-                 attributes["toField"], attributes.get("DEF"), None, _line(element, context))
+    return Route(
+        attributes["fromNode"],
+        attributes["fromField"],
+        attributes["toNode"],
+        attributes["toField"],
+        attributes.get("DEF"),
+        None,
+        _line(element, context),
+    )
 
 
 def _read_scene(element: etree._Element, context: _Context) -> SceneReplace:
@@ -686,8 +785,11 @@ def _read_scene(element: etree._Element, context: _Context) -> SceneReplace:
                     raise context.error("the scene's node must come before its ROUTEs", child)
                 roots.append(read_node(child, context))
     if len(roots) > 1:
-        raise context.error(f"<Scene> must hold one top node (Group, OrderedGroup, Layer2D or "
-                            f"Layer3D), it holds {len(roots)}", element)
+        raise context.error(
+            f"<Scene> must hold one top node (Group, OrderedGroup, Layer2D or "
+            f"Layer3D), it holds {len(roots)}",
+            element,
+        )
     root = roots[0] if roots else None
     if isinstance(root, Use):
         raise context.error("the scene's top node cannot be a USE", element)
@@ -711,8 +813,9 @@ GPAC_DESCRIPTORS = {("MP4ObjectDescriptor", "ObjectDescriptor")}
 """(element, where it stands): the MP4 file forms MP4Box -xmt writes in OD updates."""
 
 
-def _od_list(element: etree._Element, context: _Context, wrapper: str, inner: str
-             ) -> list[Descriptor]:
+def _od_list(
+    element: etree._Element, context: _Context, wrapper: str, inner: str
+) -> list[Descriptor]:
     """The descriptors of an OD command: <wrapper><inner .../></wrapper> or <inner/> directly."""
     _check_no_text(element, context)
     found: list[Descriptor] = []
@@ -724,37 +827,54 @@ def _od_list(element: etree._Element, context: _Context, wrapper: str, inner: st
             found.append(read_descriptor(child, context))
     for descriptor in found:
         if descriptor.element != inner and (descriptor.element, inner) not in GPAC_DESCRIPTORS:
-            raise context.error(f"<{descriptor.element}> found where <{inner}> was expected",
-                                element)
+            raise context.error(
+                f"<{descriptor.element}> found where <{inner}> was expected", element
+            )
     return found
 
 
 def _read_od_update(element: etree._Element, context: _Context) -> list[Any]:
     _allowed(element, context, ())
-    return [ObjectDescriptorUpdate(_od_list(element, context, "OD", "ObjectDescriptor"),
-                                   _line(element, context))]
+    return [
+        ObjectDescriptorUpdate(
+            _od_list(element, context, "OD", "ObjectDescriptor"), _line(element, context)
+        )
+    ]
 
 
 def _read_od_remove(element: etree._Element, context: _Context) -> list[Any]:
     attributes = _allowed(element, context, ("objectDescriptorId",))
-    return [ObjectDescriptorRemove(attributes.get("objectDescriptorId", "").split(),
-                                   _line(element, context))]
+    return [
+        ObjectDescriptorRemove(
+            attributes.get("objectDescriptorId", "").split(), _line(element, context)
+        )
+    ]
 
 
 def _read_esd_update(element: etree._Element, context: _Context) -> list[Any]:
     attributes = _allowed(element, context, ("objectDescriptorId",))
-    return [ESDescriptorUpdate(attributes.get("objectDescriptorId", ""),
-                               _od_list(element, context, "esDescr", "ES_Descriptor"),
-                               _line(element, context))]
+    return [
+        ESDescriptorUpdate(
+            attributes.get("objectDescriptorId", ""),
+            _od_list(element, context, "esDescr", "ES_Descriptor"),
+            _line(element, context),
+        )
+    ]
 
 
 def _read_esd_remove(element: etree._Element, context: _Context) -> list[Any]:
     attributes = _allowed(element, context, ("objectDescriptorId", "ES_ID"))
-    return [ESDescriptorRemove(attributes.get("objectDescriptorId", ""),
-                               attributes.get("ES_ID", "").split(), _line(element, context))]
+    return [
+        ESDescriptorRemove(
+            attributes.get("objectDescriptorId", ""),
+            attributes.get("ES_ID", "").split(),
+            _line(element, context),
+        )
+    ]
 
 
 # ---------------------------------------------------------------- nodes
+
 
 def _unknown_node_message(name: str) -> str:
     close = difflib.get_close_matches(name, list(NODE_TYPES), n=3)
@@ -811,6 +931,7 @@ def read_node(element: etree._Element, context: _Context) -> Node | Use:
 
 # ---------------------------------------------------------------- PROTOs
 
+
 def _read_proto_declare(element: etree._Element, context: _Context) -> ProtoDeclaration:
     """<ProtoDeclare name protoID [locations]>: interface <field>s, body nodes, ROUTEs and
     nested PROTOs; `locations` (GPAC's form) makes it an EXTERNPROTO without a body."""
@@ -822,8 +943,7 @@ def _read_proto_declare(element: etree._Element, context: _Context) -> ProtoDecl
     if "protoID" in attributes:
         text = attributes["protoID"].strip()
         if not text.isdigit() or int(text) < 1:
-            raise context.error(f"protoID={text!r} must be a positive integer", element,
-                                "protoID")
+            raise context.error(f"protoID={text!r} must be a positive integer", element, "protoID")
         proto.proto_id = int(text)
     if "locations" in attributes:
         try:
@@ -853,8 +973,9 @@ def _read_proto_part(child: etree._Element, proto: ProtoDeclaration, context: _C
     if tag == "field":
         if proto.nodes or proto.routes:
             raise context.error("the interface <field>s of a PROTO come before its body", child)
-        proto.fields.append(_read_interface_field(child, f"PROTO {proto.name}", proto.fields,
-                                                  context))
+        proto.fields.append(
+            _read_interface_field(child, f"PROTO {proto.name}", proto.fields, context)
+        )
         proto.node_type()
     elif tag == "ProtoDeclare":
         proto.protos.append(_read_proto_declare(child, context))
@@ -866,8 +987,9 @@ def _read_proto_part(child: etree._Element, proto: ProtoDeclaration, context: _C
         proto.nodes.append(read_node(child, context))
 
 
-def _read_interface_field(element: etree._Element, owner: str, declared: list[ProtoField],
-                          context: _Context) -> ProtoField:
+def _read_interface_field(
+    element: etree._Element, owner: str, declared: list[ProtoField], context: _Context
+) -> ProtoField:
     """An interface <field> of a PROTO or a Script (`owner` names it in messages)."""
     attributes = _attributes(element)
     name, kind = attributes.get("name", ""), attributes.get("type", "")
@@ -877,11 +999,17 @@ def _read_interface_field(element: etree._Element, owner: str, declared: list[Pr
     if any(f.name == name for f in declared):
         raise context.error(f"{owner} declares field {name!r} twice", element)
     if kind not in XMT_TYPES:
-        raise context.error(f"type={kind!r} is not an XMT-A field type; types are "
-                            f"{', '.join(sorted(XMT_TYPES))}", element, "type")
+        raise context.error(
+            f"type={kind!r} is not an XMT-A field type; types are {', '.join(sorted(XMT_TYPES))}",
+            element,
+            "type",
+        )
     if event not in ("field", "exposedField", "eventIn", "eventOut"):
-        raise context.error(f"vrml97Hint={event!r} must be field, exposedField, eventIn or "
-                            "eventOut", element, "vrml97Hint")
+        raise context.error(
+            f"vrml97Hint={event!r} must be field, exposedField, eventIn or eventOut",
+            element,
+            "vrml97Hint",
+        )
     field_type = XMT_TYPES[kind]
     item = ProtoField(name, event, field_type)
     values = [k for k in attributes if k.endswith("Value")]
@@ -896,16 +1024,18 @@ def _read_interface_field(element: etree._Element, owner: str, declared: list[Pr
     return item
 
 
-def _typed_value(element: etree._Element, field_type: str, values: list[str],
-                 context: _Context) -> Any:
+def _typed_value(
+    element: etree._Element, field_type: str, values: list[str], context: _Context
+) -> Any:
     """The value of a <field>/<fieldValue>: one `*Value` attribute, or the node children
     (inside a <node> wrapper, as GPAC writes them, or directly)."""
     if field_type in ("SFNode", "MFNode"):
         if values:
             raise context.error(f"a {field_type} value is given as child nodes", element)
         children = _elements(element)
-        holder = children[0] if len(children) == 1 and _local(children[0].tag) == "node" \
-            else element
+        holder = (
+            children[0] if len(children) == 1 and _local(children[0].tag) == "node" else element
+        )
         nodes = _node_children(holder, context, allow_null=True)
         if field_type == "SFNode":
             if len(nodes) > 1:
@@ -916,8 +1046,7 @@ def _typed_value(element: etree._Element, field_type: str, values: list[str],
     if len(values) > 1:
         raise context.error(f"give one value attribute, not {', '.join(values)}", element)
     if not values:
-        return parse_value(field_type, "") if is_mf(field_type) else \
-            _default_of(field_type)
+        return parse_value(field_type, "") if is_mf(field_type) else _default_of(field_type)
     try:
         return parse_value(field_type, element.get(values[0], ""))
     except Mp4fbaError as error:
@@ -939,13 +1068,22 @@ def _default_of(field_type: str) -> Any:
     return 0.0
 
 
-def _read_proto_instance(element: etree._Element, attributes: dict[str, str],
-                         context: _Context, line: int | None, column: int | None) -> Node:
+def _read_proto_instance(
+    element: etree._Element,
+    attributes: dict[str, str],
+    context: _Context,
+    line: int | None,
+    column: int | None,
+) -> Node:
     name = attributes.get("name", "")
     proto = context.protos.get(name)
     if proto is None:
-        raise context.error(f"<ProtoInstance name={name!r}>: no PROTO of this name is declared "
-                            "before it", element, "name", rule="XMT-A PROTO")
+        raise context.error(
+            f"<ProtoInstance name={name!r}>: no PROTO of this name is declared before it",
+            element,
+            "name",
+            rule="XMT-A PROTO",
+        )
     for key in attributes:
         if key not in ("name", "DEF"):
             raise context.error(f"<ProtoInstance> has no attribute {key!r}", element, key)
@@ -961,13 +1099,17 @@ def _read_proto_instance(element: etree._Element, attributes: dict[str, str],
                 _read_is(child, node, context)
                 continue
             if tag != "fieldValue":
-                raise context.error(f"<{tag}> is not allowed in <ProtoInstance>; it holds "
-                                    "<fieldValue> (and <IS> in a PROTO body)", child)
+                raise context.error(
+                    f"<{tag}> is not allowed in <ProtoInstance>; it holds "
+                    "<fieldValue> (and <IS> in a PROTO body)",
+                    child,
+                )
             field_name = child.get("name", "")
             fdef = _field_of(ntype, field_name, child, context, "name")
             if fdef.is_event:
-                raise context.error(f"{name}.{field_name} is {article(fdef.event)}: it has no "
-                                    "value", child)
+                raise context.error(
+                    f"{name}.{field_name} is {article(fdef.event)}: it has no value", child
+                )
             values = [k for k in _attributes(child) if k.endswith("Value")]
             node.fields[field_name] = _typed_value(child, fdef.type, values, context)
     if node.def_name is not None:
@@ -983,20 +1125,27 @@ def _read_is(element: etree._Element, node: Node, context: _Context) -> None:
     _check_no_text(element, context)
     for child in _elements(element):
         if _local(child.tag) != "connect":
-            raise context.error(f"<{_local(child.tag)}> is not allowed in <IS>; use <connect>",
-                                child)
+            raise context.error(
+                f"<{_local(child.tag)}> is not allowed in <IS>; use <connect>", child
+            )
         attributes = _allowed(child, context, ("nodeField", "protoField"))
-        node_field, proto_field = attributes.get("nodeField", ""), attributes.get(
-            "protoField", "")
+        node_field, proto_field = attributes.get("nodeField", ""), attributes.get("protoField", "")
         fdef = _field_of(node.type, node_field, child, context, "nodeField")
         interface = next((f for f in proto.fields if f.name == proto_field), None)
         if interface is None:
-            raise context.error(f"PROTO {proto.name} has no interface field {proto_field!r}",
-                                child, "protoField", rule="XMT-A PROTO")
+            raise context.error(
+                f"PROTO {proto.name} has no interface field {proto_field!r}",
+                child,
+                "protoField",
+                rule="XMT-A PROTO",
+            )
         if interface.type != fdef.type:
-            raise context.error(f"IS joins {node.type.name}.{node_field} ({fdef.type}) to "
-                                f"{proto.name}.{proto_field} ({interface.type}): the types differ",
-                                child, rule="XMT-A PROTO")
+            raise context.error(
+                f"IS joins {node.type.name}.{node_field} ({fdef.type}) to "
+                f"{proto.name}.{proto_field} ({interface.type}): the types differ",
+                child,
+                rule="XMT-A PROTO",
+            )
         node.connects[node_field] = proto_field
 
 
@@ -1006,51 +1155,76 @@ def _read_proto_insert(element: etree._Element, context: _Context) -> ProtoInser
     protos = []
     for child in _elements(element):
         if _local(child.tag) != "ProtoDeclare":
-            raise context.error(f"<{_local(child.tag)}> is not allowed here; <Insert "
-                                "extended=\"protos\"> holds <ProtoDeclare>s", child)
+            raise context.error(
+                f"<{_local(child.tag)}> is not allowed here; <Insert "
+                'extended="protos"> holds <ProtoDeclare>s',
+                child,
+            )
         protos.append(_read_proto_declare(child, context))
     return ProtoInsert(protos, _line(element, context))
 
 
 def _def_name(element: etree._Element, text: str, context: _Context) -> str:
     if not _NAME.fullmatch(text):
-        raise context.error(f"DEF={text!r} is not a usable name (no spaces or quotes)",
-                            element, "DEF")
+        raise context.error(
+            f"DEF={text!r} is not a usable name (no spaces or quotes)", element, "DEF"
+        )
     return text
 
 
-def _read_use(element: etree._Element, attributes: dict[str, str], context: _Context,
-              line: int | None, column: int | None) -> Use:
+def _read_use(
+    element: etree._Element,
+    attributes: dict[str, str],
+    context: _Context,
+    line: int | None,
+    column: int | None,
+) -> Use:
     if len(attributes) > 1 or _elements(element) or (element.text or "").strip():
         raise context.error("a USE element has no other attributes and no content", element)
     tag = _local(element.tag)
-    use = Use(attributes["USE"], line, column,
-              type_name=None if tag == "ProtoInstance" else tag)
+    use = Use(attributes["USE"], line, column, type_name=None if tag == "ProtoInstance" else tag)
     target = context.defined.get(use.name)
     if target is None:
-        raise context.error(f"USE={use.name!r}: no node is DEF'd with this name before this "
-                            "point", element, "USE", rule="XMT-A DEF/USE")
+        raise context.error(
+            f"USE={use.name!r}: no node is DEF'd with this name before this point",
+            element,
+            "USE",
+            rule="XMT-A DEF/USE",
+        )
     use.node = target
     return use
 
 
-def _field_of(ntype: NodeType, name: str, element: etree._Element, context: _Context,
-              attribute: str | None = None) -> FieldDef:
+def _field_of(
+    ntype: NodeType,
+    name: str,
+    element: etree._Element,
+    context: _Context,
+    attribute: str | None = None,
+) -> FieldDef:
     if not ntype.has_field(name):
-        raise context.error(unknown_field_message(ntype, name), element, attribute,
-                            rule="node table")
+        raise context.error(
+            unknown_field_message(ntype, name), element, attribute, rule="node table"
+        )
     return ntype.field(name)
 
 
-def _read_attribute_field(element: etree._Element, node: Node, key: str, text: str,
-                          context: _Context) -> None:
+def _read_attribute_field(
+    element: etree._Element, node: Node, key: str, text: str, context: _Context
+) -> None:
     fdef = _field_of(node.type, key, element, context, key)
     if fdef.is_event:
-        raise context.error(f"{node.type.name}.{key} is {article(fdef.event)}: it has no value to "
-                            "write", element, key)
+        raise context.error(
+            f"{node.type.name}.{key} is {article(fdef.event)}: it has no value to write",
+            element,
+            key,
+        )
     if fdef.is_node or fdef.type == "SFCommandBuffer":
-        raise context.error(f"{node.type.name}.{key} is a {fdef.type} field: write it as a "
-                            f"<{key}> child element", element, key)
+        raise context.error(
+            f"{node.type.name}.{key} is a {fdef.type} field: write it as a <{key}> child element",
+            element,
+            key,
+        )
     try:
         node.fields[key] = parse_value(fdef.type, text)
     except Mp4fbaError as error:
@@ -1069,23 +1243,26 @@ def _script_type(element: etree._Element, base: NodeType, context: _Context) -> 
     for child in _elements(element):
         if _local(child.tag) == "field":
             with context.attempt():
-                interface.append(_read_interface_field(child, "this Script", interface,
-                                                       context))
+                interface.append(_read_interface_field(child, "this Script", interface, context))
     return script_type(base, interface) if interface else base
 
 
 def _read_element_field(child: etree._Element, node: Node, context: _Context) -> None:
     key = _local(child.tag)
     if key in NODE_TYPES and not node.type.has_field(key):
-        raise context.error(f"<{key}> is a node, but {node.type.name} has no field of that "
-                            "name: put the node inside the element of the field it fills",
-                            child, rule="node table")
+        raise context.error(
+            f"<{key}> is a node, but {node.type.name} has no field of that "
+            "name: put the node inside the element of the field it fills",
+            child,
+            rule="node table",
+        )
     fdef = _field_of(node.type, key, child, context)
     if key in node.fields:
         raise context.error(f"{node.type.name}.{key} is given twice", child)
     if fdef.is_event:
-        raise context.error(f"{node.type.name}.{key} is {article(fdef.event)}: it has no value to "
-                            "write", child)
+        raise context.error(
+            f"{node.type.name}.{key} is {article(fdef.event)}: it has no value to write", child
+        )
     if _attributes(child):
         raise context.error(f"the field element <{key}> takes no attributes", child)
     if context.source:
@@ -1097,15 +1274,15 @@ def _read_element_field(child: etree._Element, node: Node, context: _Context) ->
     if fdef.type == "SFNode":
         node.fields[key] = _one_node(child, context)
     elif fdef.type == "MFNode":
-        node.fields[key] = [n for n in _node_children(child, context, False)
-                            if n is not None]
+        node.fields[key] = [n for n in _node_children(child, context, False) if n is not None]
     elif fdef.type == "SFCommandBuffer":
         node.fields[key] = _read_commands_in(child, context)
     elif fdef.type == "MFAttrRef":
         node.fields[key] = _read_attribute_references(child, context)
     else:
-        raise context.error(f"{node.type.name}.{key} is a {fdef.type} field: write it as an "
-                            "attribute", child)
+        raise context.error(
+            f"{node.type.name}.{key} is a {fdef.type} field: write it as an attribute", child
+        )
 
 
 def _read_attribute_references(element: etree._Element, context: _Context) -> list[str]:
@@ -1115,8 +1292,11 @@ def _read_attribute_references(element: etree._Element, context: _Context) -> li
     references = []
     for child in _elements(element):
         if _local(child.tag) != "store":
-            raise context.error(f"<{_local(child.tag)}> is not allowed in <{_local(element.tag)}>"
-                                "; an attribute reference is <store node=... field=.../>", child)
+            raise context.error(
+                f"<{_local(child.tag)}> is not allowed in <{_local(element.tag)}>"
+                "; an attribute reference is <store node=... field=.../>",
+                child,
+            )
         attributes = _allowed(child, context, ("node", "field"))
         if not attributes.get("node") or not attributes.get("field"):
             raise context.error("<store> needs a node and a field attribute", child)
@@ -1125,6 +1305,7 @@ def _read_attribute_references(element: etree._Element, context: _Context) -> li
 
 
 # ---------------------------------------------------------------- object descriptor links
+
 
 def od_names(doc: SceneDocument) -> dict[str, int]:
     """OD name or number as written -> binary object descriptor ID, for URL links."""
@@ -1163,18 +1344,21 @@ def _resolve(doc: SceneDocument, context: _Context) -> None:
         return item
 
     protos = doc.protos()
-    body_nodes = [item for proto in protos for item in proto_items(proto)
-                  if isinstance(item, Node)]
+    body_nodes = [item for proto in protos for item in proto_items(proto) if isinstance(item, Node)]
     for node in [*doc.nodes(), *body_nodes]:
         for fdef in node.type.fields:
             if fdef.name in node.fields and fdef.type in ("SFURL", "MFURL"):
                 value = node.fields[fdef.name]
-                node.fields[fdef.name] = [link(v) for v in value] if isinstance(value, list) \
-                    else link(value)
+                node.fields[fdef.name] = (
+                    [link(v) for v in value] if isinstance(value, list) else link(value)
+                )
     for proto in protos:
         if proto.urls is not None:
             proto.urls = [link(v) for v in proto.urls]
         for item in proto.fields:
             if item.type in ("SFURL", "MFURL") and item.value is not None:
-                item.value = [link(v) for v in item.value] if isinstance(item.value, list) \
+                item.value = (
+                    [link(v) for v in item.value]
+                    if isinstance(item.value, list)
                     else link(item.value)
+                )

@@ -79,8 +79,7 @@ def format_field(field_type: str, value: Any) -> str:
     element = sf_type(field_type)
     if element in ("SFFloat", *VECTOR_SIZES):
         items = value if is_mf(field_type) else [value]
-        flat = [float(n) for item in items
-                for n in (item if isinstance(item, tuple) else (item,))]
+        flat = [float(n) for item in items for n in (item if isinstance(item, tuple) else (item,))]
         numbers = np.asarray(flat, dtype=np.float64)
         with np.errstate(over="ignore"):
             exact = (numbers.astype(np.float32).astype(np.float64) == numbers).tolist()
@@ -196,7 +195,7 @@ class _Writer:
         """A <field>/<fieldValue> value: `*Value` attribute, or nodes in a <node> wrapper."""
         if field_type in ("SFNode", "MFNode"):
             holder = self.element(element, "node")
-            for child in (value if isinstance(value, list) else [value]):
+            for child in value if isinstance(value, list) else [value]:
                 self.node(holder, child)
             return
         self.set(element, value_attribute(field_type), format_field(field_type, value))
@@ -246,12 +245,17 @@ class _Writer:
         element = self.element(parent, "ROUTE")
         if route.def_name is not None:
             self.set(element, "DEF", route.def_name)
-        for key, value in (("fromNode", route.from_node), ("fromField", route.from_field),
-                           ("toNode", route.to_node), ("toField", route.to_field)):
+        for key, value in (
+            ("fromNode", route.from_node),
+            ("fromField", route.from_field),
+            ("toNode", route.to_node),
+            ("toField", route.to_field),
+        ):
             self.set(element, key, value)
 
-    def value(self, element: etree._Element, target: str, field_name: str, value: Any,
-              single: bool) -> None:
+    def value(
+        self, element: etree._Element, target: str, field_name: str, value: Any, single: bool
+    ) -> None:
         node = self.defined.get(target) or self.anywhere.get(target)
         field_type: str | None = None
         if node is not None and node.type.has_field(field_name):
@@ -259,16 +263,19 @@ class _Writer:
             field_type = sf_type(field_type) if single else field_type
         if isinstance(value, (Node, Use)) or value is None or field_type in ("SFNode",):
             self.node(element, value)
-        elif field_type == "MFNode" or (isinstance(value, list) and value
-                                       and isinstance(value[0], (Node, Use))):
+        elif field_type == "MFNode" or (
+            isinstance(value, list) and value and isinstance(value[0], (Node, Use))
+        ):
             for child in value:
                 self.node(element, child)
         elif field_type == "SFCommandBuffer":
             for command in value:
                 self.command(element, command)
         elif field_type is None:
-            raise Mp4fbaError(f"cannot write a value for {target}.{field_name}: no node is "
-                              f"DEF'd as {target!r} before the command")
+            raise Mp4fbaError(
+                f"cannot write a value for {target}.{field_name}: no node is "
+                f"DEF'd as {target!r} before the command"
+            )
         else:
             self.set(element, "value", format_field(field_type, value))
 
@@ -294,23 +301,32 @@ class _Writer:
             for route in command.routes:
                 self.route(scene, route)
         elif isinstance(command, NodeInsert):
-            self.node(make("Insert", atNode=command.target, position=command.position),
-                      command.node)
+            self.node(
+                make("Insert", atNode=command.target, position=command.position), command.node
+            )
         elif isinstance(command, NodeDelete):
             make("Delete", atNode=command.target)
         elif isinstance(command, NodeReplace):
             self.node(make("Replace", atNode=command.target), command.node)
         elif isinstance(command, FieldReplace):
-            self.value(make("Replace", atNode=command.target, atField=command.field),
-                       command.target, command.field, command.value, False)
+            self.value(
+                make("Replace", atNode=command.target, atField=command.field),
+                command.target,
+                command.field,
+                command.value,
+                False,
+            )
         elif isinstance(command, (IndexedValueInsert, IndexedValueReplace)):
             tag = "Insert" if isinstance(command, IndexedValueInsert) else "Replace"
-            self.value(make(tag, atNode=command.target, atField=command.field,
-                            position=command.position),
-                       command.target, command.field, command.value, True)
+            self.value(
+                make(tag, atNode=command.target, atField=command.field, position=command.position),
+                command.target,
+                command.field,
+                command.value,
+                True,
+            )
         elif isinstance(command, IndexedValueDelete):
-            make("Delete", atNode=command.target, atField=command.field,
-                 position=command.position)
+            make("Delete", atNode=command.target, atField=command.field, position=command.position)
         elif isinstance(command, RouteInsert):
             self.route(make("Insert"), command.route)
         elif isinstance(command, RouteDelete):
@@ -324,8 +340,9 @@ class _Writer:
                 self.set(holder, "atField", name)
                 self.value(holder, command.target, name, value, False)
         elif isinstance(command, MultipleIndexedReplace):
-            element = make("Replace", extended="indices", atNode=command.target,
-                           atField=command.field)
+            element = make(
+                "Replace", extended="indices", atNode=command.target, atField=command.field
+            )
             for position, value in command.items:
                 holder = self.element(element, "repValue")
                 self.set(holder, "position", str(position))
@@ -349,13 +366,17 @@ class _Writer:
         elif isinstance(command, ObjectDescriptorRemove):
             make("ObjectDescriptorRemove", objectDescriptorId=" ".join(command.od_ids))
         elif isinstance(command, ESDescriptorUpdate):
-            holder = self.element(make("ES_DescriptorUpdate",
-                                       objectDescriptorId=command.od_id), "esDescr")
+            holder = self.element(
+                make("ES_DescriptorUpdate", objectDescriptorId=command.od_id), "esDescr"
+            )
             for descriptor in command.descriptors:
                 self.descriptor(holder, descriptor)
         elif isinstance(command, ESDescriptorRemove):
-            make("ES_DescriptorRemove", objectDescriptorId=command.od_id,
-                 ES_ID=" ".join(command.es_ids))
+            make(
+                "ES_DescriptorRemove",
+                objectDescriptorId=command.od_id,
+                ES_ID=" ".join(command.es_ids),
+            )
         else:
             raise Mp4fbaError(f"cannot write a {type(command).__name__} as XMT-A")
 

@@ -33,8 +33,9 @@ COMMANDS = (  # (time in s, BAP field, value): the scene animates itself
 
 def box(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """An axis-aligned box: 8 corners (bit 0 picks x, bit 1 y, bit 2 z) and 12 triangles."""
-    corners = np.array([[(low, high)[(i >> axis) & 1][axis] for axis in range(3)]
-                        for i in range(8)])
+    corners = np.array(
+        [[(low, high)[(i >> axis) & 1][axis] for axis in range(3)] for i in range(8)]
+    )
     quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
     triangles = [(a, b, c) for a, b, c, _ in quads] + [(a, c, d) for a, _, c, d in quads]
     return corners, orient_outward(corners, np.array(triangles), (low + high) / 2)
@@ -54,11 +55,20 @@ def body() -> BodyModel:
     front = [4, 5, 6, 7]  # the corners with the larger z
     out = np.array([0.0, 0.0, 1.0])
     tables = [
-        BodyDefTable("Chest", np.array([188]), np.array(front), np.array([0, 1000]),
-                     np.stack([np.zeros((4, 3)), np.tile(0.03 * out, (4, 1))])),
-        BodyDefTable("lUpperArm", np.array([38]), np.array(front), np.array([0, 80000, 160000]),
-                     np.stack([np.zeros((4, 3)), np.tile(0.015 * out, (4, 1)),
-                               np.tile(0.02 * out, (4, 1))])),
+        BodyDefTable(
+            "Chest",
+            np.array([188]),
+            np.array(front),
+            np.array([0, 1000]),
+            np.stack([np.zeros((4, 3)), np.tile(0.03 * out, (4, 1))]),
+        ),
+        BodyDefTable(
+            "lUpperArm",
+            np.array([38]),
+            np.array(front),
+            np.array([0, 80000, 160000]),
+            np.stack([np.zeros((4, 3)), np.tile(0.015 * out, (4, 1)), np.tile(0.02 * out, (4, 1))]),
+        ),
     ]
     return BodyModel(segments, {}, tables)
 
@@ -73,16 +83,18 @@ def scene_text() -> bytes:
     for time in sorted({t for t, _, _ in COMMANDS}):
         par = etree.SubElement(timeline, f"{{{namespace}}}par", begin=f"{time:g}")
         for _, field, value in (c for c in COMMANDS if c[0] == time):
-            etree.SubElement(par, f"{{{namespace}}}Replace", atNode="BAP", atField=field,
-                             value=str(value))
+            etree.SubElement(
+                par, f"{{{namespace}}}Replace", atNode="BAP", atField=field, value=str(value)
+            )
     etree.indent(root, space="  ")
     return bytes(etree.tostring(root, xml_declaration=True, encoding="UTF-8"))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("-o", "--output", type=Path,
-                        default=Path(__file__).with_name("body_def_tables.xmt"))
+    parser.add_argument(
+        "-o", "--output", type=Path, default=Path(__file__).with_name("body_def_tables.xmt")
+    )
     args = parser.parse_args()
     args.output.write_bytes(scene_text())
     print(args.output)

@@ -56,8 +56,7 @@ def face_image() -> np.ndarray:
     s, t = np.meshgrid((np.arange(SIZE) + 0.5) / SIZE, 1 - (np.arange(SIZE) + 0.5) / SIZE)
     hairline = ortho_coordinates(points["11.1"][None], low, high)[0, 1]
     image = np.where((t > hairline)[..., None], HAIR, SKIN)
-    lips = np.array([ortho_coordinates(points[f"8.{k}"][None], low, high)[0]
-                     for k in range(1, 9)])
+    lips = np.array([ortho_coordinates(points[f"8.{k}"][None], low, high)[0] for k in range(1, 9)])
     around = np.arctan2(*(lips - lips.mean(axis=0)).T[::-1])
     inside = _inside_polygon(s, t, lips[np.argsort(around)])
     image[inside] = LIPS
@@ -80,7 +79,7 @@ def _inside_polygon(s: np.ndarray, t: np.ndarray, corners: np.ndarray) -> np.nda
 
 def chest_image() -> np.ndarray:
     """The chest texture: a 4 x 4 check of two shirt colours."""
-    cells = (np.arange(SIZE) * 4 // SIZE)
+    cells = np.arange(SIZE) * 4 // SIZE
     check = (cells[:, None] + cells[None, :]) % 2
     return np.asarray(np.where(check[..., None], (230, 200, 40), (40, 60, 160)), np.uint8)
 
@@ -93,13 +92,19 @@ SIDES = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (
 def chest() -> BodyModel:
     """The chest box segment (8 corners) and its BodyDefTable: the 4 front corners move 3 cm
     forward as BAP 188 goes from 0 to 1000."""
-    corners = np.array([[(CHEST_LOW, CHEST_HIGH)[(i >> axis) & 1][axis] for axis in range(3)]
-                        for i in range(8)])
+    corners = np.array(
+        [[(CHEST_LOW, CHEST_HIGH)[(i >> axis) & 1][axis] for axis in range(3)] for i in range(8)]
+    )
     triangles = np.array([(a, b, c) for a, b, c, _ in SIDES] + [(a, c, d) for a, _, c, d in SIDES])
     mesh = Mesh("Chest", corners, triangles, np.tile(SHIRT, (8, 1)), "vl1")
     front = np.array([4, 5, 6, 7])
-    table = BodyDefTable("Chest", np.array([188]), front, np.array([0, 1000]),
-                         np.stack([np.zeros((4, 3)), np.tile([0.0, 0.0, 0.03], (4, 1))]))
+    table = BodyDefTable(
+        "Chest",
+        np.array([188]),
+        front,
+        np.array([0, 1000]),
+        np.stack([np.zeros((4, 3)), np.tile([0.0, 0.0, 0.03], (4, 1))]),
+    )
     return BodyModel([Segment("vl1", mesh)], {}, [table])
 
 
@@ -133,10 +138,12 @@ def textured_fdp() -> Node:
     holder = make_node("Shape", appearance=make_node("Appearance", texture=texture))
     return make_node(
         "FDP",
-        featurePointsCoord=make_node("Coordinate",
-                                     point=[tuple(float(v) for v in p) for p in ordered]),
-        textureCoord=make_node("TextureCoordinate",
-                               point=[tuple(float(v) for v in c) for c in coordinates]),
+        featurePointsCoord=make_node(
+            "Coordinate", point=[tuple(float(v) for v in p) for p in ordered]
+        ),
+        textureCoord=make_node(
+            "TextureCoordinate", point=[tuple(float(v) for v in c) for c in coordinates]
+        ),
         faceSceneGraph=[holder],
         useOrthoTexture=True,
     )
@@ -157,16 +164,22 @@ def scene_text() -> bytes:
     for time in sorted({c[0] for c in COMMANDS}):
         par = etree.SubElement(timeline, f"{{{namespace}}}par", begin=f"{time:g}")
         for _, node, field, value in (c for c in COMMANDS if c[0] == time):
-            etree.SubElement(par, f"{{{namespace}}}Replace", atNode=node, atField=field,
-                             value=str(value))
+            etree.SubElement(
+                par, f"{{{namespace}}}Replace", atNode=node, atField=field, value=str(value)
+            )
     etree.indent(root, space="  ")
     return bytes(etree.tostring(root, xml_declaration=True, encoding="UTF-8"))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("-o", "--output", type=Path, default=Path(__file__).parent,
-                        help="the folder to write the scene and images to")
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=Path(__file__).parent,
+        help="the folder to write the scene and images to",
+    )
     args = parser.parse_args()
     args.output.mkdir(parents=True, exist_ok=True)
     Image.fromarray(face_image()).save(args.output / FACE_IMAGE, optimize=True)

@@ -121,8 +121,13 @@ def wave_track() -> Track:
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the wave gesture to examples/wave.bap (or -o PATH)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("-o", "--output", type=Path, default=DEFAULT_OUTPUT,
-                        help=f"where to write the .bap file (default: {DEFAULT_OUTPUT.name} here)")
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=DEFAULT_OUTPUT,
+        help=f"where to write the .bap file (default: {DEFAULT_OUTPUT.name} here)",
+    )
     args = parser.parse_args(argv)
     write_bap(wave_track(), args.output, version=BAP_FILE_VERSION)
     print(f"wrote {args.output}: {N_FRAMES} frames at {FPS:g} fps")

@@ -42,22 +42,62 @@ __version__ = "0.1.0"
 
 # top-level name -> the module it comes from (imported on first use)
 _LAZY = {
-    **{name: "mp4fba.api" for name in (
-        "check", "decode", "demux", "encode", "mux", "open_mp4", "read_animation", "read_scene",
-        "render", "speak", "write_animation", "write_scene")},
-    "Track": "mp4fba.animation", "FaceTrack": "mp4fba.animation", "BodyTrack": "mp4fba.animation",
-    "DecodedStream": "mp4fba.fba", "EncoderSettings": "mp4fba.fba", "FrameInfo": "mp4fba.fba",
+    **{
+        name: "mp4fba.api"
+        for name in (
+            "check",
+            "decode",
+            "demux",
+            "encode",
+            "mux",
+            "open_mp4",
+            "read_animation",
+            "read_scene",
+            "render",
+            "speak",
+            "write_animation",
+            "write_scene",
+        )
+    },
+    "Track": "mp4fba.animation",
+    "FaceTrack": "mp4fba.animation",
+    "BodyTrack": "mp4fba.animation",
+    "DecodedStream": "mp4fba.fba",
+    "EncoderSettings": "mp4fba.fba",
+    "FrameInfo": "mp4fba.fba",
     "SceneDocument": "bifs.scene",
-    "Mp4File": "mp4fba.systems.demux", "Mp4Track": "mp4fba.systems.demux",
+    "Mp4File": "mp4fba.systems.demux",
+    "Mp4Track": "mp4fba.systems.demux",
     "Speech": "mp4fba.tts.espeak",
     "RenderResult": "mp4fba.compositor.player",
 }
 
 __all__ = [
-    "BodyTrack", "DecodedStream", "EncoderSettings", "FaceTrack", "FrameInfo", "Mp4File",
-    "Mp4Track", "Mp4fbaError", "RenderResult", "SceneDocument", "Speech", "Track",
-    "__version__", "check", "decode", "demux", "encode", "mux", "open_mp4", "read_animation",
-    "read_scene", "render", "speak", "write_animation", "write_scene",
+    "BodyTrack",
+    "DecodedStream",
+    "EncoderSettings",
+    "FaceTrack",
+    "FrameInfo",
+    "Mp4File",
+    "Mp4Track",
+    "Mp4fbaError",
+    "RenderResult",
+    "SceneDocument",
+    "Speech",
+    "Track",
+    "__version__",
+    "check",
+    "decode",
+    "demux",
+    "encode",
+    "mux",
+    "open_mp4",
+    "read_animation",
+    "read_scene",
+    "render",
+    "speak",
+    "write_animation",
+    "write_scene",
 ]
 
 

@@ -6,5 +6,6 @@ import numpy.typing as npt
 
 Ints = array[int] | npt.NDArray[np.int64]
 
-def int_rows(numbers: Ints, flat: Ints, width: int, order: Ints, before: bytes,
-             prefix: bytes) -> bytes: ...
+def int_rows(
+    numbers: Ints, flat: Ints, width: int, order: Ints, before: bytes, prefix: bytes
+) -> bytes: ...

@@ -29,8 +29,7 @@ EXPRESSION_FIELDS = (
 )
 
 
-def _as_frames(array: np.ndarray | list[Any], width: int, dtype: type,
-               what: str) -> np.ndarray:
+def _as_frames(array: np.ndarray | list[Any], width: int, dtype: type, what: str) -> np.ndarray:
     result: np.ndarray = np.asarray(array, dtype=dtype)
     if result.ndim != 2 or result.shape[1] != width:
         raise Mp4fbaError(f"{what} must be an array of frames x {width}, not {result.shape}")
@@ -50,12 +49,14 @@ class FaceTrack:
         self.mask = _as_frames(self.mask, NUM_FAPS, bool, "a FAP mask")
         self.values = _as_frames(self.values, NUM_FAPS, np.int64, "FAP values")
         self.viseme = _as_frames(self.viseme, len(VISEME_FIELDS), np.int64, "viseme fields")
-        self.expression = _as_frames(self.expression, len(EXPRESSION_FIELDS), np.int64,
-                                     "expression fields")
+        self.expression = _as_frames(
+            self.expression, len(EXPRESSION_FIELDS), np.int64, "expression fields"
+        )
         n = len(self.mask)
         if not len(self.values) == len(self.viseme) == len(self.expression) == n:
             raise Mp4fbaError(
-                "FAP masks, values, viseme and expression fields differ in frame count")
+                "FAP masks, values, viseme and expression fields differ in frame count"
+            )
 
     @classmethod
     def empty(cls, n_frames: int) -> FaceTrack:
@@ -76,12 +77,17 @@ class FaceTrack:
         """True when masks and every transmitted value are the same."""
         return (
             np.array_equal(self.mask, other.mask)
-            and np.array_equal(np.where(self.mask, self.values, 0),
-                               np.where(other.mask, other.values, 0))
-            and np.array_equal(np.where(self.mask[:, :1], self.viseme, 0),
-                               np.where(other.mask[:, :1], other.viseme, 0))
-            and np.array_equal(np.where(self.mask[:, 1:2], self.expression, 0),
-                               np.where(other.mask[:, 1:2], other.expression, 0))
+            and np.array_equal(
+                np.where(self.mask, self.values, 0), np.where(other.mask, other.values, 0)
+            )
+            and np.array_equal(
+                np.where(self.mask[:, :1], self.viseme, 0),
+                np.where(other.mask[:, :1], other.viseme, 0),
+            )
+            and np.array_equal(
+                np.where(self.mask[:, 1:2], self.expression, 0),
+                np.where(other.mask[:, 1:2], other.expression, 0),
+            )
         )
 
 
@@ -101,8 +107,10 @@ class BodyTrack:
     @classmethod
     def empty(cls, n_frames: int) -> BodyTrack:
         """A body track of `n_frames` frames with nothing transmitted."""
-        return cls(mask=np.zeros((n_frames, NUM_BAPS), bool),
-                   values=np.zeros((n_frames, NUM_BAPS), np.int64))
+        return cls(
+            mask=np.zeros((n_frames, NUM_BAPS), bool),
+            values=np.zeros((n_frames, NUM_BAPS), np.int64),
+        )
 
     @property
     def n_frames(self) -> int:
@@ -112,7 +120,8 @@ class BodyTrack:
     def equals(self, other: BodyTrack) -> bool:
         """True when masks and every transmitted value are the same."""
         return np.array_equal(self.mask, other.mask) and np.array_equal(
-            np.where(self.mask, self.values, 0), np.where(other.mask, other.values, 0))
+            np.where(self.mask, self.values, 0), np.where(other.mask, other.values, 0)
+        )
 
 
 @dataclass(eq=False)
@@ -128,11 +137,15 @@ class Track:
     def __post_init__(self) -> None:
         if self.face is None and self.body is None:
             raise Mp4fbaError("a track needs face frames, body frames or both")
-        if (self.face is not None and self.body is not None
-                and self.face.n_frames != self.body.n_frames):
+        if (
+            self.face is not None
+            and self.body is not None
+            and self.face.n_frames != self.body.n_frames
+        ):
             raise Mp4fbaError(
                 f"the face part has {self.face.n_frames} frames and the body part "
-                f"{self.body.n_frames}: one stream needs the same number of frames")
+                f"{self.body.n_frames}: one stream needs the same number of frames"
+            )
         if not (self.fps > 0 and np.isfinite(self.fps)):
             raise Mp4fbaError(f"the frame rate must be a positive number, not {self.fps}")
         if self.frame_numbers is not None:
@@ -165,5 +178,6 @@ class Track:
             return False
         if self.face is not None and other.face is not None and not self.face.equals(other.face):
             return False
-        return not (self.body is not None and other.body is not None
-                    and not self.body.equals(other.body))
+        return not (
+            self.body is not None and other.body is not None and not self.body.equals(other.body)
+        )

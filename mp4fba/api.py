@@ -43,6 +43,7 @@ __all__ = [
 
 # -- animation files ---------------------------------------------------------------------------
 
+
 def read_animation(path: PathLike, *, bap_units: str = "rad1e5") -> Track:
     """Read a .fap (face) or .bap (body) file, or a .bvh motion capture retargeted to BAPs.
 
@@ -70,11 +71,14 @@ def write_animation(track: Track, path: PathLike) -> None:
     elif suffix == ".bap":
         write_bap(track, path)
     else:
-        raise Mp4fbaError(f"cannot write animation as {suffix or 'a file without suffix'}: "
-                          "name it .fap or .bap", file=str(path))
+        raise Mp4fbaError(
+            f"cannot write animation as {suffix or 'a file without suffix'}: name it .fap or .bap",
+            file=str(path),
+        )
 
 
 # -- FBA streams -------------------------------------------------------------------------------
+
 
 def encode(track: Track, settings: EncoderSettings | None = None, **options: Any) -> bytes:
     """Code a track as an MPEG-4 FBA elementary stream (14496-2, predictive mode).
@@ -115,6 +119,7 @@ def decode(stream: bytes | PathLike, *, bap_steps: str = "std") -> DecodedStream
 
 # -- scenes ------------------------------------------------------------------------------------
 
+
 def read_scene(path: PathLike) -> SceneDocument:
     """Read an XMT-A scene (14496-11), checked against the node tables as it is read."""
     from bifs.xmt import read_xmt_file
@@ -132,9 +137,16 @@ def write_scene(document: SceneDocument, path: PathLike) -> None:
 
 # -- MP4 files ---------------------------------------------------------------------------------
 
-def mux(output: PathLike, *, scene: PathLike | None = None, fba: PathLike | None = None,
-        tts: PathLike | None = None, interleave_ms: int = 500,
-        moov_first: bool = True) -> tuple[list[str], int]:
+
+def mux(
+    output: PathLike,
+    *,
+    scene: PathLike | None = None,
+    fba: PathLike | None = None,
+    tts: PathLike | None = None,
+    interleave_ms: int = 500,
+    moov_first: bool = True,
+) -> tuple[list[str], int]:
     """Put a scene (.xmt or .bifs), an FBA stream (.fba) and a TTSI stream (.ttsi) into one MP4
     file (14496-14); returns the notes for the user and the size of the file in bytes."""
     from mp4fba.systems.sources import mux_files
@@ -142,8 +154,14 @@ def mux(output: PathLike, *, scene: PathLike | None = None, fba: PathLike | None
     def path_of(name: PathLike | None) -> Path | None:
         return None if name is None else Path(name)
 
-    return mux_files(Path(output), scene=path_of(scene), fba=path_of(fba), tts=path_of(tts),
-                     interleave_ms=interleave_ms, moov_first=moov_first)
+    return mux_files(
+        Path(output),
+        scene=path_of(scene),
+        fba=path_of(fba),
+        tts=path_of(tts),
+        interleave_ms=interleave_ms,
+        moov_first=moov_first,
+    )
 
 
 def open_mp4(path: PathLike) -> Mp4File:
@@ -164,6 +182,7 @@ def demux(path: PathLike, folder: PathLike) -> list[Path]:
 
 # -- conformance -------------------------------------------------------------------------------
 
+
 def check(path: PathLike, *, bap_steps: str = "std") -> list[Mp4fbaError]:
     """Every conformance problem of an XMT-A scene, an FBA stream, a .ttsi file or an MP4 file,
     each an `mp4fba.Mp4fbaError` with its place (``.line``, ``.byte``, ``.bit``,
@@ -181,11 +200,21 @@ def check(path: PathLike, *, bap_steps: str = "std") -> list[Mp4fbaError]:
 
 # -- speech and video --------------------------------------------------------------------------
 
-def speak(text: str, *, output: PathLike | None = None, wav: PathLike | None = None,
-          ttsi: PathLike | None = None, fap: PathLike | None = None, fps: float = 30.0,
-          voice: str | None = None, rate_wpm: int | None = None, fap_quant: int = 1,
-          mouth: str = "both",
-          progress: Callable[[int, int], None] | None = None) -> tuple[Speech, Track]:
+
+def speak(
+    text: str,
+    *,
+    output: PathLike | None = None,
+    wav: PathLike | None = None,
+    ttsi: PathLike | None = None,
+    fap: PathLike | None = None,
+    fps: float = 30.0,
+    voice: str | None = None,
+    rate_wpm: int | None = None,
+    fap_quant: int = 1,
+    mouth: str = "both",
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[Speech, Track]:
     """Speak `text` with espeak-ng and animate a face in sync (FAP bookmarks such as
     ``<FAP 2 1 50 400>`` in the text move the face); writes the outputs asked for (``output``
     an FBA stream, ``wav``, ``ttsi``, ``fap``) and returns the speech and the face track.
@@ -196,10 +225,19 @@ def speak(text: str, *, output: PathLike | None = None, wav: PathLike | None = N
     def name(path: PathLike | None) -> str | None:
         return None if path is None else os.fspath(path)
 
-    return speak_text(text, output=name(output), wav=name(wav), ttsi=name(ttsi), fap=name(fap),
-                      fps=fps, voice=DEFAULT_VOICE if voice is None else voice,
-                      rate_wpm=DEFAULT_RATE_WPM if rate_wpm is None else rate_wpm,
-                      fap_quant=fap_quant, mouth=mouth, progress=progress)
+    return speak_text(
+        text,
+        output=name(output),
+        wav=name(wav),
+        ttsi=name(ttsi),
+        fap=name(fap),
+        fps=fps,
+        voice=DEFAULT_VOICE if voice is None else voice,
+        rate_wpm=DEFAULT_RATE_WPM if rate_wpm is None else rate_wpm,
+        fap_quant=fap_quant,
+        mouth=mouth,
+        progress=progress,
+    )
 
 
 def render(mp4: PathLike, output: PathLike | None = None, **options: Any) -> RenderResult:
@@ -209,5 +247,4 @@ def render(mp4: PathLike, output: PathLike | None = None, **options: Any) -> Ren
     ``camera``, ...)."""
     from mp4fba.compositor.player import render_file
 
-    return render_file(os.fspath(mp4), None if output is None else os.fspath(output),
-                       **options)
+    return render_file(os.fspath(mp4), None if output is None else os.fspath(output), **options)

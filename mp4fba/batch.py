@@ -94,14 +94,19 @@ def _expand_source(source: str, wanted: tuple[str, ...] | None) -> list[Input]:
         return [_named(p) for p in _read_list_file(Path(source[1:]))]
     path = Path(source)
     if path.is_dir():
-        return [Input(p.resolve(), p.relative_to(path)) for p in sorted(path.rglob("*"))
-                if p.is_file() and not p.name.startswith(".")
-                and (wanted is None or p.suffix.lower() in wanted)]
+        return [
+            Input(p.resolve(), p.relative_to(path))
+            for p in sorted(path.rglob("*"))
+            if p.is_file()
+            and not p.name.startswith(".")
+            and (wanted is None or p.suffix.lower() in wanted)
+        ]
     if path.is_file():
         return [_named(path)]
     if glob.has_magic(source):
-        return [_named(Path(p)) for p in sorted(glob.glob(source, recursive=True))
-                if Path(p).is_file()]
+        return [
+            _named(Path(p)) for p in sorted(glob.glob(source, recursive=True)) if Path(p).is_file()
+        ]
     raise Mp4fbaError("no such file or directory", file=source)
 
 
@@ -137,8 +142,7 @@ def output_names(inputs: Sequence[Input], out_dir: Path, suffix: str) -> list[Pa
     for item in inputs:
         target = (out_dir / item.name.parent / (item.name.stem + suffix)).resolve()
         if target in seen:
-            raise Mp4fbaError(f"{seen[target]} and {item.path} would both be written to "
-                              f"{target}")
+            raise Mp4fbaError(f"{seen[target]} and {item.path} would both be written to {target}")
         seen[target] = item.path
         outputs.append(target)
     return outputs
@@ -158,9 +162,16 @@ def is_up_to_date(task: Task) -> bool:
     return True
 
 
-def run(tasks: Sequence[Task], work: Callable[[Task], Outcome], *, workers: int = 2,
-        scheduler: str | None = None, force: bool = False, progress: bool = True,
-        on_failure: Callable[[Outcome], None] | None = None) -> tuple[list[Outcome], Summary]:
+def run(
+    tasks: Sequence[Task],
+    work: Callable[[Task], Outcome],
+    *,
+    workers: int = 2,
+    scheduler: str | None = None,
+    force: bool = False,
+    progress: bool = True,
+    on_failure: Callable[[Outcome], None] | None = None,
+) -> tuple[list[Outcome], Summary]:
     """Do `work` for every task not already up to date (all of them with `force`) on Dask:
     a LocalCluster of `workers` processes, or the scheduler at `scheduler` (tcp://HOST:PORT).
     Returns the outcomes in the tasks' order and the summary."""
@@ -169,15 +180,23 @@ def run(tasks: Sequence[Task], work: Callable[[Task], Outcome], *, workers: int 
     pending: list[int] = []
     for index, task in enumerate(tasks):
         if not force and is_up_to_date(task):
-            outcomes[index] = Outcome(task.input, SKIPPED, task.outputs,
-                                      "outputs are newer than the input")
+            outcomes[index] = Outcome(
+                task.input, SKIPPED, task.outputs, "outputs are newer than the input"
+            )
         else:
             pending.append(index)
     used_workers = 0
     if pending:
-        used_workers = _run_on_dask(tasks, pending, work, outcomes, workers=workers,
-                                    scheduler=scheduler, progress=progress,
-                                    on_failure=on_failure)
+        used_workers = _run_on_dask(
+            tasks,
+            pending,
+            work,
+            outcomes,
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+            on_failure=on_failure,
+        )
     ordered = [outcomes[i] for i in range(len(tasks))]
     counts: dict[str, int] = {}
     for outcome in ordered:
@@ -186,16 +205,25 @@ def run(tasks: Sequence[Task], work: Callable[[Task], Outcome], *, workers: int 
     return ordered, summary
 
 
-def _run_on_dask(tasks: Sequence[Task], pending: list[int], work: Callable[[Task], Outcome],
-                 outcomes: dict[int, Outcome], *, workers: int, scheduler: str | None,
-                 progress: bool, on_failure: Callable[[Outcome], None] | None) -> int:
+def _run_on_dask(
+    tasks: Sequence[Task],
+    pending: list[int],
+    work: Callable[[Task], Outcome],
+    outcomes: dict[int, Outcome],
+    *,
+    workers: int,
+    scheduler: str | None,
+    progress: bool,
+    on_failure: Callable[[Outcome], None] | None,
+) -> int:
     """Submit the pending tasks, gather their outcomes as they finish; returns the number of
     workers that served them."""
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
-        raise Mp4fbaError("batch runs on Dask: install it with pip install 'mp4fba[batch]'"
-                          ) from None
+        raise Mp4fbaError(
+            "batch runs on Dask: install it with pip install 'mp4fba[batch]'"
+        ) from None
     from tqdm import tqdm
 
     cluster = None
@@ -203,16 +231,25 @@ def _run_on_dask(tasks: Sequence[Task], pending: list[int], work: Callable[[Task
         if scheduler is None:
             if workers < 1:
                 raise Mp4fbaError(f"--workers must be at least 1, not {workers}")
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   host="127.0.0.1", dashboard_address=None,
-                                   silence_logs=40)  # logging.ERROR
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                silence_logs=40,
+            )  # logging.ERROR
             client = Client(cluster)
         else:
             client = _connect(scheduler)
         with client:
             used = len(client.scheduler_info().get("workers", {}))
-            futures = {client.submit(work, tasks[i], key=f"mp4fba-batch-{i}-{time.time_ns()}",
-                                     pure=False): i for i in pending}
+            futures = {
+                client.submit(
+                    work, tasks[i], key=f"mp4fba-batch-{i}-{time.time_ns()}", pure=False
+                ): i
+                for i in pending
+            }
             bar = tqdm(total=len(pending), unit="input", disable=not progress, leave=False)
             for future in as_completed(futures):
                 index = futures[future]
@@ -246,48 +283,66 @@ def _outcome_of(future: Any, task: Task) -> Outcome:
         outcome: Outcome = future.result()
         return outcome
     except Exception as error:  # a worker lost or a bug outside the project's errors
-        return Outcome(task.input, FAILED, (), f"the worker failed: {type(error).__name__}: "
-                       f"{error}")
+        return Outcome(
+            task.input, FAILED, (), f"the worker failed: {type(error).__name__}: {error}"
+        )
 
 
 def report_data(job: str, outcomes: Sequence[Outcome], summary: Summary) -> dict[str, Any]:
     """The report as a JSON-ready dict: the job, the summary and one record per input."""
     return {
         "job": job,
-        "summary": {"total": summary.total, "seconds": round(summary.seconds, 3),
-                    "workers": summary.workers, **summary.counts},
+        "summary": {
+            "total": summary.total,
+            "seconds": round(summary.seconds, 3),
+            "workers": summary.workers,
+            **summary.counts,
+        },
         "inputs": [asdict(o) | {"outputs": list(o.outputs)} for o in outcomes],
     }
 
 
-def write_report(path: Path, job: str, outcomes: Sequence[Outcome], summary: Summary,
-                 thumbnails: Callable[[Outcome], str | None] | None = None) -> list[Path]:
+def write_report(
+    path: Path,
+    job: str,
+    outcomes: Sequence[Outcome],
+    summary: Summary,
+    thumbnails: Callable[[Outcome], str | None] | None = None,
+) -> list[Path]:
     """Write the report as JSON at `path` and as an HTML table beside it (same name, .html);
     returns both paths. `thumbnails` gives an image for an outcome (render's contact sheet)."""
     data = report_data(job, outcomes, summary)
     html_path = path.with_suffix(".html")
     write_text_atomic(path, json.dumps(data, indent=2) + "\n")
-    write_text_atomic(html_path, _html_table(job, outcomes, summary, html_path.parent,
-                                             thumbnails))
+    write_text_atomic(html_path, _html_table(job, outcomes, summary, html_path.parent, thumbnails))
     return [path, html_path]
 
 
-def _html_table(job: str, outcomes: Sequence[Outcome], summary: Summary, base: Path,
-                thumbnails: Callable[[Outcome], str | None] | None) -> str:
+def _html_table(
+    job: str,
+    outcomes: Sequence[Outcome],
+    summary: Summary,
+    base: Path,
+    thumbnails: Callable[[Outcome], str | None] | None,
+) -> str:
     """A self-contained HTML page: the counts, then a row per input with links to its outputs."""
     counts = ", ".join(f"{n} {status}" for status, n in sorted(summary.counts.items()))
     rows = []
     for outcome in outcomes:
-        links = " ".join(f'<a href="{html.escape(_relative(o, base))}">'
-                         f"{html.escape(Path(o).name)}</a>" for o in outcome.outputs
-                         if Path(o).exists())
+        links = " ".join(
+            f'<a href="{html.escape(_relative(o, base))}">{html.escape(Path(o).name)}</a>'
+            for o in outcome.outputs
+            if Path(o).exists()
+        )
         image = thumbnails(outcome) if thumbnails is not None else None
-        thumb = (f'<img src="{html.escape(_relative(image, base))}" width="160" alt="">'
-                 if image else "")
+        thumb = (
+            f'<img src="{html.escape(_relative(image, base))}" width="160" alt="">' if image else ""
+        )
         rows.append(
             f'<tr class="{outcome.status}"><td>{html.escape(outcome.input)}</td>'
             f"<td>{outcome.status}</td><td>{outcome.seconds:.2f}</td><td>{links}</td>"
-            f"<td>{thumb}</td><td>{html.escape(outcome.message)}</td></tr>")
+            f"<td>{thumb}</td><td>{html.escape(outcome.message)}</td></tr>"
+        )
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>mp4fba batch {html.escape(job)}</title>
 <style>body{{font-family:sans-serif}} td{{padding:2px 8px;vertical-align:top}}

@@ -29,7 +29,8 @@ def read_bits_at(data: bytes, pos: int, nbits: int) -> int:
     first = pos >> 3
     last = (pos + nbits + 7) >> 3
     return (int.from_bytes(data[first:last], "big") >> (last * 8 - pos - nbits)) & (
-        (1 << nbits) - 1)
+        (1 << nbits) - 1
+    )
 
 
 def bit_at(data: bytes, pos: int) -> int:
@@ -107,8 +108,15 @@ class BitReader:
     (truncated or corrupt BIFS)").
     """
 
-    def __init__(self, data: bytes, *, start_bit: int = 0, end_bit: int | None = None,
-                 unit: str = "the data", hint: str = "") -> None:
+    def __init__(
+        self,
+        data: bytes,
+        *,
+        start_bit: int = 0,
+        end_bit: int | None = None,
+        unit: str = "the data",
+        hint: str = "",
+    ) -> None:
         self.data = bytes(data)
         self.pos = start_bit
         self.end = len(self.data) * 8 if end_bit is None else end_bit
@@ -129,8 +137,9 @@ class BitReader:
             return 0
         pos = self.pos
         if pos + nbits > self.end:
-            raise self.error(f"{self.unit} ends at bit {self.end}, but {what} needs {nbits} bits "
-                             f"here{self.hint}")
+            raise self.error(
+                f"{self.unit} ends at bit {self.end}, but {what} needs {nbits} bits here{self.hint}"
+            )
         self.pos = pos + nbits
         return read_bits_at(self.data, pos, nbits)
 
@@ -156,11 +165,12 @@ class BitReader:
     def read_bytes(self, count: int, what: str = "a byte string") -> bytes:
         """Read `count` whole bytes at the current (possibly unaligned) position."""
         if count < 0 or self.pos + 8 * count > self.end:
-            raise self.error(f"{what} of {count} bytes runs past the end of {self.unit} at bit "
-                             f"{self.end}")
+            raise self.error(
+                f"{what} of {count} bytes runs past the end of {self.unit} at bit {self.end}"
+            )
         if self.pos % 8 == 0:
             start = self.pos >> 3
             self.pos += 8 * count
-            return self.data[start:start + count]
+            return self.data[start : start + count]
         value = self.read(8 * count, what) if count else 0
         return value.to_bytes(count, "big")

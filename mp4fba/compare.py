@@ -62,8 +62,9 @@ class Comparison:
         return asdict(self)
 
 
-def load(path: str | os.PathLike[str], *, bap_steps_table: str = "std",
-         bap_units: str = "rad1e5") -> tuple[Track, bytes | None]:
+def load(
+    path: str | os.PathLike[str], *, bap_steps_table: str = "std", bap_units: str = "rad1e5"
+) -> tuple[Track, bytes | None]:
     """A track from a .fap/.bap/.bvh file, an FBA stream or an MP4 file's FBA track; the
     stream's bytes too when it is one."""
     from mp4fba.fba import decode
@@ -88,13 +89,16 @@ def load(path: str | os.PathLike[str], *, bap_steps_table: str = "std",
     return read_animation(path, bap_units=bap_units), None
 
 
-def compare_tracks(ref: Track, out: Track, table: str = "std",
-                   fit: Sequence[FitRule] = ()) -> list[ParameterError]:
+def compare_tracks(
+    ref: Track, out: Track, table: str = "std", fit: Sequence[FitRule] = ()
+) -> list[ParameterError]:
     """Per-parameter errors of `out` against `ref` (same frame count), after the fill rules
     (`fit`: the FIT rules the scene gives the decoder of `out`)."""
     if ref.n_frames != out.n_frames:
-        raise Mp4fbaError(f"the reference has {ref.n_frames} frames and the coded animation "
-                          f"{out.n_frames}: they cannot be compared frame by frame")
+        raise Mp4fbaError(
+            f"the reference has {ref.n_frames} frames and the coded animation "
+            f"{out.n_frames}: they cannot be compared frame by frame"
+        )
     result: list[ParameterError] = []
     if ref.face is not None or out.face is not None:
         a, a_shown = _face(ref)
@@ -123,8 +127,9 @@ def _body(track: Track) -> tuple[np.ndarray, np.ndarray]:
     return held_body(track.body)
 
 
-def _errors(kind: str, a: np.ndarray, b: np.ndarray, used: np.ndarray,
-            steps: np.ndarray) -> list[ParameterError]:
+def _errors(
+    kind: str, a: np.ndarray, b: np.ndarray, used: np.ndarray, steps: np.ndarray
+) -> list[ParameterError]:
     out = []
     diff = np.abs(a - b)
     for column in np.nonzero(used)[0]:
@@ -132,15 +137,29 @@ def _errors(kind: str, a: np.ndarray, b: np.ndarray, used: np.ndarray,
         step = steps[column] or 1.0
         rms = float(np.sqrt(np.mean(d * d))) if len(d) else 0.0
         info = fap(int(column) + 1) if kind == "FAP" else bap(int(column) + 1)
-        out.append(ParameterError(kind, int(column) + 1, info.name, float(d.max(initial=0)), rms,
-                                  float(d.max(initial=0)) / step, rms / step,
-                                  int(np.argmax(d)) if len(d) else -1))
+        out.append(
+            ParameterError(
+                kind,
+                int(column) + 1,
+                info.name,
+                float(d.max(initial=0)),
+                rms,
+                float(d.max(initial=0)) / step,
+                rms / step,
+                int(np.argmax(d)) if len(d) else -1,
+            )
+        )
     return out
 
 
-def compare(ref_path: str | os.PathLike[str], out_path: str | os.PathLike[str], *,
-            bap_steps_table: str = "std", bap_units: str = "rad1e5",
-            fit_path: str | os.PathLike[str] | None = None) -> Comparison:
+def compare(
+    ref_path: str | os.PathLike[str],
+    out_path: str | os.PathLike[str],
+    *,
+    bap_steps_table: str = "std",
+    bap_units: str = "rad1e5",
+    fit_path: str | os.PathLike[str] | None = None,
+) -> Comparison:
     """Compare a coded animation (stream or MP4) with its reference file; `fit_path`: an XMT-A
     scene whose FIT node the decoder of OUT is given."""
     ref, _ = load(ref_path, bap_steps_table=bap_steps_table, bap_units=bap_units)
@@ -158,12 +177,19 @@ def compare(ref_path: str | os.PathLike[str], out_path: str | os.PathLike[str], 
         fit = read_fit_rules(Path(fit_path))
     parameters = compare_tracks(ref, out, bap_steps_table, fit)
     kbit_s = len(stream) * 8 / coded.duration / 1000 if stream is not None else None
-    result = Comparison(str(ref_path), str(out_path), coded.n_frames, coded.fps, kbit_s,
-                        len(stream) if stream is not None else None, parameters)
+    result = Comparison(
+        str(ref_path),
+        str(out_path),
+        coded.n_frames,
+        coded.fps,
+        kbit_s,
+        len(stream) if stream is not None else None,
+        parameters,
+    )
     if parameters:
         worst = max(parameters, key=lambda p: p.max_steps)
         result.max_steps = worst.max_steps
-        squares = [p.rms_steps ** 2 for p in parameters]
+        squares = [p.rms_steps**2 for p in parameters]
         result.rms_steps = float(np.sqrt(np.mean(squares)))
         result.worst = f"{worst.kind} {worst.number} ({worst.name}) in frame {worst.worst_frame}"
         result.worst_frame = worst.worst_frame

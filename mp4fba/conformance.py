@@ -26,8 +26,17 @@ SEVERITY = "error"
 
 _STANDARD = re.compile(r"(?:ISO/IEC\s+)?(14496-\d+)")
 _CLAUSE = re.compile(r"(§\s*[\w.\-]+|Annex\s+[A-Z]\b[\w.]*)")
-_PLACE_FIELDS = ("line", "column", "byte", "bit", "path", "box_path", "track_id", "sample",
-                 "sample_bit")
+_PLACE_FIELDS = (
+    "line",
+    "column",
+    "byte",
+    "bit",
+    "path",
+    "box_path",
+    "track_id",
+    "sample",
+    "sample_bit",
+)
 
 
 @dataclass
@@ -41,7 +50,7 @@ class FileResult:
 
     @property
     def status(self) -> str:
-        """"clean", "problems" or "unreadable"."""
+        """ "clean", "problems" or "unreadable"."""
         if self.unreadable is not None:
             return "unreadable"
         return "problems" if self.errors else "clean"
@@ -55,8 +64,9 @@ class FileResult:
 def check_data(data: bytes, name: str, kind: str, **options: Any) -> FileResult:
     """Run the checker of `kind` (a key of CHECKERS) over a file's bytes."""
     if kind not in CHECKERS:
-        return FileResult(name, kind, unreadable="not an XMT-A scene, an FBA stream, a .ttsi "
-                                                 "file or an MP4 file")
+        return FileResult(
+            name, kind, unreadable="not an XMT-A scene, an FBA stream, a .ttsi file or an MP4 file"
+        )
     checker = importlib.import_module(CHECKERS[kind])
     problems: list[Mp4fbaError] = checker.check(data, name, **options)
     return FileResult(name, kind, [problem.located(file=name) for problem in problems])
@@ -69,8 +79,10 @@ def standard_and_clause(rule: str | None) -> tuple[str | None, str | None]:
         return None, None
     standard = _STANDARD.search(rule)
     clause = _CLAUSE.search(rule)
-    return (f"ISO/IEC {standard.group(1)}" if standard else None,
-            re.sub(r"§\s+", "§", clause.group(1)) if clause else None)
+    return (
+        f"ISO/IEC {standard.group(1)}" if standard else None,
+        re.sub(r"§\s+", "§", clause.group(1)) if clause else None,
+    )
 
 
 def problem_record(problem: Mp4fbaError) -> dict[str, Any]:
@@ -85,20 +97,34 @@ def problem_record(problem: Mp4fbaError) -> dict[str, Any]:
         place["byte"] = problem.bit // 8
         place["bit_in_byte"] = problem.bit % 8
     standard, clause = standard_and_clause(problem.rule)
-    return {"message": problem.message, "file": problem.file, "place": place,
-            "rule": problem.rule, "standard": standard, "clause": clause,
-            "severity": getattr(problem, "severity", SEVERITY), "text": str(problem)}
+    return {
+        "message": problem.message,
+        "file": problem.file,
+        "place": place,
+        "rule": problem.rule,
+        "standard": standard,
+        "clause": clause,
+        "severity": getattr(problem, "severity", SEVERITY),
+        "text": str(problem),
+    }
 
 
 def file_record(result: FileResult) -> dict[str, Any]:
     """One file's result as JSON data, with its summary."""
-    return {"file": result.file, "kind": result.kind, "status": result.status,
-            "unreadable": result.unreadable,
-            "problems": [problem_record(p) for p in result.problems],
-            "summary": {"problems": len(result.problems),
-                        "errors": sum(1 for p in result.problems
-                                      if getattr(p, "severity", SEVERITY) == "error"),
-                        "rules": sorted({p.rule for p in result.problems if p.rule})}}
+    return {
+        "file": result.file,
+        "kind": result.kind,
+        "status": result.status,
+        "unreadable": result.unreadable,
+        "problems": [problem_record(p) for p in result.problems],
+        "summary": {
+            "problems": len(result.problems),
+            "errors": sum(
+                1 for p in result.problems if getattr(p, "severity", SEVERITY) == "error"
+            ),
+            "rules": sorted({p.rule for p in result.problems if p.rule}),
+        },
+    }
 
 
 def exit_status(results: list[FileResult]) -> int:
@@ -110,10 +136,14 @@ def exit_status(results: list[FileResult]) -> int:
 
 def report(results: list[FileResult]) -> dict[str, Any]:
     """The whole run as JSON data: every file, a summary, and the exit status."""
-    return {"files": [file_record(r) for r in results],
-            "summary": {"files": len(results),
-                        "clean": sum(r.status == "clean" for r in results),
-                        "with_problems": sum(r.status == "problems" for r in results),
-                        "unreadable": sum(r.status == "unreadable" for r in results),
-                        "problems": sum(len(r.problems) for r in results)},
-            "exit_status": exit_status(results)}
+    return {
+        "files": [file_record(r) for r in results],
+        "summary": {
+            "files": len(results),
+            "clean": sum(r.status == "clean" for r in results),
+            "with_problems": sum(r.status == "problems" for r in results),
+            "unreadable": sum(r.status == "unreadable" for r in results),
+            "problems": sum(len(r.problems) for r in results),
+        },
+        "exit_status": exit_status(results),
+    }

@@ -34,8 +34,10 @@ def read_input(path: str | os.PathLike[str], limit: int = MAX_INPUT_BYTES) -> by
             raise Mp4fbaError("this is a folder, not a file", file=str(file))
         size = file.stat().st_size
         if size > limit:
-            raise Mp4fbaError(f"the input is {size} bytes, more than the {limit} this command "
-                              "reads", file=str(file))
+            raise Mp4fbaError(
+                f"the input is {size} bytes, more than the {limit} this command reads",
+                file=str(file),
+            )
         return file.read_bytes()
     except OSError as error:
         raise Mp4fbaError(f"cannot open the input: {error.strerror}", file=str(file)) from None

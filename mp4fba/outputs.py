@@ -89,8 +89,9 @@ def _one_place(a: str, b: str) -> bool:
     return _same_place(Path(a), Path(b))
 
 
-def check_distinct(outputs: Iterable[PathLike | None],
-                   inputs: Iterable[PathLike | None] = ()) -> None:
+def check_distinct(
+    outputs: Iterable[PathLike | None], inputs: Iterable[PathLike | None] = ()
+) -> None:
     """Refuse two outputs on one path, and an output that would overwrite an input."""
     seen: list[str] = []
     for output in outputs:
@@ -99,20 +100,23 @@ def check_distinct(outputs: Iterable[PathLike | None],
         name = os.fspath(output)
         for earlier in seen:
             if _one_place(earlier, name):
-                raise Mp4fbaError(f"two outputs on one path ({earlier} and {name}): give each "
-                                  "its own", file=name)
+                raise Mp4fbaError(
+                    f"two outputs on one path ({earlier} and {name}): give each its own", file=name
+                )
         seen.append(name)
     for source in inputs:
         if source is None or is_stdout(source):
             continue
         for name in seen:
             if not is_stdout(name) and _same_place(Path(source), Path(name)):
-                raise Mp4fbaError("the output would overwrite its own input: give another "
-                                  "name", file=name)
+                raise Mp4fbaError(
+                    "the output would overwrite its own input: give another name", file=name
+                )
 
 
-def check_outputs(outputs: Iterable[PathLike | None],
-                  inputs: Iterable[PathLike | None] = ()) -> None:
+def check_outputs(
+    outputs: Iterable[PathLike | None], inputs: Iterable[PathLike | None] = ()
+) -> None:
     """Before any work: every output has a place a file can go, no two share one, and none
     overwrites an input."""
     names = [output for output in outputs if output is not None]
@@ -194,8 +198,9 @@ def write_text_atomic(path: PathLike, text: str) -> None:
         handle.write(text)
 
 
-def write_outputs(files: Sequence[tuple[PathLike, bytes | str]],
-                  inputs: Iterable[PathLike | None] = ()) -> None:
+def write_outputs(
+    files: Sequence[tuple[PathLike, bytes | str]], inputs: Iterable[PathLike | None] = ()
+) -> None:
     """Write every file (text as UTF-8) or none: each goes to a temporary file first, and the
     renames happen only once all of them are written. Standard output comes last."""
     check_outputs([path for path, _ in files], inputs)

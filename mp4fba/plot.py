@@ -112,8 +112,10 @@ class PlotSummary:
 
 # -- reading ---------------------------------------------------------------------------------
 
-def load_animation(path: str | os.PathLike[str], *, bap_steps: str = "std",
-                   bap_units: str = "rad1e5") -> Animation:
+
+def load_animation(
+    path: str | os.PathLike[str], *, bap_steps: str = "std", bap_units: str = "rad1e5"
+) -> Animation:
     """Read a .fap/.bap file, or decode an .fba stream or the first FBA track of an MP4 file."""
     from mp4fba.formats import parse_animation
     from mp4fba.inputs import read_input, sniff_file
@@ -125,23 +127,33 @@ def load_animation(path: str | os.PathLike[str], *, bap_steps: str = "std",
     if kind == "mp4":
         return _decoded_animation(fba_stream_of_mp4(path), name, bap_steps)
     if kind != "text":
-        raise Mp4fbaError("mp4fba plot reads .fap and .bap files, FBA streams (.fba) and MP4 "
-                          f"files with an FBA track; this looks like {_KIND_NAMES.get(kind, kind)}",
-                          file=name, byte=0)
+        raise Mp4fbaError(
+            "mp4fba plot reads .fap and .bap files, FBA streams (.fba) and MP4 "
+            f"files with an FBA track; this looks like {_KIND_NAMES.get(kind, kind)}",
+            file=name,
+            byte=0,
+        )
     with open(path, "rb") as handle:  # sniff_file could read it
         head = handle.read(512)
     if Path(path).suffix.lower() == ".bvh" or head.lstrip().upper().startswith(b"HIERARCHY"):
-        raise Mp4fbaError("this is a BVH motion capture, which has no BAPs yet: retarget it "
-                          "first with `mp4fba bvh IN.bvh -o OUT.bap`, then plot the .bap",
-                          file=name, line=1)
+        raise Mp4fbaError(
+            "this is a BVH motion capture, which has no BAPs yet: retarget it "
+            "first with `mp4fba bvh IN.bvh -o OUT.bap`, then plot the .bap",
+            file=name,
+            line=1,
+        )
     parsed = parse_animation(path, bap_units=bap_units)
     track = parsed.track
-    return Animation(track, np.arange(track.n_frames) / track.fps, None, name,
-                     tuple(parsed.warnings))
+    return Animation(
+        track, np.arange(track.n_frames) / track.fps, None, name, tuple(parsed.warnings)
+    )
 
 
-_KIND_NAMES = {"xml": "an XML document", "ttsi": "a .ttsi speech file (text to speech, no FAP "
-               "values: make a .fap from it with `mp4fba speak`)"}
+_KIND_NAMES = {
+    "xml": "an XML document",
+    "ttsi": "a .ttsi speech file (text to speech, no FAP "
+    "values: make a .fap from it with `mp4fba speak`)",
+}
 
 
 def fba_stream_of_mp4(path: str | os.PathLike[str]) -> bytes:
@@ -158,10 +170,12 @@ def fba_stream_of_mp4(path: str | os.PathLike[str]) -> bytes:
     track = next((t for t in mp4.tracks if t.kind == StreamKind.FBA), None)
     if track is None:
         kinds = ", ".join(f"{t.track_id} ({t.kind})" for t in mp4.tracks) or "none"
-        raise Mp4fbaError("this MP4 file has no FBA track (visual stream, objectTypeIndication "
-                          f"0x20, FBA object) to plot; its tracks: {kinds}", file=str(path))
+        raise Mp4fbaError(
+            "this MP4 file has no FBA track (visual stream, objectTypeIndication "
+            f"0x20, FBA object) to plot; its tracks: {kinds}",
+            file=str(path),
+        )
     return fba_stream_of([sample.data for sample in samples(mp4, track)])
-
 
 
 def _decoded_animation(data: bytes, name: str, bap_steps: str) -> Animation:
@@ -172,12 +186,15 @@ def _decoded_animation(data: bytes, name: str, bap_steps: str) -> Animation:
     times = np.array([frame.pts_ms / 1000.0 for frame in frames], np.float64)
     intra = np.array([frame.is_intra for frame in frames], bool)
     if len(frames) != decoded.track.n_frames:
-        raise Mp4fbaError(f"the decoder gave {len(frames)} frame records for "
-                          f"{decoded.track.n_frames} frames", file=name)
+        raise Mp4fbaError(
+            f"the decoder gave {len(frames)} frame records for {decoded.track.n_frames} frames",
+            file=name,
+        )
     return Animation(decoded.track, times, intra, name)
 
 
 # -- choosing parameters ---------------------------------------------------------------------
+
 
 def transmitted(track: Track) -> list[Parameter]:
     """Every parameter transmitted in at least one frame, FAPs first, in number order."""
@@ -237,8 +254,9 @@ def _resolve_numbers(text: str, kind: str | None, token: str) -> list[Parameter]
     if not first.strip().isdigit() or (dash and not last.strip().isdigit()):
         raise Mp4fbaError(f"{token!r} is not a parameter number, range (3-10) or name")
     if kind is None:
-        raise Mp4fbaError(f"{token!r}: this input has both FAPs and BAPs, so write fap:{text} "
-                          f"or bap:{text}")
+        raise Mp4fbaError(
+            f"{token!r}: this input has both FAPs and BAPs, so write fap:{text} or bap:{text}"
+        )
     low, high = int(first), int(last) if dash else int(first)
     count = NUM_FAPS if kind == "FAP" else NUM_BAPS
     for number in (low, high):
@@ -275,34 +293,42 @@ def _check_present(chosen: Sequence[Parameter], track: Track) -> None:
     if any(p.kind not in kinds for p in missing):
         sent_kinds = " and ".join(kinds)
         raise Mp4fbaError(f"this input has no {missing[0].kind}s at all (only {sent_kinds}s)")
-    sent = ", ".join(str(p.number) if len(kinds) == 1 else f"{p.kind.lower()}:{p.number}"
-                     for p in sorted(present, key=lambda p: (p.kind, p.number)))
+    sent = ", ".join(
+        str(p.number) if len(kinds) == 1 else f"{p.kind.lower()}:{p.number}"
+        for p in sorted(present, key=lambda p: (p.kind, p.number))
+    )
     names = ", ".join(p.label for p in missing[:5]) + (" ..." if len(missing) > 5 else "")
-    raise Mp4fbaError(f"not transmitted in any frame: {names}; "
-                      f"this input sends {sent or 'nothing'}")
+    raise Mp4fbaError(
+        f"not transmitted in any frame: {names}; this input sends {sent or 'nothing'}"
+    )
 
 
 def parse_group(text: str, track: Track) -> list[Parameter]:
     """The transmitted parameters of FAP group or BAP group `text` ("2", "fap:2", "bap:7")."""
     kind, rest = _split_kind(text.strip(), track, "group")
     if kind is None:
-        raise Mp4fbaError(f"group {text!r}: this input has both FAPs and BAPs, so write "
-                          f"fap:{text} or bap:{text}")
+        raise Mp4fbaError(
+            f"group {text!r}: this input has both FAPs and BAPs, so write fap:{text} or bap:{text}"
+        )
     groups = FAP_GROUPS if kind == "FAP" else BAP_GROUPS
     if not rest.isdigit() or not 1 <= int(rest) <= len(groups):
-        raise Mp4fbaError(f"there is no {kind} group {rest!r}: {kind} groups are numbered 1 to "
-                          f"{len(groups)}")
+        raise Mp4fbaError(
+            f"there is no {kind} group {rest!r}: {kind} groups are numbered 1 to {len(groups)}"
+        )
     present = set(transmitted(track))
     members = [Parameter(kind, n) for n in groups[int(rest) - 1]]
     chosen = [p for p in members if p in present]
     if not chosen:
-        raise Mp4fbaError(f"no parameter of {kind} group {rest} ({kind}s "
-                          f"{', '.join(str(p.number) for p in members)}) is transmitted")
+        raise Mp4fbaError(
+            f"no parameter of {kind} group {rest} ({kind}s "
+            f"{', '.join(str(p.number) for p in members)}) is transmitted"
+        )
     return chosen
 
 
-def select_parameters(track: Track, *, params: str | None = None,
-                      group: str | None = None) -> list[Parameter]:
+def select_parameters(
+    track: Track, *, params: str | None = None, group: str | None = None
+) -> list[Parameter]:
     """The parameters to plot: by --params, by --group, or else every one that moves.
 
     Without a choice these are the transmitted parameters that are not 0 in every frame (all
@@ -322,6 +348,7 @@ def select_parameters(track: Track, *, params: str | None = None,
 
 # -- curves ----------------------------------------------------------------------------------
 
+
 def curves_of(animation: Animation, parameter: Parameter) -> list[Curve]:
     """The line(s) of one parameter: FAP 1 gives its viseme blend, FAP 2 its two intensities."""
     track, times = animation.track, animation.times
@@ -337,9 +364,15 @@ def curves_of(animation: Animation, parameter: Parameter) -> list[Curve]:
         blend = VISEME_FIELDS.index("viseme_blend")
         return [Curve("FAP 1 viseme_blend", panel, times[sent], track.face.viseme[sent, blend])]
     if parameter.number == 2:
-        return [Curve(f"FAP 2 {field}", panel, times[sent],
-                      track.face.expression[sent, EXPRESSION_FIELDS.index(field)])
-                for field in ("expression_intensity1", "expression_intensity2")]
+        return [
+            Curve(
+                f"FAP 2 {field}",
+                panel,
+                times[sent],
+                track.face.expression[sent, EXPRESSION_FIELDS.index(field)],
+            )
+            for field in ("expression_intensity1", "expression_intensity2")
+        ]
     values = track.face.values[sent, parameter.number - 1]
     return [Curve(parameter.label, panel, times[sent], values)]
 
@@ -349,10 +382,14 @@ def merge_identical(curves: Sequence[Curve]) -> list[Curve]:
     merged: list[Curve] = []
     for curve in curves:
         for index, kept in enumerate(merged):
-            if (kept.panel == curve.panel and np.array_equal(kept.times, curve.times)
-                    and np.array_equal(kept.values, curve.values)):
-                merged[index] = Curve(f"{kept.label}\n= {curve.label}", kept.panel, kept.times,
-                                      kept.values)
+            if (
+                kept.panel == curve.panel
+                and np.array_equal(kept.times, curve.times)
+                and np.array_equal(kept.values, curve.values)
+            ):
+                merged[index] = Curve(
+                    f"{kept.label}\n= {curve.label}", kept.panel, kept.times, kept.values
+                )
                 break
         else:
             merged.append(curve)
@@ -364,8 +401,9 @@ def _in_window(curve: Curve, start: float, end: float) -> Curve:
     return Curve(curve.label, curve.panel, curve.times[keep], curve.values[keep])
 
 
-def time_window(animation: Animation, start: float | None,
-                end: float | None) -> tuple[float, float]:
+def time_window(
+    animation: Animation, start: float | None, end: float | None
+) -> tuple[float, float]:
     """The [start, end] seconds to show, checked against the frames there are."""
     times = animation.times
     first, last = float(times[0]), float(times[-1])
@@ -382,30 +420,40 @@ def time_window(animation: Animation, start: float | None,
     if hi <= lo:
         raise Mp4fbaError(f"--to ({hi:g} s) must come after --from ({lo:g} s)")
     if not np.any((times >= lo) & (times <= hi)):
-        raise Mp4fbaError(f"no frame lies between {lo:g} s and {hi:g} s: the frames span "
-                          f"{first:g} s to {last:g} s")
+        raise Mp4fbaError(
+            f"no frame lies between {lo:g} s and {hi:g} s: the frames span "
+            f"{first:g} s to {last:g} s"
+        )
     return lo, hi
 
 
 # -- drawing ---------------------------------------------------------------------------------
+
 
 def _matplotlib() -> tuple[Any, Any]:
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError:
-        raise Mp4fbaError("mp4fba plot needs matplotlib: install it with "
-                          "pip install 'mp4fba[plot]' (or pip install matplotlib)") from None
+        raise Mp4fbaError(
+            "mp4fba plot needs matplotlib: install it with "
+            "pip install 'mp4fba[plot]' (or pip install matplotlib)"
+        ) from None
     return Figure, FigureCanvasAgg
 
 
 def figure_size(panels: int, size: tuple[int, int] | None = None) -> tuple[int, int]:
     """Width and height in pixels: `size` if given, else DEFAULT_WIDTH and a height per panel."""
-    width, height = size if size is not None else (
-        DEFAULT_WIDTH, max(MIN_HEIGHT, HEADER_HEIGHT + PANEL_HEIGHT * panels))
+    width, height = (
+        size
+        if size is not None
+        else (DEFAULT_WIDTH, max(MIN_HEIGHT, HEADER_HEIGHT + PANEL_HEIGHT * panels))
+    )
     if not (200 <= width <= MAX_SIDE and 150 <= height <= MAX_SIDE):
-        raise Mp4fbaError(f"a plot of {width}x{height} pixels is out of range: each side must be "
-                          f"200 (150 high) to {MAX_SIDE} pixels")
+        raise Mp4fbaError(
+            f"a plot of {width}x{height} pixels is out of range: each side must be "
+            f"200 (150 high) to {MAX_SIDE} pixels"
+        )
     return width, height
 
 
@@ -417,8 +465,11 @@ def _title(animation: Animation, start: float, end: float) -> str:
         parts.append(f"showing {start:.2f} s to {end:.2f} s")
     if animation.is_intra is not None:
         count = int(animation.is_intra.sum())
-        parts.append("every frame is an I frame" if count == len(animation.is_intra)
-                     else f"{count} I frames (dashed lines)")
+        parts.append(
+            "every frame is an I frame"
+            if count == len(animation.is_intra)
+            else f"{count} I frames (dashed lines)"
+        )
     return ", ".join(parts)
 
 
@@ -427,25 +478,45 @@ def _draw_panel(ax: Any, panel: tuple[str, str], curves: Sequence[Curve], n_fram
     for index, curve in enumerate(curves):
         # mark the samples when frames are missing or there are few of them
         sparse = len(curve.times) < 0.9 * n_frames or len(curve.times) <= FEW_SAMPLES
-        ax.plot(curve.times, curve.values, color=colors[index % 10],
-                linestyle=LINE_STYLES[(index // 10) % len(LINE_STYLES)], linewidth=1.4,
-                marker="o" if sparse else None,
-                markersize=6 if len(curve.times) <= 3 else 2.5, label=curve.label)
+        ax.plot(
+            curve.times,
+            curve.values,
+            color=colors[index % 10],
+            linestyle=LINE_STYLES[(index // 10) % len(LINE_STYLES)],
+            linewidth=1.4,
+            marker="o" if sparse else None,
+            markersize=6 if len(curve.times) <= 3 else 2.5,
+            label=curve.label,
+        )
     ax.set_ylabel(PANEL_LABELS.get(panel, f"{panel[0]} ({panel[1]})"), fontsize=9)
     ax.grid(True, color="0.88", linewidth=0.6)
     ax.tick_params(labelsize=8)
     if panel == ("BAP", "1e-5 rad") or panel == ("FAP", "AU"):
-        degrees = ax.secondary_yaxis("right", functions=(lambda v: v * 18e-4 / math.pi,
-                                                         lambda d: d * math.pi / 18e-4))
+        degrees = ax.secondary_yaxis(
+            "right", functions=(lambda v: v * 18e-4 / math.pi, lambda d: d * math.pi / 18e-4)
+        )
         degrees.set_ylabel("degrees", fontsize=9)
         degrees.tick_params(labelsize=8)
     if len(curves) > MAX_LEGEND_ENTRIES:
-        ax.text(1.09, 0.5, f"{len(curves)} curves:\nno legend;\nchoose fewer\nwith --params",
-                transform=ax.transAxes, fontsize=8, va="center")
+        ax.text(
+            1.09,
+            0.5,
+            f"{len(curves)} curves:\nno legend;\nchoose fewer\nwith --params",
+            transform=ax.transAxes,
+            fontsize=8,
+            va="center",
+        )
         return
     columns = max(1, math.ceil(len(curves) / LEGEND_ROWS))
-    ax.legend(loc="upper left", bbox_to_anchor=(1.07, 1.0), fontsize=7.5, ncol=columns,
-              frameon=False, handlelength=2.4, borderaxespad=0.0)
+    ax.legend(
+        loc="upper left",
+        bbox_to_anchor=(1.07, 1.0),
+        fontsize=7.5,
+        ncol=columns,
+        frameon=False,
+        handlelength=2.4,
+        borderaxespad=0.0,
+    )
 
 
 def _mark_intra(ax: Any, animation: Animation, start: float, end: float) -> None:
@@ -456,18 +527,27 @@ def _mark_intra(ax: Any, animation: Animation, start: float, end: float) -> None
             ax.axvline(time, color="0.35", linestyle=(0, (4, 3)), linewidth=0.8, zorder=0)
 
 
-def draw_figure(animation: Animation, parameters: Sequence[Parameter], *,
-                start: float | None = None, end: float | None = None,
-                size: tuple[int, int] | None = None, note: str = "") -> tuple[Any, PlotSummary]:
+def draw_figure(
+    animation: Animation,
+    parameters: Sequence[Parameter],
+    *,
+    start: float | None = None,
+    end: float | None = None,
+    size: tuple[int, int] | None = None,
+    note: str = "",
+) -> tuple[Any, PlotSummary]:
     """The matplotlib Figure (Agg canvas) of the curves of `parameters`, and what it shows."""
     if not parameters:
         raise Mp4fbaError("no parameter is chosen: there is nothing to plot")
     Figure, FigureCanvasAgg = _matplotlib()
     lo, hi = time_window(animation, start, end)
-    curves = merge_identical([_in_window(c, lo, hi)
-                              for p in parameters for c in curves_of(animation, p)])
-    panels = sorted({c.panel for c in curves},
-                    key=lambda k: PANEL_ORDER.index(k) if k in PANEL_ORDER else len(PANEL_ORDER))
+    curves = merge_identical(
+        [_in_window(c, lo, hi) for p in parameters for c in curves_of(animation, p)]
+    )
+    panels = sorted(
+        {c.panel for c in curves},
+        key=lambda k: PANEL_ORDER.index(k) if k in PANEL_ORDER else len(PANEL_ORDER),
+    )
     width, height = figure_size(len(panels), size)
     figure = Figure(figsize=(width / DPI, height / DPI), dpi=DPI, layout="constrained")
     FigureCanvasAgg(figure)
@@ -484,10 +564,16 @@ def draw_figure(animation: Animation, parameters: Sequence[Parameter], *,
     return figure, PlotSummary(len(parameters), len(curves), names, lo, hi, width, height, intra)
 
 
-def plot_animation(animation: Animation, parameters: Sequence[Parameter],
-                   out: str | os.PathLike[str], *, start: float | None = None,
-                   end: float | None = None, size: tuple[int, int] | None = None,
-                   note: str = "") -> PlotSummary:
+def plot_animation(
+    animation: Animation,
+    parameters: Sequence[Parameter],
+    out: str | os.PathLike[str],
+    *,
+    start: float | None = None,
+    end: float | None = None,
+    size: tuple[int, int] | None = None,
+    note: str = "",
+) -> PlotSummary:
     """Draw the curves of `parameters` to the PNG `out` (written atomically); `note` ends the
     title."""
     image_format = image_format_of(out)
@@ -506,15 +592,25 @@ def image_format_of(out: str | os.PathLike[str]) -> str:
     if not suffix:
         return "png"
     if suffix not in IMAGE_FORMATS:
-        raise Mp4fbaError(f"a plot is written as {', '.join(IMAGE_FORMATS)} (by the "
-                          f"extension), not .{suffix}", file=str(out))
+        raise Mp4fbaError(
+            f"a plot is written as {', '.join(IMAGE_FORMATS)} (by the extension), not .{suffix}",
+            file=str(out),
+        )
     return suffix
 
 
-def plot_file(path: str | os.PathLike[str], out: str | os.PathLike[str], *,
-              params: str | None = None, group: str | None = None, start: float | None = None,
-              end: float | None = None, size: tuple[int, int] | None = None,
-              bap_steps: str = "std", bap_units: str = "rad1e5") -> PlotSummary:
+def plot_file(
+    path: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    params: str | None = None,
+    group: str | None = None,
+    start: float | None = None,
+    end: float | None = None,
+    size: tuple[int, int] | None = None,
+    bap_steps: str = "std",
+    bap_units: str = "rad1e5",
+) -> PlotSummary:
     """Read `path` (.fap, .bap or .fba) and plot the chosen parameters to `out` (PNG, SVG or
     PDF by its extension)."""
     image_format_of(out)
@@ -527,8 +623,7 @@ def plot_file(path: str | os.PathLike[str], out: str | os.PathLike[str], *,
             still = len(transmitted(animation.track)) - len(chosen)
             plural = "s" if still != 1 else ""
             note = f"{still} transmitted parameter{plural} always 0 not drawn" if still else ""
-        summary = plot_animation(animation, chosen, out, start=start, end=end, size=size,
-                                 note=note)
+        summary = plot_animation(animation, chosen, out, start=start, end=end, size=size, note=note)
         return dataclasses.replace(summary, warnings=animation.warnings)
     except Mp4fbaError as error:
         raise error.located(file=str(path)) from None

@@ -35,20 +35,32 @@ def int_text(values: list[int]) -> str:
     return str(values)[1:-1].replace(", ", " ")
 
 
-def ordered_lines(numbers: Sequence[int] | Any, flat: Sequence[int] | Any, width: int,
-                  order: Sequence[int] | Any, before: str = "", prefix: str = "") -> str:
+def ordered_lines(
+    numbers: Sequence[int] | Any,
+    flat: Sequence[int] | Any,
+    width: int,
+    order: Sequence[int] | Any,
+    before: str = "",
+    prefix: str = "",
+) -> str:
     """One line per number: `before`, `prefix`, the number, then the values flat[i * width + k]
     for k in `order`, separated by single spaces, then a line feed. `numbers`, `flat` and
     `order` are int64 buffers (numpy arrays, array.array("q")) or sequences of ints."""
     if _LINES is not None and before.isascii() and prefix.isascii():
-        text = _LINES.int_rows(_int64(numbers), _int64(flat), width, _int64(order),
-                               before.encode(), prefix.encode())
+        text = _LINES.int_rows(
+            _int64(numbers), _int64(flat), width, _int64(order), before.encode(), prefix.encode()
+        )
         return str(text.decode("ascii"))
     values = list(flat)
     order = list(order)
-    return "".join([f"{before}{prefix}{number}"
-                    + "".join([f" {values[i * width + k]}" for k in order]) + "\n"
-                    for i, number in enumerate(numbers)])
+    return "".join(
+        [
+            f"{before}{prefix}{number}"
+            + "".join([f" {values[i * width + k]}" for k in order])
+            + "\n"
+            for i, number in enumerate(numbers)
+        ]
+    )
 
 
 def _int64(values: Any) -> Any:

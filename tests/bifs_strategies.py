@@ -21,11 +21,37 @@ DEFAULT_EXCLUDED_NODES = ("Script", "QuantizationParameter")
 """Script has its own coding (tests/test_bifs_gpac_forms.py draws Scripts); a
 QuantizationParameter makes later values lossy."""
 EXCLUDED_FIELD_TYPES = ("MFScript", "MFAttrRef", "SFCommandBuffer")
-FBA_NODES = ("Face", "FAP", "FDP", "FIT", "Viseme", "Expression", "FaceDefTables",
-             "FaceDefMesh", "FaceDefTransform", "Body", "BAP", "BDP", "BodyDefTable",
-             "Group", "OrderedGroup", "Transform", "Shape", "Appearance", "Material",
-             "ImageTexture", "IndexedFaceSet", "Coordinate", "TextureCoordinate", "Normal",
-             "AudioSource", "WorldInfo", "Viewpoint", "TimeSensor", "Valuator")
+FBA_NODES = (
+    "Face",
+    "FAP",
+    "FDP",
+    "FIT",
+    "Viseme",
+    "Expression",
+    "FaceDefTables",
+    "FaceDefMesh",
+    "FaceDefTransform",
+    "Body",
+    "BAP",
+    "BDP",
+    "BodyDefTable",
+    "Group",
+    "OrderedGroup",
+    "Transform",
+    "Shape",
+    "Appearance",
+    "Material",
+    "ImageTexture",
+    "IndexedFaceSet",
+    "Coordinate",
+    "TextureCoordinate",
+    "Normal",
+    "AudioSource",
+    "WorldInfo",
+    "Viewpoint",
+    "TimeSensor",
+    "Valuator",
+)
 """The nodes a face/body scene uses: `scenes(only_nodes=FBA_NODES)` draws such scenes."""
 
 _STRING_ALPHABET = st.characters(codec="utf-8", exclude_categories=("Cs", "Cc", "Cn", "Co"))
@@ -79,10 +105,12 @@ def sf_values(fdef: FieldDef, field_type: str | None = None) -> st.SearchStrateg
         return st.text(_STRING_ALPHABET, max_size=8)
     if kind == "SFURL":
         return st.text(_STRING_ALPHABET, max_size=8).filter(
-            lambda s: not s.strip().startswith("od:") and s[:1] not in "\"'" and s == s.strip())
+            lambda s: not s.strip().startswith("od:") and s[:1] not in "\"'" and s == s.strip()
+        )
     if kind == "SFImage":
         return st.tuples(st.integers(0, 2), st.integers(0, 2), st.integers(1, 4)).flatmap(
-            _sf_images)
+            _sf_images
+        )
     raise ValueError(f"no strategy for {kind}")
 
 
@@ -91,7 +119,8 @@ def _sf_images(whc: tuple[int, int, int]) -> st.SearchStrategy[SFImageValue]:
     width, height, components = whc
     pixel = st.integers(0, (1 << (8 * components)) - 1)
     return st.tuples(*[pixel] * (width * height)).map(
-        lambda pixels: SFImageValue(width, height, components, tuple(pixels)))
+        lambda pixels: SFImageValue(width, height, components, tuple(pixels))
+    )
 
 
 def field_values(fdef: FieldDef) -> st.SearchStrategy[Any]:
@@ -105,6 +134,7 @@ def node_field_values(node_name: str, fdef: FieldDef) -> st.SearchStrategy[Any]:
     """Valid values of a field of a given node, also keeping FAP/BAP/viseme/expression
     numbers inside what `bifs.check` accepts."""
     from bifs.check import FIT_FAPS_RANGE, PARAMETER_NUMBERS
+
     numbers: st.SearchStrategy[int] | None = None
     if (node_name, fdef.name) in PARAMETER_NUMBERS:
         low, high, _ = PARAMETER_NUMBERS[(node_name, fdef.name)]
@@ -133,7 +163,7 @@ def example_value(fdef: FieldDef) -> Any:
         if kind == "SFRotation":
             single = (0.0, 1.0, 0.0, number)
     elif kind in ("SFString", "SFScript", "SFAttrRef"):
-        single = "a \"b\" c"
+        single = 'a "b" c'
     elif kind == "SFURL":
         single = "http://example.invalid/x"
     elif kind == "SFImage":
@@ -147,8 +177,11 @@ def example_value(fdef: FieldDef) -> Any:
 
 def value_fields(node: NodeType) -> list[FieldDef]:
     """The fields of a node that hold a plain (non-node) value in a node body."""
-    return [f for f in node.fields if not f.is_event and not f.is_node
-            and f.type not in EXCLUDED_FIELD_TYPES]
+    return [
+        f
+        for f in node.fields
+        if not f.is_event and not f.is_node and f.type not in EXCLUDED_FIELD_TYPES
+    ]
 
 
 # ---------------------------------------------------------------- scenes
@@ -161,8 +194,15 @@ def _members(ndt_name: str, allowed: frozenset[str]) -> list[str]:
 class _Builder:
     """State of one drawn scene: the DEF'd nodes so far and the counter for names."""
 
-    def __init__(self, draw: Any, allowed: frozenset[str], max_depth: int, max_children: int,
-                 max_fields: int, any_def_order: bool = False) -> None:
+    def __init__(
+        self,
+        draw: Any,
+        allowed: frozenset[str],
+        max_depth: int,
+        max_children: int,
+        max_fields: int,
+        any_def_order: bool = False,
+    ) -> None:
         self.any_def_order = any_def_order
         self.draw = draw
         self.allowed = allowed
@@ -180,32 +220,45 @@ class _Builder:
             node.def_name = f"D{self.names}"
         plain = value_fields(ntype)
         if plain:
-            chosen = self.draw(st.lists(st.sampled_from(plain), max_size=self.max_fields,
-                                        unique_by=lambda f: f.name))
+            chosen = self.draw(
+                st.lists(
+                    st.sampled_from(plain), max_size=self.max_fields, unique_by=lambda f: f.name
+                )
+            )
             for fdef in chosen:
                 node.fields[fdef.name] = self.draw(node_field_values(type_name, fdef))
         if depth < self.max_depth:
-            slots = [f for f in ntype.fields if f.is_node and not f.is_event
-                     and _members(f.ndt or "", self.allowed)]
-            fill = st.lists(st.sampled_from(slots), min_size=1 if depth < 2 else 0, max_size=3,
-                            unique_by=lambda f: f.name) if slots else st.just([])
+            slots = [
+                f
+                for f in ntype.fields
+                if f.is_node and not f.is_event and _members(f.ndt or "", self.allowed)
+            ]
+            fill = (
+                st.lists(
+                    st.sampled_from(slots),
+                    min_size=1 if depth < 2 else 0,
+                    max_size=3,
+                    unique_by=lambda f: f.name,
+                )
+                if slots
+                else st.just([])
+            )
             chosen_slots = self.draw(fill)
             if not self.any_def_order:
                 # built in coding order, so every USE follows its DEF in the stream too
                 chosen_slots.sort(key=lambda f: coding_rank(ntype, f))
             for fdef in chosen_slots:
-                count = 1 if fdef.type == "SFNode" else self.draw(
-                    st.integers(1, self.max_children))
-                children = [self.child(fdef, depth, ancestors + (id(node),))
-                            for _ in range(count)]
+                count = 1 if fdef.type == "SFNode" else self.draw(st.integers(1, self.max_children))
+                children = [self.child(fdef, depth, ancestors + (id(node),)) for _ in range(count)]
                 node.fields[fdef.name] = children[0] if fdef.type == "SFNode" else children
         if node.def_name is not None:
             self.defined.append(node)
         return node
 
     def child(self, fdef: FieldDef, depth: int, ancestors: tuple[int, ...]) -> Node | Use:
-        usable = [n for n in self.defined if n.type.in_ndt(fdef.ndt or "")
-                  and id(n) not in ancestors]
+        usable = [
+            n for n in self.defined if n.type.in_ndt(fdef.ndt or "") and id(n) not in ancestors
+        ]
         if usable and self.draw(st.integers(0, 3)) == 0:
             target = self.draw(st.sampled_from(usable))
             assert target.def_name is not None
@@ -219,8 +272,11 @@ class _Builder:
             for out_field in source.type.fields_in("out"):
                 for target in self.defined:
                     for in_field in target.type.fields_in("in"):
-                        if in_field.type == out_field.type and not in_field.is_node and \
-                                in_field.type not in EXCLUDED_FIELD_TYPES:
+                        if (
+                            in_field.type == out_field.type
+                            and not in_field.is_node
+                            and in_field.type not in EXCLUDED_FIELD_TYPES
+                        ):
                             pairs.append((source, out_field, target, in_field))
         if not pairs:
             return []
@@ -228,21 +284,34 @@ class _Builder:
         return [Route(s.def_name or "", o.name, t.def_name or "", i.name) for s, o, t, i in chosen]
 
     def replacements(self) -> list[FieldReplace]:
-        options = [(n, f) for n in self.defined for f in n.type.fields_in("in")
-                   if not f.is_node and f.type not in EXCLUDED_FIELD_TYPES]
+        options = [
+            (n, f)
+            for n in self.defined
+            for f in n.type.fields_in("in")
+            if not f.is_node and f.type not in EXCLUDED_FIELD_TYPES
+        ]
         if not options:
             return []
         chosen = self.draw(st.lists(st.sampled_from(options), max_size=3))
-        return [FieldReplace(n.def_name or "", f.name,
-                             self.draw(node_field_values(n.type.name, f))) for n, f in chosen]
+        return [
+            FieldReplace(n.def_name or "", f.name, self.draw(node_field_values(n.type.name, f)))
+            for n, f in chosen
+        ]
 
 
 @st.composite
-def scenes(draw: Any, *, max_depth: int = 3, max_children: int = 2, max_fields: int = 3,
-           versions: tuple[int, ...] = tuple(range(1, 11)),
-           exclude_nodes: tuple[str, ...] = DEFAULT_EXCLUDED_NODES,
-           only_nodes: tuple[str, ...] | None = None,
-           commands: bool = True, any_def_order: bool = False) -> SceneDocument:
+def scenes(
+    draw: Any,
+    *,
+    max_depth: int = 3,
+    max_children: int = 2,
+    max_fields: int = 3,
+    versions: tuple[int, ...] = tuple(range(1, 11)),
+    exclude_nodes: tuple[str, ...] = DEFAULT_EXCLUDED_NODES,
+    only_nodes: tuple[str, ...] | None = None,
+    commands: bool = True,
+    any_def_order: bool = False,
+) -> SceneDocument:
     """A random valid scene: SceneReplace of an SFTopNode tree (nodes of `versions`, or only
     `only_nodes`; DEF/USE; ROUTEs between matching fields), then, with `commands`, timed
     FieldReplaces.
@@ -252,9 +321,13 @@ def scenes(draw: Any, *, max_depth: int = 3, max_children: int = 2, max_fields: 
     come in any document order: a DEF may then follow its USE in coding order, which an
     encoder must handle as GPAC does (code the node where it is first met in coding order).
     """
-    allowed = frozenset(name for name, t in NODE_TYPES.items()
-                        if t.version in versions and name not in exclude_nodes
-                        and (only_nodes is None or name in only_nodes))
+    allowed = frozenset(
+        name
+        for name, t in NODE_TYPES.items()
+        if t.version in versions
+        and name not in exclude_nodes
+        and (only_nodes is None or name in only_nodes)
+    )
     builder = _Builder(draw, allowed, max_depth, max_children, max_fields, any_def_order)
     top = draw(st.sampled_from(_members("SFTopNode", allowed)))
     root = builder.node(top, 0, ())
@@ -276,4 +349,3 @@ def single_node_scene(node: Node) -> SceneDocument:
     doc = SceneDocument(None, [AccessUnit(0.0, [SceneReplace(group, [])], "bifs")])
     assign_node_ids(doc)
     return doc
-

@@ -20,11 +20,17 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMEDRIVER = shutil.which("chromedriver")
-BROWSER_FLAGS = ("--headless=new", "--no-sandbox", "--use-angle=swiftshader",
-                 "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
-                 "--disable-backgrounding-occluded-windows",
-                 "--enable-unsafe-swiftshader", "--autoplay-policy=no-user-gesture-required",
-                 "--window-size=1200,800")
+BROWSER_FLAGS = (
+    "--headless=new",
+    "--no-sandbox",
+    "--use-angle=swiftshader",
+    "--disable-background-timer-throttling",
+    "--disable-renderer-backgrounding",
+    "--disable-backgrounding-occluded-windows",
+    "--enable-unsafe-swiftshader",
+    "--autoplay-policy=no-user-gesture-required",
+    "--window-size=1200,800",
+)
 
 
 def require(thing: object, what: str) -> None:
@@ -39,12 +45,18 @@ class Server:
     """`mp4fba serve --files DIR` on 127.0.0.1, a free port, stopped when the test ends."""
 
     def __init__(self, files: Path) -> None:
-        require((REPO / "mp4fba" / "web" / "node_modules" / "three").is_dir(),
-                "the npm packages of mp4fba/web (npm ci --prefix mp4fba/web)")
+        require(
+            (REPO / "mp4fba" / "web" / "node_modules" / "three").is_dir(),
+            "the npm packages of mp4fba/web (npm ci --prefix mp4fba/web)",
+        )
         env = dict(os.environ, PYTHONPATH=str(REPO))
         self.process = subprocess.Popen(
             [sys.executable, "-m", "mp4fba", "serve", "--port", "0", "--files", str(files)],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+        )
         self.url = ""
         deadline = time.monotonic() + 120
         assert self.process.stdout is not None
@@ -100,21 +112,26 @@ def canvas_at(driver: object, t: float) -> np.ndarray:
     from PIL import Image
 
     url = driver.execute_script(  # type: ignore[attr-defined]
-        f"window.mp4fbaPlayer.draw({t}); return document.getElementById('view').toDataURL()")
+        f"window.mp4fbaPlayer.draw({t}); return document.getElementById('view').toDataURL()"
+    )
     data = base64.b64decode(url.split(",", 1)[1])
     return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"), np.int16)
 
 
 def message(driver: object) -> str:
     """The page's visible error message ('' when none shows)."""
-    return str(driver.execute_script(  # type: ignore[attr-defined]
-        "const m = document.getElementById('message'); return m.hidden ? '' : m.textContent"))
+    return str(
+        driver.execute_script(  # type: ignore[attr-defined]
+            "const m = document.getElementById('message'); return m.hidden ? '' : m.textContent"
+        )
+    )
 
 
 def run_in_page(driver: object, script: str) -> object:
     """Await an async function body in the page and return its value."""
     return driver.execute_async_script(  # type: ignore[attr-defined]
-        f"const done = arguments[0]; (async () => {{ {script} }})().then(done, e => done('ERR ' + e))")
+        f"const done = arguments[0]; (async () => {{ {script} }})().then(done, e => done('ERR ' + e))"
+    )
 
 
 @pytest.fixture(scope="module")

@@ -19,11 +19,21 @@ REPO = Path(__file__).resolve().parents[1]
 
 def test_import_mp4fba_loads_no_library() -> None:
     probe = "import json, sys, mp4fba; print(json.dumps(sorted(sys.modules)))"
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
-                          check=True, timeout=60, env={**os.environ, "PYTHONPATH": str(REPO)})
+    done = subprocess.run(
+        [sys.executable, "-c", probe],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )
     loaded = set(json.loads(done.stdout))
-    heavy = sorted(m for m in loaded if m.split(".")[0] in ("numpy", "lxml", "construct", "bifs")
-                   or m.startswith(("mp4fba.fba", "mp4fba.systems", "mp4fba.compositor")))
+    heavy = sorted(
+        m
+        for m in loaded
+        if m.split(".")[0] in ("numpy", "lxml", "construct", "bifs")
+        or m.startswith(("mp4fba.fba", "mp4fba.systems", "mp4fba.compositor"))
+    )
     assert heavy == []
 
 
@@ -64,14 +74,18 @@ def test_write_animation_refuses_an_unknown_suffix(tmp_path: Path) -> None:
 def test_encode_takes_settings_or_keywords_not_both() -> None:
     track = mp4fba.read_animation(REPO / "examples" / "xface_joy.fap")
     assert mp4fba.encode(track, mp4fba.EncoderSettings(fap_quant=4)) == mp4fba.encode(
-        track, fap_quant=4)
+        track, fap_quant=4
+    )
     with pytest.raises(TypeError):
         mp4fba.encode(track, mp4fba.EncoderSettings(), fap_quant=4)
 
 
 def test_readme_examples(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(REPO)
-    result = doctest.testfile(str(REPO / "README.md"), module_relative=False,
-                              optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    result = doctest.testfile(
+        str(REPO / "README.md"),
+        module_relative=False,
+        optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE,
+    )
     assert result.attempted > 10
     assert result.failed == 0

@@ -21,8 +21,9 @@ def coded() -> tuple[bytes, Presentation]:
     """The avatar scene's one BIFS AU, and the models the compositor reads back from it."""
     encoded = encode_scene(avatar_document(default_face(), default_body()))
     (au,) = [data for _time, data in encoded.access_units]
-    doc = decode_scene(encoded.config, [(0.0, au)],
-                       object_type_indication=encoded.object_type_indication)
+    doc = decode_scene(
+        encoded.config, [(0.0, au)], object_type_indication=encoded.object_type_indication
+    )
     presentation = Presentation()
     models_from_scene(first_root(doc, "avatar"), presentation, want_face=True, want_body=True)
     return au, presentation
@@ -45,13 +46,14 @@ def grown(mask: np.ndarray) -> np.ndarray:
     padded = np.pad(mask, 1)
     for dy in (-1, 0, 1):
         for dx in (-1, 0, 1):
-            out |= padded[1 + dy:1 + dy + mask.shape[0], 1 + dx:1 + dx + mask.shape[1]]
+            out |= padded[1 + dy : 1 + dy + mask.shape[0], 1 + dx : 1 + dx + mask.shape[1]]
     return out
 
 
 @pytest.mark.parametrize("view", ["face", "figure"])
 def test_a_frame_from_the_scene_matches_the_avatar_within_a_pixel(
-        coded: tuple[bytes, Presentation], view: str) -> None:
+    coded: tuple[bytes, Presentation], view: str
+) -> None:
     pytest.importorskip("moderngl")
     from mp4fba.compositor.figure import Figure
     from mp4fba.compositor.render import Camera, Renderer
@@ -64,8 +66,13 @@ def test_a_frame_from_the_scene_matches_the_avatar_within_a_pixel(
     low, high = camera_box(today)
     camera = Camera.framing(low, high, size[0] / size[1])
     faps = np.zeros(68)
-    for name, value in (("open_jaw", 600), ("stretch_l_cornerlip", 300), ("head_yaw", 20000),
-                        ("raise_l_i_eyebrow", 200), ("close_t_r_eyelid", 400)):
+    for name, value in (
+        ("open_jaw", 600),
+        ("stretch_l_cornerlip", 300),
+        ("head_yaw", 20000),
+        ("raise_l_i_eyebrow", 200),
+        ("close_t_r_eyelid", 400),
+    ):
         faps[fap_by_name(name).number - 1] = value
     images = []
     for figure in (today, scene):

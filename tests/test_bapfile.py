@@ -116,7 +116,9 @@ def test_shared_file_round_trips(stem, version, tmp_path):
 
 
 def test_296_value_file_with_extension_baps():
-    text = "3.2 ext 30 1\n# visage layout\n" + _mask_line(2, 187, 296, length=296) + "\n4 1 -2 3.5\n"
+    text = (
+        "3.2 ext 30 1\n# visage layout\n" + _mask_line(2, 187, 296, length=296) + "\n4 1 -2 3.5\n"
+    )
     track = read_bap(text)
     assert track.body.values[0, [1, 186, 295]].tolist() == [1, -2, 4]
     assert track.frame_numbers.tolist() == [4]
@@ -145,8 +147,11 @@ def test_lenient_rules_give_warnings():
 BAD_FILES = {
     "fap mask": ("3.1 x 25 1\n" + " ".join(["0"] * 68) + "\n0\n", 2, "186 or 296"),
     "mask token": ("3.1 x 25 1\n" + _mask_line(3).replace("1", "-1") + "\n0 1\n", 2, "0 or 1"),
-    "mixed lengths": ("3.1 x 25 2\n" + _mask_line() + "\n0\n" + _mask_line(length=296) + "\n1\n",
-                      4, "first one"),
+    "mixed lengths": (
+        "3.1 x 25 2\n" + _mask_line() + "\n0\n" + _mask_line(length=296) + "\n1\n",
+        4,
+        "first one",
+    ),
     "too few": ("3.1 x 25 1\n" + _mask_line(3, 4, 5) + "\n0 1 2\n", 3, "asks for 3"),
     "too many": ("3.1 x 25 1\n" + _mask_line() + "\n0 1\n", 3, "asks for 0"),
     "word": ("3.1 x 25 1\n" + _mask_line(3) + "\n0 1,5\n", 3, "must be a number"),
@@ -185,15 +190,21 @@ values = st.integers(-VALUE_LIMIT, VALUE_LIMIT)
 def body_tracks(draw: st.DrawFn) -> Track:
     n = draw(st.integers(0, 4))
     body = BodyTrack.empty(n)
-    masked = draw(st.lists(st.tuples(st.integers(0, n - 1), st.integers(0, 295), values),
-                           max_size=40)) if n else []
+    masked = (
+        draw(st.lists(st.tuples(st.integers(0, n - 1), st.integers(0, 295), values), max_size=40))
+        if n
+        else []
+    )
     for frame, column, value in masked:
         body.mask[frame, column] = True
         body.values[frame, column] = value
     fps = draw(st.floats(1e-3, 1e4, allow_nan=False).filter(lambda f: f > 0))
     numbers = draw(st.lists(st.integers(-(10**12), 10**12), min_size=n, max_size=n))
-    name = draw(st.text(st.characters(blacklist_categories=("Cs",), blacklist_characters="\n\r"),
-                        max_size=10)).strip()
+    name = draw(
+        st.text(
+            st.characters(blacklist_categories=("Cs",), blacklist_characters="\n\r"), max_size=10
+        )
+    ).strip()
     return Track(fps=fps, body=body, name=name, frame_numbers=numbers)
 
 
@@ -214,7 +225,7 @@ valid = "3.1 x 25 2\n" + _mask_line(1, 186) + "\n0 1 2\n" + _mask_line(3) + "\n1
 @given(st.integers(0, len(valid)), st.integers(0, 8), st.text(max_size=6))
 def test_damaged_valid_file_only_raises_the_project_error(position, cut, insert):
     with contextlib.suppress(Mp4fbaError):
-        read_bap(valid[:position] + insert + valid[position + cut:] + "\n")
+        read_bap(valid[:position] + insert + valid[position + cut :] + "\n")
 
 
 @settings(max_examples=100, deadline=None)

@@ -113,20 +113,36 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[Path]]:
 
 
 def test_split_arguments_tells_inputs_batch_options_and_job_options_apart():
-    args = split_arguments("encode", ["takes/", "-o", "out/", "--fap-quant", "4", "x.fap",
-                                      "--report=r.json", "--start-codes", "--workers", "3",
-                                      "--force"])
+    args = split_arguments(
+        "encode",
+        [
+            "takes/",
+            "-o",
+            "out/",
+            "--fap-quant",
+            "4",
+            "x.fap",
+            "--report=r.json",
+            "--start-codes",
+            "--workers",
+            "3",
+            "--force",
+        ],
+    )
     assert args.inputs == ["takes/", "x.fap"]
     assert args.job_options == ["--fap-quant", "4", "--start-codes"]
     assert (args.output, args.report, args.workers, args.force) == ("out/", "r.json", 3, True)
 
 
-@pytest.mark.parametrize("rest, sentence", [
-    (["a.fap", "--no-such-option"], "the encode command has no option --no-such-option"),
-    (["-o", "out"], "name at least one input"),
-    (["a.fap", "--workers", "0"], "--workers takes a whole number of at least 1"),
-    (["a.fap", "-o"], "-o needs a value"),
-])
+@pytest.mark.parametrize(
+    "rest, sentence",
+    [
+        (["a.fap", "--no-such-option"], "the encode command has no option --no-such-option"),
+        (["-o", "out"], "name at least one input"),
+        (["a.fap", "--workers", "0"], "--workers takes a whole number of at least 1"),
+        (["a.fap", "-o"], "-o needs a value"),
+    ],
+)
 def test_split_arguments_refuses_with_a_sentence(rest, sentence):
     with pytest.raises(Mp4fbaError, match=sentence):
         split_arguments("encode", rest)
@@ -140,8 +156,10 @@ def test_inputs_from_a_directory_a_glob_and_a_list_file(corpus, tmp_path):
     assert [str(i.name) for i in from_glob] == [f"t00{i}.bvh" for i in range(10)]
     assert from_dir[0].name == Path("f000.fap") and from_dir[0].path == root / "faces" / "f000.fap"
     listing = tmp_path / "list.txt"
-    listing.write_text(f"# two takes\n{root / 'takes' / 't001.bvh'}\n\n"
-                       f"{os.path.relpath(root / 'takes' / 't002.bvh', tmp_path)}\n")
+    listing.write_text(
+        f"# two takes\n{root / 'takes' / 't001.bvh'}\n\n"
+        f"{os.path.relpath(root / 'takes' / 't002.bvh', tmp_path)}\n"
+    )
     assert [str(i.name) for i in batch.collect_inputs([f"@{listing}"])] == ["t001.bvh", "t002.bvh"]
     listing.write_text("missing.bvh\n")
     with pytest.raises(Mp4fbaError, match=r"'missing\.bvh' is not a file") as error:
@@ -157,19 +175,23 @@ def test_outputs_keep_sub_folders_and_refuse_collisions(tmp_path):
         (tmp_path / "in" / name).write_text("")
     inputs = batch.collect_inputs([str(tmp_path / "in")], (".bvh",))
     outs = batch.output_names(inputs, tmp_path / "out", ".bap")
-    assert outs == [(tmp_path / "out" / "a" / "x.bap").resolve(),
-                    (tmp_path / "out" / "b" / "x.bap").resolve()]
+    assert outs == [
+        (tmp_path / "out" / "a" / "x.bap").resolve(),
+        (tmp_path / "out" / "b" / "x.bap").resolve(),
+    ]
     # the same file names named one by one would collide: refused before anything runs
-    loose = batch.collect_inputs([str(tmp_path / "in" / "a" / "x.bvh"),
-                                  str(tmp_path / "in" / "c" / "x.bap")])
+    loose = batch.collect_inputs(
+        [str(tmp_path / "in" / "a" / "x.bvh"), str(tmp_path / "in" / "c" / "x.bap")]
+    )
     with pytest.raises(Mp4fbaError, match="would both be written to"):
         batch.output_names(loose, tmp_path / "out", ".fba")
 
 
 def test_a_task_runs_the_command_and_records_its_sentence(corpus, tmp_path):
     good, bad = corpus["fap"][0], corpus["broken"][1]
-    tasks = plan_tasks("encode", batch.collect_inputs([str(good), str(bad)]), tmp_path,
-                       ["--fap-quant", "2"])
+    tasks = plan_tasks(
+        "encode", batch.collect_inputs([str(good), str(bad)]), tmp_path, ["--fap-quant", "2"]
+    )
     done, failed = run_task(tasks[0]), run_task(tasks[1])
     assert done.status == batch.DONE and Path(done.outputs[0]).stat().st_size > 0
     assert failed.status == batch.FAILED and failed.outputs == ()
@@ -184,15 +206,31 @@ def _report(path: Path) -> dict:
 def test_local_cluster_over_the_corpus_then_resume_and_force(corpus, tmp_path, capsys):
     root = corpus["root"][0]
     out = tmp_path / "out"
-    status = main(["batch", "encode", str(root / "faces"), str(root / "bodies"),
-                   str(root / "takes"), "-o", str(out), "--fap-quant", "4", "--workers", "2",
-                   "--no-progress"])
+    status = main(
+        [
+            "batch",
+            "encode",
+            str(root / "faces"),
+            str(root / "bodies"),
+            str(root / "takes"),
+            "-o",
+            str(out),
+            "--fap-quant",
+            "4",
+            "--workers",
+            "2",
+            "--no-progress",
+        ]
+    )
     assert status == 1  # the broken inputs failed; the rest went on
     report = _report(out / "report.json")
     counts = report["summary"]
     good = len(corpus["fap"]) + len(corpus["bap"]) + len(corpus["bvh"])
     assert (counts["total"], counts["done"], counts["failed"]) == (
-        good + len(corpus["broken"]), good, len(corpus["broken"]))
+        good + len(corpus["broken"]),
+        good,
+        len(corpus["broken"]),
+    )
     assert counts["workers"] == 2
     by_input = {Path(r["input"]).name: r for r in report["inputs"]}
     for path in corpus["broken"]:
@@ -201,8 +239,9 @@ def test_local_cluster_over_the_corpus_then_resume_and_force(corpus, tmp_path, c
         assert not list(out.rglob(path.stem + ".fba"))
     for path in corpus["fap"] + corpus["bap"] + corpus["bvh"]:
         # each input is named relative to the directory it was found in
-        target = (out / path.relative_to(path.parents[1] if path.parent.name in "ab"
-                                         else path.parent)).with_suffix(".fba")
+        target = (
+            out / path.relative_to(path.parents[1] if path.parent.name in "ab" else path.parent)
+        ).with_suffix(".fba")
         assert target.stat().st_size > 0, target
     # every input took one worker process of the two
     assert len({r["worker"] for r in report["inputs"]}) == 2
@@ -213,42 +252,125 @@ def test_local_cluster_over_the_corpus_then_resume_and_force(corpus, tmp_path, c
 
     # a second run does nothing but skip; --force redoes them
     first = (out / "f000.fba").stat().st_mtime_ns
-    main(["batch", "encode", str(root / "faces"), "-o", str(out), "--fap-quant", "4",
-          "--workers", "1", "--no-progress"])
+    main(
+        [
+            "batch",
+            "encode",
+            str(root / "faces"),
+            "-o",
+            str(out),
+            "--fap-quant",
+            "4",
+            "--workers",
+            "1",
+            "--no-progress",
+        ]
+    )
     again = _report(out / "report.json")["summary"]
     assert again["skipped"] == len(corpus["fap"]) and "done" not in again
     assert (out / "f000.fba").stat().st_mtime_ns == first
-    main(["batch", "encode", str(root / "faces" / "f00*.fap"), "-o", str(out),
-          "--fap-quant", "4", "--workers", "1", "--no-progress", "--force"])
+    main(
+        [
+            "batch",
+            "encode",
+            str(root / "faces" / "f00*.fap"),
+            "-o",
+            str(out),
+            "--fap-quant",
+            "4",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--force",
+        ]
+    )
     assert _report(out / "report.json")["summary"]["done"] == 10
     assert (out / "f000.fba").stat().st_mtime_ns > first
 
 
 def test_check_and_mux_jobs_report_problems_per_input(corpus, tmp_path):
     streams = tmp_path / "streams"
-    assert main(["batch", "encode", str(corpus["fap"][0].parent / "f01*.fap"),
-                 "-o", str(streams), "--workers", "1", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "batch",
+                "encode",
+                str(corpus["fap"][0].parent / "f01*.fap"),
+                "-o",
+                str(streams),
+                "--workers",
+                "1",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     (streams / "zz_cut.fba").write_bytes((streams / "f010.fba").read_bytes()[:9])
-    status = main(["batch", "check", str(streams), "--report", str(tmp_path / "check.json"),
-                   "--workers", "2", "--no-progress"])
+    status = main(
+        [
+            "batch",
+            "check",
+            str(streams),
+            "--report",
+            str(tmp_path / "check.json"),
+            "--workers",
+            "2",
+            "--no-progress",
+        ]
+    )
     report = _report(tmp_path / "check.json")
     assert status == 1
     states = {Path(r["input"]).name: r["status"] for r in report["inputs"]}
     assert states.pop("zz_cut.fba") in ("problems", "failed")
     assert set(states.values()) == {"done"} and len(states) == 10
-    assert main(["batch", "mux", str(streams / "f01*.fba"), "-o", str(tmp_path / "mp4"),
-                 "--workers", "1", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "batch",
+                "mux",
+                str(streams / "f01*.fba"),
+                "-o",
+                str(tmp_path / "mp4"),
+                "--workers",
+                "1",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert len(list((tmp_path / "mp4").glob("f01*.mp4"))) == 10
 
 
 def test_render_job_puts_contact_sheets_in_the_html_report(corpus, tmp_path):
     pytest.importorskip("moderngl")
     streams, movies = tmp_path / "streams", tmp_path / "mp4"
-    main(["batch", "encode", str(corpus["fap"][0].parent / "f00[12].fap"), "-o", str(streams),
-          "--workers", "1", "--no-progress"])
+    main(
+        [
+            "batch",
+            "encode",
+            str(corpus["fap"][0].parent / "f00[12].fap"),
+            "-o",
+            str(streams),
+            "--workers",
+            "1",
+            "--no-progress",
+        ]
+    )
     main(["batch", "mux", str(streams), "-o", str(movies), "--workers", "1", "--no-progress"])
-    status = main(["batch", "render", str(movies), "-o", str(tmp_path / "video"),
-                   "--size", "160x120", "--workers", "2", "--no-progress"])
+    status = main(
+        [
+            "batch",
+            "render",
+            str(movies),
+            "-o",
+            str(tmp_path / "video"),
+            "--size",
+            "160x120",
+            "--workers",
+            "2",
+            "--no-progress",
+        ]
+    )
     assert status == 0
     for name in ("f001", "f002"):
         assert (tmp_path / "video" / f"{name}.mp4").stat().st_size > 0
@@ -259,8 +381,7 @@ def test_render_job_puts_contact_sheets_in_the_html_report(corpus, tmp_path):
 
 def test_usage_errors_stop_before_any_worker(corpus, tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
-        main(["batch", "encode", str(corpus["fap"][0]), "-o", str(tmp_path),
-              "--fap-quant", "many"])
+        main(["batch", "encode", str(corpus["fap"][0]), "-o", str(tmp_path), "--fap-quant", "many"])
     assert stop.value.code == 2
     assert "invalid int value: 'many'" in capsys.readouterr().err
     assert main(["batch", "encode", str(tmp_path / "none"), "-o", str(tmp_path)]) == 1
@@ -275,10 +396,25 @@ def scheduler(tmp_path):
     file = tmp_path / "scheduler.json"
     env = dict(os.environ, PYTHONPATH=str(REPO))
     common = ["--no-dashboard"]
-    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
-                               "--host", "127.0.0.1", "--port", "0",
-                               "--scheduler-file", str(file), *common], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "distributed.cli.dask_scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--scheduler-file",
+                str(file),
+                *common,
+            ],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     try:
         deadline = time.monotonic() + 60
         while not file.exists() and time.monotonic() < deadline:
@@ -286,10 +422,26 @@ def scheduler(tmp_path):
         assert file.exists(), "the scheduler did not start within 60 s"
         address = json.loads(file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nworkers", "1",
-             "--nthreads", "1", "--host", "127.0.0.1", *common], env=env,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "distributed.cli.dask_worker",
+                    address,
+                    "--nworkers",
+                    "1",
+                    "--nthreads",
+                    "1",
+                    "--host",
+                    "127.0.0.1",
+                    *common,
+                ],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         from dask.distributed import Client
 
         with Client(address, timeout=30) as client:
@@ -308,8 +460,18 @@ def test_an_existing_scheduler_runs_the_job(corpus, tmp_path, scheduler):
     inputs = corpus["bvh"][:20] + [corpus["broken"][3]]
     listing = tmp_path / "takes.txt"
     listing.write_text("".join(f"{p}\n" for p in inputs))
-    status = main(["batch", "bvh", f"@{listing}", "-o", str(tmp_path / "out"),
-                   "--scheduler", scheduler, "--no-progress"])
+    status = main(
+        [
+            "batch",
+            "bvh",
+            f"@{listing}",
+            "-o",
+            str(tmp_path / "out"),
+            "--scheduler",
+            scheduler,
+            "--no-progress",
+        ]
+    )
     report = _report(tmp_path / "out" / "report.json")
     assert status == 1
     assert report["summary"]["done"] == 20 and report["summary"]["failed"] == 1
@@ -318,8 +480,18 @@ def test_an_existing_scheduler_runs_the_job(corpus, tmp_path, scheduler):
 
 
 def test_an_unreachable_scheduler_is_one_sentence(corpus, tmp_path, capsys):
-    status = main(["batch", "bvh", str(corpus["bvh"][0]), "-o", str(tmp_path),
-                   "--scheduler", "tcp://127.0.0.1:9", "--no-progress"])
+    status = main(
+        [
+            "batch",
+            "bvh",
+            str(corpus["bvh"][0]),
+            "-o",
+            str(tmp_path),
+            "--scheduler",
+            "tcp://127.0.0.1:9",
+            "--no-progress",
+        ]
+    )
     assert status == 1
     assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in capsys.readouterr().err
 
@@ -333,8 +505,18 @@ def test_export_job_writes_a_valid_glb_per_scene(tmp_path):
     for name in ("face_fdp.xmt", "body_bdp.xmt"):
         (scenes / name).write_bytes((REPO / "examples" / name).read_bytes())
     (scenes / "zz_broken.xmt").write_text("<XMT-A><Body><Replace>")
-    status = main(["batch", "export", str(scenes), "-o", str(tmp_path / "glb"), "--workers", "2",
-                   "--no-progress"])
+    status = main(
+        [
+            "batch",
+            "export",
+            str(scenes),
+            "-o",
+            str(tmp_path / "glb"),
+            "--workers",
+            "2",
+            "--no-progress",
+        ]
+    )
     report = _report(tmp_path / "glb" / "report.json")
     assert status == 1 and report["summary"]["done"] == 2 and report["summary"]["failed"] == 1
     for name in ("face_fdp", "body_bdp"):

@@ -31,12 +31,18 @@ from mp4fba.bits import BitReader, BitWriter, bits_for
 from mp4fba.errors import Mp4fbaError
 from tests.conftest import shared_path
 
-SCENES = ["r1_face_fap_routes", "r2_fdp_deftables", "r3_fit_tts_od", "r4_body_bap",
-          "r5_quant_usenames_v2"]
+SCENES = [
+    "r1_face_fap_routes",
+    "r2_fdp_deftables",
+    "r3_fit_tts_od",
+    "r4_body_bap",
+    "r5_quant_usenames_v2",
+]
 float32s = st.floats(width=32, allow_nan=False, allow_infinity=False)
 
 
 # ------------------------------------------------------------------ bits
+
 
 def test_bits_for_follows_gpac_get_bit_size() -> None:
     assert [bits_for(n) for n in (0, 1, 2, 3, 4, 7, 8, 67, 295)] == [0, 1, 2, 2, 3, 3, 4, 7, 9]
@@ -65,30 +71,51 @@ def test_reading_past_the_end_names_the_bit() -> None:
 
 # ------------------------------------------------------------------ BIFSConfig
 
+
 def test_config_v1_matches_gpac_dsi() -> None:
     config = BIFSConfig(node_id_bits=3, pixel_width=320, pixel_height=240)
     assert encode_config(config).hex() == "18280a000780"
     assert decode_config(bytes.fromhex("1830")) == BIFSConfig(node_id_bits=3, pixel_metric=True)
 
 
-@given(st.integers(0, 31), st.integers(0, 31), st.integers(0, 31), st.booleans(), st.booleans(),
-       st.booleans(), st.one_of(st.none(), st.tuples(st.integers(0, 65535),
-                                                     st.integers(0, 65535))))
-def test_config_v2_round_trip(nodes: int, routes: int, protos: int, mesh: bool, pmf: bool,
-                              metric: bool, size: tuple[int, int] | None) -> None:
-    config = BIFSConfig(version=2, node_id_bits=nodes, route_id_bits=routes,
-                        proto_id_bits=protos, use_3d_mesh_coding=mesh,
-                        use_predictive_mf_field=pmf, pixel_metric=metric,
-                        pixel_width=size[0] if size else None,
-                        pixel_height=size[1] if size else None)
+@given(
+    st.integers(0, 31),
+    st.integers(0, 31),
+    st.integers(0, 31),
+    st.booleans(),
+    st.booleans(),
+    st.booleans(),
+    st.one_of(st.none(), st.tuples(st.integers(0, 65535), st.integers(0, 65535))),
+)
+def test_config_v2_round_trip(
+    nodes: int,
+    routes: int,
+    protos: int,
+    mesh: bool,
+    pmf: bool,
+    metric: bool,
+    size: tuple[int, int] | None,
+) -> None:
+    config = BIFSConfig(
+        version=2,
+        node_id_bits=nodes,
+        route_id_bits=routes,
+        proto_id_bits=protos,
+        use_3d_mesh_coding=mesh,
+        use_predictive_mf_field=pmf,
+        pixel_metric=metric,
+        pixel_width=size[0] if size else None,
+        pixel_height=size[1] if size else None,
+    )
     data = encode_config(config)
     assert decode_config(data, 2) == config
     assert len(data) == (1 + 1 + 15 + 1 + 2 + (32 if size else 0) + 7) // 8
 
 
 def test_anim_config_round_trip_and_bad_configs() -> None:
-    config = BIFSConfig(node_id_bits=4, is_command_stream=False, random_access=True,
-                        anim_node_ids=(3, 7))
+    config = BIFSConfig(
+        node_id_bits=4, is_command_stream=False, random_access=True, anim_node_ids=(3, 7)
+    )
     assert decode_config(encode_config(config)) == config
     with pytest.raises(Mp4fbaError):
         encode_config(BIFSConfig(version=1, proto_id_bits=2))
@@ -197,6 +224,7 @@ def test_quantiser_matches_the_reference_and_inverts() -> None:
 
 # ------------------------------------------------------------------ worked layout
 
+
 def test_worked_layout_of_systems_md_2_9() -> None:
     root = make_node("Group", children=[make_node("Face", fap=make_node("FAP"))])
     doc = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(root)])])
@@ -209,23 +237,33 @@ def test_worked_layout_of_systems_md_2_9() -> None:
 def test_v2_escape_sample_of_systems_md_2_10() -> None:
     """Body/BDP/BodyDefTable/BAP in a v1 stream: escape codes, as MP4Box wrote them."""
     table = make_node("BodyDefTable", bodySceneGraphNodeName="seg", bapIDs=[1, 2])
-    body = make_node("Body", def_name="N0", bdp=make_node("BDP", bodyDefTables=[table]),
-                     bap=make_node("BAP", def_name="N1", sacroiliac_tilt=5))
-    doc = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(
-        make_node("Group", children=[body]))])])
+    body = make_node(
+        "Body",
+        def_name="N0",
+        bdp=make_node("BDP", bodyDefTables=[table]),
+        bap=make_node("BAP", def_name="N1", sacroiliac_tilt=5),
+    )
+    doc = SceneDocument(
+        access_units=[AccessUnit(0.0, [SceneReplace(make_node("Group", children=[body]))])]
+    )
     coded = encode_scene(doc, version=1)
     assert coded.access_units[0][1].hex() == (
-        "c005a00e69a4c5b9b2b3d0000000080000000a1550000000000b40")
+        "c005a00e69a4c5b9b2b3d0000000080000000a1550000000000b40"
+    )
     assert decode_config(coded.config).node_id_bits == 2
     assert encode_scene(doc).object_type_indication == 2
 
 
 def test_field_replace_of_a_v1_node_keeps_a_v1_config() -> None:
     fap = make_node("FAP", def_name="F", open_jaw=5)
-    doc = SceneDocument(access_units=[
-        AccessUnit(0.0, [SceneReplace(make_node("Group", children=[
-            make_node("Face", fap=fap)]))]),
-        AccessUnit(1.0, [FieldReplace("F", "head_pitch", 30)])])
+    doc = SceneDocument(
+        access_units=[
+            AccessUnit(
+                0.0, [SceneReplace(make_node("Group", children=[make_node("Face", fap=fap)]))]
+            ),
+            AccessUnit(1.0, [FieldReplace("F", "head_pitch", 30)]),
+        ]
+    )
     coded = encode_scene(doc)
     back = decode_scene(coded.config, coded.access_units)
     assert canonical(back, header=False) == canonical(doc, header=False)
@@ -235,12 +273,16 @@ def test_field_replace_of_a_v1_node_keeps_a_v1_config() -> None:
 
 # ------------------------------------------------------------------ GPAC reference streams
 
+
 def _reference(name: str) -> tuple[Path, dict, bytes, list[tuple[float, bytes]]]:
     folder = shared_path("spec", "bifs", "reference", name)
     config = json.loads((folder / f"{name}.config.json").read_text())
     track = config["tracks"][0]
-    units = [(unit["cts_ms"] / 1000, (folder / unit["file"]).read_bytes())
-             for unit in config["access_units"] if unit["stream"] == "bifs"]
+    units = [
+        (unit["cts_ms"] / 1000, (folder / unit["file"]).read_bytes())
+        for unit in config["access_units"]
+        if unit["stream"] == "bifs"
+    ]
     return folder, track, bytes.fromhex(track["decoder_specific_info_hex"]), units
 
 
@@ -265,9 +307,19 @@ def test_config_version_follows_the_content(name: str) -> None:
     assert coded.access_units == units  # the AU bytes do not depend on the config version
     ours = decode_config(coded.config, coded.object_type_indication)
     gpacs = decode_config(dsi, 1)
-    assert (ours.node_id_bits, ours.route_id_bits, ours.pixel_metric, ours.pixel_width,
-            ours.pixel_height) == (gpacs.node_id_bits, gpacs.route_id_bits, gpacs.pixel_metric,
-                                   gpacs.pixel_width, gpacs.pixel_height)
+    assert (
+        ours.node_id_bits,
+        ours.route_id_bits,
+        ours.pixel_metric,
+        ours.pixel_width,
+        ours.pixel_height,
+    ) == (
+        gpacs.node_id_bits,
+        gpacs.route_id_bits,
+        gpacs.pixel_metric,
+        gpacs.pixel_width,
+        gpacs.pixel_height,
+    )
     if has_v2_nodes:  # GPAC writes v1 here; we do not (docs/decisions.md)
         assert coded.config != dsi and ours.version == 2
 
@@ -288,8 +340,10 @@ def test_gpac_bytes_decode_to_the_scene(name: str) -> None:
     source = read_xmt_file(str(folder / f"{name}.xmt"))
     source.access_units = source.stream_units("bifs")
     names = name.startswith("r5")
-    ours, theirs = canonical(decoded, header=False, names=names), canonical(source, header=False,
-                                                                              names=names)
+    ours, theirs = (
+        canonical(decoded, header=False, names=names),
+        canonical(source, header=False, names=names),
+    )
     if names:  # r5: USENAMES came from MP4Box -def, and 10-bit position quantisation
         for command in source.access_units[0].commands:
             if isinstance(command, SceneReplace):
@@ -326,7 +380,8 @@ def test_encoder_writes_every_element_where_gpac_traces_it(name: str) -> None:
             continue
         if element == "SFFloat":
             assert struct.unpack(">f", got[1].to_bytes(4, "big"))[0] == pytest.approx(
-                float(value), rel=1e-5, abs=1e-6)
+                float(value), rel=1e-5, abs=1e-6
+            )
         elif element == "SFTime":
             assert struct.unpack(">d", got[1].to_bytes(8, "big"))[0] == float(value)
         elif element == "SFInt32":

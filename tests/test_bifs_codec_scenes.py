@@ -50,14 +50,18 @@ EXCLUDED = {"Script", "QuantizationParameter", "Storage", "CacheTexture", "BitWr
 TOP_NODES = ["Group", "OrderedGroup"]
 
 # + 0.0 turns -0.0 into 0.0: the XMT writer prints both as "0" (BIFS itself keeps the sign)
-float32s = st.floats(width=32, allow_nan=False, allow_infinity=False, min_value=-1e6,
-                     max_value=1e6).map(lambda x: x + 0.0)
+float32s = st.floats(
+    width=32, allow_nan=False, allow_infinity=False, min_value=-1e6, max_value=1e6
+).map(lambda x: x + 0.0)
 texts = st.text(st.characters(codec="utf-8", exclude_categories=("Cc", "Cs")), max_size=12)
 
 
 def _members(ndt_name: str) -> list[str]:
-    return [name for name, t in NODE_TYPES.items()
-            if ndt_name in t.ndts and name not in EXCLUDED and t.coding == "N"]
+    return [
+        name
+        for name, t in NODE_TYPES.items()
+        if ndt_name in t.ndts and name not in EXCLUDED and t.coding == "N"
+    ]
 
 
 def _sf_strategy(field_type: str) -> st.SearchStrategy[Any]:
@@ -77,10 +81,17 @@ def _sf_strategy(field_type: str) -> st.SearchStrategy[Any]:
     if field_type == "SFURL":
         return st.one_of(st.integers(1, 1023), st.text("abcdefgh:/.", min_size=1, max_size=12))
     if field_type == "SFImage":
-        return st.integers(1, 3).flatmap(lambda c: st.integers(0, 3).flatmap(
-            lambda n: st.lists(st.integers(0, (1 << (8 * c)) - 1), min_size=n, max_size=n).map(
-                lambda px: SFImageValue(n, 1 if n else 0, c, tuple(px)) if n else
-                SFImageValue(0, 0, c, ()))))
+        return st.integers(1, 3).flatmap(
+            lambda c: st.integers(0, 3).flatmap(
+                lambda n: st.lists(st.integers(0, (1 << (8 * c)) - 1), min_size=n, max_size=n).map(
+                    lambda px: (
+                        SFImageValue(n, 1 if n else 0, c, tuple(px))
+                        if n
+                        else SFImageValue(0, 0, c, ())
+                    )
+                )
+            )
+        )
     raise LookupError(field_type)
 
 
@@ -102,11 +113,13 @@ def nodes(draw: st.DrawFn, ndt_name: str, depth: int, names: list[str]) -> Node:
             if fdef.type == "SFNode":
                 node.fields[fdef.name] = draw(nodes(fdef.ndt, depth - 1, names))
             else:
-                node.fields[fdef.name] = draw(st.lists(nodes(fdef.ndt, depth - 1, names),
-                                                       max_size=2))
+                node.fields[fdef.name] = draw(
+                    st.lists(nodes(fdef.ndt, depth - 1, names), max_size=2)
+                )
         elif fdef.is_mf:
-            node.fields[fdef.name] = draw(st.lists(_sf_strategy(sf_type(fdef.type)),
-                                                   max_size=draw(st.sampled_from([3, 12]))))
+            node.fields[fdef.name] = draw(
+                st.lists(_sf_strategy(sf_type(fdef.type)), max_size=draw(st.sampled_from([3, 12])))
+            )
         else:
             node.fields[fdef.name] = draw(_sf_strategy(fdef.type))
     if draw(st.integers(0, 3)) == 0:
@@ -120,17 +133,18 @@ def documents(draw: st.DrawFn) -> SceneDocument:
     """A SceneReplace of a generated tree, then an AU of commands on its DEF'd nodes."""
     names: list[str] = []
     root = make_node(draw(st.sampled_from(TOP_NODES)))
-    root.fields["children"] = draw(st.lists(nodes("SF3DNode", 2, names), min_size=1,
-                                            max_size=3))
+    root.fields["children"] = draw(st.lists(nodes("SF3DNode", 2, names), min_size=1, max_size=3))
     root.def_name = "TOP"
     doc = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(root)])])
     defined = {n.def_name: n for n in doc.nodes() if n.def_name}
     commands: list[Any] = []
     for def_name in draw(st.lists(st.sampled_from(sorted(defined)), max_size=4)):
         node = defined[def_name]
-        targets = [f for f in node.type.fields_in("in")
-                   if f.type not in ("SFNode", "MFNode", "SFCommandBuffer", "MFScript",
-                                     "MFAttrRef")]
+        targets = [
+            f
+            for f in node.type.fields_in("in")
+            if f.type not in ("SFNode", "MFNode", "SFCommandBuffer", "MFScript", "MFAttrRef")
+        ]
         if not targets:
             continue
         fdef = draw(st.sampled_from(targets))
@@ -139,19 +153,22 @@ def documents(draw: st.DrawFn) -> SceneDocument:
             kind = draw(st.integers(0, 3))
             position = draw(st.one_of(st.just("BEGIN"), st.just("END"), st.integers(0, 300)))
             if kind == 0:
-                commands.append(FieldReplace(def_name, fdef.name,
-                                             draw(st.lists(element, max_size=4))))
+                commands.append(
+                    FieldReplace(def_name, fdef.name, draw(st.lists(element, max_size=4)))
+                )
             elif kind == 1:
                 commands.append(IndexedValueInsert(def_name, fdef.name, position, draw(element)))
             elif kind == 2:
-                commands.append(IndexedValueReplace(def_name, fdef.name, position,
-                                                    draw(element)))
+                commands.append(IndexedValueReplace(def_name, fdef.name, position, draw(element)))
             else:
                 commands.append(IndexedValueDelete(def_name, fdef.name, position))
         else:
             commands.append(FieldReplace(def_name, fdef.name, draw(element)))
-    commands.append(NodeInsert("TOP", draw(st.sampled_from(["BEGIN", "END", 3])),
-                               draw(nodes("SF3DNode", 1, []))))
+    commands.append(
+        NodeInsert(
+            "TOP", draw(st.sampled_from(["BEGIN", "END", 3])), draw(nodes("SF3DNode", 1, []))
+        )
+    )
     if draw(st.booleans()):
         commands.append(NodeReplace(sorted(defined)[-1], None))
     if commands:
@@ -163,8 +180,9 @@ def documents(draw: st.DrawFn) -> SceneDocument:
 @given(documents())
 def test_generated_scenes_round_trip_through_bifs_and_xmt(doc: SceneDocument) -> None:
     coded = encode_scene(doc)
-    back = decode_scene(coded.config, coded.access_units,
-                        object_type_indication=coded.object_type_indication)
+    back = decode_scene(
+        coded.config, coded.access_units, object_type_indication=coded.object_type_indication
+    )
     expected = canonical(doc, header=False)
     assert canonical(back, header=False) == expected
     # XMT -> BIFS -> XMT: the scene written as XMT codes to the same bytes and reads back
@@ -178,13 +196,24 @@ def test_routes_and_route_commands_round_trip() -> None:
     valuator = make_node("Valuator", def_name="V")
     fap = make_node("FAP", def_name="F")
     root = make_node("Group", children=[sensor, valuator, make_node("Face", fap=fap)])
-    routes = [Route("T", "fraction_changed", "V", "inSFFloat", def_name="JAWROUTE"),
-              Route("V", "outSFInt32", "F", "open_jaw")]
-    doc = SceneDocument(access_units=[
-        AccessUnit(0.0, [SceneReplace(root, routes)]),
-        AccessUnit(1.0, [RouteReplace("JAWROUTE", Route("T", "fraction_changed", "V", "inSFFloat")),
-                         RouteInsert(Route("V", "outSFInt32", "F", "head_yaw", def_name="EXTRA")),
-                         RouteDelete("EXTRA"), NodeDelete("V")])])
+    routes = [
+        Route("T", "fraction_changed", "V", "inSFFloat", def_name="JAWROUTE"),
+        Route("V", "outSFInt32", "F", "open_jaw"),
+    ]
+    doc = SceneDocument(
+        access_units=[
+            AccessUnit(0.0, [SceneReplace(root, routes)]),
+            AccessUnit(
+                1.0,
+                [
+                    RouteReplace("JAWROUTE", Route("T", "fraction_changed", "V", "inSFFloat")),
+                    RouteInsert(Route("V", "outSFInt32", "F", "head_yaw", def_name="EXTRA")),
+                    RouteDelete("EXTRA"),
+                    NodeDelete("V"),
+                ],
+            ),
+        ]
+    )
     coded = encode_scene(doc)
     back = decode_scene(coded.config, coded.access_units)
     assert canonical(back, header=False) == canonical(doc, header=False)
@@ -192,9 +221,14 @@ def test_routes_and_route_commands_round_trip() -> None:
 
 
 def test_local_quantization_parameter_codes_the_next_sibling_only() -> None:
-    qp = make_node("QuantizationParameter", isLocal=True, position3DQuant=True,
-                   position3DMin=(0.0, 0.0, 0.0), position3DMax=(1.0, 1.0, 1.0),
-                   position3DNbBits=4)
+    qp = make_node(
+        "QuantizationParameter",
+        isLocal=True,
+        position3DQuant=True,
+        position3DMin=(0.0, 0.0, 0.0),
+        position3DMax=(1.0, 1.0, 1.0),
+        position3DNbBits=4,
+    )
     near = make_node("Transform", translation=(0.5, 0.25, 1.0))
     far = make_node("Transform", translation=(0.5, 0.25, 1.0))
     root = make_node("Group", children=[qp, near, far])
@@ -203,8 +237,10 @@ def test_local_quantization_parameter_codes_the_next_sibling_only() -> None:
     back = decode_scene(coded.config, coded.access_units)
     children = back.access_units[0].commands[0].root.fields["children"]
     step = 1 / 15
-    assert all(abs(a - b) <= step / 2 + 1e-6 for a, b in zip(children[1].fields["translation"],
-                                                     (0.5, 0.25, 1.0)))
+    assert all(
+        abs(a - b) <= step / 2 + 1e-6
+        for a, b in zip(children[1].fields["translation"], (0.5, 0.25, 1.0))
+    )
     assert children[1].fields["translation"] != (0.5, 0.25, 1.0)
     assert children[2].fields["translation"] == (0.5, 0.25, 1.0)
 
@@ -213,10 +249,12 @@ def test_category_13_integers_use_the_table_bits() -> None:
     viseme = make_node("Viseme", viseme_select1=21, viseme_blend=17)
     face = make_node("Face", fap=make_node("FAP", viseme=viseme))
     qp = make_node("QuantizationParameter")
-    plain = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(
-        make_node("Group", children=[face]))])])
-    quantised = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(
-        make_node("Group", children=[qp, face]))])])
+    plain = SceneDocument(
+        access_units=[AccessUnit(0.0, [SceneReplace(make_node("Group", children=[face]))])]
+    )
+    quantised = SceneDocument(
+        access_units=[AccessUnit(0.0, [SceneReplace(make_node("Group", children=[qp, face]))])]
+    )
     size_plain = len(encode_scene(plain).access_units[0][1])
     coded = encode_scene(quantised)
     back = decode_scene(coded.config, coded.access_units)
@@ -230,13 +268,17 @@ def test_category_13_integers_use_the_table_bits() -> None:
 
 # ------------------------------------------------------------------ malformed streams
 
+
 def _reference_units() -> list[tuple[bytes, list[tuple[float, bytes]]]]:
     found = []
     folder = shared_path("spec", "bifs", "reference")
     for scene in sorted(folder.glob("r*")):
         config = json.loads((scene / f"{scene.name}.config.json").read_text())
-        units = [(u["cts_ms"] / 1000, (scene / u["file"]).read_bytes())
-                 for u in config["access_units"] if u["stream"] == "bifs"]
+        units = [
+            (u["cts_ms"] / 1000, (scene / u["file"]).read_bytes())
+            for u in config["access_units"]
+            if u["stream"] == "bifs"
+        ]
         found.append((bytes.fromhex(config["tracks"][0]["decoder_specific_info_hex"]), units))
     return found
 
@@ -265,8 +307,11 @@ def test_random_bytes_never_escape_as_another_exception(data: bytes, oti: int) -
 @settings(max_examples=200, deadline=None)
 @given(st.binary(min_size=1, max_size=60))
 def test_random_commands_after_a_valid_scene(data: bytes) -> None:
-    root = make_node("Group", def_name="G", children=[make_node("Face", def_name="F", fap=make_node(
-        "FAP", def_name="P"))])
+    root = make_node(
+        "Group",
+        def_name="G",
+        children=[make_node("Face", def_name="F", fap=make_node("FAP", def_name="P"))],
+    )
     coded = encode_scene(SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(root)])]))
     try:
         decode_scene(coded.config, coded.access_units + [(1.0, data)])
@@ -284,8 +329,9 @@ def _bits(*fields: tuple[int, int]) -> bytes:
 def test_node_code_outside_the_ndt_is_named() -> None:
     # SceneReplace, reserved, USENAMES 0, moreProtos 0, USE 0, SFTopNode code 6 (only 1-4)
     data = _bits((3, 2), (0, 6), (0, 1), (0, 1), (0, 1), (6, 3))
-    with pytest.raises(Mp4fbaError, match="node code 6 is not in the version 1 table of "
-                                          "SFTopNode") as caught:
+    with pytest.raises(
+        Mp4fbaError, match="node code 6 is not in the version 1 table of SFTopNode"
+    ) as caught:
         decode_scene(bytes.fromhex("18280a000780"), [(0.0, data)])
     assert caught.value.bit == 11
 
@@ -312,8 +358,9 @@ def test_use_of_an_unknown_node_and_trailing_garbage() -> None:
 
 def test_encoder_refuses_what_bifs_cannot_hold() -> None:
     face = make_node("Face", fap=make_node("Viseme"))  # Viseme is not an SFFAPNode
-    doc = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(
-        make_node("Group", children=[face]))])])
+    doc = SceneDocument(
+        access_units=[AccessUnit(0.0, [SceneReplace(make_node("Group", children=[face]))])]
+    )
     with pytest.raises(Mp4fbaError, match="cannot stand where SFFAPNode"):
         encode_scene(doc)
     doc = SceneDocument(access_units=[AccessUnit(0.0, [FieldReplace("NOPE", "x", 1)])])
@@ -323,10 +370,12 @@ def test_encoder_refuses_what_bifs_cannot_hold() -> None:
 
 # ------------------------------------------------------------------ .bifs file and CLI
 
+
 def main(argv: list[str]) -> int:
     """`mp4fba ARGV` with only the scene command registered (as mp4fba.cli.main runs it), so
     the test does not depend on other subcommand modules."""
     import argparse
+
     parser = argparse.ArgumentParser(prog="mp4fba")
     scene_cli.register(parser.add_subparsers(dest="command"))
     args = parser.parse_args(argv)
@@ -336,8 +385,11 @@ def main(argv: list[str]) -> int:
         return 1
 
 
-@given(st.lists(st.tuples(st.floats(0, 1e6), st.binary(max_size=20)), max_size=5),
-       st.binary(max_size=10), st.sampled_from([1, 2]))
+@given(
+    st.lists(st.tuples(st.floats(0, 1e6), st.binary(max_size=20)), max_size=5),
+    st.binary(max_size=10),
+    st.sampled_from([1, 2]),
+)
 def test_bifs_file_round_trip(units: list[tuple[float, bytes]], config: bytes, oti: int) -> None:
     units.sort(key=lambda u: u[0])
     content = BifsFile(oti, config, units, [])
@@ -351,15 +403,39 @@ def test_bifs_file_round_trip(units: list[tuple[float, bytes]], config: bytes, o
 
 
 def test_scene_cli_encode_decode(tmp_path: Path) -> None:
-    root = make_node("Group", children=[make_node("Body", def_name="B", bap=make_node(
-        "BAP", def_name="BP", l_elbow_flexion=500))])
-    doc = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(root)]),
-                                      AccessUnit(0.5, [FieldReplace("BP", "r_elbow_flexion", 7)])])
+    root = make_node(
+        "Group",
+        children=[
+            make_node(
+                "Body", def_name="B", bap=make_node("BAP", def_name="BP", l_elbow_flexion=500)
+            )
+        ],
+    )
+    doc = SceneDocument(
+        access_units=[
+            AccessUnit(0.0, [SceneReplace(root)]),
+            AccessUnit(0.5, [FieldReplace("BP", "r_elbow_flexion", 7)]),
+        ]
+    )
     source = tmp_path / "body.xmt"
     source.write_bytes(write_xmt(doc))
     out, cfg, split = tmp_path / "body.bifs", tmp_path / "body.cfg", tmp_path / "aus"
-    assert main(["scene", "encode", str(source), "-o", str(out), "--config", str(cfg),
-                 "--split", str(split)]) == 0
+    assert (
+        main(
+            [
+                "scene",
+                "encode",
+                str(source),
+                "-o",
+                str(out),
+                "--config",
+                str(cfg),
+                "--split",
+                str(split),
+            ]
+        )
+        == 0
+    )
     content = parse_bifs_file(out.read_bytes())
     assert content.object_type_indication == 2 and cfg.read_bytes() == content.config
     assert [p.name for p in sorted(split.iterdir())] == ["au_001.bin", "au_002.bin"]
@@ -381,21 +457,25 @@ EXAMPLES = sorted((REPO / "examples").glob("*.xmt"))
 def test_examples_round_trip(path: Path) -> None:
     doc = read_xmt_file(str(path))
     coded = encode_scene(doc)
-    back = decode_scene(coded.config, coded.access_units,
-                        object_type_indication=coded.object_type_indication)
+    back = decode_scene(
+        coded.config, coded.access_units, object_type_indication=coded.object_type_indication
+    )
     doc.access_units = doc.stream_units("bifs")
     has_qp = any(n.type.name == "QuantizationParameter" for n in doc.nodes())
     if not has_qp:
         assert canonical(back, header=False) == canonical(doc, header=False)
-    assert encode_scene(back, version=coded.object_type_indication).access_units == \
-        coded.access_units
+    assert (
+        encode_scene(back, version=coded.object_type_indication).access_units == coded.access_units
+    )
     assert coded.object_type_indication == (
-        2 if any(n.type.version >= 2 for n in doc.nodes()) else 1)
+        2 if any(n.type.version >= 2 for n in doc.nodes()) else 1
+    )
     assert not math.isnan(len(coded.config))
 
 
-ALL_CODABLE = sorted(name for name, t in NODE_TYPES.items()
-                     if name not in EXCLUDED and t.coding == "N")
+ALL_CODABLE = sorted(
+    name for name, t in NODE_TYPES.items() if name not in EXCLUDED and t.coding == "N"
+)
 
 
 @pytest.mark.parametrize("name", ALL_CODABLE)
@@ -412,21 +492,28 @@ def test_every_node_type_codes_with_all_its_fields(name: str, data: st.DataObjec
             if not members:
                 continue
             child = make_node(data.draw(st.sampled_from(members)))
-            node.fields[fdef.name] = child if fdef.type == "SFNode" else [child, make_node(
-                child.type.name)]
+            node.fields[fdef.name] = (
+                child if fdef.type == "SFNode" else [child, make_node(child.type.name)]
+            )
         elif fdef.is_mf:
-            node.fields[fdef.name] = data.draw(st.lists(_sf_strategy(sf_type(fdef.type)),
-                                                        min_size=1, max_size=9))
+            node.fields[fdef.name] = data.draw(
+                st.lists(_sf_strategy(sf_type(fdef.type)), min_size=1, max_size=9)
+            )
         else:
             node.fields[fdef.name] = data.draw(_sf_strategy(fdef.type))
-    doc = SceneDocument(access_units=[
-        AccessUnit(0.0, [SceneReplace(make_node("Group", def_name="T"))]),
-        AccessUnit(1.0, [NodeReplace("T", node)])])
+    doc = SceneDocument(
+        access_units=[
+            AccessUnit(0.0, [SceneReplace(make_node("Group", def_name="T"))]),
+            AccessUnit(1.0, [NodeReplace("T", node)]),
+        ]
+    )
     coded = encode_scene(doc)
     assert coded.object_type_indication == (
-        2 if any(n.type.version >= 2 for n in doc.nodes()) else 1)
-    back = decode_scene(coded.config, coded.access_units,
-                        object_type_indication=coded.object_type_indication)
+        2 if any(n.type.version >= 2 for n in doc.nodes()) else 1
+    )
+    back = decode_scene(
+        coded.config, coded.access_units, object_type_indication=coded.object_type_indication
+    )
     assert canonical(back, header=False) == canonical(doc, header=False)
     assert encode_scene(back).access_units == coded.access_units
 
@@ -434,6 +521,7 @@ def test_every_node_type_codes_with_all_its_fields(name: str, data: st.DataObjec
 @pytest.mark.shared
 def test_bifs_file_carries_od_units_and_muxer_entry_points(tmp_path: Path) -> None:
     from mp4fba.systems.scene import read_bifs_file, scene_streams
+
     folder = shared_path("spec", "bifs", "reference")
     source = folder / "r3_fit_tts_od" / "r3_fit_tts_od.xmt"
     out = tmp_path / "r3.bifs"
@@ -451,19 +539,29 @@ def test_bifs_file_carries_od_units_and_muxer_entry_points(tmp_path: Path) -> No
 
 def test_indexed_node_values_uses_names_and_command_buffers() -> None:
     fap = make_node("FAP", def_name="JAW_FAP")
-    conditional = make_node("Conditional", def_name="COND",
-                            buffer=[FieldReplace("JAW_FAP", "open_jaw", 99)])
+    conditional = make_node(
+        "Conditional", def_name="COND", buffer=[FieldReplace("JAW_FAP", "open_jaw", 99)]
+    )
     shape = make_node("Shape", def_name="SKIN")
-    root = make_node("Group", def_name="TOP", children=[
-        make_node("Face", fap=fap), conditional, shape])
+    root = make_node(
+        "Group", def_name="TOP", children=[make_node("Face", fap=fap), conditional, shape]
+    )
     routes = [Route("COND", "isActive", "COND", "reverseActivate", def_name="LOOP")]
-    doc = SceneDocument(access_units=[
-        AccessUnit(0.0, [SceneReplace(root, routes, use_names=True)]),
-        AccessUnit(2.0, [IndexedValueInsert("TOP", "children", "END", make_node("Shape")),
-                         IndexedValueReplace("TOP", "children", 0, make_node("Group")),
-                         NodeInsert("TOP", 1, make_node("Transform", def_name="LATE")),
-                         FieldReplace("LATE", "children", [make_node("Shape")]),
-                         IndexedValueDelete("TOP", "children", "BEGIN")])])
+    doc = SceneDocument(
+        access_units=[
+            AccessUnit(0.0, [SceneReplace(root, routes, use_names=True)]),
+            AccessUnit(
+                2.0,
+                [
+                    IndexedValueInsert("TOP", "children", "END", make_node("Shape")),
+                    IndexedValueReplace("TOP", "children", 0, make_node("Group")),
+                    NodeInsert("TOP", 1, make_node("Transform", def_name="LATE")),
+                    FieldReplace("LATE", "children", [make_node("Shape")]),
+                    IndexedValueDelete("TOP", "children", "BEGIN"),
+                ],
+            ),
+        ]
+    )
     coded = encode_scene(doc)
     back = decode_scene(coded.config, coded.access_units)
     assert canonical(back, header=False, names=True) == canonical(doc, header=False, names=True)
@@ -477,10 +575,18 @@ def test_route_inserts_after_a_scene_replace_join_its_routes() -> None:
     valuator = make_node("Valuator", def_name="V")
     root = make_node("Group", children=[sensor, valuator])
     route = Route("T", "fraction_changed", "V", "inSFFloat")
-    separate = SceneDocument(access_units=[AccessUnit(0.0, [
-        SceneReplace(root), RouteInsert(route), FieldReplace("T", "loop", True)])])
-    joined = SceneDocument(access_units=[AccessUnit(0.0, [
-        SceneReplace(root, [route]), FieldReplace("T", "loop", True)])])
+    separate = SceneDocument(
+        access_units=[
+            AccessUnit(
+                0.0, [SceneReplace(root), RouteInsert(route), FieldReplace("T", "loop", True)]
+            )
+        ]
+    )
+    joined = SceneDocument(
+        access_units=[
+            AccessUnit(0.0, [SceneReplace(root, [route]), FieldReplace("T", "loop", True)])
+        ]
+    )
     assert encode_scene(separate).access_units == encode_scene(joined).access_units
     coded = encode_scene(separate)
     back = decode_scene(coded.config, coded.access_units)
@@ -494,8 +600,7 @@ def test_bit_flipped_reference_aus_decode_or_fail_cleanly(data: st.DataObject) -
     config, units = data.draw(st.sampled_from(_reference_units()))
     index = data.draw(st.integers(0, len(units) - 1))
     damaged = bytearray(units[index][1])
-    for bit in data.draw(st.lists(st.integers(0, 8 * len(damaged) - 1), min_size=1,
-                                  max_size=4)):
+    for bit in data.draw(st.lists(st.integers(0, 8 * len(damaged) - 1), min_size=1, max_size=4)):
         damaged[bit // 8] ^= 0x80 >> (bit % 8)
     try:
         decode_scene(config, units[:index] + [(units[index][0], bytes(damaged))])
@@ -508,8 +613,9 @@ def test_bit_flipped_reference_aus_decode_or_fail_cleanly(data: st.DataObject) -
 def test_model_strategy_scenes_round_trip(doc: SceneDocument) -> None:
     """The node model's own scene strategy (tests/bifs_strategies.py), DEF/USE and ROUTEs included."""
     coded = encode_scene(doc)
-    back = decode_scene(coded.config, coded.access_units,
-                        object_type_indication=coded.object_type_indication)
+    back = decode_scene(
+        coded.config, coded.access_units, object_type_indication=coded.object_type_indication
+    )
     assert canonical(back, header=False) == canonical(doc, header=False)
 
 
@@ -518,8 +624,9 @@ def test_a_defd_node_is_coded_where_the_stream_first_meets_it() -> None:
     # background and USEs it in children, so the stream (table order) meets the USE first:
     # GPAC codes the node there and a USE in background.
     background = make_node("Background2D", def_name="BG")
-    layer = Node(NODE_TYPES["Layer2D"], {"background": background,
-                                         "children": [Use("BG", node=background)]})
+    layer = Node(
+        NODE_TYPES["Layer2D"], {"background": background, "children": [Use("BG", node=background)]}
+    )
     doc = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(layer)])])
     coded = encode_scene(doc)
     back = decode_scene(coded.config, coded.access_units)
@@ -527,9 +634,11 @@ def test_a_defd_node_is_coded_where_the_stream_first_meets_it() -> None:
     root = back.access_units[0].commands[0].root
     assert list(root.fields) == ["children", "background"]
     assert isinstance(root.fields["children"][0], Node) and isinstance(
-        root.fields["background"], Use)
-    swapped = Node(NODE_TYPES["Layer2D"], {"children": [background],
-                                           "background": Use("BG", node=background)})
+        root.fields["background"], Use
+    )
+    swapped = Node(
+        NODE_TYPES["Layer2D"], {"children": [background], "background": Use("BG", node=background)}
+    )
     again = encode_scene(SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(swapped)])]))
     assert again.access_units == coded.access_units
 
@@ -537,11 +646,15 @@ def test_a_defd_node_is_coded_where_the_stream_first_meets_it() -> None:
 def test_attribute_references_of_storage() -> None:
     sensor = make_node("TimeSensor", def_name="CLOCK")
     storage = make_node("Storage", storageList=["CLOCK.cycleInterval", "CLOCK.loop"])
-    doc = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(
-        make_node("Group", children=[sensor, storage]))])])
+    doc = SceneDocument(
+        access_units=[
+            AccessUnit(0.0, [SceneReplace(make_node("Group", children=[sensor, storage]))])
+        ]
+    )
     coded = encode_scene(doc)
-    back = decode_scene(coded.config, coded.access_units,
-                        object_type_indication=coded.object_type_indication)
+    back = decode_scene(
+        coded.config, coded.access_units, object_type_indication=coded.object_type_indication
+    )
     stored = back.access_units[0].commands[0].root.fields["children"][1]
     assert stored.fields["storageList"] == ["N0.cycleInterval", "N0.loop"]
     storage.fields["storageList"] = ["NOWHERE.loop"]
@@ -551,9 +664,12 @@ def test_attribute_references_of_storage() -> None:
 
 def test_decoded_node_ids_are_kept_when_re_encoding() -> None:
     face = make_node("Face", def_name="HEAD", fap=make_node("FAP", def_name="JAW"))
-    doc = SceneDocument(access_units=[
-        AccessUnit(0.0, [SceneReplace(make_node("Group", children=[face]), use_names=True)]),
-        AccessUnit(1.0, [FieldReplace("JAW", "open_jaw", 3)])])
+    doc = SceneDocument(
+        access_units=[
+            AccessUnit(0.0, [SceneReplace(make_node("Group", children=[face]), use_names=True)]),
+            AccessUnit(1.0, [FieldReplace("JAW", "open_jaw", 3)]),
+        ]
+    )
     assign_node_ids(doc)
     doc.node_ids = {"HEAD": 5, "JAW": 12}  # sparse IDs, as another encoder may choose
     face.node_id, face.fields["fap"].node_id = 5, 12
@@ -568,44 +684,66 @@ def test_quantised_normals_and_rotations_decode_near_the_input() -> None:
     qp = make_node("QuantizationParameter", normalQuant=True, normalNbBits=12)
     normals = [(0.0, 0.0, 1.0), (0.6, 0.0, -0.8), (-0.48, 0.6, 0.64), (0.0, -1.0, 0.0)]
     rotation = (0.0, 0.6, 0.8, 1.2)
-    shape = make_node("Shape", geometry=make_node(
-        "IndexedFaceSet", normal=make_node("Normal", vector=normals)))
+    shape = make_node(
+        "Shape", geometry=make_node("IndexedFaceSet", normal=make_node("Normal", vector=normals))
+    )
     transform = make_node("Transform", rotation=rotation, children=[shape])
-    doc = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(
-        make_node("Group", children=[qp, transform]))])])
+    doc = SceneDocument(
+        access_units=[AccessUnit(0.0, [SceneReplace(make_node("Group", children=[qp, transform]))])]
+    )
     coded = encode_scene(doc)
     back = decode_scene(coded.config, coded.access_units)
     decoded = back.access_units[0].commands[0].root.fields["children"][1]
     got = decoded.fields["children"][0].fields["geometry"].fields["normal"].fields["vector"]
     for a, b in zip(got, normals, strict=True):
         assert all(abs(x - y) < 2e-3 for x, y in zip(a, b, strict=True))
-    assert all(abs(x - y) < 2e-3 for x, y in zip(decoded.fields["rotation"], rotation,
-                                                   strict=True))
+    assert all(abs(x - y) < 2e-3 for x, y in zip(decoded.fields["rotation"], rotation, strict=True))
 
 
 def test_efficient_float_coding_under_a_qp() -> None:
     qp = make_node("QuantizationParameter", useEfficientCoding=True)
     valuator = make_node("Valuator", Factor1=1.2345678, Offset1=-3.0)
-    doc = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(
-        make_node("Group", children=[qp, valuator]))])])
+    doc = SceneDocument(
+        access_units=[AccessUnit(0.0, [SceneReplace(make_node("Group", children=[qp, valuator]))])]
+    )
     coded = encode_scene(doc)
     back = decode_scene(coded.config, coded.access_units)
     fields = back.access_units[0].commands[0].root.fields["children"][1].fields
     assert fields["Offset1"] == -3.0  # short mantissa: exact
     assert fields["Factor1"] != 1.2345678 and abs(fields["Factor1"] - 1.2345678) < 1e-4
-    plain = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(
-        make_node("Group", children=[make_node("QuantizationParameter"), valuator]))])])
+    plain = SceneDocument(
+        access_units=[
+            AccessUnit(
+                0.0,
+                [
+                    SceneReplace(
+                        make_node("Group", children=[make_node("QuantizationParameter"), valuator])
+                    )
+                ],
+            )
+        ]
+    )
     assert len(coded.access_units[0][1]) < len(encode_scene(plain).access_units[0][1])
 
 
 def test_fdp_codes_face_scene_graph_before_face_def_tables() -> None:
     shape = make_node("Shape", def_name="SKIN")
     mesh = make_node("FaceDefMesh", faceSceneGraphNode=Use("SKIN", node=shape))
-    fdp = Node(NODE_TYPES["FDP"], {"faceSceneGraph": [shape], "useOrthoTexture": True,
-                                   "faceDefTables": [make_node("FaceDefTables",
-                                                               faceDefMesh=[mesh])]})
-    doc = SceneDocument(access_units=[AccessUnit(0.0, [SceneReplace(make_node(
-        "Group", children=[make_node("Face", fdp=fdp)]))])])
+    fdp = Node(
+        NODE_TYPES["FDP"],
+        {
+            "faceSceneGraph": [shape],
+            "useOrthoTexture": True,
+            "faceDefTables": [make_node("FaceDefTables", faceDefMesh=[mesh])],
+        },
+    )
+    doc = SceneDocument(
+        access_units=[
+            AccessUnit(
+                0.0, [SceneReplace(make_node("Group", children=[make_node("Face", fdp=fdp)]))]
+            )
+        ]
+    )
     coded = encode_scene(doc)
     back = decode_scene(coded.config, coded.access_units)
     # the decoder keeps fields in stream order: DEF 3, then 2, then 4 (GPAC's FDP swap)

@@ -25,17 +25,35 @@ from tests.conftest import shared_path
 
 # (scene, number of BIFS AUs), as in the corpus MANIFEST.tsv
 SCENES = {
-    "f1_fap_mask_routes": 4, "f3_fit_quant_commands": 4, "f5_bap_mask_qp_replace": 4,
-    "f7_usenames_face_body": 4, "ts_2D_shapes_all": 1, "ts_2D_texturing_gradients_text": 1,
-    "ts_3D_lighting_fog": 1, "ts_3D_shapes_cone": 1, "ts_3D_shapes_nonlineardeformer": 1,
-    "ts_3D_viewpoint_anim": 1, "ts_command_delete_index": 2, "ts_command_delete_route": 2,
-    "ts_command_insert_index": 2, "ts_command_insert_nodedef": 2,
-    "ts_command_multiple_replace_field": 2, "ts_command_node_delete_ex": 2,
-    "ts_command_proto_insert": 2, "ts_command_quantification": 6, "ts_command_replace_index": 2,
-    "ts_command_replace_node_null": 2, "ts_command_replace_scene": 2,
-    "ts_command_route_add_children": 5, "ts_command_route_node_exposedfield": 4,
-    "ts_externproto_forestgump": 1, "ts_linking_inline_od": 1, "ts_misc_hc_proto_events": 1,
-    "ts_proto_route": 1, "ts_script_initialize": 1, "ts_storage": 1,
+    "f1_fap_mask_routes": 4,
+    "f3_fit_quant_commands": 4,
+    "f5_bap_mask_qp_replace": 4,
+    "f7_usenames_face_body": 4,
+    "ts_2D_shapes_all": 1,
+    "ts_2D_texturing_gradients_text": 1,
+    "ts_3D_lighting_fog": 1,
+    "ts_3D_shapes_cone": 1,
+    "ts_3D_shapes_nonlineardeformer": 1,
+    "ts_3D_viewpoint_anim": 1,
+    "ts_command_delete_index": 2,
+    "ts_command_delete_route": 2,
+    "ts_command_insert_index": 2,
+    "ts_command_insert_nodedef": 2,
+    "ts_command_multiple_replace_field": 2,
+    "ts_command_node_delete_ex": 2,
+    "ts_command_proto_insert": 2,
+    "ts_command_quantification": 6,
+    "ts_command_replace_index": 2,
+    "ts_command_replace_node_null": 2,
+    "ts_command_replace_scene": 2,
+    "ts_command_route_add_children": 5,
+    "ts_command_route_node_exposedfield": 4,
+    "ts_externproto_forestgump": 1,
+    "ts_linking_inline_od": 1,
+    "ts_misc_hc_proto_events": 1,
+    "ts_proto_route": 1,
+    "ts_script_initialize": 1,
+    "ts_storage": 1,
 }
 
 NOT_YET: dict[str, str] = {}
@@ -50,8 +68,11 @@ def _corpus(name: str) -> tuple[Path, dict[str, Any]]:
 
 def _gpac_units(name: str) -> list[tuple[float, bytes]]:
     folder, config = _corpus(name)
-    return [(unit["cts_ms"] / 1000, (folder / unit["file"]).read_bytes())
-            for unit in config["access_units"] if unit["stream"] == "bifs"]
+    return [
+        (unit["cts_ms"] / 1000, (folder / unit["file"]).read_bytes())
+        for unit in config["access_units"]
+        if unit["stream"] == "bifs"
+    ]
 
 
 def _use_names(name: str) -> bool:
@@ -78,8 +99,10 @@ def _params(per_au: bool) -> list[Any]:
     for name, count in SCENES.items():
         marks = [pytest.mark.xfail(reason=NOT_YET[name], strict=True)] if name in NOT_YET else []
         if per_au:
-            params += [pytest.param(name, index, marks=marks, id=f"{name}-au{index + 1}")
-                       for index in range(count)]
+            params += [
+                pytest.param(name, index, marks=marks, id=f"{name}-au{index + 1}")
+                for index in range(count)
+            ]
         else:
             params.append(pytest.param(name, marks=marks, id=name))
     return params
@@ -105,7 +128,8 @@ def test_access_unit_is_gpacs_bytes(name: str, index: int) -> None:
     theirs = [data for _, data in _gpac_units(name)]
     assert len(ours) == len(theirs)
     assert ours[index] == theirs[index], (
-        f"{name} AU {index + 1}: {len(ours[index])} bytes, GPAC {len(theirs[index])}")
+        f"{name} AU {index + 1}: {len(ours[index])} bytes, GPAC {len(theirs[index])}"
+    )
 
 
 def quantiser_step(doc: SceneDocument) -> float:
@@ -116,13 +140,23 @@ def quantiser_step(doc: SceneDocument) -> float:
         if node.type.name != "QuantizationParameter":
             continue
         values = qp_values(node)
-        for kind in ("position3D", "position2D", "drawOrder", "color", "textureCoordinate",
-                     "angle", "scale", "key", "size"):
+        for kind in (
+            "position3D",
+            "position2D",
+            "drawOrder",
+            "color",
+            "textureCoordinate",
+            "angle",
+            "scale",
+            "key",
+            "size",
+        ):
             if not values[f"{kind}Quant"]:
                 continue
             low, high = values[f"{kind}Min"], values[f"{kind}Max"]
-            span = max(h - lo for h, lo in zip(high, low)) if isinstance(high, tuple) \
-                else high - low
+            span = (
+                max(h - lo for h, lo in zip(high, low)) if isinstance(high, tuple) else high - low
+            )
             if math.isfinite(span):
                 step = max(step, span / ((1 << values[f"{kind}NbBits"]) - 1))
     return step
@@ -143,8 +177,11 @@ def test_gpac_bytes_decode_to_the_scene(name: str) -> None:
     _, config = _corpus(name)
     track = config["tracks"][0]
     units = _gpac_units(name)
-    decoded = decode_scene(bytes.fromhex(track["decoder_specific_info_hex"]), units,
-                           object_type_indication=track["decoder_config"]["oti"])
+    decoded = decode_scene(
+        bytes.fromhex(track["decoder_specific_info_hex"]),
+        units,
+        object_type_indication=track["decoder_config"]["oti"],
+    )
     source = _source(name)
     source.access_units = source.stream_units("bifs")
     names = _use_names(name)
@@ -160,8 +197,7 @@ def test_gpac_bytes_decode_to_the_scene(name: str) -> None:
     # and `scene decode`'s XMT-A of it checks clean and codes to GPAC's bytes again
     text = write_xmt(decoded)  # (the BIFS stream alone: its OD stream is not decoded here)
     assert [p for p in check(text, f"{name}.decoded.xmt") if p.rule != "OD links"] == []
-    reread = encode_scene(read_xmt(text), version=track["decoder_config"]["oti"],
-                          use_names=names)
+    reread = encode_scene(read_xmt(text), version=track["decoder_config"]["oti"], use_names=names)
     assert reread.access_units == units
 
 

@@ -34,11 +34,15 @@ from mp4fba.errors import Mp4fbaError
 from tests.bifs_strategies import FBA_NODES
 from tests.bifs_strategies import scenes as model_scenes
 
-HEAD = (b'<?xml version="1.0" encoding="UTF-8"?>\n'
-        b'<XMT-A xmlns="urn:mpeg:mpeg4:xmta:schema:2002">\n<Body>\n')
+HEAD = (
+    b'<?xml version="1.0" encoding="UTF-8"?>\n'
+    b'<XMT-A xmlns="urn:mpeg:mpeg4:xmta:schema:2002">\n<Body>\n'
+)
 TAIL = b"\n</Body>\n</XMT-A>\n"
 
-CONDITIONALS = HEAD + b"""<Replace><Scene USENAMES="true">
+CONDITIONALS = (
+    HEAD
+    + b"""<Replace><Scene USENAMES="true">
  <OrderedGroup DEF="G"><children>
   <TimeSensor DEF="TS" loop="true"/>
   <TouchSensor DEF="TOUCH"/>
@@ -61,7 +65,9 @@ CONDITIONALS = HEAD + b"""<Replace><Scene USENAMES="true">
 </Scene></Replace>
 <par begin="1"><Replace atNode="C" atField="buffer">
  <Replace atNode="LATER" atField="loop" value="true"/></Replace></par>
-""" + TAIL
+"""
+    + TAIL
+)
 
 
 def test_conditionals_may_name_nodes_defd_later_or_in_another_buffer() -> None:
@@ -76,8 +82,10 @@ def test_conditionals_may_name_nodes_defd_later_or_in_another_buffer() -> None:
 
 
 def test_a_buffer_naming_a_node_no_one_defines_is_still_refused() -> None:
-    text = CONDITIONALS.replace(b'atNode="LATER" atField="loop" value="false"',
-                                b'atNode="NOBODY" atField="loop" value="false"')
+    text = CONDITIONALS.replace(
+        b'atNode="LATER" atField="loop" value="false"',
+        b'atNode="NOBODY" atField="loop" value="false"',
+    )
     problems = check(text, "c.xmt")
     assert problems and "NOBODY" in problems[0].message and problems[0].line == 10
     assert "in the document" in problems[0].message
@@ -88,20 +96,33 @@ def _round_trip(text: bytes) -> None:
     assert check(text, "s.xmt") == []
     doc = read_xmt(text)
     coded = encode_scene(doc)
-    back = decode_scene(coded.config, coded.access_units,
-                        object_type_indication=coded.object_type_indication)
+    back = decode_scene(
+        coded.config, coded.access_units, object_type_indication=coded.object_type_indication
+    )
     assert canonical(back, header=False) == canonical(doc, header=False)
     again = read_xmt(write_xmt(back))
     assert canonical(again, header=False) == canonical(doc, header=False)
 
 
 def test_sfimage_pixels_are_unsigned() -> None:
-    text = HEAD + b"""<Replace><Scene><Group><children><Shape><appearance><Appearance>
+    text = (
+        HEAD
+        + b"""<Replace><Scene><Group><children><Shape><appearance><Appearance>
  <texture><PixelTexture image="2 1 4 0xFFFFFF00 0x80808080"/></texture>
- </Appearance></appearance></Shape></children></Group></Scene></Replace>""" + TAIL
+ </Appearance></appearance></Shape></children></Group></Scene></Replace>"""
+        + TAIL
+    )
     _round_trip(text)
-    pixels = read_xmt(text).access_units[0].commands[0].root.fields["children"][0] \
-        .fields["appearance"].fields["texture"].fields["image"].pixels
+    pixels = (
+        read_xmt(text)
+        .access_units[0]
+        .commands[0]
+        .root.fields["children"][0]
+        .fields["appearance"]
+        .fields["texture"]
+        .fields["image"]
+        .pixels
+    )
     assert pixels == (0xFFFFFF00, 0x80808080)
     too_big = text.replace(b"2 1 4", b"2 1 3")
     problems = check(too_big, "s.xmt")
@@ -109,22 +130,30 @@ def test_sfimage_pixels_are_unsigned() -> None:
 
 
 def test_attribute_references_in_gpacs_element_form() -> None:
-    text = HEAD + b"""<Replace><Scene><OrderedGroup><children>
+    text = (
+        HEAD
+        + b"""<Replace><Scene><OrderedGroup><children>
  <Transform2D DEF="TR"/><PlaneSensor2D DEF="PS"/>
  <Storage expireAfter="10" name="s"><storageList>
   <store node="TR" field="translation"/><store node="PS" field="offset"/>
- </storageList></Storage></children></OrderedGroup></Scene></Replace>""" + TAIL
+ </storageList></Storage></children></OrderedGroup></Scene></Replace>"""
+        + TAIL
+    )
     _round_trip(text)
     storage = read_xmt(text).access_units[0].commands[0].root.fields["children"][2]
     assert storage.fields["storageList"] == ["TR.translation", "PS.offset"]
     assert b'<store node="TR" field="translation"/>' in write_xmt(read_xmt(text))
-    wrong = text.replace(b"<store node=\"PS\"", b"<keep node=\"PS\"")
+    wrong = text.replace(b'<store node="PS"', b'<keep node="PS"')
     assert any("<keep> is not allowed" in p.message for p in check(wrong, "s.xmt"))
 
 
 def test_replace_of_the_scene_by_null() -> None:
-    text = HEAD + b"""<Replace><Scene><Group DEF="G"/></Scene></Replace>
-<par begin="1"><Replace><Scene>NULL</Scene></Replace></par>""" + TAIL
+    text = (
+        HEAD
+        + b"""<Replace><Scene><Group DEF="G"/></Scene></Replace>
+<par begin="1"><Replace><Scene>NULL</Scene></Replace></par>"""
+        + TAIL
+    )
     _round_trip(text)
     doc = read_xmt(text)
     assert doc.access_units[1].commands[0].root is None
@@ -137,7 +166,9 @@ def test_replace_of_the_scene_by_null() -> None:
 
 # ---------------------------------------------------------------- GPAC's extended commands
 
-EXTENDED = HEAD + b"""<Replace><Scene>
+EXTENDED = (
+    HEAD
+    + b"""<Replace><Scene>
  <ProtoDeclare name="BLINK" protoID="2">
   <field name="period" type="Time" vrml97Hint="exposedField" timeValue="2"/>
   <field name="on" type="Boolean" vrml97Hint="eventIn"/>
@@ -173,7 +204,9 @@ EXTENDED = HEAD + b"""<Replace><Scene>
   <Group/></ProtoDeclare></Insert></par>
 <par begin="5"><Delete extended="protos" value="EMPTY"/></par>
 <par begin="6"><Delete extended="allProtos"/></par>
-""" + TAIL
+"""
+    + TAIL
+)
 
 
 def test_extended_commands_and_protos_round_trip() -> None:
@@ -203,15 +236,19 @@ def test_gpac_writes_a_v2_config_only_for_protos() -> None:
 def test_extended_command_mistakes_are_located() -> None:
     wrong = EXTENDED.replace(b'extended="deleteOrder"', b'extended="deleteEverything"')
     problems = check(wrong, "e.xmt")
-    assert any("deleteEverything" in p.message and "GPAC's extended commands" in p.message
-               and p.line == 33 for p in problems), problems
+    assert any(
+        "deleteEverything" in p.message and "GPAC's extended commands" in p.message and p.line == 33
+        for p in problems
+    ), problems
     wrong = EXTENDED.replace(b'<repValue position="2"', b'<repValue position="END"')
     assert any("explicit positions" in p.message for p in check(wrong, "e.xmt"))
     wrong = EXTENDED.replace(b'protoField="on"', b'protoField="off"')
-    assert any("has no interface field 'off'" in p.message and p.line == 9
-               for p in check(wrong, "e.xmt"))
-    wrong = EXTENDED.replace(b'nodeField="enabled" protoField="on"',
-                             b'nodeField="loop" protoField="period"')
+    assert any(
+        "has no interface field 'off'" in p.message and p.line == 9 for p in check(wrong, "e.xmt")
+    )
+    wrong = EXTENDED.replace(
+        b'nodeField="enabled" protoField="on"', b'nodeField="loop" protoField="period"'
+    )
     assert any("the types differ" in p.message for p in check(wrong, "e.xmt"))
 
 
@@ -219,42 +256,62 @@ def test_extended_command_mistakes_are_located() -> None:
 
 _FLOATS = st.floats(-1e4, 1e4, width=32, allow_nan=False).map(lambda x: float(x) + 0.0)
 _INTERFACE_VALUES: dict[str, st.SearchStrategy[Any]] = {
-    "SFBool": st.booleans(), "SFInt32": st.integers(-(2**31) + 1, 2**31 - 1),
-    "SFFloat": _FLOATS, "SFTime": st.floats(0, 1e6, allow_nan=False),
-    "SFVec3f": st.tuples(_FLOATS, _FLOATS, _FLOATS), "SFVec2f": st.tuples(_FLOATS, _FLOATS),
+    "SFBool": st.booleans(),
+    "SFInt32": st.integers(-(2**31) + 1, 2**31 - 1),
+    "SFFloat": _FLOATS,
+    "SFTime": st.floats(0, 1e6, allow_nan=False),
+    "SFVec3f": st.tuples(_FLOATS, _FLOATS, _FLOATS),
+    "SFVec2f": st.tuples(_FLOATS, _FLOATS),
     "SFColor": st.tuples(*[st.floats(0, 1, width=32).map(float)] * 3),
-    "SFString": st.text(st.characters(codec="utf-8", exclude_categories=("Cc", "Cs")),
-                        max_size=6),
+    "SFString": st.text(st.characters(codec="utf-8", exclude_categories=("Cc", "Cs")), max_size=6),
     "MFInt32": st.lists(st.integers(-1000, 1000), max_size=3),
 }
 # body fields an interface field of each type can be IS'd to: (node, field)
-_IS_TARGETS = {"SFBool": [("TimeSensor", "loop"), ("TimeSensor", "enabled")],
-               "SFTime": [("TimeSensor", "cycleInterval"), ("TimeSensor", "startTime")],
-               "SFVec3f": [("Transform", "translation"), ("Transform", "scale")]}
+_IS_TARGETS = {
+    "SFBool": [("TimeSensor", "loop"), ("TimeSensor", "enabled")],
+    "SFTime": [("TimeSensor", "cycleInterval"), ("TimeSensor", "startTime")],
+    "SFVec3f": [("Transform", "translation"), ("Transform", "scale")],
+}
 
 
-_STATEMENTS = st.sampled_from([
-    "n = n + {k};", "if (n > {k}) n = 0; else n++;", "out = n / {k};", "var a, b;",
-    "for (i = 0; i < {k}; i++) out += i;", "while (n < {k}) {{ n += 2; out = -n; }}",
-    "switch (n) {{ case {k}: out = 1; break; case 0: out = 2.5e-3; default: out = 0; }}",
-    "txt = 'a' + n + \"b\";", "out = n > {k} ? n : (n + 1) * 0.5;", "n = Math.max(n, {k});",
-    "if (!value) return;", "list[n % 2] = new SFVec3f(1, 2, {k});",
-])
+_STATEMENTS = st.sampled_from(
+    [
+        "n = n + {k};",
+        "if (n > {k}) n = 0; else n++;",
+        "out = n / {k};",
+        "var a, b;",
+        "for (i = 0; i < {k}; i++) out += i;",
+        "while (n < {k}) {{ n += 2; out = -n; }}",
+        "switch (n) {{ case {k}: out = 1; break; case 0: out = 2.5e-3; default: out = 0; }}",
+        "txt = 'a' + n + \"b\";",
+        "out = n > {k} ? n : (n + 1) * 0.5;",
+        "n = Math.max(n, {k});",
+        "if (!value) return;",
+        "list[n % 2] = new SFVec3f(1, 2, {k});",
+    ]
+)
 
 
 @st.composite
 def scripts(draw: Any) -> Node:
     """A Script with an interface (eventIn go, field n, eventOut out) and a few statements."""
-    interface = [ProtoField("go", "eventIn", "SFTime"),
-                 ProtoField("n", "field", "SFInt32", draw(st.integers(-100, 100))),
-                 ProtoField("out", "eventOut", "SFFloat")]
-    body = " ".join(draw(_STATEMENTS).format(k=draw(st.integers(0, 70000)))
-                    for _ in range(draw(st.integers(1, 4))))
+    interface = [
+        ProtoField("go", "eventIn", "SFTime"),
+        ProtoField("n", "field", "SFInt32", draw(st.integers(-100, 100))),
+        ProtoField("out", "eventOut", "SFFloat"),
+    ]
+    body = " ".join(
+        draw(_STATEMENTS).format(k=draw(st.integers(0, 70000)))
+        for _ in range(draw(st.integers(1, 4)))
+    )
     functions = f"function go(value, time) {{ {body} }}"
     if draw(st.booleans()):
         functions = "function initialize() { n = 0; }\n" + functions
-    return Node(script_type(NODE_TYPES["Script"], interface),
-                {"url": [f"javascript: {functions}"]}, def_name="SCR")
+    return Node(
+        script_type(NODE_TYPES["Script"], interface),
+        {"url": [f"javascript: {functions}"]},
+        def_name="SCR",
+    )
 
 
 @st.composite
@@ -278,8 +335,9 @@ def gpac_scenes(draw: Any) -> SceneDocument:
             target = body if node_name == "Transform" else sensor
             if field_name not in target.connects and draw(st.booleans()):
                 target.connects[field_name] = item.name
-    proto = ProtoDeclaration("P", None, fields, [body],
-                             [Route("INNER", "isActive", "INNER", "enabled")])
+    proto = ProtoDeclaration(
+        "P", None, fields, [body], [Route("INNER", "isActive", "INNER", "enabled")]
+    )
     scene.protos = [proto]
     later = Node(NODE_TYPES["TimeSensor"], def_name="LATER")
     instances = []
@@ -289,10 +347,19 @@ def gpac_scenes(draw: Any) -> SceneDocument:
             if item.value is not None and draw(st.booleans()):
                 instance.fields[item.name] = draw(_INTERFACE_VALUES[item.type])
         instances.append(instance)
-    condition = Node(NODE_TYPES["Conditional"], {"buffer": [
-        FieldReplace("LATER", "loop", draw(st.booleans())),
-        NodeInsert("LATER_GROUP", "END", Node(NODE_TYPES["TimeSensor"], def_name="INSERTED")),
-        FieldReplace("INSERTED", "cycleInterval", 2.0)]}, def_name="COND")
+    condition = Node(
+        NODE_TYPES["Conditional"],
+        {
+            "buffer": [
+                FieldReplace("LATER", "loop", draw(st.booleans())),
+                NodeInsert(
+                    "LATER_GROUP", "END", Node(NODE_TYPES["TimeSensor"], def_name="INSERTED")
+                ),
+                FieldReplace("INSERTED", "cycleInterval", 2.0),
+            ]
+        },
+        def_name="COND",
+    )
     group = Node(NODE_TYPES["Group"], {"children": [later]}, def_name="LATER_GROUP")
     script = draw(scripts())
     scene.root.fields.setdefault("children", []).extend([condition, *instances, group, script])
@@ -315,15 +382,15 @@ def gpac_scenes(draw: Any) -> SceneDocument:
 @given(gpac_scenes())
 def test_protos_scripts_conditionals_and_face_body_commands_round_trip(doc: SceneDocument) -> None:
     coded = encode_scene(doc)
-    back = decode_scene(coded.config, coded.access_units,
-                        object_type_indication=coded.object_type_indication)
+    back = decode_scene(
+        coded.config, coded.access_units, object_type_indication=coded.object_type_indication
+    )
     assert canonical(back, header=False) == canonical(doc, header=False)
     assert encode_scene(back).access_units == coded.access_units
     text = write_xmt(doc)
     assert check(text, "g.xmt") == []
     again = read_xmt(text)
-    assert canonical(again, header=False, names=True) == canonical(doc, header=False,
-                                                                   names=True)
+    assert canonical(again, header=False, names=True) == canonical(doc, header=False, names=True)
     assert encode_scene(again).access_units == coded.access_units
     decoded_text = write_xmt(back)
     assert check(decoded_text, "d.xmt") == []
@@ -332,18 +399,22 @@ def test_protos_scripts_conditionals_and_face_body_commands_round_trip(doc: Scen
 
 # ---------------------------------------------------------------- what is still refused
 
+
 def test_script_interfaces_and_javascript_round_trip_and_bad_scripts_are_located() -> None:
-    text = HEAD + b"""<Replace><Scene><Group><children>
+    text = (
+        HEAD
+        + b"""<Replace><Scene><Group><children>
  <Script DEF="S" url="javascript: function f(v) {}">
   <field name="f" type="Time" vrml97Hint="eventIn"/>
   <field name="n" type="Integer" vrml97Hint="field" intValue="3"/>
  </Script><TimeSensor DEF="T"/></children></Group>
- <ROUTE fromNode="T" fromField="cycleTime" toNode="S" toField="f"/></Scene></Replace>""" + TAIL
+ <ROUTE fromNode="T" fromField="cycleTime" toNode="S" toField="f"/></Scene></Replace>"""
+        + TAIL
+    )
     assert check(text, "s.xmt") == []
     doc = read_xmt(text)
     script = doc.access_units[0].commands[0].root.fields["children"][0]
-    assert [f.name for f in script.type.fields] == ["url", "directOutput", "mustEvaluate",
-                                                   "f", "n"]
+    assert [f.name for f in script.type.fields] == ["url", "directOutput", "mustEvaluate", "f", "n"]
     assert script.type.field("f").index["in"] == 1  # after url, as GPAC indexes them
     assert canonical(read_xmt(write_xmt(doc)), names=True) == canonical(doc, names=True)
     wrong = text.replace(b'toField="f"', b'toField="g"')
@@ -362,9 +433,13 @@ def test_script_interfaces_and_javascript_round_trip_and_bad_scripts_are_located
 
 
 def test_3d_mesh_coding_and_predictive_mf_fields_are_refused_where_they_start() -> None:
-    text = HEAD + b"""<Replace><Scene><Group><children><Shape><geometry>
+    text = (
+        HEAD
+        + b"""<Replace><Scene><Group><children><Shape><geometry>
  <IndexedFaceSet coordIndex="0 1 2 -1"><coord><Coordinate point="0 0 0 1 0 0 0 1 0"/>
- </coord></IndexedFaceSet></geometry></Shape></children></Group></Scene></Replace>""" + TAIL
+ </coord></IndexedFaceSet></geometry></Shape></children></Group></Scene></Replace>"""
+        + TAIL
+    )
     coded = encode_scene(read_xmt(text))
     mesh = dataclasses.replace(coded.bifs_config, version=2, use_3d_mesh_coding=True)
     with pytest.raises(Mp4fbaError, match="3D mesh coded IndexedFaceSet") as caught:
@@ -377,18 +452,23 @@ def test_3d_mesh_coding_and_predictive_mf_fields_are_refused_where_they_start() 
     assert bad.value.bit is not None
 
 
-SCRIPTED = HEAD + b"""<Replace><Scene><Group><children>
+SCRIPTED = (
+    HEAD
+    + b"""<Replace><Scene><Group><children>
  <Script url="javascript: function go(v, t) { if (n > 2) n = 0; else n++; out = n / 2.5; }">
   <field name="go" type="Time" vrml97Hint="eventIn"/>
   <field name="n" type="Integer" vrml97Hint="field" intValue="3"/>
   <field name="out" type="Float" vrml97Hint="eventOut"/>
- </Script></children></Group></Scene></Replace>""" + TAIL
+ </Script></children></Group></Scene></Replace>"""
+    + TAIL
+)
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=list(HealthCheck))
 @given(st.binary(min_size=1, max_size=64), st.sampled_from([0, 1, 2, 3]))
-def test_any_bytes_after_a_proto_or_script_start_decode_or_fail_cleanly(tail: bytes,
-                                                                        start: int) -> None:
+def test_any_bytes_after_a_proto_or_script_start_decode_or_fail_cleanly(
+    tail: bytes, start: int
+) -> None:
     """Random bits where a PROTO list, an extended command, a Script or an IS'd body starts:
     an Mp4fbaError with a place, never another exception."""
     coded = encode_scene(read_xmt(EXTENDED))
@@ -406,7 +486,9 @@ def test_any_bytes_after_a_proto_or_script_start_decode_or_fail_cleanly(tail: by
         assert error.path is not None and error.path.startswith("BIFS access unit 1")
 
 
-NESTED = HEAD + b"""<Replace><Scene>
+NESTED = (
+    HEAD
+    + b"""<Replace><Scene>
  <ProtoDeclare name="OUTER">
   <field name="size" type="Float" vrml97Hint="exposedField" floatValue="2"/>
   <field name="kids" type="Nodes" vrml97Hint="exposedField"/>
@@ -423,7 +505,9 @@ NESTED = HEAD + b"""<Replace><Scene>
   <fieldValue name="kids"><node><Shape/><Shape/></node></fieldValue></ProtoInstance>
  </children></Group>
 </Scene></Replace>
-<par begin="1"><Replace atNode="O" atField="size" value="7"/></par>""" + TAIL
+<par begin="1"><Replace atNode="O" atField="size" value="7"/></par>"""
+    + TAIL
+)
 
 
 def test_nested_protos_and_node_valued_interfaces_round_trip() -> None:

@@ -35,10 +35,15 @@ def test_node_counts_per_version_match_the_readme() -> None:
 
 
 def test_memberships_agree_between_nodes_and_ndt_tables() -> None:
-    from_nodes = {(t.name, n, t.version, e.code) for t in NODE_TYPES.values()
-                  for n, e in t.ndts.items()}
-    from_tables = {(member, name, version, code) for name in NDT_NAMES for version in range(1, 11)
-                   for member, code in ndt(name, version).members.items()}
+    from_nodes = {
+        (t.name, n, t.version, e.code) for t in NODE_TYPES.values() for n, e in t.ndts.items()
+    }
+    from_tables = {
+        (member, name, version, code)
+        for name in NDT_NAMES
+        for version in range(1, 11)
+        for member, code in ndt(name, version).members.items()
+    }
     assert from_nodes == from_tables
     assert len(from_nodes) == 486
 
@@ -72,7 +77,12 @@ def test_face_and_body_node_facts() -> None:
     assert node_type("Body").version == 2 and node_type("Body").ndts["SF3DNode"].code == 3
     assert node_type("Body").ndts["SF3DNode"].escape_widths == (6,)
     assert [f.name for f in node_type("FDP").fields_in("def")] == [
-        "featurePointsCoord", "textureCoord", "faceDefTables", "faceSceneGraph", "useOrthoTexture"]
+        "featurePointsCoord",
+        "textureCoord",
+        "faceDefTables",
+        "faceSceneGraph",
+        "useOrthoTexture",
+    ]
     assert node_type("FaceDefMesh").field("faceSceneGraphNode").ndt == "SF3DNode"
     assert node_in_ndt("BodySegmentConnectionHint", "SFWorldNode")
     assert not node_in_ndt("IndexedFaceSet", "SF3DNode")
@@ -88,8 +98,9 @@ def test_defaults_are_values_of_their_field_type() -> None:
             for value in (f.default, f.gpac_default):
                 if isinstance(value, float) and math.isinf(value):
                     continue
-                if isinstance(value, tuple) and any(isinstance(v, float) and math.isinf(v)
-                                                    for v in value):
+                if isinstance(value, tuple) and any(
+                    isinstance(v, float) and math.isinf(v) for v in value
+                ):
                     continue
                 F.validate_value(f.type, value)
     assert node_type("Transform").field("scale").default == (1.0, 1.0, 1.0)

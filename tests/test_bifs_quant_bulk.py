@@ -18,11 +18,16 @@ FLOATS = st.floats(-3.0, 3.0, allow_nan=False, width=32)
 
 
 @settings(max_examples=200, deadline=None)
-@given(category=st.sampled_from([1, 4, 6]), nbits=st.integers(1, 24),
-       low=st.floats(-2.0, 0.0, width=32), span=st.floats(0.125, 4.0, width=32),
-       values=st.lists(st.tuples(FLOATS, FLOATS, FLOATS), min_size=1, max_size=40))
-def test_float_fields(category: int, nbits: int, low: float, span: float,
-                      values: list[tuple[float, float, float]]) -> None:
+@given(
+    category=st.sampled_from([1, 4, 6]),
+    nbits=st.integers(1, 24),
+    low=st.floats(-2.0, 0.0, width=32),
+    span=st.floats(0.125, 4.0, width=32),
+    values=st.lists(st.tuples(FLOATS, FLOATS, FLOATS), min_size=1, max_size=40),
+)
+def test_float_fields(
+    category: int, nbits: int, low: float, span: float, values: list[tuple[float, float, float]]
+) -> None:
     field_type = "SFVec3f" if category == 1 else "SFColor" if category == 4 else "SFFloat"
     bounds = ((low, low - 0.5, low), (low + span, low + span, low + 2 * span))
     quant = Quant(category, nbits, *bounds)  # type: ignore[arg-type]
@@ -49,8 +54,7 @@ def test_coordinate_indices(nbits: int, data: st.DataObject) -> None:
         write_quantized(one, "SFInt32", value, quant)
     assert write_quantized_bulk(bulk, "SFInt32", values, quant)
     assert one.getvalue() == bulk.getvalue()
-    assert read_quantized_bulk(BitReader(one.getvalue()), "SFInt32", quant, len(values)) == \
-        values
+    assert read_quantized_bulk(BitReader(one.getvalue()), "SFInt32", quant, len(values)) == values
 
 
 def test_normals_and_rotations_have_no_bulk_form() -> None:
@@ -60,8 +64,7 @@ def test_normals_and_rotations_have_no_bulk_form() -> None:
 
 
 @settings(max_examples=100, deadline=None)
-@given(values=st.lists(st.floats(-1e6, 1e6, allow_nan=False, width=32), min_size=1,
-                       max_size=50))
+@given(values=st.lists(st.floats(-1e6, 1e6, allow_nan=False, width=32), min_size=1, max_size=50))
 def test_mantissa_floats_read_at_once(values: list[float]) -> None:
     from bifs.codec.fields import read_mantissa_float, read_mantissa_floats, write_mantissa_float
 

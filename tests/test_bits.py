@@ -10,8 +10,10 @@ from mp4fba.bitgrammar import expand_bits
 from mp4fba.bits import BitReader, BitWriter, bit_at, read_bits_at
 from mp4fba.errors import Mp4fbaError
 
-fields = st.lists(st.integers(1, 70).flatmap(
-    lambda n: st.tuples(st.just(n), st.integers(0, (1 << n) - 1))), max_size=40)
+fields = st.lists(
+    st.integers(1, 70).flatmap(lambda n: st.tuples(st.just(n), st.integers(0, (1 << n) - 1))),
+    max_size=40,
+)
 
 
 @given(fields)
@@ -44,8 +46,10 @@ def test_an_overrun_names_the_data_and_its_bit() -> None:
     with pytest.raises(Mp4fbaError) as caught:
         reader.read(6, "a node ID")
     assert caught.value.bit == 3
-    assert "the access unit ends at bit 8, but a node ID needs 6 bits here (truncated or " \
-           "corrupt BIFS)" in str(caught.value)
+    assert (
+        "the access unit ends at bit 8, but a node ID needs 6 bits here (truncated or "
+        "corrupt BIFS)" in str(caught.value)
+    )
 
 
 def test_negative_values_are_written_in_twos_complement() -> None:

@@ -70,7 +70,9 @@ def test_reads_the_small_file():
     assert np.allclose(positions[0, 3], [10, 45, 2])
     # frame 1: the root turns 90 degrees about Y, the hip 45 about X: the knee swings forward-left
     assert np.allclose(positions[1, 2], [1, 90, -7])
-    assert np.allclose(positions[1, 3], [1 - 45 * np.sin(np.radians(45)), 90 - 45 * np.cos(np.radians(45)), -7])
+    assert np.allclose(
+        positions[1, 3], [1 - 45 * np.sin(np.radians(45)), 90 - 45 * np.cos(np.radians(45)), -7]
+    )
 
 
 @pytest.mark.parametrize("variant", ["crlf", "tabs", "spaces", "braces", "case", "bom"])
@@ -81,9 +83,13 @@ def test_variants_in_the_wild_read_the_same(variant):
     elif variant == "tabs":
         text = text.replace("  ", "\t")
     elif variant == "spaces":
-        text = "\n\n" + text.replace(" ", "   ").replace("\n", "  \n").replace("MOTION", "MOTION\n\n")
+        text = "\n\n" + text.replace(" ", "   ").replace("\n", "  \n").replace(
+            "MOTION", "MOTION\n\n"
+        )
     elif variant == "braces":
-        text = text.replace("ROOT Hips\n{", "ROOT Hips {").replace("JOINT Chest\n  {", "JOINT Chest {")
+        text = text.replace("ROOT Hips\n{", "ROOT Hips {").replace(
+            "JOINT Chest\n  {", "JOINT Chest {"
+        )
     elif variant == "case":
         text = text.replace("Zrotation", "ZROTATION").replace("End Site", "End site")
     data = text.encode()
@@ -96,8 +102,11 @@ def test_variants_in_the_wild_read_the_same(variant):
 
 
 def test_joint_without_channels_and_frame_header_spacing():
-    text = SMALL.replace("    CHANNELS 3 Zrotation Xrotation Yrotation\n    End Site",
-                         "    End Site").replace("Frames: 2", "Frames:2").replace("Frame Time: 0.04", "Frame Time:\t0.04")
+    text = (
+        SMALL.replace("    CHANNELS 3 Zrotation Xrotation Yrotation\n    End Site", "    End Site")
+        .replace("Frames: 2", "Frames:2")
+        .replace("Frame Time: 0.04", "Frame Time:\t0.04")
+    )
     text = text.replace("1 90 2 0 0 0 0 0 0 0 0 0 0 0 0", "1 90 2 0 0 0 0 0 0 0 0 0")
     text = text.replace("1 90 2 0 0 90 0 0 0 0 45 0 0 0 0", "1 90 2 0 0 90 0 45 0 0 0 0")
     bvh = read_bvh(text)
@@ -116,8 +125,10 @@ def _line_of(text: str, needle: str) -> int:
 
 
 def test_channel_count_mismatch_names_the_line():
-    text = SMALL.replace("CHANNELS 3 Zrotation Xrotation Yrotation\n    JOINT LeftKnee",
-                         "CHANNELS 3 Zrotation Xrotation\n    JOINT LeftKnee")
+    text = SMALL.replace(
+        "CHANNELS 3 Zrotation Xrotation Yrotation\n    JOINT LeftKnee",
+        "CHANNELS 3 Zrotation Xrotation\n    JOINT LeftKnee",
+    )
     assert _error_line(text) == _line_of(text, "CHANNELS 3 Zrotation Xrotation")
 
 
@@ -133,7 +144,7 @@ def test_truncated_motion_is_an_error():
 
 
 def test_truncated_hierarchy_is_an_error():
-    text = SMALL[:SMALL.index("JOINT LeftKnee")]
+    text = SMALL[: SMALL.index("JOINT LeftKnee")]
     assert _error_line(text) is not None
 
 
@@ -146,11 +157,19 @@ def test_non_numeric_values_name_the_line():
     assert _error_line(text) == _line_of(text, "Frame Time: fast")
 
 
-@pytest.mark.parametrize("change", [
-    ("HIERARCHY", "HIERARCH"), ("Frame Time: 0.04", "Frame Time: 0"), ("Frames: 2", "Frames: -1"),
-    ("CHANNELS 6", "CHANNELS 7"), ("Zrotation Xrotation Yrotation\n    JOINT", "Zrotation Zrotation Yrotation\n    JOINT"),
-    ("Xposition", "Wposition"), ("OFFSET 0 10 0", "OFFSET 0 10"), ("MOTION", "MOTON"),
-])
+@pytest.mark.parametrize(
+    "change",
+    [
+        ("HIERARCHY", "HIERARCH"),
+        ("Frame Time: 0.04", "Frame Time: 0"),
+        ("Frames: 2", "Frames: -1"),
+        ("CHANNELS 6", "CHANNELS 7"),
+        ("Zrotation Xrotation Yrotation\n    JOINT", "Zrotation Zrotation Yrotation\n    JOINT"),
+        ("Xposition", "Wposition"),
+        ("OFFSET 0 10 0", "OFFSET 0 10"),
+        ("MOTION", "MOTON"),
+    ],
+)
 def test_malformed_files_give_an_error_with_a_line(change):
     text = SMALL.replace(*change)
     assert text != SMALL
@@ -165,7 +184,7 @@ def test_more_frames_than_declared_is_an_error():
 @settings(max_examples=150, deadline=None)
 @given(st.integers(0, len(SMALL) - 1), st.integers(1, 20), st.text(max_size=4))
 def test_damaged_files_fail_only_with_mp4fbaerror(start, length, insert):
-    text = SMALL[:start] + insert + SMALL[start + length:]
+    text = SMALL[:start] + insert + SMALL[start + length :]
     with contextlib.suppress(Mp4fbaError):
         read_bvh(text)
 
@@ -175,11 +194,17 @@ def test_euler_angles_invert_every_order():
     for order in ("".join(p) for p in itertools.permutations("XYZ")):
         angles = rng.uniform(-170, 170, (200, 3))
         angles[:5, 1] = 90
-        rotation = (axis_rotations(order[0], np.radians(angles[:, 0])) @ axis_rotations(order[1], np.radians(angles[:, 1]))
-                    @ axis_rotations(order[2], np.radians(angles[:, 2])))
+        rotation = (
+            axis_rotations(order[0], np.radians(angles[:, 0]))
+            @ axis_rotations(order[1], np.radians(angles[:, 1]))
+            @ axis_rotations(order[2], np.radians(angles[:, 2]))
+        )
         back = euler_angles(rotation, order)
-        again = (axis_rotations(order[0], np.radians(back[:, 0])) @ axis_rotations(order[1], np.radians(back[:, 1]))
-                 @ axis_rotations(order[2], np.radians(back[:, 2])))
+        again = (
+            axis_rotations(order[0], np.radians(back[:, 0]))
+            @ axis_rotations(order[1], np.radians(back[:, 1]))
+            @ axis_rotations(order[2], np.radians(back[:, 2]))
+        )
         assert np.allclose(rotation, again, atol=1e-9)
 
 
@@ -214,14 +239,18 @@ def random_bvh(draw):
     for index in range(count):
         parent = None if index == 0 else draw(st.integers(0, index - 1))
         rotation = draw(st.sampled_from(orders + [""]))
-        positions = ("Xposition", "Yposition", "Zposition") if index == 0 or draw(st.booleans()) else ()
+        positions = (
+            ("Xposition", "Yposition", "Zposition") if index == 0 or draw(st.booleans()) else ()
+        )
         channels = positions + tuple(f"{a}rotation" for a in rotation)
         offset = np.array(draw(st.lists(st.floats(-100, 100), min_size=3, max_size=3)))
         sites = [offset * 0.5] if draw(st.booleans()) else []
         joints.append(BvhJoint(f"joint{index}", parent, offset, channels, start, sites))
         start += len(channels)
     frames = draw(st.integers(0, 4))
-    motion = np.array(draw(st.lists(st.floats(-360, 360), min_size=frames * start, max_size=frames * start)))
+    motion = np.array(
+        draw(st.lists(st.floats(-360, 360), min_size=frames * start, max_size=frames * start))
+    )
     return Bvh(joints, draw(st.floats(0.001, 1.0)), motion.reshape(frames, start))
 
 
@@ -231,8 +260,14 @@ def test_write_then_read_gives_the_same_file(bvh):
     again = read_bvh(write_bvh(bvh, precision=9))
 
     def described(b):
-        return {j.name: (b.joints[j.parent].name if j.parent is not None else None, j.channels, len(j.end_sites))
-                for j in b.joints}
+        return {
+            j.name: (
+                b.joints[j.parent].name if j.parent is not None else None,
+                j.channels,
+                len(j.end_sites),
+            )
+            for j in b.joints
+        }
 
     assert described(again) == described(bvh)
     assert again.n_frames == bvh.n_frames
@@ -240,8 +275,11 @@ def test_write_then_read_gives_the_same_file(bvh):
     order = [again.index(j.name) for j in bvh.joints]
     for joint in bvh.joints:
         other = again.joints[again.index(joint.name)]
-        assert np.allclose(again.motion[:, other.channel_start:other.channel_start + len(other.channels)],
-                           bvh.motion[:, joint.channel_start:joint.channel_start + len(joint.channels)], atol=1e-8)
+        assert np.allclose(
+            again.motion[:, other.channel_start : other.channel_start + len(other.channels)],
+            bvh.motion[:, joint.channel_start : joint.channel_start + len(joint.channels)],
+            atol=1e-8,
+        )
     _, before = bvh.forward_kinematics()
     _, after = again.forward_kinematics()
     assert np.allclose(before, after[:, order], atol=1e-6)

@@ -45,7 +45,9 @@ def test_bvh_command_resamples_and_takes_a_rig_and_a_map(mocapbank, tmp_path, ca
 
 def test_bvh_command_reports_malformed_input_with_the_line(tmp_path, capsys):
     bad = tmp_path / "bad.bvh"
-    bad.write_text("HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xrotation Yrotation\n}\nMOTION\n")
+    bad.write_text(
+        "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xrotation Yrotation\n}\nMOTION\n"
+    )
     out = tmp_path / "bad.bap"
     assert main(["bvh", str(bad), "-o", str(out)]) == 1
     assert "bad.bvh:5" in capsys.readouterr().err
@@ -54,21 +56,40 @@ def test_bvh_command_reports_malformed_input_with_the_line(tmp_path, capsys):
 
 def test_encode_reads_a_bvh_directly(mocapbank, tmp_path, capsys):
     out = tmp_path / "mb.fba"
-    assert main(["encode", str(mocapbank), "-o", str(out), "--bap-steps", "visage", "--bap-quant", "4",
-                 "--policy", "reference"]) == 0
+    assert (
+        main(
+            [
+                "encode",
+                str(mocapbank),
+                "-o",
+                str(out),
+                "--bap-steps",
+                "visage",
+                "--bap-quant",
+                "4",
+                "--policy",
+                "reference",
+            ]
+        )
+        == 0
+    )
     decoded = decode(out.read_bytes(), bap_steps="visage").track
     expected = bvh_to_track(read_bvh(mocapbank.read_bytes())).track.body
     assert decoded.body is not None and np.array_equal(decoded.body.mask, expected.mask)
     assert decoded.body.n_frames == 455
     half_step = bap_steps("visage") * 5 / 2  # bap_pred_scale[4] = 5
     error = np.abs(decoded.body.values - expected.values)
-    assert np.all(error[expected.mask] <= np.broadcast_to(half_step + 1, error.shape)[expected.mask])
+    assert np.all(
+        error[expected.mask] <= np.broadcast_to(half_step + 1, error.shape)[expected.mask]
+    )
 
 
 def test_encode_resamples_a_bvh_to_the_fps_asked(mocapbank, tmp_path):
     out = tmp_path / "mb25.fba"
-    assert main(["encode", str(mocapbank), "-o", str(out), "--bap-steps", "visage",
-                 "--fps", "25"]) == 0
+    assert (
+        main(["encode", str(mocapbank), "-o", str(out), "--bap-steps", "visage", "--fps", "25"])
+        == 0
+    )
     decoded = decode(out.read_bytes(), bap_steps="visage")
     assert decoded.track.body is not None and decoded.track.body.n_frames == 379
     assert decoded.frames[1].pts_ms == pytest.approx(40, abs=1)
@@ -88,8 +109,9 @@ def test_bvh_map_names_a_line_without_a_tab_and_joints_the_bvh_lacks(mocapbank, 
     assert main(["bvh", str(mocapbank), "-o", str(tmp_path / "a.bap"), "--map", str(rig)]) == 1
     err = capsys.readouterr().err
     assert f"{rig}:3" in err and "no tab" in err and "'Left'" in err
-    rig.write_text("bvh_joint\thanim\nHips\tHumanoidRoot\nLeftHip\tl_hip\nLeftHipp\tr_hip\n"
-                   "Tail\t-\n")
+    rig.write_text(
+        "bvh_joint\thanim\nHips\tHumanoidRoot\nLeftHip\tl_hip\nLeftHipp\tr_hip\nTail\t-\n"
+    )
     assert main(["bvh", str(mocapbank), "-o", str(tmp_path / "b.bap"), "--map", str(rig)]) == 0
     out = capsys.readouterr().out
     assert "rig map joints not in the BVH" in out and "lefthipp, tail" in out

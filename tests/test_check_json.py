@@ -41,7 +41,7 @@ def files(tmp_path: Path) -> dict[str, Path]:
     cut.write_bytes(face_stream()[:120])
     scene = tmp_path / "bad.xmt"
     text = (EXAMPLES / "face_fdp.xmt").read_text(encoding="utf-8")
-    scene.write_text(text.replace("<Face", "<Face nosuchfield=\"1\"", 1), encoding="utf-8")
+    scene.write_text(text.replace("<Face", '<Face nosuchfield="1"', 1), encoding="utf-8")
     mp4 = tmp_path / "damaged.mp4"
     mux_files(tmp_path / "good.mp4", scene=EXAMPLES / "face_body_tts.xmt", fba=good)
     data = bytearray((tmp_path / "good.mp4").read_bytes())
@@ -51,22 +51,36 @@ def files(tmp_path: Path) -> dict[str, Path]:
     mp4.write_bytes(bytes(data))
     other = tmp_path / "notes.txt"
     other.write_text("just some text\n", encoding="utf-8")
-    return {"good": good, "cut": cut, "scene": scene, "mp4": mp4, "other": other,
-            "missing": tmp_path / "missing.fba", "good_mp4": tmp_path / "good.mp4"}
+    return {
+        "good": good,
+        "cut": cut,
+        "scene": scene,
+        "mp4": mp4,
+        "other": other,
+        "missing": tmp_path / "missing.fba",
+        "good_mp4": tmp_path / "good.mp4",
+    }
 
 
-def test_a_clean_file_exits_0_with_a_clean_summary(files: dict[str, Path],
-                                                   capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_clean_file_exits_0_with_a_clean_summary(
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
     status, report = run_json(capsys, str(files["good"]), str(files["good_mp4"]))
     assert status == 0 == report["exit_status"]
     assert [f["status"] for f in report["files"]] == ["clean", "clean"]
     assert [f["kind"] for f in report["files"]] == ["fba", "mp4"]
-    assert report["summary"] == {"files": 2, "clean": 2, "with_problems": 0, "unreadable": 0,
-                                 "problems": 0}
+    assert report["summary"] == {
+        "files": 2,
+        "clean": 2,
+        "with_problems": 0,
+        "unreadable": 0,
+        "problems": 0,
+    }
 
 
-def test_a_cut_stream_gives_its_bit_offset_and_rule(files: dict[str, Path],
-                                                    capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_cut_stream_gives_its_bit_offset_and_rule(
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
     status, report = run_json(capsys, str(files["cut"]))
     assert status == 1 == report["exit_status"]
     entry = report["files"][0]
@@ -80,8 +94,9 @@ def test_a_cut_stream_gives_its_bit_offset_and_rule(files: dict[str, Path],
     assert entry["summary"]["rules"] == sorted({p["rule"] for p in entry["problems"]})
 
 
-def test_a_scene_problem_has_its_xml_line(files: dict[str, Path],
-                                          capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_scene_problem_has_its_xml_line(
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
     status, report = run_json(capsys, str(files["scene"]))
     assert status == 1
     lines = [p["place"].get("line") for p in report["files"][0]["problems"]]
@@ -91,7 +106,8 @@ def test_a_scene_problem_has_its_xml_line(files: dict[str, Path],
 
 
 def test_an_mp4_stream_problem_has_its_box_path_track_and_sample(
-        files: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
     status, report = run_json(capsys, str(files["mp4"]))
     assert status == 1
     places = [p["place"] for p in report["files"][0]["problems"]]
@@ -104,9 +120,9 @@ def test_an_mp4_stream_problem_has_its_box_path_track_and_sample(
 
 
 def test_unreadable_and_unknown_inputs_exit_2_and_the_others_are_still_checked(
-        files: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
-    status, report = run_json(capsys, str(files["cut"]), str(files["missing"]),
-                              str(files["other"]))
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    status, report = run_json(capsys, str(files["cut"]), str(files["missing"]), str(files["other"]))
     assert status == 2 == report["exit_status"]
     assert [f["status"] for f in report["files"]] == ["problems", "unreadable", "unreadable"]
     assert "cannot open" in report["files"][1]["unreadable"]
@@ -115,7 +131,8 @@ def test_unreadable_and_unknown_inputs_exit_2_and_the_others_are_still_checked(
 
 
 def test_text_output_keeps_its_lines_and_the_same_exit_statuses(
-        files: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["check", str(files["good"])]) == 0
     assert capsys.readouterr().out == f"{files['good']}: OK\n"
     assert main(["check", str(files["cut"])]) == 1
@@ -132,20 +149,28 @@ def test_a_wrong_command_line_exits_2() -> None:
 
 
 def test_the_exit_statuses_are_documented_in_the_help() -> None:
-    assert (conformance.EXIT_CLEAN, conformance.EXIT_PROBLEMS,
-            conformance.EXIT_UNREADABLE) == (0, 1, 2)
+    assert (conformance.EXIT_CLEAN, conformance.EXIT_PROBLEMS, conformance.EXIT_UNREADABLE) == (
+        0,
+        1,
+        2,
+    )
     assert "Exit status: 0 when every file conforms, 1 when any problem was found, 2 when" in (
-        " ".join(DESCRIPTION.split()))
+        " ".join(DESCRIPTION.split())
+    )
 
 
-@pytest.mark.parametrize(("rule", "expected"), [
-    ("ISO/IEC 14496-12 §8.4.2", ("ISO/IEC 14496-12", "§8.4.2")),
-    ("14496-2 FBA syntax", ("ISO/IEC 14496-2", None)),
-    ("ISO/IEC 14496-2 Annex N", ("ISO/IEC 14496-2", "Annex N")),
-    ("ISO/IEC 14496-14 §3.1.2", ("ISO/IEC 14496-14", "§3.1.2")),
-    ("XMT-A DEF/USE", (None, None)),
-    (None, (None, None)),
-])
-def test_standard_and_clause_of_a_rule(rule: str | None,
-                                       expected: tuple[str | None, str | None]) -> None:
+@pytest.mark.parametrize(
+    ("rule", "expected"),
+    [
+        ("ISO/IEC 14496-12 §8.4.2", ("ISO/IEC 14496-12", "§8.4.2")),
+        ("14496-2 FBA syntax", ("ISO/IEC 14496-2", None)),
+        ("ISO/IEC 14496-2 Annex N", ("ISO/IEC 14496-2", "Annex N")),
+        ("ISO/IEC 14496-14 §3.1.2", ("ISO/IEC 14496-14", "§3.1.2")),
+        ("XMT-A DEF/USE", (None, None)),
+        (None, (None, None)),
+    ],
+)
+def test_standard_and_clause_of_a_rule(
+    rule: str | None, expected: tuple[str | None, str | None]
+) -> None:
     assert conformance.standard_and_clause(rule) == expected

@@ -15,14 +15,17 @@ from mp4fba.tts.ttsi_file import format_ttsi, write_ttsi_file
 from mp4fba.tts.ttsi_speech import text_stream
 
 
-@pytest.mark.parametrize(("head", "kind"), [
-    (b"\x00\x00\x01\xba\x80", "fba"),
-    (b"TTSI\x01", "ttsi"),
-    (b"MP4FBIFS\x01\x00", "bifs"),
-    (b"\x00\x00\x00\x18ftypisom", "mp4"),
-    (b"  <?xml version='1.0'?><XMT-A/>", "xml"),
-    (b"2.1 joy 25 108\n", "text"),
-])
+@pytest.mark.parametrize(
+    ("head", "kind"),
+    [
+        (b"\x00\x00\x01\xba\x80", "fba"),
+        (b"TTSI\x01", "ttsi"),
+        (b"MP4FBIFS\x01\x00", "bifs"),
+        (b"\x00\x00\x00\x18ftypisom", "mp4"),
+        (b"  <?xml version='1.0'?><XMT-A/>", "xml"),
+        (b"2.1 joy 25 108\n", "text"),
+    ],
+)
 def test_sniff_kind(head: bytes, kind: str) -> None:
     assert sniff_kind(head) == kind
 

@@ -34,8 +34,14 @@ print(json.dumps(sorted(sys.modules)))
 def modules_loaded_by(*argv: str) -> set[str]:
     """The modules a fresh interpreter has imported after running `mp4fba argv...`."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    done = subprocess.run([sys.executable, "-c", PROBE, *argv], capture_output=True, text=True,
-                          env=env, check=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE, *argv],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+        timeout=60,
+    )
     return set(json.loads(done.stdout.splitlines()[-1]))
 
 
@@ -76,7 +82,8 @@ def test_the_parser_of_one_command_is_that_of_the_whole() -> None:
     alone = build_parser("decode").parse_args(["decode", "a.fba", "--bap", "b.bap"])
     assert vars(whole).keys() == vars(alone).keys()
     assert {k: v for k, v in vars(whole).items() if k != "func"} == {
-        k: v for k, v in vars(alone).items() if k != "func"}
+        k: v for k, v in vars(alone).items() if k != "func"
+    }
 
 
 def test_option_constants_copied_into_the_cli_match_the_library() -> None:
@@ -86,10 +93,14 @@ def test_option_constants_copied_into_the_cli_match_the_library() -> None:
     from mp4fba.tts import espeak
 
     assert bvh.RIG_NAMES == rigs.RIG_NAMES
-    assert (render.CAMERA_MODES, render.DEFAULT_CAMERA) == (framing.CAMERA_MODES,
-                                                            framing.DEFAULT_CAMERA)
-    assert (speak.DEFAULT_VOICE, speak.DEFAULT_RATE_WPM) == (espeak.DEFAULT_VOICE,
-                                                            espeak.DEFAULT_RATE_WPM)
+    assert (render.CAMERA_MODES, render.DEFAULT_CAMERA) == (
+        framing.CAMERA_MODES,
+        framing.DEFAULT_CAMERA,
+    )
+    assert (speak.DEFAULT_VOICE, speak.DEFAULT_RATE_WPM) == (
+        espeak.DEFAULT_VOICE,
+        espeak.DEFAULT_RATE_WPM,
+    )
 
 
 def test_info_on_an_fba_stream_imports_no_numpy(tmp_path: Path) -> None:
@@ -120,7 +131,10 @@ def test_decode_to_a_listing_imports_no_numpy(tmp_path: Path) -> None:
     loaded = modules_loaded_by("decode", str(stream), "--dec-txt", str(tmp_path / "out.txt"))
     assert "mp4fba.fba.dectxt" in loaded
     assert not {m for m in loaded if m == "numpy" or m.startswith("numpy.")}
-    bap_lines = [line.split() for line in (tmp_path / "out.txt").read_text().splitlines()
-                 if line.startswith("BAP ")]
+    bap_lines = [
+        line.split()
+        for line in (tmp_path / "out.txt").read_text().splitlines()
+        if line.startswith("BAP ")
+    ]
     assert [line[1] for line in bap_lines] == ["0", "1", "2", "3", "4"]
     assert all(len(line) == 5 for line in bap_lines)  # "BAP", n and the three values

@@ -15,14 +15,18 @@ from mp4fba.compare import compare, compare_tracks
 from mp4fba.formats.fapfile import read_fap
 
 
-def test_a_reference_stream_is_within_half_a_step_of_its_input(capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_reference_stream_is_within_half_a_step_of_its_input(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     fap = shared_path("data", "fap", "xface_joy.fap")
     result = compare(fap, shared_path("refstreams", "xface_joy__fq04.fba"))
     assert result.frames == 108 and result.max_steps == 2.0  # half of quant 4
     assert result.kbit_s == pytest.approx(3696 * 8 / (108 / 25) / 1000)
     assert {p.number for p in result.parameters} >= {3, 53, 54}
-    assert main(["compare", str(fap), str(shared_path("refstreams", "xface_joy__fq04.fba")),
-                 "--json"]) == 0
+    assert (
+        main(["compare", str(fap), str(shared_path("refstreams", "xface_joy__fq04.fba")), "--json"])
+        == 0
+    )
     report = json.loads(capsys.readouterr().out)
     assert report["max_steps"] == 2.0 and report["worst"].startswith("FAP ")
 
@@ -40,7 +44,9 @@ def test_errors_are_counted_after_the_fill_rules() -> None:
     assert errors[53].max_units == 2 and errors[7].rms_units == pytest.approx(np.sqrt(4 / 3))
 
 
-def test_compare_reads_the_fba_track_of_an_mp4(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_compare_reads_the_fba_track_of_an_mp4(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     fap = shared_path("data", "fap", "vreng_eyes.fap")
     stream, mp4 = tmp_path / "e.fba", tmp_path / "e.mp4"
     assert main(["encode", str(fap), "-o", str(stream), "--max-error", "3"]) == 0
@@ -53,8 +59,16 @@ def test_compare_reads_the_fba_track_of_an_mp4(tmp_path: Path, capsys: pytest.Ca
 
 
 def test_frame_counts_must_agree(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["compare", str(shared_path("data", "fap", "xface_joy.fap")),
-                 str(shared_path("refstreams", "vreng_eyes__fq01.fba"))]) == 1
+    assert (
+        main(
+            [
+                "compare",
+                str(shared_path("data", "fap", "xface_joy.fap")),
+                str(shared_path("refstreams", "vreng_eyes__fq01.fba")),
+            ]
+        )
+        == 1
+    )
     assert "108 frames" in capsys.readouterr().err
 
 
@@ -66,8 +80,18 @@ def test_plot_rd_draws_both_policies(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = capsys.readouterr().out
     assert text.startswith("reference: q1 ") and "\nefficient: q1 " in text
-    assert main(["plot", str(shared_path("refstreams", "vreng_eyes__fq01.fba")), "--rd", "-o",
-                 str(tmp_path / "x.png")]) == 1
+    assert (
+        main(
+            [
+                "plot",
+                str(shared_path("refstreams", "vreng_eyes__fq01.fba")),
+                "--rd",
+                "-o",
+                str(tmp_path / "x.png"),
+            ]
+        )
+        == 1
+    )
     assert not (tmp_path / "x.png").exists()
 
 
@@ -83,7 +107,8 @@ def test_rd_curves_measure_each_policy() -> None:
 
 
 def test_encode_fit_leaves_copies_to_a_fit_the_compositor_applies(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from mp4fba.compositor.sources import load_parts
     from mp4fba.compositor.timeline import FaceSchedule
     from mp4fba.fba import decode
@@ -103,5 +128,7 @@ def test_encode_fit_leaves_copies_to_a_fit_the_compositor_applies(
     ref = read_fap(fap)
     assert ref.face is not None
     assert abs(shown[9] - ref.face.values[35, 9]) <= 1  # FAP 10 follows FAP 5 through the FIT
-    assert main(["encode", str(fap), "-o", str(stream), "--fit", str(scene), "--policy",
-                 "reference"]) == 1
+    assert (
+        main(["encode", str(fap), "-o", str(stream), "--fit", str(scene), "--policy", "reference"])
+        == 1
+    )

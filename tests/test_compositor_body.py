@@ -69,9 +69,7 @@ def test_finger_flexion_curls_the_fingers_seen_from_the_side() -> None:
     camera = Camera(tuple(target + [1.0, 0.0, 0.0]), tuple(target), 20.0)  # type: ignore[arg-type]
     renderer = Renderer(figure.triangles, figure.colors, (200, 200), camera)
     try:
-        flex = {
-            f"l_{f}{k}_flexion": 50000 for f in FINGERS for k in (1, 2, 3)
-        }
+        flex = {f"l_{f}{k}_flexion": 50000 for f in FINGERS for k in (1, 2, 3)}
         images = [
             renderer.render(*figure.points_and_normals(None, frame))
             for frame in (np.zeros(296), bap_frame(**flex))

@@ -38,8 +38,15 @@ def frame(**values: float) -> np.ndarray:
 
 @pytest.mark.parametrize(
     ("value", "expected"),
-    [(0, 0.0), (40000, 0.0075), (80000, 0.015), (120000, 0.0175), (160000, 0.02),
-     (300000, 0.02), (-50000, 0.0)],
+    [
+        (0, 0.0),
+        (40000, 0.0075),
+        (80000, 0.015),
+        (120000, 0.0175),
+        (160000, 0.02),
+        (300000, 0.02),
+        (-50000, 0.0),
+    ],
 )
 def test_one_bap_is_piecewise_linear_between_keys_and_held_beyond_them(
     value: float, expected: float
@@ -51,8 +58,13 @@ def test_one_bap_is_piecewise_linear_between_keys_and_held_beyond_them(
 @given(st.floats(-200000, 200000), st.floats(-200000, 200000))
 def test_two_bap_keys_follow_the_nearest_point_of_their_polyline(a: float, b: float) -> None:
     # keys (0,0) -> (100,0) -> (100,100): displacement 0 -> 1 -> 3 along y
-    table = BodyDefTable("m", np.array([40, 41]), np.array([0]), np.array([0, 0, 100, 0, 100, 100]),
-                         np.array([[0, 0, 0], [0, 1, 0], [0, 3, 0]], float))
+    table = BodyDefTable(
+        "m",
+        np.array([40, 41]),
+        np.array([0]),
+        np.array([0, 0, 100, 0, 100, 100]),
+        np.array([[0, 0, 0], [0, 1, 0], [0, 3, 0]], float),
+    )
     y = table_displacement(table, frame(b40=a, b41=b))[0, 1]
     first = np.clip(a / 100, 0, 1)  # on the first piece
     second = 1 + 2 * np.clip(b / 100, 0, 1)  # on the second piece
@@ -79,7 +91,8 @@ def example() -> BodyModel:
 
 def test_the_example_scene_carries_its_two_tables(example: BodyModel) -> None:
     assert [(t.mesh, list(t.bap_ids)) for t in example.tables] == [
-        ("Chest", [188]), ("lUpperArm", [38])
+        ("Chest", [188]),
+        ("lUpperArm", [38]),
     ]
 
 
@@ -96,9 +109,7 @@ def test_an_extension_bap_moves_exactly_the_vertices_its_table_names(example: Bo
 def test_a_masked_bap_drives_no_table(example: BodyModel) -> None:
     figure = Figure(None, example)
     mask = np.zeros(296, bool)
-    assert np.array_equal(
-        figure.points(None, frame(b188=1000), mask), figure.points(None, frame())
-    )
+    assert np.array_equal(figure.points(None, frame(b188=1000), mask), figure.points(None, frame()))
 
 
 def test_the_table_deforms_before_the_joint_turns_the_segment(example: BodyModel) -> None:
@@ -128,8 +139,10 @@ def test_a_table_naming_no_segment_or_a_vertex_outside_it_is_noted_and_dropped(
 ) -> None:
     text = EXAMPLE.read_text(encoding="utf-8")
     text = text.replace('bodySceneGraphNodeName="Chest"', 'bodySceneGraphNodeName="Nobody"')
-    text = text.replace('vertexIds="4 5 6 7" bapCombinations="0 80000 160000"',
-                        'vertexIds="4 5 6 8" bapCombinations="0 80000 160000"')
+    text = text.replace(
+        'vertexIds="4 5 6 7" bapCombinations="0 80000 160000"',
+        'vertexIds="4 5 6 8" bapCombinations="0 80000 160000"',
+    )
     broken = tmp_path / "broken.xmt"
     broken.write_text(text, encoding="utf-8")
     presentation = load_parts(scene=broken)

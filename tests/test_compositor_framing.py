@@ -62,10 +62,12 @@ def test_a_raised_arm_stays_in_the_upper_framing_and_the_head_stays_large(figure
     motion = arm_motion(RAISED, OUTSTRETCHED)
     camera = frame_figure(figure, ASPECT, "upper", motion)
     fingers = [f"r{f}{k}" for f in ("Index", "Middle", "Ring", "Pinky") for k in range(4)]
-    hand = np.concatenate([
-        np.arange(figure.n_points)[figure.mesh_slice(name)]
-        for name in ["rPalm", *fingers, "rThumb1", "rThumb2", "rThumb3"]
-    ])
+    hand = np.concatenate(
+        [
+            np.arange(figure.n_points)[figure.mesh_slice(name)]
+            for name in ["rPalm", *fingers, "rThumb1", "rThumb2", "rThumb3"]
+        ]
+    )
     raised, outstretched = posed(motion, figure)[1:3]
     assert raised[hand, 1].min() > head_points(figure)[:, 1].max()  # the hand is up
     for points in (raised, outstretched):

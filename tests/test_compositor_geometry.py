@@ -151,9 +151,7 @@ def test_l_elbow_flexion_157080_bends_the_left_forearm_90_degrees_about_the_elbo
         influences.joints[forearm_points, 0] == figure.joint_slots["l_elbow"]
     )
     assert only_elbow.sum() > len(rest) / 3
-    assert np.allclose(
-        bent[only_elbow] - elbow, (rest[only_elbow] - elbow) @ rotation.T, atol=1e-9
-    )
+    assert np.allclose(bent[only_elbow] - elbow, (rest[only_elbow] - elbow) @ rotation.T, atol=1e-9)
     # the forearm's own direction (elbow to wrist) turns by 90 degrees about the flexion axis
     forearm = SKELETON.joint("l_wrist").center - elbow
     across = forearm - axis * (forearm @ axis)

@@ -24,9 +24,11 @@ SHIFT = np.array([0.0, -0.004, 0.001])  # the full viseme's displacement (m)
 def face_with_own_viseme() -> FaceModel:
     face = default_face()
     mesh = face.meshes[0].name
-    own = FaceDefTable(1, VISEME, meshes=[
-        FaceDefMesh(mesh, np.array([0, 63]), MOVED, np.tile(SHIFT, (len(MOVED), 1)))
-    ])
+    own = FaceDefTable(
+        1,
+        VISEME,
+        meshes=[FaceDefMesh(mesh, np.array([0, 63]), MOVED, np.tile(SHIFT, (len(MOVED), 1)))],
+    )
     return dataclasses.replace(face, high_level_tables={(1, VISEME): own})
 
 

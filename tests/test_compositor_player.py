@@ -380,8 +380,9 @@ def test_a_tts_only_file_shows_the_default_face_speaking(spoken, tmp_path: Path)
     assert max(jaw) > 0  # the mouth moves with the speech
 
 
-def test_render_refuses_what_it_cannot_do_before_rendering(fba_file: Path, tmp_path: Path,
-                                                           capsys) -> None:
+def test_render_refuses_what_it_cannot_do_before_rendering(
+    fba_file: Path, tmp_path: Path, capsys
+) -> None:
     from mp4fba.cli import main
 
     for size in ("0x0", "2x2", "640x0"):
@@ -394,8 +395,13 @@ def test_render_refuses_what_it_cannot_do_before_rendering(fba_file: Path, tmp_p
     assert "name it .mp4" in capsys.readouterr().err
     presentation = load_parts(fba=fba_file)
     with pytest.raises(Mp4fbaError, match="past the end"):
-        render_to_files(presentation, None, size=(160, 120), sheet=tmp_path / "s.png",
-                        start=presentation.duration + 1)
+        render_to_files(
+            presentation,
+            None,
+            size=(160, 120),
+            sheet=tmp_path / "s.png",
+            start=presentation.duration + 1,
+        )
     assert not list(tmp_path.iterdir())
 
 

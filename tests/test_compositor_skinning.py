@@ -39,9 +39,14 @@ def test_every_body_vertex_has_four_normalised_influences_on_its_own_or_neighbou
     names = [j.name for j in figure.poser.skeleton.joints]  # type: ignore[union-attr]
     blended = 0
     for k, segment in enumerate(figure.body.segments):  # type: ignore[union-attr]
-        rows = slice(int(figure.offsets[first + k]) - start, int(figure.offsets[first + k + 1]) - start)
-        used = {names[j] for j, w in zip(influences.joints[rows].ravel(),
-                                         influences.weights[rows].ravel()) if w > 0}
+        rows = slice(
+            int(figure.offsets[first + k]) - start, int(figure.offsets[first + k + 1]) - start
+        )
+        used = {
+            names[j]
+            for j, w in zip(influences.joints[rows].ravel(), influences.weights[rows].ravel())
+            if w > 0
+        }
         # its own joint, joints above it and joints of the segments below it, none far away
         assert segment.joint in used
         for other in used - {segment.joint}:
@@ -77,6 +82,7 @@ def test_the_weights_do_not_depend_on_the_palette_order():
     names = [j.name for j in SKELETON.joints]
     forward = smooth_weights(body, SKELETON, {n: k for k, n in enumerate(names)})
     backward = smooth_weights(body, SKELETON, {n: len(names) - 1 - k for k, n in enumerate(names)})
+
     def by_joint(influences, slot_of_name):
         dense = np.zeros((len(influences.joints), len(names)))
         rows = np.arange(len(dense))[:, None].repeat(4, axis=1)
@@ -93,10 +99,22 @@ def test_the_weights_do_not_depend_on_the_palette_order():
 def test_the_vertex_shader_poses_the_body_as_the_cpu_does():
     figure = Figure(None, default_body())
     camera = Camera((0.0, 1.0, 4.2), (0.0, 1.0, 0.0), 30.0)
-    frame = bap_frame(l_knee_flexion=-120000, r_elbow_flexion=120000, r_shoulder_abduct=-90000,
-                      l_wrist_twisting=60000, vl5_tilt=20000)
-    renderer = Renderer(figure.triangles, figure.colors, (160, 160), camera, 0,
-                        figure.influences, figure.palette_size)
+    frame = bap_frame(
+        l_knee_flexion=-120000,
+        r_elbow_flexion=120000,
+        r_shoulder_abduct=-90000,
+        l_wrist_twisting=60000,
+        vl5_tilt=20000,
+    )
+    renderer = Renderer(
+        figure.triangles,
+        figure.colors,
+        (160, 160),
+        camera,
+        0,
+        figure.influences,
+        figure.palette_size,
+    )
     try:
         pose = figure.pose(None, frame)
         on_gpu = renderer.render(pose.points, pose.normals, pose.palette).astype(int)
@@ -118,8 +136,15 @@ def _bend_view(figure: Figure, frame: np.ndarray, chain: tuple[str, str, str], s
         normal = -normal
     camera = Camera(tuple(posed[1] + 1.4 * normal), tuple(posed[1]), 24.0)  # type: ignore[arg-type]
     matrix = camera.matrix(1.0)
-    renderer = Renderer(figure.triangles, figure.colors, (size, size), camera, 0,
-                        figure.influences, figure.palette_size)
+    renderer = Renderer(
+        figure.triangles,
+        figure.colors,
+        (size, size),
+        camera,
+        0,
+        figure.influences,
+        figure.palette_size,
+    )
     try:
         pose = figure.pose(None, frame)
         image = renderer.render(pose.points, pose.normals, pose.palette)
@@ -133,8 +158,7 @@ def _bend_view(figure: Figure, frame: np.ndarray, chain: tuple[str, str, str], s
     return image, pixel, posed
 
 
-def background_inside_limb(image: np.ndarray, pixel, posed: list[np.ndarray],
-                           radius: float) -> int:
+def background_inside_limb(image: np.ndarray, pixel, posed: list[np.ndarray], radius: float) -> int:
     """Background pixels inside the limb: enclosed by it (a hole in the silhouette), within
     half its radius of either bone (from one radius off the joint to 0.8 of the way to the far
     joint), or within 0.35 of its radius of the joint. Linear blend skinning pulls the outer corner of a
@@ -175,13 +199,23 @@ def test_the_hole_finder_finds_a_hole_and_only_it():
     background = np.ones((20, 20), bool)
     background[5:15, 5:15] = False
     background[8:10, 8:11] = True
-    assert np.argwhere(_enclosed(background)).tolist() == [[8, 8], [8, 9], [8, 10], [9, 8],
-                                                          [9, 9], [9, 10]]
+    assert np.argwhere(_enclosed(background)).tolist() == [
+        [8, 8],
+        [8, 9],
+        [8, 10],
+        [9, 8],
+        [9, 9],
+        [9, 10],
+    ]
 
 
 KNEE = (("l_hip", "l_knee", "l_ankle"), ("l_hip", "l_knee", "l_ankle"), "l_knee_flexion", 0.05)
-ELBOW = (("l_shoulder", "l_elbow", "l_wrist"), ("l_shoulder", "l_elbow", "l_wrist"),
-         "l_elbow_flexion", 0.036)
+ELBOW = (
+    ("l_shoulder", "l_elbow", "l_wrist"),
+    ("l_shoulder", "l_elbow", "l_wrist"),
+    "l_elbow_flexion",
+    0.036,
+)
 
 
 @pytest.mark.usefixtures("needs_moderngl")
@@ -206,7 +240,9 @@ def test_the_pixel_check_sees_a_gap_at_the_joint() -> None:
     for segment in leg.segments:
         m = segment.mesh
         moved = m.points + (off if segment.joint != "l_hip" else 0.0)
-        segments.append(Segment(segment.joint, Mesh(m.name, moved, m.triangles, m.colors, m.parent)))
+        segments.append(
+            Segment(segment.joint, Mesh(m.name, moved, m.triangles, m.colors, m.parent))
+        )
     figure = Figure(None, BodyModel(segments, leg.centers))
     image, pixel, posed = _bend_view(figure, bap_frame(l_knee_flexion=-157080), KNEE[1])
     assert background_inside_limb(image, pixel, posed, KNEE[3]) > 20
@@ -217,8 +253,9 @@ def test_raising_an_arm_leaves_the_torso_below_the_collarbone_in_place():
     spine where the path between their joints starts."""
     figure = Figure(None, default_body())
     torso = figure.mesh_slice("Torso")
-    raised = bap_frame(l_sternoclavicular_abduct=30000, l_acromioclavicular_abduct=20000,
-                       l_shoulder_abduct=150000)
+    raised = bap_frame(
+        l_sternoclavicular_abduct=30000, l_acromioclavicular_abduct=20000, l_shoulder_abduct=150000
+    )
     rest = figure.points(None, None)[torso]
     moved = np.linalg.norm(figure.points(None, raised)[torso] - rest, axis=1) > 1e-9
     collarbone = SKELETON.joint("l_sternoclavicular").center

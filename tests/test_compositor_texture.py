@@ -58,15 +58,18 @@ def test_a_seam_splits_a_vertex_and_keeps_the_first_use_in_place() -> None:
 
 
 @given(st.lists(st.tuples(st.integers(0, 5), st.integers(0, 3)), min_size=3, max_size=30))
-def test_split_vertices_are_each_one_point_with_one_coordinate(pairs: list[tuple[int, int]]) -> None:
+def test_split_vertices_are_each_one_point_with_one_coordinate(
+    pairs: list[tuple[int, int]],
+) -> None:
     usable = len(pairs) // 3 * 3
     corners = np.array([p for p, _ in pairs[:usable]]).reshape(-1, 3)
     tex = np.array([t for _, t in pairs[:usable]]).reshape(-1, 3)
     source, tex_of, triangles = split_seams(6, corners, tex)
     assert np.array_equal(source[triangles], corners)
     assert np.array_equal(tex_of[triangles], tex)
-    assert len({(int(s), int(t)) for s, t in zip(source, tex_of) if t >= 0}) == \
-        np.count_nonzero(tex_of >= 0)
+    assert len({(int(s), int(t)) for s, t in zip(source, tex_of) if t >= 0}) == np.count_nonzero(
+        tex_of >= 0
+    )
 
 
 def test_tables_move_the_copies_of_their_vertices() -> None:
@@ -131,8 +134,9 @@ def _colour_mask(image: np.ndarray, channel: int) -> np.ndarray:
     """Pixels where one channel clearly dominates the other two (painted texels)."""
     rgb = image.astype(int)
     others = [c for c in range(3) if c != channel]
-    return (rgb[..., channel] > 90) & np.all(rgb[..., channel, None] > rgb[..., others] + 100,
-                                             axis=-1)
+    return (rgb[..., channel] > 90) & np.all(
+        rgb[..., channel, None] > rgb[..., others] + 100, axis=-1
+    )
 
 
 def _centroid(mask: np.ndarray) -> np.ndarray:
@@ -231,8 +235,13 @@ def test_a_textured_model_writes_and_reads_back(example: Presentation) -> None:
     assert example.body is not None
     again = read_xmt(write_xmt(avatar_document(None, example.body)), "again.xmt")
     presentation = Presentation()
-    models_from_scene(first_root(again, "again.xmt"), presentation, want_face=False,
-                      want_body=False, base=EXAMPLES)
+    models_from_scene(
+        first_root(again, "again.xmt"),
+        presentation,
+        want_face=False,
+        want_body=False,
+        base=EXAMPLES,
+    )
     assert presentation.body is not None
     before, after = example.body.segments[0].mesh, presentation.body.segments[0].mesh
     assert after.uv is not None and before.uv is not None
@@ -243,13 +252,16 @@ def test_a_textured_model_writes_and_reads_back(example: Presentation) -> None:
 def test_the_textured_scene_round_trips_through_bifs() -> None:
     doc = read_xmt(EXAMPLE.read_bytes(), str(EXAMPLE))
     coded = encode_scene(doc)
-    back = decode_scene(coded.config, coded.access_units,
-                        object_type_indication=coded.object_type_indication)
+    back = decode_scene(
+        coded.config, coded.access_units, object_type_indication=coded.object_type_indication
+    )
     original, decoded = Presentation(), Presentation()
-    models_from_scene(first_root(doc, "a"), original, want_face=False, want_body=False,
-                      base=EXAMPLES)
-    models_from_scene(first_root(back, "b"), decoded, want_face=False, want_body=False,
-                      base=EXAMPLES)
+    models_from_scene(
+        first_root(doc, "a"), original, want_face=False, want_body=False, base=EXAMPLES
+    )
+    models_from_scene(
+        first_root(back, "b"), decoded, want_face=False, want_body=False, base=EXAMPLES
+    )
     assert original.body is not None and decoded.body is not None
     a, b = original.body.segments[0].mesh, decoded.body.segments[0].mesh
     assert b.texture is not None and b.texture.url == "textured_chest.png"
@@ -286,8 +298,11 @@ def test_a_face_mesh_of_its_own_keeps_its_texture_on_through_its_face_def_tables
     model, _ = face_model_from_node(face_node)
     assert model is not None
     mesh = model.mesh("Skin")
-    source, _, _ = split_seams(len(default_face().mesh("Skin").points),
-                               fan_triangles(coord_index), fan_triangles(tex_index))
+    source, _, _ = split_seams(
+        len(default_face().mesh("Skin").points),
+        fan_triangles(coord_index),
+        fan_triangles(tex_index),
+    )
     assert len(mesh.points) == len(source) > len(default_face().mesh("Skin").points)
     assert mesh.uv is not None and set(map(tuple, mesh.uv.round(6))) <= {(0.1, 0.2), (0.7, 0.9)}
     faps = np.zeros(68)
@@ -323,9 +338,14 @@ def test_any_texture_indices_give_a_textured_mesh_or_one_sentence(
     points = np.arange(24, dtype=float).reshape(8, 3)
     triangles = fan_triangles(coord_index)
     mesh = Mesh("m", points, triangles, np.ones((8, 3)))
-    geometry = make_node("IndexedFaceSet", coordIndex=coord_index, texCoordIndex=tex_index,
-                         texCoord=make_node("TextureCoordinate",
-                                            point=[(k / 8, 1 - k / 8) for k in range(tex_count)]))
+    geometry = make_node(
+        "IndexedFaceSet",
+        coordIndex=coord_index,
+        texCoordIndex=tex_index,
+        texCoord=make_node(
+            "TextureCoordinate", point=[(k / 8, 1 - k / 8) for k in range(tex_count)]
+        ),
+    )
     appearance = make_node("Appearance", texture=make_node("ImageTexture", url=["a.png"]))
     try:
         textured, split = textured_mesh(mesh, geometry, appearance)

@@ -37,8 +37,9 @@ def espeak():
     return module
 
 
-def mp4_of(tmp_path: Path, sentences: list[tuple[float, TtsSentence]],
-           duration_ms: float | None = None) -> Presentation:
+def mp4_of(
+    tmp_path: Path, sentences: list[tuple[float, TtsSentence]], duration_ms: float | None = None
+) -> Presentation:
     """Mux the TTSI stream of these (time in ms, sentence) into an MP4 and load it back."""
     config = encode_sequence(DEFAULT_SEQUENCE, 22050)
     units = [(time, encode_sentence(s, DEFAULT_SEQUENCE)) for time, s in sentences]
@@ -61,27 +62,33 @@ def said(text: str, index: int = 0, rate: int = 8) -> TtsSentence:
 
 
 def test_sentences_sound_at_their_times_with_a_silence_between(espeak, tmp_path) -> None:
-    presentation = mp4_of(tmp_path, [
-        (0.0, said("Hello there.")),
-        (1500.0, TtsSentence(sentence_id=1, silence=True, silence_duration=800)),
-        (3000.0, said("Good morning.", 2)),
-    ])
+    presentation = mp4_of(
+        tmp_path,
+        [
+            (0.0, said("Hello there.")),
+            (1500.0, TtsSentence(sentence_id=1, silence=True, silence_duration=800)),
+            (3000.0, said("Good morning.", 2)),
+        ],
+    )
     speech = presentation.speech
     assert speech is not None
     samples = audio_samples(presentation, 0.0, presentation.duration)
     onsets = sound_onsets(samples, speech.rate)
     assert len(onsets) == 2
     assert abs(onsets[0] - 0.0) <= FRAME and abs(onsets[1] - 3.0) <= FRAME
-    assert not np.any(samples[round(1.5 * speech.rate):round(2.3 * speech.rate)])
+    assert not np.any(samples[round(1.5 * speech.rate) : round(2.3 * speech.rate)])
     alone = espeak.synthesize("Good morning.")
     assert presentation.duration >= 3.0 + alone.duration - FRAME
 
 
 def test_a_silent_sentence_holds_back_the_next_one(espeak, tmp_path) -> None:
-    presentation = mp4_of(tmp_path, [
-        (0.0, TtsSentence(silence=True, silence_duration=1000)),
-        (500.0, said("Good morning.", 1)),
-    ])
+    presentation = mp4_of(
+        tmp_path,
+        [
+            (0.0, TtsSentence(silence=True, silence_duration=1000)),
+            (500.0, said("Good morning.", 1)),
+        ],
+    )
     speech = presentation.speech
     assert speech is not None
     onsets = sound_onsets(audio_samples(presentation, 0.0, presentation.duration), speech.rate)
@@ -94,8 +101,9 @@ def test_a_sentence_due_while_the_one_before_speaks_follows_its_last_sound(
 ) -> None:
     first = espeak.synthesize("Hello there, my friend.")
     end_of_first = sounding_length(first.samples) / first.sample_rate
-    presentation = mp4_of(tmp_path, [(0.0, said("Hello there, my friend.")),
-                                     (200.0, said("Good morning.", 1))])
+    presentation = mp4_of(
+        tmp_path, [(0.0, said("Hello there, my friend.")), (200.0, said("Good morning.", 1))]
+    )
     speech = presentation.speech
     assert speech is not None
     words = speech.synthesized.words  # type: ignore[attr-defined]
@@ -125,8 +133,9 @@ def envelope(samples: np.ndarray, hop: int) -> np.ndarray:
     return np.sqrt((blocks**2).mean(axis=1))
 
 
-def word_lags(continuous: np.ndarray, placed: np.ndarray, starts: list[float], rate: int,
-              hop: int, reach: int) -> list[float]:
+def word_lags(
+    continuous: np.ndarray, placed: np.ndarray, starts: list[float], rate: int, hop: int, reach: int
+) -> list[float]:
     """For each word, the shift (s) of `placed` against `continuous` that best matches their
     loudness envelopes over the word (searched within +-reach hops)."""
     a, b = envelope(continuous, hop), envelope(placed, hop)
@@ -140,7 +149,7 @@ def word_lags(continuous: np.ndarray, placed: np.ndarray, starts: list[float], r
         for lag in range(-reach, reach + 1):
             if first + lag < 0 or last + lag > len(b):
                 continue
-            scores[lag] = float(np.abs(b[first + lag:last + lag] - word).sum())
+            scores[lag] = float(np.abs(b[first + lag : last + lag] - word).sum())
         lags.append(min(scores, key=lambda k: scores[k]) * hop / rate)
     return lags
 
@@ -148,8 +157,10 @@ def word_lags(continuous: np.ndarray, placed: np.ndarray, starts: list[float], r
 def test_the_demo_speech_keeps_each_word_where_the_continuous_synthesis_put_it(
     espeak, tmp_path
 ) -> None:
-    text = ("Hello there, <FAP 2 1 40 300>my friend. This is the second sentence! "
-            "<FAP 31 200 400>And here is the third one?")
+    text = (
+        "Hello there, <FAP 2 1 40 300>my friend. This is the second sentence! "
+        "<FAP 31 200 400>And here is the third one?"
+    )
     whole = espeak.synthesize(text)
     assert len(whole.sentences) == 3
     write_ttsi_file(tmp_path / "speech.ttsi", ttsi_stream(whole))
@@ -166,8 +177,14 @@ def test_the_demo_speech_keeps_each_word_where_the_continuous_synthesis_put_it(
         assert abs(mine - theirs) <= FRAME
     samples = audio_samples(presentation, 0.0, presentation.duration)
     hop = whole.sample_rate // 200  # 5 ms
-    lags = word_lags(whole.samples, samples, [t for t, _w in continuous], whole.sample_rate,
-                     hop, reach=2 * round(FRAME * 200))
+    lags = word_lags(
+        whole.samples,
+        samples,
+        [t for t, _w in continuous],
+        whole.sample_rate,
+        hop,
+        reach=2 * round(FRAME * 200),
+    )
     assert len(lags) == len(continuous)
     assert max(abs(lag) for lag in lags) <= FRAME
 
@@ -177,15 +194,20 @@ def spoken_words(speech: object) -> list[tuple[float, str]]:
     text = speech.text.text  # type: ignore[attr-defined]
     found = []
     for word in speech.words:  # type: ignore[attr-defined]
-        written = text[word.position:word.position + word.length].strip()
+        written = text[word.position : word.position + word.length].strip()
         if written:
             found.append((word.start, written))
     return found
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 400), st.integers(0, 300), st.integers(0, 300)),
-                min_size=1, max_size=6))
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 400), st.integers(0, 300), st.integers(0, 300)),
+        min_size=1,
+        max_size=6,
+    )
+)
 def test_placing_keeps_times_order_and_never_overlaps_sound(items) -> None:
     times, pieces, sounding = [], [], []
     clock = 0
@@ -207,8 +229,10 @@ def test_a_ttsi_file_plays_on_its_time_base_and_drives_the_face(espeak, tmp_path
     from mp4fba.compositor.sources import load_parts
 
     config = encode_sequence(DEFAULT_SEQUENCE, 22050)
-    units = [(0.0, encode_sentence(said("Hello there."), DEFAULT_SEQUENCE)),
-             (3000.0, encode_sentence(said("Good morning.", 1), DEFAULT_SEQUENCE))]
+    units = [
+        (0.0, encode_sentence(said("Hello there."), DEFAULT_SEQUENCE)),
+        (3000.0, encode_sentence(said("Good morning.", 1), DEFAULT_SEQUENCE)),
+    ]
     path = tmp_path / "speech.ttsi"
     write_ttsi_file(path, TtsiStream(config, units, 5000.0))
     presentation = load_parts(ttsi=path)
@@ -226,8 +250,9 @@ def test_a_ttsi_file_plays_on_its_time_base_and_drives_the_face(espeak, tmp_path
 
 
 def test_a_stream_starting_late_keeps_its_first_time(espeak, tmp_path) -> None:
-    presentation = mp4_of(tmp_path, [(1000.0, said("Hello there.")),
-                                     (2500.0, said("Good morning.", 1))], 4000.0)
+    presentation = mp4_of(
+        tmp_path, [(1000.0, said("Hello there.")), (2500.0, said("Good morning.", 1))], 4000.0
+    )
     speech = presentation.speech
     assert speech is not None and abs(presentation.duration - 4.0) < 1e-3
     onsets = sound_onsets(audio_samples(presentation, 0.0, presentation.duration), speech.rate)
@@ -238,8 +263,7 @@ def test_gender_and_age_are_said_to_be_unused(espeak) -> None:
     from mp4fba.compositor.sources import speech_from_ttsi
     from mp4fba.tts.ttsi import TtsSequence, language_code
 
-    sequence = TtsSequence(language_code=language_code("eng"), gender_enable=True,
-                           age_enable=True)
+    sequence = TtsSequence(language_code=language_code("eng"), gender_enable=True, age_enable=True)
     config = encode_sequence(sequence, 22050)
     unit = encode_sentence(TtsSentence(gender=True, age=3, text="Hello."), sequence)
     notes: list[str] = []

@@ -447,7 +447,9 @@ def test_a_bifs_scene_exports_like_its_xmt(tmp_path):
     from_xmt = load_avatar(scene, EXAMPLES / "wave.bap")
     from_bifs = load_avatar(coded, EXAMPLES / "wave.bap")
     # a body with no head of its own carries the default face, as the compositor draws it
-    assert from_bifs.face is not None and len(from_bifs.body.segments) == len(from_xmt.body.segments)
+    assert from_bifs.face is not None and len(from_bifs.body.segments) == len(
+        from_xmt.body.segments
+    )
     sampled = sample(from_bifs)
     glb = read_glb(export_glb(from_bifs, sampled), "bifs.glb")
     assert _compare_with_compositor(from_xmt, sample(from_xmt), glb, every=20) < 1e-4

@@ -25,8 +25,9 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 @pytest.fixture(scope="module")
-def exported(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[object, Sampled,
-                                                                           GlbScene, Path]]:
+def exported(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> dict[str, tuple[object, Sampled, GlbScene, Path]]:
     """The two example scenes with BodyDefTables, exported with their own animation."""
     folder = tmp_path_factory.mktemp("surfaces")
     made = {}
@@ -56,8 +57,9 @@ def test_every_vertex_moves_as_the_compositor_moves_it(exported: dict, name: str
         faps = sampled.faps[k] if sampled.faps is not None else None
         expected = figure.points(faps, sampled.baps[k])
         placed = glb.points_at(float(sampled.times[k]))
-        worst = max(worst, float(np.abs(np.concatenate([placed[n] for n in names])
-                                        - expected).max()))
+        worst = max(
+            worst, float(np.abs(np.concatenate([placed[n] for n in names]) - expected).max())
+        )
         body = figure.mesh_slice(presentation.body.segments[0].mesh.name)
         moved = max(moved, float(np.abs(expected[body] - figure.points(faps, None)[body]).max()))
     assert moved > 0.02  # the tables really move the body (3 cm breath)
@@ -77,7 +79,12 @@ def test_the_map_says_which_bap_drives_which_targets(exported: dict) -> None:
     document = glb_json(path.read_bytes())
     mesh = document["nodes"][tables[0]["node"]]["mesh"]
     assert document["meshes"][mesh]["extras"]["targetNames"] == [
-        "body0.0", "body0.1", "body1.0", "body1.1", "body1.2"]
+        "body0.0",
+        "body0.1",
+        "body1.0",
+        "body1.1",
+        "body1.2",
+    ]
     assert sorted(t for entry in tables for t in entry["targets"]) == list(range(5))
 
 
@@ -110,23 +117,30 @@ def test_the_map_alone_gives_the_animations_weights(exported: dict) -> None:
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(-3000, 3000), min_size=2, max_size=5, unique=True),
-       st.floats(-5000, 5000), st.floats(-5000, 5000))
+@given(
+    st.lists(st.floats(-3000, 3000), min_size=2, max_size=5, unique=True),
+    st.floats(-5000, 5000),
+    st.floats(-5000, 5000),
+)
 def test_key_weights_times_key_displacements_are_the_table(
     keys: list[float], a: float, b: float
 ) -> None:
     count = len(keys)
     combinations = np.stack([np.sort(keys), np.array(keys)], axis=1)  # a 2-BAP polyline
     rng = np.random.default_rng(count)
-    table = BodyDefTable("m", np.array([40, 200]), np.array([0, 3]), combinations,
-                         rng.normal(size=(count, 2, 3)))
+    table = BodyDefTable(
+        "m", np.array([40, 200]), np.array([0, 3]), combinations, rng.normal(size=(count, 2, 3))
+    )
     baps = np.zeros(NUM_BAPS)
     baps[39], baps[199] = a, b
     holder = Mesh("m", np.zeros((4, 3)), np.zeros((0, 3)), np.zeros((4, 3)))
     weights = body_weights(BodyModel([Segment("vl1", holder)], {}, [table]), baps[None])[0]
     assert np.isclose(weights.sum(), 1.0) and np.count_nonzero(weights) <= 2
-    assert np.allclose(np.tensordot(weights, table.displacements, axes=1),
-                       table_displacement(table, baps), atol=1e-12)
+    assert np.allclose(
+        np.tensordot(weights, table.displacements, axes=1),
+        table_displacement(table, baps),
+        atol=1e-12,
+    )
 
 
 def test_the_textures_go_in_as_png_with_their_coordinates(exported: dict) -> None:
@@ -142,13 +156,16 @@ def test_the_textures_go_in_as_png_with_their_coordinates(exported: dict) -> Non
     chest = presentation.body.segments[0].mesh
     for mesh, wanted in ((chest, "textured_chest.png"), (skin, "textured_face.png")):
         primitive = next(
-            p for m in document["meshes"] for p in m["primitives"]
+            p
+            for m in document["meshes"]
+            for p in m["primitives"]
             if "TEXCOORD_0" in p["attributes"]
             and document["materials"][p["material"]]["name"] == wanted
         )
         material = document["materials"][primitive["material"]]
         texture = document["textures"][
-            material["pbrMetallicRoughness"]["baseColorTexture"]["index"]]
+            material["pbrMetallicRoughness"]["baseColorTexture"]["index"]
+        ]
         image = document["images"][texture["source"]]
         view = document["bufferViews"][image["bufferView"]]
         png = binary[view.get("byteOffset", 0) : view.get("byteOffset", 0) + view["byteLength"]]
@@ -181,7 +198,8 @@ def test_export_refuses_a_scene_whose_texcoordindex_does_not_fit(tmp_path: Path)
     text = (EXAMPLES / "textured_avatar.xmt").read_text(encoding="utf-8")
     assert 'texCoordIndex="0 1 2 3 -1' in text
     broken = tmp_path / "broken.xmt"
-    broken.write_text(text.replace('texCoordIndex="0 1 2 3 -1', 'texCoordIndex="0 1 9 3 -1'),
-                      encoding="utf-8")
+    broken.write_text(
+        text.replace('texCoordIndex="0 1 2 3 -1', 'texCoordIndex="0 1 9 3 -1'), encoding="utf-8"
+    )
     with pytest.raises(Mp4fbaError, match="names texture coordinate 9 of 4"):
         load_avatar(broken)

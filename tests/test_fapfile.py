@@ -66,12 +66,20 @@ def test_shared_file_reads_as_fbaref_reads_it(stem):
 def test_shared_dialects_headers_and_frame_numbers():
     joy = parse_fap(shared_path("data", "fap", "xface_joy.fap"))
     assert joy.track.name == r"C:\Users\balci\Work\FACE\exml2fap\files\TempFile"
-    assert (joy.version, joy.track.fps, joy.track.n_frames, joy.mask_length) == ("2.1", 25.0, 108, 68)
+    assert (joy.version, joy.track.fps, joy.track.n_frames, joy.mask_length) == (
+        "2.1",
+        25.0,
+        108,
+        68,
+    )
     assert joy.track.frame_numbers.tolist() == list(range(108))
     assert joy.track.face.mask[0].sum() == 42
     greta = parse_fap(shared_path("data", "fap", "greta_AU_Interpolation_2.fap"))
     assert (greta.track.name, greta.mask_length, greta.track.n_frames) == (
-        "AU Interpolation_2.fap", 69, 1)
+        "AU Interpolation_2.fap",
+        69,
+        1,
+    )
     eyes = parse_fap(shared_path("data", "fap", "vreng_eyes.fap"))
     assert (eyes.version, eyes.track.fps, eyes.track.name) == ("2.0", 2.0, "eyes.fap")
     assert eyes.track.frame_numbers.tolist() == list(range(1, 53))
@@ -109,8 +117,7 @@ def test_read_animation_by_extension_and_content(tmp_path):
 
 
 def test_fap1_takes_four_values_and_fap2_six():
-    text = ("2.1 high level 25 1\n" + _mask_line(1, 2, 3, 68) + "\n"
-            "7 3 5 40 1 2 30 4 20 1 0 -11 12\n")
+    text = "2.1 high level 25 1\n" + _mask_line(1, 2, 3, 68) + "\n7 3 5 40 1 2 30 4 20 1 0 -11 12\n"
     track = read_fap(text)
     face = track.face
     assert face.viseme[0].tolist() == [3, 5, 40, 1]
@@ -121,12 +128,16 @@ def test_fap1_takes_four_values_and_fap2_six():
     assert read_fap(format_fap(track)).equals(track)
 
 
-@pytest.mark.parametrize("fap, greta_line, full_line", [
-    (1, "7", "7 0 0 0"),
-    (2, "4", "4 0 0 0 0 0"),
-])
+@pytest.mark.parametrize(
+    "fap, greta_line, full_line",
+    [
+        (1, "7", "7 0 0 0"),
+        (2, "4", "4 0 0 0 0 0"),
+    ],
+)
 def test_greta_single_value_for_fap1_or_fap2_codes_as_the_reference_encoder(
-        fap, greta_line, full_line):
+    fap, greta_line, full_line
+):
     header = "2.1 greta 25 2\n"
     greta = parse_fap(header + "".join(f"{_mask_line(fap)}\n{n} {greta_line}\n" for n in (0, 1)))
     assert len(greta.warnings) == 1 and greta.warnings[0].line == 3
@@ -157,9 +168,11 @@ def test_gaps_in_frame_numbers_give_one_warning():
 
 
 def test_comments_blank_lines_crlf_and_spacing():
-    text = ("# made by hand\r\n\r\n   \t\r\n2.1   two  spaced   names 12.5 2\r\n"
-            "# a comment between frames\r\n" + _mask_line(3).replace(" ", "\t") + " \r\n"
-            "1   -4\r\n  # indented comment\r\n" + _mask_line(3) + "\r\n2 +4\r\n")
+    text = (
+        "# made by hand\r\n\r\n   \t\r\n2.1   two  spaced   names 12.5 2\r\n"
+        "# a comment between frames\r\n" + _mask_line(3).replace(" ", "\t") + " \r\n"
+        "1   -4\r\n  # indented comment\r\n" + _mask_line(3) + "\r\n2 +4\r\n"
+    )
     parsed = parse_fap(text)
     assert parsed.track.name == "two  spaced   names"
     assert parsed.track.fps == 12.5 and parsed.warnings == []
@@ -173,9 +186,22 @@ def test_header_without_name_and_bytes_input():
     assert read_fap(format_fap(track)).name == ""
 
 
-@pytest.mark.parametrize("token, value", [
-    ("2.5", 3), ("-2.5", -3), ("2.4999", 2), ("0.5", 1), ("-0.5", -1), ("1e2", 100),
-    ("-.5", -1), ("7.", 7), ("+3", 3), ("0.49999999999999994", 0), ("-0", 0)])
+@pytest.mark.parametrize(
+    "token, value",
+    [
+        ("2.5", 3),
+        ("-2.5", -3),
+        ("2.4999", 2),
+        ("0.5", 1),
+        ("-0.5", -1),
+        ("1e2", 100),
+        ("-.5", -1),
+        ("7.", 7),
+        ("+3", 3),
+        ("0.49999999999999994", 0),
+        ("-0", 0),
+    ],
+)
 def test_values_round_half_away_from_zero(token, value):
     track = read_fap("2.1 r 25 1\n" + _mask_line(5) + f"\n0 {token}\n")
     assert track.face.values[0, 4] == value
@@ -280,8 +306,9 @@ def test_writer_output_layout():
     assert lines[1] == _mask_line(3) and lines[2] == "0 5" and lines[4] == "1 -6"
 
 
-names = st.text(st.characters(blacklist_categories=("Cs",), blacklist_characters="\n\r"),
-                max_size=12)
+names = st.text(
+    st.characters(blacklist_categories=("Cs",), blacklist_characters="\n\r"), max_size=12
+)
 values = st.integers(-VALUE_LIMIT, VALUE_LIMIT)
 
 
@@ -289,14 +316,19 @@ values = st.integers(-VALUE_LIMIT, VALUE_LIMIT)
 def face_tracks(draw: st.DrawFn) -> Track:
     n = draw(st.integers(0, 5))
     face = FaceTrack.empty(n)
-    face.mask[:] = np.array(draw(st.lists(st.lists(st.booleans(), min_size=68, max_size=68),
-                                          min_size=n, max_size=n)), bool).reshape(n, 68)
-    face.values[:, 2:] = np.array(draw(st.lists(values, min_size=66 * n, max_size=66 * n)),
-                                  np.int64).reshape(n, 66)
-    face.viseme[:] = np.array(draw(st.lists(values, min_size=4 * n, max_size=4 * n)),
-                              np.int64).reshape(n, 4)
-    face.expression[:] = np.array(draw(st.lists(values, min_size=6 * n, max_size=6 * n)),
-                                  np.int64).reshape(n, 6)
+    face.mask[:] = np.array(
+        draw(st.lists(st.lists(st.booleans(), min_size=68, max_size=68), min_size=n, max_size=n)),
+        bool,
+    ).reshape(n, 68)
+    face.values[:, 2:] = np.array(
+        draw(st.lists(values, min_size=66 * n, max_size=66 * n)), np.int64
+    ).reshape(n, 66)
+    face.viseme[:] = np.array(
+        draw(st.lists(values, min_size=4 * n, max_size=4 * n)), np.int64
+    ).reshape(n, 4)
+    face.expression[:] = np.array(
+        draw(st.lists(values, min_size=6 * n, max_size=6 * n)), np.int64
+    ).reshape(n, 6)
     fps = draw(st.floats(1e-6, 1e6, allow_nan=False, allow_infinity=False).filter(lambda f: f > 0))
     numbers = draw(st.lists(st.integers(-(2**63) + 1, 2**63 - 1), min_size=n, max_size=n))
     return Track(fps=fps, face=face, name=draw(names).strip(), frame_numbers=numbers)
@@ -313,7 +345,8 @@ def test_what_the_writer_writes_the_reader_reads_back(track):
     assert again.frame_numbers.tolist() == numbers
     consecutive = all(b == a + 1 for a, b in itertools.pairwise(numbers))
     assert [w.message.split(" go ")[0] for w in parsed.warnings] == (
-        [] if consecutive else ["the frame numbers"])
+        [] if consecutive else ["the frame numbers"]
+    )
 
 
 valid = "2.1 x 25 2\n" + _mask_line(1, 3) + "\n0 1 2 3 4 5\n" + _mask_line(3) + "\n1 6\n"
@@ -336,7 +369,7 @@ def test_garbage_bytes_only_raise_the_project_error(data):
 @settings(max_examples=150, deadline=None)
 @given(st.integers(0, len(valid)), st.integers(0, 8), st.text(max_size=6))
 def test_damaged_valid_file_only_raises_the_project_error(position, cut, insert):
-    damaged = valid[:position] + insert + valid[position + cut:]
+    damaged = valid[:position] + insert + valid[position + cut :]
     try:
         track = read_fap(damaged + "\n")
     except Mp4fbaError:

@@ -106,8 +106,12 @@ def code_both(sizes: list[int], segments: list[list[tuple[int, int]]]) -> tuple[
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.integers(1, 3721), min_size=1, max_size=6), st.integers(1, 30),
-       st.sampled_from([0.0, 0.001, 0.01, 0.2]), st.integers(0, 2**32))
+@given(
+    st.lists(st.integers(1, 3721), min_size=1, max_size=6),
+    st.integers(1, 30),
+    st.sampled_from([0.0, 0.001, 0.01, 0.2]),
+    st.integers(0, 2**32),
+)
 def test_fast_coder_writes_and_reads_the_reference_bits(sizes, count, skew, seed):
     rng = random.Random(seed)
     segments = random_segments(rng, sizes, count, skew)
@@ -158,7 +162,7 @@ def test_stuffing_is_inserted_and_checked():
     assert got == symbols and end == len(naive)
     # break the first stuffed bit: a '0' where the stuffed '1' must be
     where = naive.index("0" * 22 + "1") + 22
-    broken = naive[:where] + "0" + naive[where + 1:]
+    broken = naive[:where] + "0" + naive[where + 1 :]
     with pytest.raises(Mp4fbaError) as error:
         decode_segment(pack(broken) + bytes(16), len(broken), 0, [3721] * 12, False)
     assert error.value.bit == where
@@ -174,11 +178,13 @@ def test_truncated_segment_is_an_error_with_the_bit_offset():
     assert error.value.bit == n - 3
 
 
-
-
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.lists(st.integers(1, 3721), min_size=0, max_size=5), min_size=1, max_size=3),
-       st.integers(1, 12), st.integers(0, 2**32), st.booleans())
+@given(
+    st.lists(st.lists(st.integers(1, 3721), min_size=0, max_size=5), min_size=1, max_size=3),
+    st.integers(1, 12),
+    st.integers(0, 2**32),
+    st.booleans(),
+)
 def test_compiled_kernels_give_the_same_bits_as_pure_python(segments, frames, seed, adaptive):
     require_compiled_coder()
     from mp4fba.fba.arith import PartModels
@@ -190,8 +196,9 @@ def test_compiled_kernels_give_the_same_bits_as_pure_python(segments, frames, se
     sink_fast, sink_slow = BitWriter(), BitWriter()
     coded = []
     for _ in range(frames):
-        symbols = [[min(n - 1, max(0, int(rng.gauss(n / 2, n / 50 + 1)))) for n in seg]
-                   for seg in segments]
+        symbols = [
+            [min(n - 1, max(0, int(rng.gauss(n / 2, n / 50 + 1)))) for n in seg] for seg in segments
+        ]
         fixed = [rng.randint(0, 1) for _ in range(sum(gaps))]
         fast.encode(sink_fast, symbols, fixed)
         slow.encode(sink_slow, symbols, fixed)
@@ -219,8 +226,10 @@ def test_compiled_models_halve_as_the_pure_python_ones():
 
     segments = [[3, 64, 65, 130]]
     rng = random.Random(7)
-    frames = [[[rng.choice((0, n // 2, n - 1, rng.randrange(n))) for n in segments[0]]]
-              for _ in range(16500)]
+    frames = [
+        [[rng.choice((0, n // 2, n - 1, rng.randrange(n))) for n in segments[0]]]
+        for _ in range(16500)
+    ]
     sinks = []
     for fast in (True, False):
         models, sink = PartModels(segments, [0], adaptive=True, fast=fast), BitWriter()

@@ -104,8 +104,10 @@ def test_std_table_overflow_suggests_the_visage_table():
     body.values[0, 0] = 200000
     with pytest.raises(Mp4fbaError, match="--bap-steps visage"):
         encode(Track(10.0, body=body), EncoderSettings(bap_quant=1))
-    decode(encode(Track(10.0, body=body), EncoderSettings(bap_quant=1, bap_steps="visage")),
-           bap_steps="visage")
+    decode(
+        encode(Track(10.0, body=body), EncoderSettings(bap_quant=1, bap_steps="visage")),
+        bap_steps="visage",
+    )
 
 
 def test_a_jump_too_large_for_p_ranges_starts_an_i_frame():
@@ -128,8 +130,8 @@ def test_intra_period_and_start_codes_give_access_units():
     assert len(units) == 108
     assert units[0].offset == 0 and data[:4] == b"\x00\x00\x01\xba"
     for unit in units[1:]:
-        assert data[unit.offset:unit.offset + 4] == b"\x00\x00\x01\xbb"
-    assert b"".join(data[u.offset:u.offset + u.size] for u in units) + b"\x00\x00\x01\xb1" == data
+        assert data[unit.offset : unit.offset + 4] == b"\x00\x00\x01\xbb"
+    assert b"".join(data[u.offset : u.offset + u.size] for u in units) + b"\x00\x00\x01\xb1" == data
     assert [u.is_intra for u in units] == [f.is_intra for f in decoded.frames]
     assert units[25].time_ms == pytest.approx(1000.0)
     assert max_error_in_steps(track, decoded.track, EncoderSettings()) <= 0.5
@@ -152,9 +154,17 @@ def test_frequency_offset_timestamps():
     assert decoded.track.fps == pytest.approx(30000 / 1001)
 
 
-@pytest.mark.parametrize("fps,fields", [(25, (25, 0, 0)), (12.5, (12, 8, 0)), (7.3, (7, 5, 0)),
-                                        (29.97, (30, 0, 1)), (30000 / 1001, (30, 0, 1)),
-                                        (23.976, (24, 0, 1))])
+@pytest.mark.parametrize(
+    "fps,fields",
+    [
+        (25, (25, 0, 0)),
+        (12.5, (12, 8, 0)),
+        (7.3, (7, 5, 0)),
+        (29.97, (30, 0, 1)),
+        (30000 / 1001, (30, 0, 1)),
+        (23.976, (24, 0, 1)),
+    ],
+)
 def test_frame_rate_fields(fps, fields):
     face = FaceTrack.empty(1)
     frame = decode(encode(Track(fps, face=face))).frames[0]
@@ -162,6 +172,7 @@ def test_frame_rate_fields(fps, fields):
 
 
 # -- hypothesis round trips --------------------------------------------------------------------
+
 
 @st.composite
 def tracks(draw):
@@ -183,15 +194,33 @@ def tracks(draw):
     if paramset & 1:
         face = FaceTrack.empty(n)
         face.mask[:] = masks(68, draw(st.sampled_from([0.05, 0.3, 1.0])))
-        face.values[:] = rng.integers(-1800, 1801, (n, 68)) if draw(st.booleans()) else \
-            np.cumsum(rng.integers(-40, 41, (n, 68)), axis=0)
+        face.values[:] = (
+            rng.integers(-1800, 1801, (n, 68))
+            if draw(st.booleans())
+            else np.cumsum(rng.integers(-40, 41, (n, 68)), axis=0)
+        )
         face.values[~face.mask] = 0
         face.values[:, :2] = 0
-        face.viseme[:] = np.stack([rng.integers(0, 15, n), rng.integers(0, 15, n),
-                                   rng.integers(0, 64, n), rng.integers(0, 2, n)], axis=1)
-        face.expression[:] = np.stack([rng.integers(0, 7, n), rng.integers(0, 64, n),
-                                       rng.integers(0, 7, n), rng.integers(0, 64, n),
-                                       rng.integers(0, 2, n), rng.integers(0, 2, n)], axis=1)
+        face.viseme[:] = np.stack(
+            [
+                rng.integers(0, 15, n),
+                rng.integers(0, 15, n),
+                rng.integers(0, 64, n),
+                rng.integers(0, 2, n),
+            ],
+            axis=1,
+        )
+        face.expression[:] = np.stack(
+            [
+                rng.integers(0, 7, n),
+                rng.integers(0, 64, n),
+                rng.integers(0, 7, n),
+                rng.integers(0, 64, n),
+                rng.integers(0, 2, n),
+                rng.integers(0, 2, n),
+            ],
+            axis=1,
+        )
     if paramset & 2:
         body = BodyTrack.empty(n)
         body.mask[:] = masks(296, draw(st.sampled_from([0.02, 0.3, 1.0])))
@@ -202,11 +231,24 @@ def tracks(draw):
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(tracks(), st.integers(0, 31), st.integers(0, 31), st.sampled_from(["reference", "tight"]),
-       st.integers(0, 4), st.booleans(), st.sampled_from(["std", "visage"]))
-def test_round_trip(track, fq, bq, ranges, period, start_codes, table):
-    s = EncoderSettings(fap_quant=fq, bap_quant=bq, ranges=ranges, intra_period=period,
-                        start_codes=start_codes, bap_steps=table)
+@given(
+    tracks(),
+    st.integers(0, 31),
+    st.integers(0, 31),
+    st.sampled_from(["reference", "tight"]),
+    st.integers(0, 4),
+    st.booleans(),
+    st.sampled_from(["std", "visage"]),
+)
+def test_round_trip(track, fap_quant, bap_quant, ranges, period, start_codes, table):
+    s = EncoderSettings(
+        fap_quant=fap_quant,
+        bap_quant=bap_quant,
+        ranges=ranges,
+        intra_period=period,
+        start_codes=start_codes,
+        bap_steps=table,
+    )
     data = encode(track, s)
     decoded = decode(data, bap_steps=table)
     out = decoded.track
@@ -219,14 +261,17 @@ def test_round_trip(track, fq, bq, ranges, period, start_codes, table):
         assert np.array_equal(out.face.viseme[m0][:, :2], track.face.viseme[m0][:, :2])
         assert np.array_equal(out.face.viseme[m0][:, 3], track.face.viseme[m0][:, 3] & 1)
         blend_err = np.abs(out.face.viseme[m0][:, 2] - track.face.viseme[m0][:, 2])
-        assert np.all(blend_err <= max(fq, 1) / 2)
-        assert np.array_equal(out.face.expression[m1][:, [0, 2, 4, 5]],
-                              track.face.expression[m1][:, [0, 2, 4, 5]])
-        assert np.all(np.abs(out.face.expression[m1][:, [1, 3]] - track.face.expression[m1][:, [1, 3]])
-                      <= max(fq, 1) / 2)
-        if fq == 0:
+        assert np.all(blend_err <= max(fap_quant, 1) / 2)
+        assert np.array_equal(
+            out.face.expression[m1][:, [0, 2, 4, 5]], track.face.expression[m1][:, [0, 2, 4, 5]]
+        )
+        assert np.all(
+            np.abs(out.face.expression[m1][:, [1, 3]] - track.face.expression[m1][:, [1, 3]])
+            <= max(fap_quant, 1) / 2
+        )
+        if fap_quant == 0:
             assert out.face.equals(track.face)
-    if track.body is not None and bq == 0:
+    if track.body is not None and bap_quant == 0:
         assert out.body is not None and out.body.equals(track.body)
     # masks that change start I frames
     for part in (track.face, track.body):
@@ -260,10 +305,16 @@ def test_quantiser_tie_rule(x, step):
 def test_settings_and_empty_tracks_are_checked():
     with pytest.raises(Mp4fbaError, match="no frames"):
         encode(Track(25.0, face=FaceTrack.empty(0)))
-    for bad in (EncoderSettings(fap_quant=32), EncoderSettings(bap_quant=-1),
-                EncoderSettings(intra_period=-2), EncoderSettings(ranges="loose"),
-                EncoderSettings(bap_steps="mine"), EncoderSettings(frame_rate=256),
-                EncoderSettings(seconds=16), EncoderSettings(frequency_offset=2)):
+    for bad in (
+        EncoderSettings(fap_quant=32),
+        EncoderSettings(bap_quant=-1),
+        EncoderSettings(intra_period=-2),
+        EncoderSettings(ranges="loose"),
+        EncoderSettings(bap_steps="mine"),
+        EncoderSettings(frame_rate=256),
+        EncoderSettings(seconds=16),
+        EncoderSettings(frequency_offset=2),
+    ):
         with pytest.raises(Mp4fbaError):
             encode(Track(25.0, face=FaceTrack.empty(1)), bad)
     with pytest.raises(Mp4fbaError, match="8-bit frame_rate"):

@@ -38,7 +38,8 @@ def test_decimation_keeps_the_nearest_frames_and_interpolation_gives_them_back()
 
 
 def test_encode_fps_writes_the_lower_rate_and_compare_interpolates(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     fap = tmp_path / "jaw.fap"
     fap.write_text(format_fap(jaw_track(91)), encoding="utf-8")  # the last frame is kept
     out = tmp_path / "jaw.fba"

@@ -59,7 +59,10 @@ def test_time_code_and_skip():
     assert f0.pts_ms == 3723000.0 and f0.ref_pts == 3723000
     # the skipped frames follow the plane that carries the skip
     assert f1.number == 18 and f1.pts_ms == pytest.approx(3723000.0 + 18 * 100)
-    assert decoded.track.frame_numbers is not None and decoded.track.frame_numbers[:2].tolist() == [0, 18]
+    assert decoded.track.frame_numbers is not None and decoded.track.frame_numbers[:2].tolist() == [
+        0,
+        18,
+    ]
     assert "FRAME 18 intra=0" in format_dec_txt(decoded, "x.fba")
     # a time code marker bit that is 0
     broken = finish(bits[:32] + header[:-2] + "1" + f"{1:05b}{2:06b}0{3:06b}" + "0" + bits[51:end])
@@ -87,26 +90,43 @@ def test_ranges_not_sent_use_the_table_defaults():
     # write an I frame with the is_*_new_* flags 0 by hand: FAP 3 only, fap_quant 1
     sink = BitWriter()
     sink.write(S.FBA_OBJECT_START_CODE, 32)
-    sink.write_bitbytes(S.fba_object_plane_header.build({
-        "is_intra": 1, "fba_paramset_mask": 1,
-        "temporal": {"is_frame_rate": 1,
-                     "frame_rate": {"frame_rate": 25, "seconds": 0, "frequency_offset": 0},
-                     "is_time_code": 0, "time_code": None},
-        "skip_frames": 0, "number_of_frames_to_skip": None}))
-    head = {"fap_quant": 1, "suggested_gender": 0, "coding_type": 0,
-            "flags": {name: 0 for name in S.RANGE_LISTS}}
+    sink.write_bitbytes(
+        S.fba_object_plane_header.build(
+            {
+                "is_intra": 1,
+                "fba_paramset_mask": 1,
+                "temporal": {
+                    "is_frame_rate": 1,
+                    "frame_rate": {"frame_rate": 25, "seconds": 0, "frequency_offset": 0},
+                    "is_time_code": 0,
+                    "time_code": None,
+                },
+                "skip_frames": 0,
+                "number_of_frames_to_skip": None,
+            }
+        )
+    )
+    head = {
+        "fap_quant": 1,
+        "suggested_gender": 0,
+        "coding_type": 0,
+        "flags": {name: 0 for name in S.RANGE_LISTS},
+    }
     mask = np.zeros(68, bool)
     mask[2] = True
     for g, group in enumerate(S.FAP_GROUPS):
         bits = S.group_mask_bits(mask, group)
         kind = S.mask_type_of(bits, len(group))
-        head[f"group{g + 1}"] = {"marker_bit": 1, "fap_mask_type": kind,
-                                 "fap_group_mask": bits if kind == 1 else None}
+        head[f"group{g + 1}"] = {
+            "marker_bit": 1,
+            "fap_mask_type": kind,
+            "fap_group_mask": bits if kind == 1 else None,
+        }
     sink.write_bitbytes(S.fap_intra_header.build(head))
     # default I range of open_jaw: v = 18, so L = 1080 at fap_quant 1: value 400 = level 100
     # (step 4) is symbol 1180 of 2161
     encode_segment(sink, [1180], [2161], adapt=False)
-    stream = finish("".join(f"{b:08b}" for b in sink.getvalue())[:sink.tell()])
+    stream = finish("".join(f"{b:08b}" for b in sink.getvalue())[: sink.tell()])
     decoded = decode(stream)
     assert decoded.track.face is not None and decoded.track.face.values[0, 2] == 400
 
@@ -117,7 +137,7 @@ def find_segment_ending_in_zeros(min_zeros: int) -> list[int]:
         symbols = [rng.randrange(3721) for _ in range(rng.randint(1, 3))]
         sink = BitWriter()
         encode_segment(sink, symbols, [3721] * len(symbols), adapt=False)
-        bits = "".join(f"{b:08b}" for b in sink.getvalue())[:sink.tell()]
+        bits = "".join(f"{b:08b}" for b in sink.getvalue())[: sink.tell()]
         if len(bits) - len(bits.rstrip("0")) >= min_zeros:
             return symbols
     raise AssertionError("no such segment found")
@@ -130,12 +150,15 @@ def test_stuffing_in_the_look_ahead_does_not_move_the_segment_end(fast):
     symbols = find_segment_ending_in_zeros(8)
     sink = BitWriter()
     encode_segment(sink, symbols, [3721] * len(symbols), adapt=False)
-    seg_bits = "".join(f"{b:08b}" for b in sink.getvalue())[:sink.tell()]
+    seg_bits = "".join(f"{b:08b}" for b in sink.getvalue())[: sink.tell()]
     # the fixed bits after it are zeros: the look-ahead sees 22 zeros and a '0' where a stuffed
     # '1' would be; the reference's raw rewind would still land right here, but only by luck
     bits = seg_bits + "0" * 16 + "1" * 8
-    data = int(bits, 2).to_bytes(len(bits) // 8, "big") if len(bits) % 8 == 0 else \
-        int(bits + "0" * (-len(bits) % 8), 2).to_bytes((len(bits) + 7) // 8, "big")
+    data = (
+        int(bits, 2).to_bytes(len(bits) // 8, "big")
+        if len(bits) % 8 == 0
+        else int(bits + "0" * (-len(bits) % 8), 2).to_bytes((len(bits) + 7) // 8, "big")
+    )
     padded = data + bytes(16)
     models = PartModels([[3721] * len(symbols)], [0], adaptive=False, fast=fast)
     got, _, end = models.decode(padded, len(bits), 0)
@@ -155,7 +178,9 @@ def test_p_models_adapt_and_halve_in_long_streams():
     track = Track(25.0, face=face)
     s = EncoderSettings(fap_quant=1, ranges="tight")
     decoded = decode(encode(track, s)).track
-    assert decoded.face is not None and np.array_equal(decoded.face.values[:, 10], face.values[:, 10])
+    assert decoded.face is not None and np.array_equal(
+        decoded.face.values[:, 10], face.values[:, 10]
+    )
     model = AdaptiveModel(3)
     for _ in range(20000):
         model.update(1)
@@ -168,33 +193,60 @@ def hand_written_viseme_stream(p_select_symbol: int, p_blend_symbol: int = 63) -
 
     sink = BitWriter()
     sink.write(S.FBA_OBJECT_START_CODE, 32)
-    sink.write_bitbytes(S.fba_object_plane_header.build({
-        "is_intra": 1, "fba_paramset_mask": 1,
-        "temporal": {"is_frame_rate": 1,
-                     "frame_rate": {"frame_rate": 25, "seconds": 0, "frequency_offset": 0},
-                     "is_time_code": 0, "time_code": None},
-        "skip_frames": 0, "number_of_frames_to_skip": None}))
+    sink.write_bitbytes(
+        S.fba_object_plane_header.build(
+            {
+                "is_intra": 1,
+                "fba_paramset_mask": 1,
+                "temporal": {
+                    "is_frame_rate": 1,
+                    "frame_rate": {"frame_rate": 25, "seconds": 0, "frequency_offset": 0},
+                    "is_time_code": 0,
+                    "time_code": None,
+                },
+                "skip_frames": 0,
+                "number_of_frames_to_skip": None,
+            }
+        )
+    )
     mask = np.zeros(68, bool)
     mask[0] = True
-    head = {"fap_quant": 1, "suggested_gender": 0, "coding_type": 0,
-            "flags": {name: 1 for name in S.RANGE_LISTS}}
+    head = {
+        "fap_quant": 1,
+        "suggested_gender": 0,
+        "coding_type": 0,
+        "flags": {name: 1 for name in S.RANGE_LISTS},
+    }
     for g, group in enumerate(S.FAP_GROUPS):
         bits = S.group_mask_bits(mask, group)
         kind = S.mask_type_of(bits, len(group))
-        head[f"group{g + 1}"] = {"marker_bit": 1, "fap_mask_type": kind,
-                                 "fap_group_mask": bits if kind == 1 else None}
+        head[f"group{g + 1}"] = {
+            "marker_bit": 1,
+            "fap_mask_type": kind,
+            "fap_group_mask": bits if kind == 1 else None,
+        }
     sink.write_bitbytes(S.fap_intra_header.build(head))
     empty = {"i_new_max": {}, "i_new_min": {}, "p_new_max": {}, "p_new_min": {}}
     sink.write_bitbytes(S.fap_range_lists.build(empty, mask=mask, flags=head["flags"]))
     m = viseme_models(1)
     PartModels([list(m.i_sizes), []], [1, 0], adaptive=False, fast=False).encode(
-        sink, [[14, 3, 63], []], [0])
-    sink.write_bitbytes(S.fba_object_plane_header.build({
-        "is_intra": 0, "fba_paramset_mask": 1, "temporal": None, "skip_frames": 0,
-        "number_of_frames_to_skip": None}))
+        sink, [[14, 3, 63], []], [0]
+    )
+    sink.write_bitbytes(
+        S.fba_object_plane_header.build(
+            {
+                "is_intra": 0,
+                "fba_paramset_mask": 1,
+                "temporal": None,
+                "skip_frames": 0,
+                "number_of_frames_to_skip": None,
+            }
+        )
+    )
     PartModels([list(m.p_sizes), []], [1, 0], adaptive=True, fast=False).encode(
-        sink, [[p_select_symbol, 14, p_blend_symbol], []], [1])
-    return finish("".join(f"{b:08b}" for b in sink.getvalue())[:sink.tell()])
+        sink, [[p_select_symbol, 14, p_blend_symbol], []], [1]
+    )
+    return finish("".join(f"{b:08b}" for b in sink.getvalue())[: sink.tell()])
 
 
 def test_check_reports_visemes_outside_the_table():
@@ -216,7 +268,9 @@ def test_check_reports_a_blend_the_reference_models_cannot_reach():
 
     bad = hand_written_viseme_stream(14, p_blend_symbol=126)  # 63 + (126 - 63) = 126
     problems = check(bad, "v.fba")
-    assert len(problems) == 1 and "viseme_blend decodes to 126, outside 0..63" in problems[0].message
+    assert (
+        len(problems) == 1 and "viseme_blend decodes to 126, outside 0..63" in problems[0].message
+    )
 
 
 def test_check_accepts_the_top_blend_level_of_a_coarse_fap_quant():
@@ -245,12 +299,12 @@ def test_paramset_0_and_parts_without_an_i_plane_are_errors():
     _, data = face_stream()
     bits, frames = frames_bits(data)
     at = frames[1].bit_offset
-    assert bits[at:at + 4] == "0010"
+    assert bits[at : at + 4] == "0010"
     with pytest.raises(Mp4fbaError, match="fba_paramset_mask is 0") as error:
-        decode(int(bits[:at] + "0000" + bits[at + 4:], 2).to_bytes(len(data), "big"))
+        decode(int(bits[:at] + "0000" + bits[at + 4 :], 2).to_bytes(len(data), "big"))
     assert error.value.bit == at + 1
     with pytest.raises(Mp4fbaError, match="BAPs before any I plane"):
-        decode(int(bits[:at] + "0110" + bits[at + 4:], 2).to_bytes(len(data), "big"))
+        decode(int(bits[:at] + "0110" + bits[at + 4 :], 2).to_bytes(len(data), "big"))
 
 
 def test_dec_txt_of_a_face_and_body_stream():
@@ -266,8 +320,10 @@ def test_dec_txt_of_a_face_and_body_stream():
     body.values[:, 2] = [-64, 0]
     data = encode(Track(12.5, face=face, body=body), EncoderSettings(fap_quant=2, bap_quant=3))
     lines = format_dec_txt(decode(data), "fb.fba").splitlines()
-    assert lines[4] == ("FRAME 0 intra=1 set=3 pts=0 fap_quant=2 bap_quant=3 frame_rate=12 "
-                        "seconds=8 freq_offset=0 skip=0")
+    assert lines[4] == (
+        "FRAME 0 intra=1 set=3 pts=0 fap_quant=2 bap_quant=3 frame_rate=12 "
+        "seconds=8 freq_offset=0 skip=0"
+    )
     assert lines[5].startswith("FAPMASK 1 0 0 0 0 1 0") and len(lines[5].split()) == 69
     assert lines[6] == "FAP 0 2 9 30 1 100"
     assert lines[7].startswith("BAPMASK 1 0 1 0") and len(lines[7].split()) == 297

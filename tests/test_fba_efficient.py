@@ -64,7 +64,9 @@ def test_real_bodies_decode_within_half_a_step(q: int) -> None:
     assert decoded is not None and track.body is not None
     want, _ = held_body(track.body)
     got, _ = held_body(decoded)
-    half = (bap_steps("std") * [0, 1, 2, 3, 5, 7, 9, 11, 14, 17, 20, 23, 27, 31, 35, 39, 43][q]) // 2
+    half = (
+        bap_steps("std") * [0, 1, 2, 3, 5, 7, 9, 11, 14, 17, 20, 23, 27, 31, 35, 39, 43][q]
+    ) // 2
     assert np.all(np.abs(want - got) <= half)
     assert len(data) < 0.5 * len(encode(track, EncoderSettings(bap_quant=q)))
 
@@ -142,10 +144,16 @@ def test_tube_path_keeps_values_and_changes_least() -> None:
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.integers(1, 31), st.floats(0, 20), st.integers(1, 12), st.integers(0, 2**32 - 1),
-       st.booleans())
-def test_round_trip_stays_within_any_bound(q: int, e: float, period: int, seed: int,
-                                           pairs: bool) -> None:
+@given(
+    st.integers(1, 31),
+    st.floats(0, 20),
+    st.integers(1, 12),
+    st.integers(0, 2**32 - 1),
+    st.booleans(),
+)
+def test_round_trip_stays_within_any_bound(
+    q: int, e: float, period: int, seed: int, pairs: bool
+) -> None:
     rng = np.random.default_rng(seed)
     n = 30
     face = FaceTrack.empty(n)
@@ -189,7 +197,8 @@ def test_negative_error_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture
 
 
 def test_encode_cli_defaults_to_efficient_and_says_what_it_achieved(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     fap = shared_path("data", "fap", "xface_joy.fap")
     out = tmp_path / "joy.fba"
     assert main(["encode", str(fap), "-o", str(out), "--fap-quant", "4"]) == 0
@@ -212,7 +221,8 @@ def test_kbps_lands_within_ten_percent(kbps: float) -> None:
 
 
 def test_unreachable_rates_name_the_closest_and_write_nothing(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bap = shared_path("data", "bap", "vreng_hi.bap")
     out = tmp_path / "x.fba"
     assert main(["encode", str(bap), "-o", str(out), "--kbps", "0.01"]) == 1
@@ -286,13 +296,14 @@ def test_speech_sends_visemes_alone_and_keeps_them_on_the_phonemes(q: int) -> No
         weight[int(vis[k, 1])] += 1 - vis[k, 2] / 63
         near = [max(weight, key=lambda s: weight[s])] + [
             int(vis[j, 0] if vis[j, 2] >= 32 else vis[j, 1])
-            for j in (max(k - 1, 0), min(k + 1, len(vis) - 1))]
+            for j in (max(k - 1, 0), min(k + 1, len(vis) - 1))
+        ]
         assert int(v) in near
 
 
-def test_a_value_no_range_holds_names_the_quantiser_that_would(tmp_path: Path,
-                                                               capsys: pytest.CaptureFixture[str]
-                                                               ) -> None:
+def test_a_value_no_range_holds_names_the_quantiser_that_would(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bap = shared_path("data", "bap", "vreng_hi.bap")
     out = tmp_path / "x.fba"
     assert main(["encode", str(bap), "-o", str(out), "--bap-quant", "0"]) == 1
@@ -303,7 +314,8 @@ def test_a_value_no_range_holds_names_the_quantiser_that_would(tmp_path: Path,
 
 
 def test_smoothing_is_off_unless_asked_and_says_how_far_it_moved(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from mp4fba.fba.smooth import smoothed, smoothing_change
 
     n = 120
@@ -316,8 +328,10 @@ def test_smoothing_is_off_unless_asked_and_says_how_far_it_moved(
     assert smooth.body is not None
     moved = smoothing_change(track, smooth)
     assert 0 < moved < 2000
-    assert np.abs(np.diff(smooth.body.values[:, 0], 2)).mean() < np.abs(
-        np.diff(body.values[:, 0], 2)).mean() / 2  # less jitter
+    assert (
+        np.abs(np.diff(smooth.body.values[:, 0], 2)).mean()
+        < np.abs(np.diff(body.values[:, 0], 2)).mean() / 2
+    )  # less jitter
     settings_ = efficient(bap_quant=1, intra_period=60)
     assert len(encode(smooth, settings_)) < len(encode(track, settings_))
     with pytest.raises(Mp4fbaError, match="odd number"):
@@ -336,8 +350,7 @@ def test_skipped_frames_hold_their_values_with_and_without_start_codes() -> None
     face.values[:, 2] = np.repeat([0, 80, 120, -40, 0], 8)  # open_jaw: five steps of 8 frames
     track = Track(25.0, face=face)
     plain = decode(encode(track, efficient(fap_quant=1, max_error=0.5)))
-    framed = decode(encode(track, replace(efficient(fap_quant=1, max_error=0.5),
-                                          start_codes=True)))
+    framed = decode(encode(track, replace(efficient(fap_quant=1, max_error=0.5), start_codes=True)))
     assert framed.has_plane_start_codes
     for decoded in (plain, framed):
         assert [f.number for f in decoded.frames] == [0, 8, 16, 24, 32]  # the changes only
@@ -359,9 +372,11 @@ def test_i_frames_leave_out_default_ranges_and_the_default_frame_rate() -> None:
     # leave it to the default a decoder starting there assumes (30)
     # (plane header, FAP quant, 10 group fields, FAP 1's group mask, gender and coding type,
     # the four flags 0, and 29 skipped frames as the parts 15 + 14)
-    assert [f.header_bits for f in intra] == [19 + 5 + 30 + 2 + 2 + 4 + 8,
-                                              6 + 5 + 30 + 2 + 2 + 4 + 8,
-                                              6 + 5 + 30 + 2 + 2 + 4 + 8]
+    assert [f.header_bits for f in intra] == [
+        19 + 5 + 30 + 2 + 2 + 4 + 8,
+        6 + 5 + 30 + 2 + 2 + 4 + 8,
+        6 + 5 + 30 + 2 + 2 + 4 + 8,
+    ]
     assert decoded.track.fps == 30.0 and len(decoded.frames) == 3
     held = held_track(decoded).face
     assert held is not None

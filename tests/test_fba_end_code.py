@@ -46,8 +46,15 @@ def test_a_track_without_the_end_code_reads_the_same_everywhere(tmp_path: Path) 
     stream = fba_stream(data)
     # as another muxer writes it: the .fba cut at its plane start codes, without the end code
     units = access_units(data)
-    stream.samples = [Sample(data[u.offset:u.offset + u.size], float(u.time * 1000),
-                             float(u.time * 1000), u.is_intra) for u in units]
+    stream.samples = [
+        Sample(
+            data[u.offset : u.offset + u.size],
+            float(u.time * 1000),
+            float(u.time * 1000),
+            u.is_intra,
+        )
+        for u in units
+    ]
     assert not stream.samples[-1].data.endswith(END)
     mp4 = tmp_path / "no_end_code.mp4"
     mux([stream], mp4)
@@ -56,7 +63,9 @@ def test_a_track_without_the_end_code_reads_the_same_everywhere(tmp_path: Path) 
     written = extract(read_mp4(mp4.read_bytes()), tmp_path / "out")
     [fba] = [p for p in written if p.suffix == ".fba"]
     assert fba.read_bytes() == data
-    assert json.loads((tmp_path / "out" / "tracks.json").read_text())["tracks"][0]["file"] == fba.name
+    assert (
+        json.loads((tmp_path / "out" / "tracks.json").read_text())["tracks"][0]["file"] == fba.name
+    )
     assert load_mp4(mp4).track.n_frames == decode(data).track.n_frames
 
 

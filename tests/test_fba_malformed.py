@@ -123,8 +123,8 @@ def test_dct_coding_type_is_a_clear_error():
     bits = bits_of(encode(Track(25.0, face=face)))
     # after 10 group fields (group 2 is type 1 with 16 mask bits): gender, coding_type
     at = 32 + 19 + 5 + 3 + (3 + 16) + 8 * 3
-    assert bits[at:at + 2] == "00"
-    error = expect_error(bytes_of(bits[:at + 1] + "1" + bits[at + 2:]))
+    assert bits[at : at + 2] == "00"
+    error = expect_error(bytes_of(bits[: at + 1] + "1" + bits[at + 2 :]))
     assert error.bit == at + 1 and "DCT" in error.message and "not" in error.message
 
 
@@ -133,7 +133,7 @@ def test_stuffing_error_inside_a_segment():
     bits = bits_of(data)
     where = bits.find("0" * 22 + "1")
     # the one stuffed bit of this stream sits inside arithmetic-coded data
-    error = expect_error(bytes_of(bits[:where + 22] + "0" + bits[where + 23:]))
+    error = expect_error(bytes_of(bits[: where + 22] + "0" + bits[where + 23 :]))
     assert error.bit is not None
 
 

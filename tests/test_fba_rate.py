@@ -58,8 +58,9 @@ def test_the_header_fields_and_their_rates() -> None:
 
 
 @given(st.integers(0, 255), st.integers(0, 15), st.integers(0, 1), st.integers(0, 1 << 20))
-def test_every_frame_time_is_whole_at_the_fields_timescale(rate: int, sixteenths: int,
-                                                           offset: int, frame: int) -> None:
+def test_every_frame_time_is_whole_at_the_fields_timescale(
+    rate: int, sixteenths: int, offset: int, frame: int
+) -> None:
     fields = FrameRate(rate, sixteenths, offset)
     if not fields.sixteenths:
         return
@@ -87,8 +88,10 @@ def test_encode_of_a_29_97_track_decodes_at_29_97() -> None:
 def test_a_long_29_97_stream_keeps_exact_times(long_ntsc_stream: bytes) -> None:
     units = access_units(long_ntsc_stream)
     assert len(units) == 10_000
-    assert [u.time for u in units[-2:]] == [Fraction(1001 * 9998, 30000),
-                                            Fraction(1001 * 9999, 30000)]
+    assert [u.time for u in units[-2:]] == [
+        Fraction(1001 * 9998, 30000),
+        Fraction(1001 * 9999, 30000),
+    ]
     assert stream_header(long_ntsc_stream).duration == Fraction(1001 * 10_000, 30000)
 
 

@@ -90,7 +90,9 @@ def test_encodes_to_the_same_bytes(row):
 
 
 @pytest.mark.shared
-@pytest.mark.parametrize("row", FAILED_ROWS, ids=[r["input_file"] + " " + r["params"] for r in FAILED_ROWS])
+@pytest.mark.parametrize(
+    "row", FAILED_ROWS, ids=[r["input_file"] + " " + r["params"] for r in FAILED_ROWS]
+)
 def test_failed_rows_fail_with_a_clear_error(row):
     settings = settings_of(row)
     with pytest.raises(Mp4fbaError) as error:
@@ -116,7 +118,7 @@ def test_vreng_eyes_frame_zero_layout():
     assert bits[104:336] == "1" * 232
     decoded = decode(data)
     assert [f.bit_offset for f in decoded.frames[:1]] == [32]
-    assert bits[decoded.frames[1].bit_offset:decoded.frames[1].bit_offset + 4] == "0010"
+    assert bits[decoded.frames[1].bit_offset : decoded.frames[1].bit_offset + 4] == "0010"
 
 
 def test_stream_with_a_stuffed_bit_is_read(tmp_path: Path):

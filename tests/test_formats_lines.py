@@ -29,8 +29,12 @@ def compiled():
 
 
 @settings(max_examples=60, deadline=None)
-@given(arrays(np.int64, st.tuples(st.integers(0, 6), st.integers(1, 9))),
-       st.sampled_from(["", "1 0 1\n"]), st.sampled_from(["", "BAP "]), st.randoms())
+@given(
+    arrays(np.int64, st.tuples(st.integers(0, 6), st.integers(1, 9))),
+    st.sampled_from(["", "1 0 1\n"]),
+    st.sampled_from(["", "BAP "]),
+    st.randoms(),
+)
 def test_compiled_rows_are_the_python_text(rows, before, prefix, rng):
     compiled()
     want = python_lines(rows, before, prefix)
@@ -39,15 +43,21 @@ def test_compiled_rows_are_the_python_text(rows, before, prefix, rng):
     width = rows.shape[1] - 1
     order = rng.sample(range(width), rng.randint(0, width))
     flat = rows[:, 1:].ravel().tolist()
-    expect = python_lines(np.column_stack([rows[:, 0], rows[:, 1:][:, order]]), before, prefix) \
-        if len(order) else "".join(f"{before}{prefix}{n}\n" for n in rows[:, 0].tolist())
-    assert textlines.ordered_lines(rows[:, 0].tolist(), flat, width, order, before,
-                                   prefix) == expect
+    expect = (
+        python_lines(np.column_stack([rows[:, 0], rows[:, 1:][:, order]]), before, prefix)
+        if len(order)
+        else "".join(f"{before}{prefix}{n}\n" for n in rows[:, 0].tolist())
+    )
+    assert (
+        textlines.ordered_lines(rows[:, 0].tolist(), flat, width, order, before, prefix) == expect
+    )
     pure = textlines._LINES
     try:
         textlines._LINES = None
-        assert textlines.ordered_lines(rows[:, 0].tolist(), flat, width, order, before,
-                                       prefix) == expect
+        assert (
+            textlines.ordered_lines(rows[:, 0].tolist(), flat, width, order, before, prefix)
+            == expect
+        )
     finally:
         textlines._LINES = pure
 

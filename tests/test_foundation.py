@@ -42,13 +42,16 @@ def test_atomic_output_writes_whole_file(tmp_path) -> None:
 
 
 def test_cli_help_lists_commands() -> None:
-    result = subprocess.run([sys.executable, "-m", "mp4fba", "--help"], capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "mp4fba", "--help"], capture_output=True, text=True
+    )
     assert result.returncode == 0
     assert "demo" in result.stdout
 
 
 def test_atomic_output_has_the_usual_file_mode(tmp_path) -> None:
     import os
+
     target = tmp_path / "out.bin"
     with atomic_output(target) as handle:
         handle.write(b"x")

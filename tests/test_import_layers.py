@@ -18,18 +18,38 @@ PACKAGES = ("mp4fba", "bifs")
 # from every layer, so it stands on top and no library module imports it.
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("command line and API", ("mp4fba.cli", "mp4fba.__main__", "=mp4fba", "mp4fba.api")),
-    ("compositor, server and batch runner", ("mp4fba.compositor", "mp4fba.server",
-                                             "mp4fba.plot", "mp4fba.rdplot", "mp4fba.compare",
-                                             "mp4fba.export",
-                                             "mp4fba.batch")),
+    (
+        "compositor, server and batch runner",
+        (
+            "mp4fba.compositor",
+            "mp4fba.server",
+            "mp4fba.plot",
+            "mp4fba.rdplot",
+            "mp4fba.compare",
+            "mp4fba.export",
+            "mp4fba.batch",
+        ),
+    ),
     ("systems", ("mp4fba.systems", "mp4fba.conformance")),
-    ("codecs and file formats", ("mp4fba.fba", "mp4fba.tts", "bifs", "mp4fba.mocap",
-                                 "mp4fba.formats")),
-    ("tables, model and errors", ("mp4fba.errors", "mp4fba.inputs", "mp4fba.outputs",
-                                  "mp4fba.bitgrammar", "mp4fba.bits", "mp4fba.textlines",
-                                  "mp4fba._lines", "mp4fba.params",
-                                  "mp4fba.animation",
-                                  "mp4fba.body")),
+    (
+        "codecs and file formats",
+        ("mp4fba.fba", "mp4fba.tts", "bifs", "mp4fba.mocap", "mp4fba.formats"),
+    ),
+    (
+        "tables, model and errors",
+        (
+            "mp4fba.errors",
+            "mp4fba.inputs",
+            "mp4fba.outputs",
+            "mp4fba.bitgrammar",
+            "mp4fba.bits",
+            "mp4fba.textlines",
+            "mp4fba._lines",
+            "mp4fba.params",
+            "mp4fba.animation",
+            "mp4fba.body",
+        ),
+    ),
 ]
 
 
@@ -67,13 +87,18 @@ def imported_names(module: str, path: Path) -> Iterator[tuple[str, int]]:
             base = node.module or ""
             if node.level:
                 parts = package.split(".")
-                anchor = ".".join(parts[:len(parts) - node.level + 1])
+                anchor = ".".join(parts[: len(parts) - node.level + 1])
                 base = f"{anchor}.{base}" if base else anchor
             for alias in node.names:
                 yield f"{base}.{alias.name}", node.lineno
-        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
-              and node.func.attr == "import_module" and node.args
-              and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)):
+        elif (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "import_module"
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+        ):
             yield node.args[0].value, node.lineno
 
 
@@ -110,9 +135,13 @@ def test_every_module_has_a_layer() -> None:
 
 
 def test_the_library_never_imports_the_command_line() -> None:
-    upward = [f"{modules()[m].relative_to(ROOT)}:{line} imports {target}"
-              for m, targets in graph().items() if layer_of(m) != 0
-              for target, line in targets if target.startswith("mp4fba.cli")]
+    upward = [
+        f"{modules()[m].relative_to(ROOT)}:{line} imports {target}"
+        for m, targets in graph().items()
+        if layer_of(m) != 0
+        for target, line in targets
+        if target.startswith("mp4fba.cli")
+    ]
     assert upward == []
 
 
@@ -123,8 +152,10 @@ def test_imports_point_down_the_layers() -> None:
         for target, line in targets:
             there = layer_of(target)
             if here is not None and there is not None and there < here:
-                upward.append(f"{modules()[module].relative_to(ROOT)}:{line} ({LAYERS[here][0]}) "
-                              f"imports {target} ({LAYERS[there][0]})")
+                upward.append(
+                    f"{modules()[module].relative_to(ROOT)}:{line} ({LAYERS[here][0]}) "
+                    f"imports {target} ({LAYERS[there][0]})"
+                )
     assert upward == []
 
 

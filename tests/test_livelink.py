@@ -185,7 +185,7 @@ def test_a_mangled_capture_fails_only_with_a_located_sentence(data):
     chars = list(text)
     for _ in range(data.draw(st.integers(1, 6))):
         where = data.draw(st.integers(0, len(chars) - 1))
-        chars[where] = data.draw(st.sampled_from(list(",.:-\n9x\"e ") + [""]))
+        chars[where] = data.draw(st.sampled_from(list(',.:-\n9x"e ') + [""]))
     mangled = "".join(chars)[: data.draw(st.integers(0, len(text)))]
     try:
         capture = read_capture(mangled.encode(), "m.csv")

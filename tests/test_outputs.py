@@ -64,6 +64,7 @@ def _fails(argv: list[str], capsys: pytest.CaptureFixture[str], *words: str) -> 
 
 # --- the writer ------------------------------------------------------------------------------
 
+
 def test_a_path_under_a_file_is_one_sentence(a_file: Path) -> None:
     with pytest.raises(Mp4fbaError, match="is a file, not a folder") as caught:
         write_bytes_atomic(a_file / "x.fap", b"data")
@@ -84,8 +85,10 @@ def test_an_unwritable_place_is_one_sentence() -> None:
 
 def test_an_os_error_while_writing_names_the_file_and_leaves_nothing(tmp_path: Path) -> None:
     target = tmp_path / "out.fba"
-    with (pytest.raises(Mp4fbaError, match="No space left") as caught,
-          atomic_output(target) as handle):
+    with (
+        pytest.raises(Mp4fbaError, match="No space left") as caught,
+        atomic_output(target) as handle,
+    ):
         handle.write(b"half")
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
     assert caught.value.file == str(target)
@@ -131,7 +134,9 @@ def test_outputs_appear_all_or_none(tmp_path: Path, a_file: Path) -> None:
         write_outputs([(first, "text"), (a_file / "second.bap", b"bytes")])
     assert not first.exists() and _leftovers(tmp_path) == []
     write_outputs([(first, "text"), (tmp_path / "sub" / "second.bap", b"bytes")])
-    assert first.read_text() == "text" and (tmp_path / "sub" / "second.bap").read_bytes() == b"bytes"
+    assert (
+        first.read_text() == "text" and (tmp_path / "sub" / "second.bap").read_bytes() == b"bytes"
+    )
 
 
 def test_two_outputs_on_one_path_and_an_output_over_its_input(tmp_path: Path) -> None:
@@ -148,34 +153,43 @@ def test_two_outputs_on_one_path_and_an_output_over_its_input(tmp_path: Path) ->
 
 # --- the commands ----------------------------------------------------------------------------
 
-def test_decode_output_under_a_file(stream: Path, a_file: Path,
-                                    capsys: pytest.CaptureFixture[str]) -> None:
+
+def test_decode_output_under_a_file(
+    stream: Path, a_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     _fails(["decode", str(stream), "--fap", str(a_file / "x.fap")], capsys, "not a folder")
 
 
-def test_decode_outputs_all_or_none(stream: Path, tmp_path: Path,
-                                    capsys: pytest.CaptureFixture[str]) -> None:
+def test_decode_outputs_all_or_none(
+    stream: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     fap = tmp_path / "a.fap"
-    _fails(["decode", str(stream), "--fap", str(fap), "--dec-txt", str(tmp_path)], capsys,
-           "folder")
+    _fails(["decode", str(stream), "--fap", str(fap), "--dec-txt", str(tmp_path)], capsys, "folder")
     assert not fap.exists()
-    _fails(["decode", str(stream), "--fap", str(fap), "--bap", str(fap)], capsys,
-           "two outputs on one path")
+    _fails(
+        ["decode", str(stream), "--fap", str(fap), "--bap", str(fap)],
+        capsys,
+        "two outputs on one path",
+    )
 
 
 def test_a_folder_as_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    for argv in (["decode", str(tmp_path), "--fap", str(tmp_path / "x.fap")],
-                 ["info", str(tmp_path)], ["check", str(tmp_path)],
-                 ["scene", "encode", str(tmp_path), "-o", str(tmp_path / "x.bifs")],
-                 ["scene", "decode", str(tmp_path), "-o", str(tmp_path / "x.xmt")],
-                 ["bvh", str(tmp_path), "-o", str(tmp_path / "x.bap")],
-                 ["mux", "--fba", str(tmp_path), "-o", str(tmp_path / "x.mp4")],
-                 ["plot", str(tmp_path), "-o", str(tmp_path / "x.png")]):
+    for argv in (
+        ["decode", str(tmp_path), "--fap", str(tmp_path / "x.fap")],
+        ["info", str(tmp_path)],
+        ["check", str(tmp_path)],
+        ["scene", "encode", str(tmp_path), "-o", str(tmp_path / "x.bifs")],
+        ["scene", "decode", str(tmp_path), "-o", str(tmp_path / "x.xmt")],
+        ["bvh", str(tmp_path), "-o", str(tmp_path / "x.bap")],
+        ["mux", "--fba", str(tmp_path), "-o", str(tmp_path / "x.mp4")],
+        ["plot", str(tmp_path), "-o", str(tmp_path / "x.png")],
+    ):
         _fails(argv, capsys, "folder")
 
 
-def test_encode_refuses_to_overwrite_its_input(tmp_path: Path,
-                                               capsys: pytest.CaptureFixture[str]) -> None:
+def test_encode_refuses_to_overwrite_its_input(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     same = tmp_path / "same.fap"
     same.write_bytes(FAP.read_bytes())
     _fails(["encode", str(same), "-o", str(same)], capsys, "overwrite its own input")
@@ -183,14 +197,17 @@ def test_encode_refuses_to_overwrite_its_input(tmp_path: Path,
 
 
 def test_encode_to_a_folder_an_unwritable_place_and_dev_null(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     _fails(["encode", str(FAP), "-o", str(tmp_path)], capsys, "folder")
     _fails(["encode", str(FAP), "-o", "/proc/x.fba"], capsys, "cannot write the output")
     assert main(["encode", str(FAP), "-o", os.devnull]) == 0
     assert stat.S_ISCHR(os.stat(os.devnull).st_mode)
 
 
-def test_encode_to_standard_output(stream: Path, capsysbinary: pytest.CaptureFixture[bytes]) -> None:
+def test_encode_to_standard_output(
+    stream: Path, capsysbinary: pytest.CaptureFixture[bytes]
+) -> None:
     assert main(["encode", str(FAP), "-o", "-", "--start-codes", "--policy", "reference"]) == 0
     captured = capsysbinary.readouterr()
     assert captured.out == stream.read_bytes()
@@ -203,36 +220,45 @@ def test_encode_into_a_named_pipe(stream: Path, tmp_path: Path) -> None:
     got: list[bytes] = []
     reader = threading.Thread(target=lambda: got.append(pipe.read_bytes()))
     reader.start()
-    assert main(["encode", str(FAP), "-o", str(pipe), "--start-codes", "--policy", "reference"]) == 0
+    assert (
+        main(["encode", str(FAP), "-o", str(pipe), "--start-codes", "--policy", "reference"]) == 0
+    )
     reader.join(timeout=10)
     assert got == [stream.read_bytes()] and stat.S_ISFIFO(os.stat(pipe).st_mode)
 
 
-def test_mux_output_mistakes(stream: Path, a_file: Path, tmp_path: Path,
-                             capsys: pytest.CaptureFixture[str]) -> None:
+def test_mux_output_mistakes(
+    stream: Path, a_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     _fails(["mux", "--fba", str(stream), "-o", str(a_file / "x.mp4")], capsys, "not a folder")
     _fails(["mux", "--fba", str(stream), "-o", str(tmp_path)], capsys, "folder")
     _fails(["mux", "--fba", str(stream), "-o", str(stream)], capsys, "overwrite its own input")
 
 
-def test_mux_to_standard_output(stream: Path, tmp_path: Path,
-                                capsysbinary: pytest.CaptureFixture[bytes]) -> None:
+def test_mux_to_standard_output(
+    stream: Path, tmp_path: Path, capsysbinary: pytest.CaptureFixture[bytes]
+) -> None:
     file = tmp_path / "x.mp4"
     mux_files(file, fba=stream)
     assert main(["mux", "--fba", str(stream), "-o", "-"]) == 0
     assert capsysbinary.readouterr().out == file.read_bytes()
 
 
-def test_scene_encode_outputs_all_or_none(tmp_path: Path,
-                                          capsys: pytest.CaptureFixture[str]) -> None:
+def test_scene_encode_outputs_all_or_none(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bifs = tmp_path / "a.bifs"
-    _fails(["scene", "encode", str(SCENE), "-o", str(bifs), "--config", str(tmp_path)], capsys,
-           "folder")
+    _fails(
+        ["scene", "encode", str(SCENE), "-o", str(bifs), "--config", str(tmp_path)],
+        capsys,
+        "folder",
+    )
     assert not bifs.exists()
 
 
-def test_demux_with_a_blocked_tracks_json(stream: Path, tmp_path: Path,
-                                          capsys: pytest.CaptureFixture[str]) -> None:
+def test_demux_with_a_blocked_tracks_json(
+    stream: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     mp4 = tmp_path / "x.mp4"
     mux_files(mp4, fba=stream)
     out = tmp_path / "streams"
@@ -245,31 +271,52 @@ def test_avatar_into_a_file(a_file: Path, capsys: pytest.CaptureFixture[str]) ->
     _fails(["avatar", "-o", str(a_file)], capsys, "not a folder")
 
 
-def test_speak_output_mistakes_before_any_speech(tmp_path: Path, a_file: Path,
-                                                 capsys: pytest.CaptureFixture[str]) -> None:
+def test_speak_output_mistakes_before_any_speech(
+    tmp_path: Path, a_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     # refused before espeak-ng is asked for anything: no synthesis needed for these
     same = str(tmp_path / "x")
     _fails(["speak", "Hello.", "-o", same, "--wav", same], capsys, "two outputs on one path")
     fba = tmp_path / "a.fba"
-    _fails(["speak", "Hello.", "-o", str(fba), "--fap", str(tmp_path / "a.fap"),
-            "--wav", str(tmp_path)], capsys, "folder")
+    _fails(
+        [
+            "speak",
+            "Hello.",
+            "-o",
+            str(fba),
+            "--fap",
+            str(tmp_path / "a.fap"),
+            "--wav",
+            str(tmp_path),
+        ],
+        capsys,
+        "folder",
+    )
     _fails(["speak", "--text-file", str(tmp_path), "-o", str(fba)], capsys, "folder")
     assert not fba.exists()
 
 
 def test_render_refuses_outputs_it_could_not_all_write(
-        stream: Path, tmp_path: Path, a_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    stream: Path, tmp_path: Path, a_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     video = tmp_path / "a.mp4"
-    _fails(["render", "--fba", str(stream), "-o", str(video), "--sheet", str(tmp_path)], capsys,
-           "folder")
-    _fails(["render", "--fba", str(stream), "-o", str(video), "--frames", str(a_file)], capsys,
-           "not a folder")
+    _fails(
+        ["render", "--fba", str(stream), "-o", str(video), "--sheet", str(tmp_path)],
+        capsys,
+        "folder",
+    )
+    _fails(
+        ["render", "--fba", str(stream), "-o", str(video), "--frames", str(a_file)],
+        capsys,
+        "not a folder",
+    )
     _fails(["render", "--fba", str(stream), "-o", "-"], capsys, "standard output")
     assert not video.exists()
 
 
-def test_bvh_and_plot_output_mistakes(tmp_path: Path, a_file: Path,
-                                      capsys: pytest.CaptureFixture[str]) -> None:
+def test_bvh_and_plot_output_mistakes(
+    tmp_path: Path, a_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bvh = tmp_path / "take.bvh"  # refused before it is read: its content does not matter
     bvh.write_text("HIERARCHY\n")
     _fails(["bvh", str(bvh), "-o", str(tmp_path)], capsys, "folder")
@@ -299,8 +346,9 @@ def test_which_targets_are_written_in_place(tmp_path: Path) -> None:
     assert not _written_in_place(Path("/dev/shm/mp4fba-none.fba"))
 
 
-def test_decode_to_standard_output(stream: Path,
-                                   capsysbinary: pytest.CaptureFixture[bytes]) -> None:
+def test_decode_to_standard_output(
+    stream: Path, capsysbinary: pytest.CaptureFixture[bytes]
+) -> None:
     assert main(["decode", str(stream), "--fap", "-"]) == 0
     captured = capsysbinary.readouterr()
     assert captured.out.startswith(b"2.1 ") and b"wrote -" in captured.err
@@ -308,7 +356,8 @@ def test_decode_to_standard_output(stream: Path,
 
 @pytest.mark.usefixtures("needs_espeak")
 def test_speak_writes_its_stream_to_standard_output(
-        tmp_path: Path, capsysbinary: pytest.CaptureFixture[bytes]) -> None:
+    tmp_path: Path, capsysbinary: pytest.CaptureFixture[bytes]
+) -> None:
     assert main(["speak", "Hello.", "-o", "-", "--fap", str(tmp_path / "hello.fap")]) == 0
     captured = capsysbinary.readouterr()
     assert captured.out.startswith(b"\x00\x00\x01\xba") and b"wrote -" in captured.err

@@ -88,8 +88,32 @@ def test_fap_group_sizes_and_order():
     assert [n for group in params.FAP_GROUPS for n in group] == list(range(1, 69))
 
 
-BAP_GROUP_SIZES = [3, 4, 4, 6, 6, 5, 5, 7, 7, 12, 15, 18, 18, 12, 16, 16, 13, 13, 6,
-                   22, 22, 22, 22, 22]
+BAP_GROUP_SIZES = [
+    3,
+    4,
+    4,
+    6,
+    6,
+    5,
+    5,
+    7,
+    7,
+    12,
+    15,
+    18,
+    18,
+    12,
+    16,
+    16,
+    13,
+    13,
+    6,
+    22,
+    22,
+    22,
+    22,
+    22,
+]
 
 
 def test_bap_group_sizes_membership_and_names():
@@ -105,7 +129,7 @@ def test_bap_group_sizes_membership_and_names():
 def _refstream_bap_groups() -> dict[int, list[int]]:
     """Parse the two-column BAP group table of refstreams/README.md §3.7."""
     text = shared_path("refstreams", "README.md").read_text(encoding="utf-8")
-    section = text[text.index("BAP groups, in listed"):text.index("### 3.8")]
+    section = text[text.index("BAP groups, in listed") : text.index("### 3.8")]
     groups: dict[int, list[int]] = {}
     for line in section.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
@@ -212,13 +236,26 @@ def test_visemes_and_expressions():
     assert params.VISEMES[0].phonemes == () and params.VISEMES[14].examples == ("book",)
     assert params.EXPRESSIONS[1].name == "joy" and params.EXPRESSIONS[0].description == ""
     assert [e.name for e in params.EXPRESSIONS[1:]] == [
-        "joy", "sadness", "anger", "fear", "disgust", "surprise"]
+        "joy",
+        "sadness",
+        "anger",
+        "fear",
+        "disgust",
+        "surprise",
+    ]
 
 
 def _face(**moved: tuple[float, ...]) -> dict[str, tuple[float, ...]]:
-    points = {"3.1": (-30.0, 10.0, 0.0), "3.3": (-30.0, 0.0, 0.0), "3.2": (30.0, 10.0, 0.0),
-              "3.11": (-10.0, 5.0, 0.0), "9.15": (0.0, -35.0, 0.0), "2.2": (0.0, -65.0, 0.0),
-              "8.3": (-25.0, -70.0, 0.0), "8.4": (25.0, -70.0, 0.0)}
+    points = {
+        "3.1": (-30.0, 10.0, 0.0),
+        "3.3": (-30.0, 0.0, 0.0),
+        "3.2": (30.0, 10.0, 0.0),
+        "3.11": (-10.0, 5.0, 0.0),
+        "9.15": (0.0, -35.0, 0.0),
+        "2.2": (0.0, -65.0, 0.0),
+        "8.3": (-25.0, -70.0, 0.0),
+        "8.4": (25.0, -70.0, 0.0),
+    }
     points.update(moved)
     return points
 

@@ -86,6 +86,7 @@ def numbers(chosen: list[Parameter]) -> list[tuple[str, int]]:
 
 # -- the picture ------------------------------------------------------------------------------
 
+
 def test_png_has_the_size_asked_for_and_shows_curves(fap_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "curves.png"
     summary = plot_file(fap_file, out, params="3,48", size=(900, 600))
@@ -105,7 +106,9 @@ def test_default_size_grows_with_the_panels(fap_file: Path, tmp_path: Path) -> N
     assert imread(out).shape[:2] == (summary.height, summary.width) == figure_size(2)[::-1]
 
 
-def test_bap_rotations_and_translations_get_their_own_panels(bap_file: Path, tmp_path: Path) -> None:
+def test_bap_rotations_and_translations_get_their_own_panels(
+    bap_file: Path, tmp_path: Path
+) -> None:
     summary = plot_file(bap_file, tmp_path / "body.png")
     assert summary.parameters == 3
     assert summary.panels == ("rotation (1e-5 rad)", "translation")
@@ -125,16 +128,16 @@ def test_curves_with_the_same_values_are_drawn_once() -> None:
     face = FaceTrack.empty(10)
     face.mask[:, [5, 6]] = True
     face.values[:, 5] = face.values[:, 6] = np.arange(10) * 7
-    figure, summary = draw_figure(animation_of(Track(10.0, face=face)),
-                                  [Parameter("FAP", 6), Parameter("FAP", 7)])
+    figure, summary = draw_figure(
+        animation_of(Track(10.0, face=face)), [Parameter("FAP", 6), Parameter("FAP", 7)]
+    )
     (line,) = figure.axes[0].get_lines()
     assert line.get_label() == f"FAP 6 {fap(6).name}\n= FAP 7 {fap(7).name}"
     assert (summary.parameters, summary.curves) == (2, 1)
 
 
 def test_time_window_keeps_the_frames_inside_it() -> None:
-    figure, _ = draw_figure(animation_of(face_track()), [Parameter("FAP", 3)],
-                                  start=0.4, end=1.0)
+    figure, _ = draw_figure(animation_of(face_track()), [Parameter("FAP", 3)], start=0.4, end=1.0)
     (line,) = figure.axes[0].get_lines()
     times = line.get_xdata()
     assert times.min() >= 0.4 and times.max() <= 1.0 and len(times) == 16
@@ -145,8 +148,11 @@ def test_i_frames_are_marked_as_vertical_lines() -> None:
     intra = np.zeros(N, bool)
     intra[[0, 20, 40]] = True
     figure, summary = draw_figure(animation_of(face_track(), intra), [Parameter("FAP", 3)])
-    verticals = [line for line in figure.axes[0].get_lines()
-                 if len(set(line.get_xdata())) == 1 and line.get_label().startswith("_")]
+    verticals = [
+        line
+        for line in figure.axes[0].get_lines()
+        if len(set(line.get_xdata())) == 1 and line.get_label().startswith("_")
+    ]
     assert sorted(float(v.get_xdata()[0]) for v in verticals) == [0.0, 0.8, 1.6]
     assert summary.intra_frames == 3
 
@@ -174,8 +180,9 @@ def test_mp4_input_plots_its_first_fba_track(tmp_path: Path, capsys) -> None:
     face = face_track().face
     face.mask[:, 4] = False
     stream = tmp_path / "face.fba"
-    stream.write_bytes(encode(Track(FPS, face=face),
-                              EncoderSettings(intra_period=20, start_codes=True)))
+    stream.write_bytes(
+        encode(Track(FPS, face=face), EncoderSettings(intra_period=20, start_codes=True))
+    )
     movie = tmp_path / "face.mp4"
     mux_files(movie, fba=stream)
     from_mp4, from_fba = load_animation(movie), load_animation(stream)
@@ -217,14 +224,21 @@ def test_a_reference_body_stream_plots() -> None:
 
 # -- choosing parameters ----------------------------------------------------------------------
 
+
 def test_params_by_number_range_and_name() -> None:
     track = face_track()
     assert numbers(select_parameters(track, params="3, 48")) == [("FAP", 3), ("FAP", 48)]
-    assert numbers(select_parameters(track, params="head_pitch,open_jaw")) == [("FAP", 48), ("FAP", 3)]
+    assert numbers(select_parameters(track, params="head_pitch,open_jaw")) == [
+        ("FAP", 48),
+        ("FAP", 3),
+    ]
     sent = FaceTrack.empty(3)
     sent.mask[:, 2:5] = True
     assert numbers(select_parameters(Track(5.0, face=sent), params="3-5")) == [
-        ("FAP", 3), ("FAP", 4), ("FAP", 5)]
+        ("FAP", 3),
+        ("FAP", 4),
+        ("FAP", 5),
+    ]
     body = body_track()
     assert numbers(select_parameters(body, params="33,39")) == [("BAP", 33), ("BAP", 39)]
 
@@ -240,7 +254,9 @@ def test_both_kinds_need_a_prefix_for_numbers_but_not_for_names() -> None:
         select_parameters(track, params="3")
     assert numbers(select_parameters(track, params="fap:3,bap:33")) == [("FAP", 3), ("BAP", 33)]
     assert numbers(select_parameters(track, params="open_jaw,r_elbow_flexion")) == [
-        ("FAP", 3), ("BAP", 39)]
+        ("FAP", 3),
+        ("BAP", 39),
+    ]
 
 
 def test_group_gives_its_transmitted_members() -> None:
@@ -252,7 +268,9 @@ def test_group_gives_its_transmitted_members() -> None:
     assert numbers(select_parameters(both_track(), group="bap:19")) == [("BAP", 181)]
 
 
-def test_default_and_active_leave_out_parameters_that_stay_zero(fap_file: Path, tmp_path: Path) -> None:
+def test_default_and_active_leave_out_parameters_that_stay_zero(
+    fap_file: Path, tmp_path: Path
+) -> None:
     chosen = numbers(select_parameters(face_track()))
     assert chosen == [("FAP", 3), ("FAP", 5), ("FAP", 48)]  # FAP 19 is sent, always 0
     assert main(["plot", str(fap_file), "-o", str(tmp_path / "a.png"), "--active"]) == 0
@@ -274,27 +292,33 @@ def test_fap_1_and_2_plot_their_blend_and_intensities() -> None:
     assert one.values.tolist() == [5, 6, 7, 8] and two.values.tolist() == [9] * 4
 
 
-@pytest.mark.parametrize(("params", "message"), [
-    ("69", "there is no FAP 69: FAPs are numbered 1 to 68"),
-    ("0", "there is no FAP 0"),
-    ("no_such_fap", "no FAP is called 'no_such_fap'"),
-    ("19x", "not a parameter number"),
-    ("5-3", "runs backwards"),
-    ("bap:33", "this input has no BAPs at all"),
-    ("xyz:3", "prefix is fap: or bap:"),
-    (",", "names no parameter"),
-    ("4", "not transmitted in any frame: FAP 4"),
-])
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ("69", "there is no FAP 69: FAPs are numbered 1 to 68"),
+        ("0", "there is no FAP 0"),
+        ("no_such_fap", "no FAP is called 'no_such_fap'"),
+        ("19x", "not a parameter number"),
+        ("5-3", "runs backwards"),
+        ("bap:33", "this input has no BAPs at all"),
+        ("xyz:3", "prefix is fap: or bap:"),
+        (",", "names no parameter"),
+        ("4", "not transmitted in any frame: FAP 4"),
+    ],
+)
 def test_unknown_or_absent_parameters_are_refused(params: str, message: str) -> None:
     with pytest.raises(Mp4fbaError, match=message):
         select_parameters(face_track(), params=params)
 
 
-@pytest.mark.parametrize(("group", "message"), [
-    ("11", "there is no FAP group '11': FAP groups are numbered 1 to 10"),
-    ("x", "there is no FAP group"),
-    ("9", "no parameter of FAP group 9"),
-])
+@pytest.mark.parametrize(
+    ("group", "message"),
+    [
+        ("11", "there is no FAP group '11': FAP groups are numbered 1 to 10"),
+        ("x", "there is no FAP group"),
+        ("9", "no parameter of FAP group 9"),
+    ],
+)
 def test_bad_groups_are_refused(group: str, message: str) -> None:
     with pytest.raises(Mp4fbaError, match=message):
         select_parameters(face_track(), group=group)
@@ -317,24 +341,45 @@ def test_any_params_text_selects_or_raises_mp4fba_error(text: str) -> None:
 
 # -- the command line -------------------------------------------------------------------------
 
+
 def test_cli_writes_the_png_and_says_what_it_shows(fap_file: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "sub" / "cli.png"
-    assert main(["plot", str(fap_file), "-o", str(out), "--params", "3", "--from", "0.2",
-                 "--to", "1.5", "--size", "800x500"]) == 0
+    assert (
+        main(
+            [
+                "plot",
+                str(fap_file),
+                "-o",
+                str(out),
+                "--params",
+                "3",
+                "--from",
+                "0.2",
+                "--to",
+                "1.5",
+                "--size",
+                "800x500",
+            ]
+        )
+        == 0
+    )
     assert imread(out).shape[:2] == (500, 800)
     said = capsys.readouterr().out
     assert "1 parameter" in said and "0.20 s to 1.50 s" in said and "800x500 px" in said
 
 
-@pytest.mark.parametrize(("extra", "message"), [
-    (["--params", "70"], "there is no FAP 70"),
-    (["--group", "12"], "there is no FAP group"),
-    (["--from", "3"], "--from 3 s is not before the last frame"),
-    (["--from", "1", "--to", "0.5"], "--to .0.5 s. must come after --from"),
-    (["--from", "0.01", "--to", "0.02"], "no frame lies between"),
-    (["--size", "big"], "not WIDTHxHEIGHT"),
-    (["--size", "50x50"], "out of range"),
-])
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--params", "70"], "there is no FAP 70"),
+        (["--group", "12"], "there is no FAP group"),
+        (["--from", "3"], "--from 3 s is not before the last frame"),
+        (["--from", "1", "--to", "0.5"], "--to .0.5 s. must come after --from"),
+        (["--from", "0.01", "--to", "0.02"], "no frame lies between"),
+        (["--size", "big"], "not WIDTHxHEIGHT"),
+        (["--size", "50x50"], "out of range"),
+    ],
+)
 def test_cli_errors_leave_no_file(fap_file: Path, tmp_path: Path, capsys, extra, message) -> None:
     out = tmp_path / "bad.png"
     assert main(["plot", str(fap_file), "-o", str(out), *extra]) == 1
@@ -356,7 +401,9 @@ def test_missing_matplotlib_is_a_clear_error(fap_file: Path, tmp_path: Path, mon
         if name == "matplotlib" or name.startswith("matplotlib."):
             monkeypatch.delitem(sys.modules, name)
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib -> ImportError
-    with pytest.raises(Mp4fbaError, match=r"needs matplotlib: install it with pip install 'mp4fba\[plot\]'"):
+    with pytest.raises(
+        Mp4fbaError, match=r"needs matplotlib: install it with pip install 'mp4fba\[plot\]'"
+    ):
         plot_file(fap_file, tmp_path / "x.png")
     assert not (tmp_path / "x.png").exists()
 

@@ -26,50 +26,124 @@ TOLERANCE = 0.02  # metres, after scaling the BVH to the H-Anim figure's height
 
 # CMU (cgspeed BVH conversion) skeleton: name, parent, offset; T-pose, units of the conversion.
 CMU = [
-    ("Hips", None, (0, 0, 0)), ("LHipJoint", "Hips", (0, 0, 0)), ("LeftUpLeg", "LHipJoint", (1.6559, -1.7395, 0.8498)),
-    ("LeftLeg", "LeftUpLeg", (2.3684, -6.507, 0)), ("LeftFoot", "LeftLeg", (2.5327, -6.9585, 0)),
-    ("LeftToeBase", "LeftFoot", (0.1594, -0.4378, 1.9451)), ("RHipJoint", "Hips", (0, 0, 0)),
-    ("RightUpLeg", "RHipJoint", (-1.683, -1.7395, 0.8498)), ("RightLeg", "RightUpLeg", (-2.4471, -6.7233, 0)),
-    ("RightFoot", "RightLeg", (-2.4384, -6.6995, 0)), ("RightToeBase", "RightFoot", (-0.2085, -0.573, 2.0217)),
-    ("LowerBack", "Hips", (0, 0, 0)), ("Spine", "LowerBack", (-0.0156, 2.2397, -0.0371)),
-    ("Spine1", "Spine", (0.0549, 2.1923, -0.1909)), ("Neck", "Spine1", (0, 0, 0)),
-    ("Neck1", "Neck", (-0.124, 1.4317, 0.2759)), ("Head", "Neck1", (0.1786, 1.4617, -0.3258)),
-    ("LeftShoulder", "Spine1", (0, 0, 0)), ("LeftArm", "LeftShoulder", (3.2765, 0.8563, 0.054)),
-    ("LeftForeArm", "LeftArm", (4.9676, 0, 0)), ("LeftHand", "LeftForeArm", (3.3575, 0, 0)),
-    ("LeftFingerBase", "LeftHand", (0, 0, 0)), ("LeftHandIndex1", "LeftFingerBase", (0.797, 0, 0)),
-    ("LThumb", "LeftHand", (0, 0, 0)), ("RightShoulder", "Spine1", (0, 0, 0)),
-    ("RightArm", "RightShoulder", (-3.2443, 1.0203, 0.3469)), ("RightForeArm", "RightArm", (-5.2186, 0, 0)),
-    ("RightHand", "RightForeArm", (-3.365, 0, 0)), ("RightFingerBase", "RightHand", (0, 0, 0)),
-    ("RightHandIndex1", "RightFingerBase", (-0.6204, 0, 0)), ("RThumb", "RightHand", (0, 0, 0)),
+    ("Hips", None, (0, 0, 0)),
+    ("LHipJoint", "Hips", (0, 0, 0)),
+    ("LeftUpLeg", "LHipJoint", (1.6559, -1.7395, 0.8498)),
+    ("LeftLeg", "LeftUpLeg", (2.3684, -6.507, 0)),
+    ("LeftFoot", "LeftLeg", (2.5327, -6.9585, 0)),
+    ("LeftToeBase", "LeftFoot", (0.1594, -0.4378, 1.9451)),
+    ("RHipJoint", "Hips", (0, 0, 0)),
+    ("RightUpLeg", "RHipJoint", (-1.683, -1.7395, 0.8498)),
+    ("RightLeg", "RightUpLeg", (-2.4471, -6.7233, 0)),
+    ("RightFoot", "RightLeg", (-2.4384, -6.6995, 0)),
+    ("RightToeBase", "RightFoot", (-0.2085, -0.573, 2.0217)),
+    ("LowerBack", "Hips", (0, 0, 0)),
+    ("Spine", "LowerBack", (-0.0156, 2.2397, -0.0371)),
+    ("Spine1", "Spine", (0.0549, 2.1923, -0.1909)),
+    ("Neck", "Spine1", (0, 0, 0)),
+    ("Neck1", "Neck", (-0.124, 1.4317, 0.2759)),
+    ("Head", "Neck1", (0.1786, 1.4617, -0.3258)),
+    ("LeftShoulder", "Spine1", (0, 0, 0)),
+    ("LeftArm", "LeftShoulder", (3.2765, 0.8563, 0.054)),
+    ("LeftForeArm", "LeftArm", (4.9676, 0, 0)),
+    ("LeftHand", "LeftForeArm", (3.3575, 0, 0)),
+    ("LeftFingerBase", "LeftHand", (0, 0, 0)),
+    ("LeftHandIndex1", "LeftFingerBase", (0.797, 0, 0)),
+    ("LThumb", "LeftHand", (0, 0, 0)),
+    ("RightShoulder", "Spine1", (0, 0, 0)),
+    ("RightArm", "RightShoulder", (-3.2443, 1.0203, 0.3469)),
+    ("RightForeArm", "RightArm", (-5.2186, 0, 0)),
+    ("RightHand", "RightForeArm", (-3.365, 0, 0)),
+    ("RightFingerBase", "RightHand", (0, 0, 0)),
+    ("RightHandIndex1", "RightFingerBase", (-0.6204, 0, 0)),
+    ("RThumb", "RightHand", (0, 0, 0)),
 ]
-CMU_ENDS = {"LeftToeBase": (0, 0, 1.0066), "RightToeBase": (0, 0, 1.0559), "Head": (0.0722, 1.5159, -0.1454),
-            "LeftHandIndex1": (0.6425, 0, 0), "LThumb": (0.6524, 0, 0.6524), "RightHandIndex1": (-0.5002, 0, 0),
-            "RThumb": (-0.5079, 0, 0.5079)}
+CMU_ENDS = {
+    "LeftToeBase": (0, 0, 1.0066),
+    "RightToeBase": (0, 0, 1.0559),
+    "Head": (0.0722, 1.5159, -0.1454),
+    "LeftHandIndex1": (0.6425, 0, 0),
+    "LThumb": (0.6524, 0, 0.6524),
+    "RightHandIndex1": (-0.5002, 0, 0),
+    "RThumb": (-0.5079, 0, 0.5079),
+}
 
 # Mixamo (Y Bot-like proportions, cm, T-pose), names with the usual "mixamorig:" namespace.
-MIXAMO = [("Hips", None, (0, 100, 0)), ("Spine", "Hips", (0, 9.9, 1.2)), ("Spine1", "Spine", (0, 11.7, 0)),
-          ("Spine2", "Spine1", (0, 13.4, 0)), ("Neck", "Spine2", (0, 15.0, 0)), ("Head", "Neck", (0, 10.3, 3.2))]
+MIXAMO = [
+    ("Hips", None, (0, 100, 0)),
+    ("Spine", "Hips", (0, 9.9, 1.2)),
+    ("Spine1", "Spine", (0, 11.7, 0)),
+    ("Spine2", "Spine1", (0, 13.4, 0)),
+    ("Neck", "Spine2", (0, 15.0, 0)),
+    ("Head", "Neck", (0, 10.3, 3.2)),
+]
 for _side, _sign in (("Left", 1), ("Right", -1)):
-    MIXAMO += [(f"{_side}Shoulder", "Spine2", (_sign * 6.1, 9.1, 0.8)), (f"{_side}Arm", f"{_side}Shoulder", (_sign * 12.9, 0, 0)),
-               (f"{_side}ForeArm", f"{_side}Arm", (_sign * 27.4, 0, 0)), (f"{_side}Hand", f"{_side}ForeArm", (_sign * 27.6, 0, 0))]
-    for _finger, _z in (("Thumb", 3.0), ("Index", 2.7), ("Middle", 0.5), ("Ring", -1.6), ("Pinky", -3.5)):
+    MIXAMO += [
+        (f"{_side}Shoulder", "Spine2", (_sign * 6.1, 9.1, 0.8)),
+        (f"{_side}Arm", f"{_side}Shoulder", (_sign * 12.9, 0, 0)),
+        (f"{_side}ForeArm", f"{_side}Arm", (_sign * 27.4, 0, 0)),
+        (f"{_side}Hand", f"{_side}ForeArm", (_sign * 27.6, 0, 0)),
+    ]
+    for _finger, _z in (
+        ("Thumb", 3.0),
+        ("Index", 2.7),
+        ("Middle", 0.5),
+        ("Ring", -1.6),
+        ("Pinky", -3.5),
+    ):
         _base = (_sign * 3.0, -1.0, _z) if _finger == "Thumb" else (_sign * 9.3, 0.1, _z)
-        MIXAMO += [(f"{_side}Hand{_finger}1", f"{_side}Hand", _base),
-                   (f"{_side}Hand{_finger}2", f"{_side}Hand{_finger}1", (_sign * 3.5, 0, 0)),
-                   (f"{_side}Hand{_finger}3", f"{_side}Hand{_finger}2", (_sign * 2.6, 0, 0))]
-    MIXAMO += [(f"{_side}UpLeg", "Hips", (_sign * 9.1, -6.6, 0)), (f"{_side}Leg", f"{_side}UpLeg", (0, -40.6, -0.4)),
-               (f"{_side}Foot", f"{_side}Leg", (0, -42.0, -3.0)), (f"{_side}ToeBase", f"{_side}Foot", (0, -8.8, 10.7))]
+        MIXAMO += [
+            (f"{_side}Hand{_finger}1", f"{_side}Hand", _base),
+            (f"{_side}Hand{_finger}2", f"{_side}Hand{_finger}1", (_sign * 3.5, 0, 0)),
+            (f"{_side}Hand{_finger}3", f"{_side}Hand{_finger}2", (_sign * 2.6, 0, 0)),
+        ]
+    MIXAMO += [
+        (f"{_side}UpLeg", "Hips", (_sign * 9.1, -6.6, 0)),
+        (f"{_side}Leg", f"{_side}UpLeg", (0, -40.6, -0.4)),
+        (f"{_side}Foot", f"{_side}Leg", (0, -42.0, -3.0)),
+        (f"{_side}ToeBase", f"{_side}Foot", (0, -8.8, 10.7)),
+    ]
 MIXAMO_ENDS = {"Head": (0, 18.5, 5.6), "LeftToeBase": (0, 0, 10.0), "RightToeBase": (0, 0, 10.0)}
-MIXAMO_ENDS.update({f"{s}Hand{f}3": (sign * 2.3, 0, 0) for s, sign in (("Left", 1), ("Right", -1))
-                    for f in ("Thumb", "Index", "Middle", "Ring", "Pinky")})
+MIXAMO_ENDS.update(
+    {
+        f"{s}Hand{f}3": (sign * 2.3, 0, 0)
+        for s, sign in (("Left", 1), ("Right", -1))
+        for f in ("Thumb", "Index", "Middle", "Ring", "Pinky")
+    }
+)
 
-AMPLITUDE = {"Hips": 25, "Spine": 12, "Neck": 15, "Head": 25, "Shoulder": 10, "Arm": 45, "ForeArm": 45,
-             "Hand": 35, "UpLeg": 35, "Leg": 45, "Foot": 25, "Toe": 15}
+AMPLITUDE = {
+    "Hips": 25,
+    "Spine": 12,
+    "Neck": 15,
+    "Head": 25,
+    "Shoulder": 10,
+    "Arm": 45,
+    "ForeArm": 45,
+    "Hand": 35,
+    "UpLeg": 35,
+    "Leg": 45,
+    "Foot": 25,
+    "Toe": 15,
+}
 
 
 def _amplitude(name: str) -> float:
     bare = name.replace("Left", "").replace("Right", "").replace("mixamorig:", "")
-    for key in ("ForeArm", "UpLeg", "Shoulder", "Arm", "Hand", "Foot", "Toe", "Leg", "Spine", "Neck", "Head", "Hips"):
+    for key in (
+        "ForeArm",
+        "UpLeg",
+        "Shoulder",
+        "Arm",
+        "Hand",
+        "Foot",
+        "Toe",
+        "Leg",
+        "Spine",
+        "Neck",
+        "Head",
+        "Hips",
+    ):
         if bare.startswith(key) or key in bare:
             return AMPLITUDE[key]
     return 10.0
@@ -96,28 +170,57 @@ def synthetic_bvh(rows, ends, prefix="", order="ZYX", frames=60, still=(), seed=
     t = np.arange(frames) / 30.0
     for name, parent, offset in rows:
         root = parent is None
-        channels = (("Xposition", "Yposition", "Zposition") if root else ()) + tuple(f"{a}rotation" for a in order)
+        channels = (("Xposition", "Yposition", "Zposition") if root else ()) + tuple(
+            f"{a}rotation" for a in order
+        )
         sites = [np.array(ends[name], float)] if name in ends else []
-        joints.append(BvhJoint(prefix + name, None if root else names.index(parent), np.array(offset, float),
-                               channels, start, sites))
+        joints.append(
+            BvhJoint(
+                prefix + name,
+                None if root else names.index(parent),
+                np.array(offset, float),
+                channels,
+                start,
+                sites,
+            )
+        )
         start += len(channels)
         if root:
             scale = 30.0 if prefix else 3.0
-            columns += [scale * np.sin(0.7 * t), offset[1] + 0.05 * scale * np.sin(2.1 * t), scale * t]
+            columns += [
+                scale * np.sin(0.7 * t),
+                offset[1] + 0.05 * scale * np.sin(2.1 * t),
+                scale * t,
+            ]
         hinge = _hinge_axis(name)
         for axis in order:
-            if name in still or (hinge is not None and axis != hinge) or ("Thumb" in name and name[-1] in "23"):
+            if (
+                name in still
+                or (hinge is not None and axis != hinge)
+                or ("Thumb" in name and name[-1] in "23")
+            ):
                 columns.append(np.zeros(frames))
                 continue
             amplitude = _amplitude(name)
             phases = rng.uniform(0, 2 * np.pi, 2)
             speeds = rng.uniform(0.5, 3.0, 2)
-            columns.append(amplitude * (0.7 * np.sin(speeds[0] * t + phases[0]) + 0.3 * np.sin(speeds[1] * t + phases[1])))
+            columns.append(
+                amplitude
+                * (
+                    0.7 * np.sin(speeds[0] * t + phases[0])
+                    + 0.3 * np.sin(speeds[1] * t + phases[1])
+                )
+            )
     return Bvh(joints, 1 / 30.0, np.stack(columns, axis=1), "synthetic.bvh")
 
 
 def cmu_bvh(**options) -> Bvh:
-    return synthetic_bvh(CMU, CMU_ENDS, still=("LHipJoint", "RHipJoint", "LeftFingerBase", "RightFingerBase"), **options)
+    return synthetic_bvh(
+        CMU,
+        CMU_ENDS,
+        still=("LHipJoint", "RHipJoint", "LeftFingerBase", "RightFingerBase"),
+        **options,
+    )
 
 
 def mixamo_bvh(**options) -> Bvh:
@@ -130,7 +233,9 @@ def end_effector_errors(bvh: Bvh, result) -> dict[str, float]:
     body = result.track.body
     got = result.skeleton.positions(body.values, body.mask)
     checked = [name for name in expected if name in END_EFFECTORS or name.startswith("end:")]
-    return {name: float(np.linalg.norm(got[name] - expected[name], axis=1).max()) for name in checked}
+    return {
+        name: float(np.linalg.norm(got[name] - expected[name], axis=1).max()) for name in checked
+    }
 
 
 def _assert_end_effectors(bvh: Bvh, result, must_have: set[str]) -> None:
@@ -144,7 +249,9 @@ def test_mocapbank_file_end_effectors_follow_the_bvh():
     bvh = read_bvh(path.read_bytes(), path.name)
     result = bvh_to_track(bvh, "auto")
     assert result.rig == "mocapbank" and result.unmapped == [] and result.track.n_frames == 455
-    _assert_end_effectors(bvh, result, set(END_EFFECTORS) | {"end:Head", "end:LeftWrist", "end:RightAnkle"})
+    _assert_end_effectors(
+        bvh, result, set(END_EFFECTORS) | {"end:Head", "end:LeftWrist", "end:RightAnkle"}
+    )
 
 
 def test_cmu_rig_end_effectors_follow_the_bvh():
@@ -152,15 +259,21 @@ def test_cmu_rig_end_effectors_follow_the_bvh():
     result = bvh_to_track(bvh, "auto")
     assert result.rig == "cmu" and result.unmapped == []
     assert set(result.ignored) == {"LHipJoint", "RHipJoint", "LeftFingerBase", "RightFingerBase"}
-    _assert_end_effectors(bvh, result, set(END_EFFECTORS) | {"end:Head", "end:LeftToeBase", "end:LThumb"})
+    _assert_end_effectors(
+        bvh, result, set(END_EFFECTORS) | {"end:Head", "end:LeftToeBase", "end:LThumb"}
+    )
 
 
 def test_mixamo_rig_end_effectors_follow_the_bvh():
     bvh = mixamo_bvh()
     result = bvh_to_track(bvh, "auto")
     assert result.rig == "mixamo" and result.unmapped == []
-    _assert_end_effectors(bvh, result, set(END_EFFECTORS) | {"end:mixamorig:Head", "end:mixamorig:LeftHandIndex3",
-                                                            "end:mixamorig:RightToeBase"})
+    _assert_end_effectors(
+        bvh,
+        result,
+        set(END_EFFECTORS)
+        | {"end:mixamorig:Head", "end:mixamorig:LeftHandIndex3", "end:mixamorig:RightToeBase"},
+    )
 
 
 def test_t_pose_rest_gives_arms_down_at_zero_and_raised_arms_in_the_rest_pose():
@@ -173,7 +286,9 @@ def test_t_pose_rest_gives_arms_down_at_zero_and_raised_arms_in_the_rest_pose():
         assert abs(arm[1]) < 0.05 * np.linalg.norm(arm)  # horizontal
         assert np.sign(arm[0]) == (1 if side == "l" else -1)
     abduct = result.track.body.values[0, [33, 34]]  # l/r_shoulder_abduct
-    assert abduct[0] > 140000 and abduct[1] < -140000  # about +-90 degrees (same axis for both sides)
+    assert (
+        abduct[0] > 140000 and abduct[1] < -140000
+    )  # about +-90 degrees (same axis for both sides)
 
 
 def test_rotation_order_does_not_change_the_baps():
@@ -228,7 +343,11 @@ def test_detect_rig_and_unmapped_joints():
     result = bvh_to_track(bvh)
     assert result.unmapped == ["Tail"]
     assert detect_rig(mixamo_bvh(frames=2)).name == "mixamo"
-    odd = Bvh([BvhJoint("Root", None, np.zeros(3), ()), BvhJoint("Thing", 0, np.ones(3), ())], 0.1, np.zeros((1, 0)))
+    odd = Bvh(
+        [BvhJoint("Root", None, np.zeros(3), ()), BvhJoint("Thing", 0, np.ones(3), ())],
+        0.1,
+        np.zeros((1, 0)),
+    )
     with pytest.raises(Mp4fbaError, match="match no built-in rig"):
         detect_rig(odd)
 
@@ -236,10 +355,14 @@ def test_detect_rig_and_unmapped_joints():
 def test_user_rig_map(tmp_path):
     bvh = mixamo_bvh(frames=4)
     for joint in bvh.joints:
-        joint.name = joint.name.replace("mixamorig:", "Char_").replace("Left", "L_").replace("Right", "R_")
+        joint.name = (
+            joint.name.replace("mixamorig:", "Char_").replace("Left", "L_").replace("Right", "R_")
+        )
     text = load_rig_text("mixamo").replace("Left", "L_").replace("Right", "R_")
     map_file = tmp_path / "rig.tsv"
-    map_file.write_text(text.replace("bvh_joint\thanim\n", "bvh_joint\thanim\n").replace("\nHips", "\nChar_Hips"))
+    map_file.write_text(
+        text.replace("bvh_joint\thanim\n", "bvh_joint\thanim\n").replace("\nHips", "\nChar_Hips")
+    )
     rig = parse_rig_map(map_file.read_text(), str(map_file))
     assert rig.hanim_joints("X:Char_Hips") == ("HumanoidRoot",)
     result = bvh_to_track(bvh, map_file=map_file)
@@ -249,16 +372,20 @@ def test_user_rig_map(tmp_path):
 
 def load_rig_text(name: str) -> str:
     from importlib import resources
+
     return resources.files("mp4fba.mocap").joinpath("rigs", f"{name}.tsv").read_text()
 
 
-@pytest.mark.parametrize("text, message", [
-    ("Hips\tpelvis\n", "not an H-Anim joint"),
-    ("Hips\tHumanoidRoot\nChest\tHumanoidRoot\n", "already driven"),
-    ("Chest\tvl5 vt1\n", "not a child"),
-    ("justonefield\n", "rig map line"),
-    ("# only a comment\n", "names no joints"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("Hips\tpelvis\n", "not an H-Anim joint"),
+        ("Hips\tHumanoidRoot\nChest\tHumanoidRoot\n", "already driven"),
+        ("Chest\tvl5 vt1\n", "not a child"),
+        ("justonefield\n", "rig map line"),
+        ("# only a comment\n", "names no joints"),
+    ],
+)
 def test_bad_rig_maps(text, message):
     with pytest.raises(Mp4fbaError, match=message):
         parse_rig_map(text, "bad.tsv")
@@ -278,8 +405,16 @@ def turned_rig(bvh: Bvh, turn: np.ndarray) -> Bvh:
     rotations = bvh.local_rotations()
     joints, columns, start = [], [], 0
     for j, joint in enumerate(bvh.joints):
-        joints.append(BvhJoint(joint.name, joint.parent, turn @ joint.offset, joint.channels, start,
-                               [turn @ site for site in joint.end_sites]))
+        joints.append(
+            BvhJoint(
+                joint.name,
+                joint.parent,
+                turn @ joint.offset,
+                joint.channels,
+                start,
+                [turn @ site for site in joint.end_sites],
+            )
+        )
         start += len(joint.channels)
         positions = np.zeros((bvh.n_frames, 3))
         for k, channel in enumerate(joint.channels):
@@ -323,7 +458,7 @@ def test_turning_on_the_spot_keeps_the_body_turn_continuous():
     bvh = mixamo_bvh(frames=90)
     root = bvh.joints[0]
     turn = root.channel_start + 3 + root.rotation_order.index("Y")
-    bvh.motion[:, root.channel_start + 3:root.channel_start + 6] = 0
+    bvh.motion[:, root.channel_start + 3 : root.channel_start + 6] = 0
     bvh.motion[:, turn] = np.linspace(0, 540, 90)  # one and a half turns
     result = bvh_to_track(bvh, "mixamo")
     body_turn = result.track.body.values[:, SKELETON.joint("HumanoidRoot").baps["rt_body_turn"] - 1]
@@ -340,8 +475,11 @@ def test_turning_on_the_spot_keeps_the_body_turn_continuous():
 
 
 @settings(max_examples=8, deadline=None)
-@given(st.integers(0, 10_000), st.sampled_from(["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]),
-       st.sampled_from(["cmu", "mixamo"]))
+@given(
+    st.integers(0, 10_000),
+    st.sampled_from(["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]),
+    st.sampled_from(["cmu", "mixamo"]),
+)
 def test_any_rotation_order_gives_the_same_baps(seed, order, rig):
     bvh = (cmu_bvh if rig == "cmu" else mixamo_bvh)(frames=6, seed=seed)
     reference = bvh_to_track(bvh, rig).track.body
@@ -373,7 +511,9 @@ def test_mixamo_fingers_curled_about_their_own_axis_give_that_flexion():
         for k in (2, 3):
             assert np.all(np.abs(_degrees(result, f"r_{finger}{k}_flexion") - 65) < 5)
             assert np.all(np.abs(_degrees(result, f"l_{finger}{k}_flexion")) < 1)
-    _assert_end_effectors(bvh, result, {"end:mixamorig:RightHandPinky3", "end:mixamorig:LeftHandIndex3"})
+    _assert_end_effectors(
+        bvh, result, {"end:mixamorig:RightHandPinky3", "end:mixamorig:LeftHandIndex3"}
+    )
     encode(result.track, EncoderSettings(bap_steps="visage"))
     try:  # the std table cannot code a T-pose shoulder (about 80 degrees), but every finger
         encode(result.track, EncoderSettings(bap_steps="std"))
@@ -387,12 +527,16 @@ def _capture_120hz(seed: int) -> Bvh:
     bvh = cmu_bvh(frames=480, seed=seed)
     bvh.frame_time = 1 / 120
     for joint in bvh.joints:
-        channels = slice(joint.channel_start + (3 if joint.parent is None else 0),
-                         joint.channel_start + len(joint.channels))
+        channels = slice(
+            joint.channel_start + (3 if joint.parent is None else 0),
+            joint.channel_start + len(joint.channels),
+        )
         if joint.name in ("LeftArm", "RightArm"):
             motion = bvh.motion[:, channels]
             bvh.motion[:, channels] = -21 + 89 * motion / np.abs(motion).max(axis=0)
-        hinge = {"LeftForeArm": "Y", "RightForeArm": "Y", "LeftLeg": "X", "RightLeg": "X"}.get(joint.name)
+        hinge = {"LeftForeArm": "Y", "RightForeArm": "Y", "LeftLeg": "X", "RightLeg": "X"}.get(
+            joint.name
+        )
         if hinge:
             bend = 10 + 50 * (1 - np.cos(np.arange(bvh.n_frames) / 40.0))  # never quite straight
             _set_rotation(bvh, joint.name, {hinge: -bend if joint.name.endswith("Leg") else bend})
@@ -423,12 +567,16 @@ def _t_pose_take(seed: int, frames: int = 720) -> Bvh:
     rng = np.random.default_rng(seed)
     t = np.arange(frames) / 120
     for joint in bvh.joints:
-        channels = slice(joint.channel_start + (3 if joint.parent is None else 0),
-                         joint.channel_start + len(joint.channels))
+        channels = slice(
+            joint.channel_start + (3 if joint.parent is None else 0),
+            joint.channel_start + len(joint.channels),
+        )
         n = channels.stop - channels.start
         if joint.name in ("LeftArm", "RightArm"):
             raised = np.clip(t - 1.0, 0, 1)[:, None]
-            swing = 40 * np.sin(2 * np.pi * rng.uniform(0.2, 0.5, n) * t[:, None] + rng.uniform(0, 6, n))
+            swing = 40 * np.sin(
+                2 * np.pi * rng.uniform(0.2, 0.5, n) * t[:, None] + rng.uniform(0, 6, n)
+            )
             bvh.motion[:, channels] = rng.normal(0, 0.3, (frames, n)) + raised * swing
         else:
             bvh.motion[:, channels] *= 0.25
@@ -449,8 +597,9 @@ def test_cmu_t_pose_shoulders_move_no_faster_than_the_bvh(seed):
     _assert_end_effectors(bvh, result, set(END_EFFECTORS))
     own_step = np.abs(np.diff(bvh.motion[:, 6:], axis=0)).max()  # every rotation channel
     for side in "lr":
-        flexion, abduct, twisting = (_degrees(result, f"{side}_shoulder_{n}")
-                                     for n in ("flexion", "abduct", "twisting"))
+        flexion, abduct, twisting = (
+            _degrees(result, f"{side}_shoulder_{n}") for n in ("flexion", "abduct", "twisting")
+        )
         steps = np.maximum(np.abs(np.diff(flexion)), np.abs(np.diff(twisting)))
         steps = np.minimum(steps, np.abs(steps - 360))  # a whole turn kept within the codable range
         from_lock = np.minimum(np.abs(np.abs(abduct[1:]) - 90), np.abs(np.abs(abduct[:-1]) - 90))
@@ -462,8 +611,12 @@ def test_cmu_t_pose_shoulders_move_no_faster_than_the_bvh(seed):
 def test_steady_near_gimbal_holds_the_locked_angles_within_the_tolerance():
     frames = 200
     t = np.linspace(0, 1, frames)
-    b = np.radians(89.8 + 0.1 * np.sin(6 * t))  # a shoulder held a fraction of a degree off the lock
-    a = np.pi * np.clip((t - 0.45) * 10, 0, 1)  # whose exact a (and c) swing half a turn in 20 frames
+    b = np.radians(
+        89.8 + 0.1 * np.sin(6 * t)
+    )  # a shoulder held a fraction of a degree off the lock
+    a = np.pi * np.clip(
+        (t - 0.45) * 10, 0, 1
+    )  # whose exact a (and c) swing half a turn in 20 frames
     exact = np.stack([a, b, a + 0.4 + 0.3 * t], axis=1)  # c - a slow, as at a real lock
 
     def matrices(angles):  # R = Rx(a) Rz(b) Ry(c)
@@ -496,14 +649,34 @@ def test_unwrap_within_keeps_turns_inside_the_limit():
     assert np.all(np.abs(bounded) <= np.pi + 0.1)
 
 
-CMU_ASF_NAMES = {"Hips": "root", "LHipJoint": "lhipjoint", "LeftUpLeg": "lfemur", "LeftLeg": "ltibia",
-                 "LeftFoot": "lfoot", "LeftToeBase": "ltoes", "LowerBack": "lowerback", "Spine": "upperback",
-                 "Spine1": "thorax", "Neck": "lowerneck", "Neck1": "upperneck", "Head": "head",
-                 "LeftShoulder": "lclavicle", "LeftArm": "lhumerus", "LeftForeArm": "lradius",
-                 "LeftHand": "lwrist", "LeftFingerBase": "lhand", "LeftHandIndex1": "lfingers", "LThumb": "lthumb"}
-CMU_ASF_NAMES.update({k.replace("Left", "Right").replace("LH", "RH").replace("LT", "RT"): "r" + v[1:]
-                      for k, v in list(CMU_ASF_NAMES.items()) if v.startswith("l") and v != "lowerback"
-                      and v != "lowerneck"})
+CMU_ASF_NAMES = {
+    "Hips": "root",
+    "LHipJoint": "lhipjoint",
+    "LeftUpLeg": "lfemur",
+    "LeftLeg": "ltibia",
+    "LeftFoot": "lfoot",
+    "LeftToeBase": "ltoes",
+    "LowerBack": "lowerback",
+    "Spine": "upperback",
+    "Spine1": "thorax",
+    "Neck": "lowerneck",
+    "Neck1": "upperneck",
+    "Head": "head",
+    "LeftShoulder": "lclavicle",
+    "LeftArm": "lhumerus",
+    "LeftForeArm": "lradius",
+    "LeftHand": "lwrist",
+    "LeftFingerBase": "lhand",
+    "LeftHandIndex1": "lfingers",
+    "LThumb": "lthumb",
+}
+CMU_ASF_NAMES.update(
+    {
+        k.replace("Left", "Right").replace("LH", "RH").replace("LT", "RT"): "r" + v[1:]
+        for k, v in list(CMU_ASF_NAMES.items())
+        if v.startswith("l") and v != "lowerback" and v != "lowerneck"
+    }
+)
 
 
 def test_cmu_rig_covers_the_asf_bone_names():
@@ -519,11 +692,34 @@ def test_cmu_rig_covers_the_asf_bone_names():
 def test_cmu_rig_covers_the_daz_friendly_names():
     names = ["hip", "abdomen", "chest", "neck", "head", "leftEye", "rightEye"]
     for s in "lr":
-        names += [f"{s}{part}" for part in ("Collar", "Shldr", "ForeArm", "Hand", "Thumb1", "Thumb2", "Index1",
-                                            "Index2", "Mid1", "Mid2", "Ring1", "Ring2", "Pinky1", "Pinky2",
-                                            "Buttock", "Thigh", "Shin", "Foot")]
-    bvh = Bvh([BvhJoint(name, None if k == 0 else 0, np.zeros(3), ()) for k, name in enumerate(names)],
-              0.1, np.zeros((1, 0)))
+        names += [
+            f"{s}{part}"
+            for part in (
+                "Collar",
+                "Shldr",
+                "ForeArm",
+                "Hand",
+                "Thumb1",
+                "Thumb2",
+                "Index1",
+                "Index2",
+                "Mid1",
+                "Mid2",
+                "Ring1",
+                "Ring2",
+                "Pinky1",
+                "Pinky2",
+                "Buttock",
+                "Thigh",
+                "Shin",
+                "Foot",
+            )
+        ]
+    bvh = Bvh(
+        [BvhJoint(name, None if k == 0 else 0, np.zeros(3), ()) for k, name in enumerate(names)],
+        0.1,
+        np.zeros((1, 0)),
+    )
     rig = load_rig("cmu", bvh)
     assert rig.share_known(bvh) == 1.0 and detect_rig(bvh).name == "cmu"
     assert rig.hanim_joints("rShin") == ("r_knee",)

@@ -22,8 +22,10 @@ from tests.conftest import REPO, shared_path
 
 
 def _scene_paths() -> list[Path]:
-    return [REPO / "examples" / "face_body_tts.xmt",
-            REPO / "mp4fba" / "compositor" / "data" / "avatar.xmt"]
+    return [
+        REPO / "examples" / "face_body_tts.xmt",
+        REPO / "mp4fba" / "compositor" / "data" / "avatar.xmt",
+    ]
 
 
 def _round_trip(source: Path, tmp_path: Path) -> tuple[Path, Path]:
@@ -48,8 +50,10 @@ def _assert_same_scene_and_od_bytes(source: Path, tmp_path: Path) -> None:
         assert node_count(back) == node_count(original)
         again = tmp_path / f"{source.stem}.again.bifs"
         assert main(["scene", "encode", str(decoded), "-o", str(again)]) == 0
-        sizes = [sum(len(au) for _t, au in parse_bifs_file(path.read_bytes(), str(path))
-                     .access_units) for path in (coded, again)]
+        sizes = [
+            sum(len(au) for _t, au in parse_bifs_file(path.read_bytes(), str(path)).access_units)
+            for path in (coded, again)
+        ]
         assert abs(sizes[0] - sizes[1]) < 1e-3 * sizes[0]
     else:
         assert canonical(back, header=False) == canonical(original, header=False)
@@ -75,7 +79,9 @@ def test_decoded_od_update_names_read_back_to_the_same_numbers(tmp_path: Path) -
     assert isinstance(update, ObjectDescriptorUpdate)
     descriptor = update.descriptors[0]
     assert (descriptor.attributes["objectDescriptorID"], descriptor.attributes["binaryID"]) == (
-        "od10", "10")
+        "od10",
+        "10",
+    )
     commands = xmt_od.od_commands([update], xmt_od.Names())
     assert isinstance(commands[0], od.ObjectDescriptorUpdate)
     first = commands[0].object_descriptors[0]
@@ -85,12 +91,14 @@ def test_decoded_od_update_names_read_back_to_the_same_numbers(tmp_path: Path) -
 
 # --- generated OD commands ------------------------------------------------------------------------
 
+
 def _u(bits: int) -> st.SearchStrategy[int]:
     return st.integers(0, (1 << bits) - 1)
 
 
-_URL = st.text(st.characters(min_codepoint=0x20, max_codepoint=0x7E) | st.sampled_from("éø€"),
-               max_size=20).map(lambda t: t.encode("utf-8"))
+_URL = st.text(
+    st.characters(min_codepoint=0x20, max_codepoint=0x7E) | st.sampled_from("éø€"), max_size=20
+).map(lambda t: t.encode("utf-8"))
 
 
 @st.composite
@@ -101,10 +109,17 @@ def sl_configs(draw: st.DrawFn) -> od.SLConfigDescriptor:
     slc = od.SLConfigDescriptor(predefined=0)
     for attr in xmt_od.SL_FLAGS.values():
         setattr(slc, attr, draw(st.booleans()))
-    for attr, bits in (("time_stamp_resolution", 32), ("ocr_resolution", 32),
-                       ("time_stamp_length", 6), ("ocr_length", 8), ("au_length", 8),
-                       ("instant_bitrate_length", 8), ("degradation_priority_length", 4),
-                       ("au_seq_num_length", 5), ("packet_seq_num_length", 5)):
+    for attr, bits in (
+        ("time_stamp_resolution", 32),
+        ("ocr_resolution", 32),
+        ("time_stamp_length", 6),
+        ("ocr_length", 8),
+        ("au_length", 8),
+        ("instant_bitrate_length", 8),
+        ("degradation_priority_length", 4),
+        ("au_seq_num_length", 5),
+        ("packet_seq_num_length", 5),
+    ):
         setattr(slc, attr, draw(_u(bits)))
     if slc.duration_flag:
         slc.time_scale = draw(_u(32))
@@ -118,26 +133,47 @@ def sl_configs(draw: st.DrawFn) -> od.SLConfigDescriptor:
 
 @st.composite
 def es_descriptors(draw: st.DrawFn) -> od.ESDescriptor:
-    dcd = draw(st.none() | st.builds(
-        od.DecoderConfigDescriptor, object_type_indication=_u(8), stream_type=_u(6),
-        up_stream=st.booleans(), buffer_size_db=_u(24), max_bitrate=_u(32),
-        avg_bitrate=_u(32), decoder_specific_info=st.none() | st.builds(
-            od.DecoderSpecificInfo, st.binary(max_size=12))))
+    dcd = draw(
+        st.none()
+        | st.builds(
+            od.DecoderConfigDescriptor,
+            object_type_indication=_u(8),
+            stream_type=_u(6),
+            up_stream=st.booleans(),
+            buffer_size_db=_u(24),
+            max_bitrate=_u(32),
+            avg_bitrate=_u(32),
+            decoder_specific_info=st.none()
+            | st.builds(od.DecoderSpecificInfo, st.binary(max_size=12)),
+        )
+    )
     return od.ESDescriptor(
-        es_id=draw(_u(16)), depends_on_es_id=draw(st.none() | _u(16)), url=draw(st.none() | _URL),
-        ocr_es_id=draw(st.none() | _u(16)), stream_priority=draw(_u(5)), decoder_config=dcd,
-        sl_config=draw(sl_configs()))
+        es_id=draw(_u(16)),
+        depends_on_es_id=draw(st.none() | _u(16)),
+        url=draw(st.none() | _URL),
+        ocr_es_id=draw(st.none() | _u(16)),
+        stream_priority=draw(_u(5)),
+        decoder_config=dcd,
+        sl_config=draw(sl_configs()),
+    )
 
 
-object_descriptors = st.builds(od.ObjectDescriptor, object_descriptor_id=_u(10),
-                               url=st.none() | _URL,
-                               es_descriptors=st.lists(es_descriptors(), max_size=2))
+object_descriptors = st.builds(
+    od.ObjectDescriptor,
+    object_descriptor_id=_u(10),
+    url=st.none() | _URL,
+    es_descriptors=st.lists(es_descriptors(), max_size=2),
+)
 
-od_command_lists = st.lists(st.one_of(
-    st.builds(od.ObjectDescriptorUpdate, st.lists(object_descriptors, max_size=2)),
-    st.builds(od.ObjectDescriptorRemove, st.lists(_u(10), max_size=4)),
-    st.builds(od.ESDescriptorUpdate, _u(10), st.lists(es_descriptors(), max_size=2)),
-    st.builds(od.ESDescriptorRemove, _u(10), st.lists(_u(16), max_size=4))), max_size=3)
+od_command_lists = st.lists(
+    st.one_of(
+        st.builds(od.ObjectDescriptorUpdate, st.lists(object_descriptors, max_size=2)),
+        st.builds(od.ObjectDescriptorRemove, st.lists(_u(10), max_size=4)),
+        st.builds(od.ESDescriptorUpdate, _u(10), st.lists(es_descriptors(), max_size=2)),
+        st.builds(od.ESDescriptorRemove, _u(10), st.lists(_u(16), max_size=4)),
+    ),
+    max_size=3,
+)
 
 
 @settings(max_examples=120, deadline=None)
@@ -162,14 +198,19 @@ def test_generated_od_units_survive_an_xmt_file(commands: list[od.ODCommand]) ->
 
 # --- malformed OD bytes ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize("data", [
-    bytes([0x01, 0x05, 0x01, 0x02]),  # an update claiming more bytes than there are
-    bytes([0x01, 0x80, 0x80, 0x80, 0x80, 0x01]),  # a size field longer than four bytes
-    bytes([0x03, 0x01, 0x00]),  # an ES_DescriptorUpdate cut inside its objectDescriptorId
-    bytes([0x04, 0x03, 0x00, 0x40, 0x01]),  # an ES_DescriptorRemove with half an ES_ID
-    bytes([0x05, 0x01, 0x00]),  # an IPMP update: no XMT-A form here
-    bytes([0x01, 0x04, 0x11, 0x02, 0x00, 0x5F]),  # an MP4_OD in an OD stream
-], ids=["overlong", "size-field", "cut-od-id", "odd-es-ids", "ipmp", "mp4-od"])
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        bytes([0x01, 0x05, 0x01, 0x02]),  # an update claiming more bytes than there are
+        bytes([0x01, 0x80, 0x80, 0x80, 0x80, 0x01]),  # a size field longer than four bytes
+        bytes([0x03, 0x01, 0x00]),  # an ES_DescriptorUpdate cut inside its objectDescriptorId
+        bytes([0x04, 0x03, 0x00, 0x40, 0x01]),  # an ES_DescriptorRemove with half an ES_ID
+        bytes([0x05, 0x01, 0x00]),  # an IPMP update: no XMT-A form here
+        bytes([0x01, 0x04, 0x11, 0x02, 0x00, 0x5F]),  # an MP4_OD in an OD stream
+    ],
+    ids=["overlong", "size-field", "cut-od-id", "odd-es-ids", "ipmp", "mp4-od"],
+)
 def test_malformed_od_bytes_raise_mp4fba_error(data: bytes) -> None:
     with pytest.raises(Mp4fbaError) as caught:
         xmt_od.xmt_od_commands(data, unit=3)
@@ -186,8 +227,9 @@ def test_arbitrary_od_bytes_decode_or_raise_mp4fba_error(data: bytes) -> None:
     assert od.build_od_commands(xmt_od.od_commands(trees, xmt_od.Names())) is not None
 
 
-def test_scene_decode_names_the_file_of_a_bad_od_unit(tmp_path: Path,
-                                                      capsys: pytest.CaptureFixture[str]) -> None:
+def test_scene_decode_names_the_file_of_a_bad_od_unit(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     coded, _ = _round_trip(_scene_paths()[0], tmp_path)
     content = parse_bifs_file(coded.read_bytes(), str(coded))
     content.od_access_units = [(0.0, b"\x01\x7f\x01")]
@@ -200,23 +242,34 @@ def test_scene_decode_names_the_file_of_a_bad_od_unit(tmp_path: Path,
 
 def test_demo_step_compares_the_od_stream_too(tmp_path: Path) -> None:
     from mp4fba.cli.scene import demo_step
+
     lines = demo_step(REPO / "examples", tmp_path)
     tts = next(line for line in lines if line.startswith("face_body_tts.xmt"))
     assert "1 OD AUs" in tts and "(decoded back: same scene)" in tts
     decoded = read_xmt_file(str(tmp_path / "scene" / "face_body_tts.decoded.xmt"))
     assert [type(c).__name__ for u in decoded.stream_units("od") for c in u.commands] == [
-        "ObjectDescriptorUpdate"]
+        "ObjectDescriptorUpdate"
+    ]
 
 
-@pytest.mark.parametrize("command", [
-    od.ESDescriptorUpdate(1, [od.ESDescriptor(1, url=b"\xff\xfe", sl_config=od.SLConfigDescriptor())]),
-    od.ESDescriptorUpdate(1, [od.ESDescriptor(1, url=b"a\x01b", sl_config=od.SLConfigDescriptor())]),
-    od.ESDescriptorUpdate(1, [od.ESDescriptor(1, sl_config=od.SLConfigDescriptor(
-        extension=b"\x00"))]),
-    od.ESDescriptorUpdate(1, [od.ESDescriptor(1, sl_config=None)]),
-    od.ObjectDescriptorUpdate([od.ObjectDescriptor(3, es_id_refs=[od.ESIDRefDescriptor(1)])]),
-    od.ObjectDescriptorUpdate([od.ObjectDescriptor(3, extra=[od.RawDescriptor(0x40, b"x")])]),
-], ids=["non-utf8-url", "control-url", "sl-extension", "no-sl", "es-id-ref", "unknown-tag"])
+@pytest.mark.parametrize(
+    "command",
+    [
+        od.ESDescriptorUpdate(
+            1, [od.ESDescriptor(1, url=b"\xff\xfe", sl_config=od.SLConfigDescriptor())]
+        ),
+        od.ESDescriptorUpdate(
+            1, [od.ESDescriptor(1, url=b"a\x01b", sl_config=od.SLConfigDescriptor())]
+        ),
+        od.ESDescriptorUpdate(
+            1, [od.ESDescriptor(1, sl_config=od.SLConfigDescriptor(extension=b"\x00"))]
+        ),
+        od.ESDescriptorUpdate(1, [od.ESDescriptor(1, sl_config=None)]),
+        od.ObjectDescriptorUpdate([od.ObjectDescriptor(3, es_id_refs=[od.ESIDRefDescriptor(1)])]),
+        od.ObjectDescriptorUpdate([od.ObjectDescriptor(3, extra=[od.RawDescriptor(0x40, b"x")])]),
+    ],
+    ids=["non-utf8-url", "control-url", "sl-extension", "no-sl", "es-id-ref", "unknown-tag"],
+)
 def test_od_content_without_an_xmt_form_is_refused(command: od.ODCommand) -> None:
     with pytest.raises(Mp4fbaError, match="no XMT-A form"):
         xmt_od.xmt_od_command(command)
@@ -224,13 +277,39 @@ def test_od_content_without_an_xmt_form_is_refused(command: od.ODCommand) -> Non
 
 def test_scene_decode_blames_a_bad_config_and_refuses_a_stray_oti(tmp_path: Path, capsys) -> None:
     coded, config, aus = tmp_path / "s.bifs", tmp_path / "s.cfg", tmp_path / "aus"
-    assert main(["scene", "encode", str(REPO / "examples" / "face_fdp.xmt"), "-o", str(coded),
-                 "--config", str(config), "--split", str(aus)]) == 0
+    assert (
+        main(
+            [
+                "scene",
+                "encode",
+                str(REPO / "examples" / "face_fdp.xmt"),
+                "-o",
+                str(coded),
+                "--config",
+                str(config),
+                "--split",
+                str(aus),
+            ]
+        )
+        == 0
+    )
     bad = tmp_path / "bad.cfg"
     bad.write_bytes(b"\xff\xff")
     for source in (coded, aus / "au_001.bin"):
-        assert main(["scene", "decode", str(source), "--config", str(bad),
-                     "-o", str(tmp_path / "x.xmt")]) == 1
+        assert (
+            main(
+                [
+                    "scene",
+                    "decode",
+                    str(source),
+                    "--config",
+                    str(bad),
+                    "-o",
+                    str(tmp_path / "x.xmt"),
+                ]
+            )
+            == 1
+        )
         err = capsys.readouterr().err
         assert f"{bad}, BIFSConfig" in err and str(source) not in err
     assert main(["scene", "decode", str(coded), "--oti", "2", "-o", str(tmp_path / "y.xmt")]) == 1

@@ -145,8 +145,10 @@ def test_a_session_speaks_and_its_segments_make_a_valid_file(caplog) -> None:
     assert [t.kind for t in mp4.tracks] == ["fba", "tts", "aac"]
     from mp4fba.tts.ttsi import decode_sentence
 
-    sentences = [decode_sentence(s.data, mp4.tracks[1].decoder_specific_info)
-                 for s in samples(mp4, mp4.tracks[1])]
+    sentences = [
+        decode_sentence(s.data, mp4.tracks[1].decoder_specific_info)
+        for s in samples(mp4, mp4.tracks[1])
+    ]
     assert any("how are you?" in s.text for s in sentences)
     assert any(s.silence for s in sentences)  # the rest before the speech
     no_tracebacks(caplog)
@@ -170,7 +172,8 @@ def test_many_sessions_at_once_each_get_every_segment_in_order(caplog) -> None:
         async with running() as (url, _server), aiohttp.ClientSession() as http:
             init = await (await http.get(f"{url}/init.mp4")).read()
             results = await asyncio.wait_for(
-                asyncio.gather(*(one(url, http, n) for n in range(sessions))), 240)
+                asyncio.gather(*(one(url, http, n) for n in range(sessions))), 240
+            )
             return init, results
 
     init, results = asyncio.run(scenario())
@@ -189,9 +192,13 @@ async def _raw_session(port: int, receive_buffer: int | None = None) -> socket.s
     sock.settimeout(10)
     sock.connect(("127.0.0.1", port))
     key = base64.b64encode(os.urandom(16)).decode()
-    sock.sendall((f"GET /session HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
-                  f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
-                  "Sec-WebSocket-Version: 13\r\n\r\n").encode())
+    sock.sendall(
+        (
+            f"GET /session HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+            f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+            "Sec-WebSocket-Version: 13\r\n\r\n"
+        ).encode()
+    )
     head = b""
     while b"\r\n\r\n" not in head:
         head += await asyncio.to_thread(sock.recv, 1)
@@ -202,8 +209,11 @@ async def _raw_session(port: int, receive_buffer: int | None = None) -> socket.s
 def _masked_frame(opcode: int, payload: bytes, fin: bool = True) -> bytes:
     mask = os.urandom(4)
     head = bytes([(0x80 if fin else 0) | opcode])
-    head += bytes([0x80 | len(payload)]) if len(payload) < 126 else \
-        bytes([0x80 | 126]) + len(payload).to_bytes(2, "big")
+    head += (
+        bytes([0x80 | len(payload)])
+        if len(payload) < 126
+        else bytes([0x80 | 126]) + len(payload).to_bytes(2, "big")
+    )
     return head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
 
 
@@ -227,8 +237,12 @@ def test_faults_of_one_client_do_not_touch_another(caplog) -> None:
                     await leaver.read_until("speaking")
                 # 2. malformed frames: unmasked, reserved opcode, a continuation out of place
                 codes, replies = [], []
-                for frame in (b"\x81\x05hello", _masked_frame(0x3, b"x"),
-                              _masked_frame(0x0, b"x"), _masked_frame(0x1, b"\xff\xfe")):
+                for frame in (
+                    b"\x81\x05hello",
+                    _masked_frame(0x3, b"x"),
+                    _masked_frame(0x0, b"x"),
+                    _masked_frame(0x1, b"\xff\xfe"),
+                ):
                     sock = await _raw_session(port)
                     sock.sendall(frame)
                     data = b""
@@ -240,7 +254,7 @@ def test_faults_of_one_client_do_not_touch_another(caplog) -> None:
                             data += piece
                     sock.close()
                     at = data.find(b"\x88\x02")  # the server's close frame
-                    codes.append(int.from_bytes(data[at + 2:at + 4], "big") if at >= 0 else 0)
+                    codes.append(int.from_bytes(data[at + 2 : at + 4], "big") if at >= 0 else 0)
                     replies.append(data)
                 # 3. bad JSON, unknown type, binary, bad bookmarks, oversize text, all answered
                 await ws.send_str("{not json")
@@ -264,8 +278,13 @@ def test_faults_of_one_client_do_not_touch_another(caplog) -> None:
     # reserved opcode, a stray continuation and text that is not UTF-8 close with 1002/1007
     assert codes[1:] == [1002, 1002, 1007]
     assert codes[0] == 1002 or b'"bad-message"' in replies[0]
-    assert [e["code"] for e in errors] == ["bad-message", "bad-message", "bad-message",
-                                           "bad-text", "text-too-long"]
+    assert [e["code"] for e in errors] == [
+        "bad-message",
+        "bad-message",
+        "bad-message",
+        "bad-text",
+        "text-too-long",
+    ]
     assert "a FAP bookmark has the form" in errors[3]["message"]
     numbers = sequence_numbers(steady.segments)
     assert numbers == list(range(1, len(numbers) + 1))
@@ -276,9 +295,12 @@ def test_a_message_over_the_size_limit_closes_that_session_only(caplog) -> None:
     config = ServerConfig(port=0, limits=ServerLimits(max_text_chars=10))
 
     async def scenario() -> tuple[int | None, int]:
-        async with running(config) as (url, server), aiohttp.ClientSession() as http, \
-                http.ws_connect(f"{url}/session") as ws, \
-                http.ws_connect(f"{url}/session") as other:
+        async with (
+            running(config) as (url, server),
+            aiohttp.ClientSession() as http,
+            http.ws_connect(f"{url}/session") as ws,
+            http.ws_connect(f"{url}/session") as other,
+        ):
             client, bystander = Client(ws), Client(other)
             await client.read_until("ready")
             await bystander.read_until("ready")
@@ -335,10 +357,15 @@ def test_a_slow_reader_is_served_and_a_stalled_one_dropped(caplog) -> None:
         async with running(config) as (url, server), aiohttp.ClientSession() as http:
             port = int(url.rsplit(":", 1)[1])
             stalled = await _raw_session(port, receive_buffer=2048)  # never reads
-            stalled.sendall(_masked_frame(0x1, json.dumps(
-                {"type": "say", "text": "Nobody listens to this."}).encode()))
-            async with http.ws_connect(f"{url}/session") as fast_ws, \
-                    http.ws_connect(f"{url}/session") as slow_ws:
+            stalled.sendall(
+                _masked_frame(
+                    0x1, json.dumps({"type": "say", "text": "Nobody listens to this."}).encode()
+                )
+            )
+            async with (
+                http.ws_connect(f"{url}/session") as fast_ws,
+                http.ws_connect(f"{url}/session") as slow_ws,
+            ):
                 fast, slow = Client(fast_ws), Client(slow_ws)
                 await fast.read_until("ready")
                 await slow.read_until("ready")
@@ -347,8 +374,7 @@ def test_a_slow_reader_is_served_and_a_stalled_one_dropped(caplog) -> None:
                 finished = asyncio.Event()
 
                 async def read_slowly() -> None:  # until its text is done and the test ends
-                    while not (finished.is_set() and
-                               any(e["type"] == "done" for e in slow.events)):
+                    while not (finished.is_set() and any(e["type"] == "done" for e in slow.events)):
                         await asyncio.sleep(0.1)
                         message = await slow_ws.receive(timeout=TIMEOUT)
                         if message.type == aiohttp.WSMsgType.BINARY:
@@ -397,9 +423,21 @@ def test_resolve_inside_never_leaves_the_folder(media_folder: Path) -> None:
     assert resolve_inside(media_folder, "a.mp4") == (media_folder / "a.mp4").resolve()
     assert resolve_inside(media_folder, "sub/b.m4s") is not None
     assert resolve_inside(media_folder, "inside.mp4") is not None  # a link that stays inside
-    for bad in ("../secret.mp4", "sub/../../secret.mp4", "/etc/passwd", str(media_folder /
-                "a.mp4"), "link.mp4", ".hidden.mp4", "notes.txt", "sub", "", "a.mp4\0",
-                "sub\\..\\..\\secret.mp4", "missing.mp4", "sub/../../media/a.mp4"):
+    for bad in (
+        "../secret.mp4",
+        "sub/../../secret.mp4",
+        "/etc/passwd",
+        str(media_folder / "a.mp4"),
+        "link.mp4",
+        ".hidden.mp4",
+        "notes.txt",
+        "sub",
+        "",
+        "a.mp4\0",
+        "sub\\..\\..\\secret.mp4",
+        "missing.mp4",
+        "sub/../../media/a.mp4",
+    ):
         assert resolve_inside(media_folder, bad) is None, bad
 
 
@@ -412,13 +450,23 @@ def test_files_are_served_with_ranges_and_never_from_outside(media_folder: Path)
             listing = await (await http.get(f"{url}/files/")).json()
             found["list"] = listing["files"]
             response = await http.get(f"{url}/files/a.mp4", headers={"Range": "bytes=10-19"})
-            found["range"] = (response.status, await response.read(),
-                              response.headers.get("Content-Range"))
+            found["range"] = (
+                response.status,
+                await response.read(),
+                response.headers.get("Content-Range"),
+            )
             found["type"] = response.headers["Content-Type"]
             found["whole"] = len(await (await http.get(f"{url}/files/a.mp4")).read())
             statuses = []
-            for path in ("../secret.mp4", "%2e%2e/secret.mp4", "sub/%2e%2e/%2e%2e/secret.mp4",
-                         "link.mp4", "%2Fetc%2Fpasswd", ".hidden.mp4", "notes.txt"):
+            for path in (
+                "../secret.mp4",
+                "%2e%2e/secret.mp4",
+                "sub/%2e%2e/%2e%2e/secret.mp4",
+                "link.mp4",
+                "%2Fetc%2Fpasswd",
+                ".hidden.mp4",
+                "notes.txt",
+            ):
                 response = await http.get(f"{url}/files/{path}")
                 body = await response.read()
                 assert b"outside" not in body
@@ -436,8 +484,12 @@ def test_files_are_served_with_ranges_and_never_from_outside(media_folder: Path)
 @pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGINT])
 def test_the_server_stops_cleanly_on_a_signal(stop: signal.Signals, tmp_path: Path) -> None:
     process = subprocess.Popen(
-        [sys.executable, "-m", "mp4fba", "serve", "--port", "0"], cwd=REPO,
-        env={**os.environ, "PYTHONPATH": str(REPO)}, stderr=subprocess.PIPE, text=True)
+        [sys.executable, "-m", "mp4fba", "serve", "--port", "0"],
+        cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         url = ""
         deadline = time.monotonic() + 120
@@ -449,8 +501,7 @@ def test_the_server_stops_cleanly_on_a_signal(stop: signal.Signals, tmp_path: Pa
         assert url, "the server did not start"
 
         async def scenario() -> Client:
-            async with aiohttp.ClientSession() as http, \
-                    http.ws_connect(f"{url}/session") as ws:
+            async with aiohttp.ClientSession() as http, http.ws_connect(f"{url}/session") as ws:
                 client = Client(ws)
                 await client.read_until("ready")
                 await client.say("Goodbye to you.")
@@ -470,8 +521,9 @@ def test_the_server_stops_cleanly_on_a_signal(stop: signal.Signals, tmp_path: Pa
     assert "Traceback" not in log and "stopped; 1 session(s) closed" in log
 
 
-def test_serve_refuses_bad_options_before_it_starts(tmp_path: Path,
-                                                    capsys: pytest.CaptureFixture[str]) -> None:
+def test_serve_refuses_bad_options_before_it_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from mp4fba.cli import main
 
     assert main(["serve", "--fragment", "510"]) != 0
@@ -488,13 +540,18 @@ def test_a_long_text_is_sent_in_step_with_the_clock_once_ahead() -> None:
     from mp4fba.server.app import SPEECH_LEAD_S
 
     async def scenario() -> tuple[float, float]:
-        async with running() as (url, _server), aiohttp.ClientSession() as http, \
-                http.ws_connect(f"{url}/session") as ws:
+        async with (
+            running() as (url, _server),
+            aiohttp.ClientSession() as http,
+            http.ws_connect(f"{url}/session") as ws,
+        ):
             client = Client(ws)
             await client.read_until("ready")
             opened = time.monotonic()
-            await client.say("This text is long enough to run well ahead of the clock, so the "
-                             "server has to wait before it sends the rest of it to me.")
+            await client.say(
+                "This text is long enough to run well ahead of the clock, so the "
+                "server has to wait before it sends the rest of it to me."
+            )
             await client.read_until("done")
             wall = time.monotonic() - opened
             media = client.events[-1]["end_ms"] / 1000

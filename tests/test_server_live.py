@@ -27,8 +27,11 @@ from mp4fba.tts.ttsi import decode_sentence
 def session() -> tuple[LiveStream, list[bytes]]:
     stream = LiveStream(LiveSettings())
     segments = [stream.init_segment] + [stream.idle_segment() for _ in range(6)]
-    segments += list(stream.speech_segments(prepare_utterance(
-        "Hello <FAP 2 1 40 400>there. I am glad to see you.", stream.settings)))
+    segments += list(
+        stream.speech_segments(
+            prepare_utterance("Hello <FAP 2 1 40 400>there. I am glad to see you.", stream.settings)
+        )
+    )
     segments += [stream.idle_segment() for _ in range(3)] + [stream.final_segment()]
     return stream, segments
 
@@ -40,8 +43,9 @@ def test_the_segments_join_into_a_file_that_checks(session) -> None:
     for segment in segments[1:]:
         assert [b.name for b in read_boxes(segment)] == ["moof", "mdat"]
     mp4 = read_mp4(data)
-    assert [f.sequence_number for f in mp4.fragments if f.track_id == FBA_TRACK] == \
-        list(range(1, len(segments)))
+    assert [f.sequence_number for f in mp4.fragments if f.track_id == FBA_TRACK] == list(
+        range(1, len(segments))
+    )
     assert all(f.first_sync for f in mp4.fragments if f.track_id == FBA_TRACK)
 
 
@@ -73,9 +77,10 @@ def test_ttsi_has_no_gap_and_carries_the_text(session) -> None:
     ends = layout.dts[:-1] + np.diff(layout.dts)
     assert np.array_equal(ends, layout.dts[1:]) and layout.dts[0] == 0
     sentences = [decode_sentence(s.data, track.decoder_specific_info) for s in samples(mp4, track)]
-    assert [s.text for s in sentences if not s.silence] == ["Hello <FAP 2 1 40 400>there. ",
-                                                             "I am glad to see you."] or \
-        "glad to see you" in "".join(s.text for s in sentences)
+    assert [s.text for s in sentences if not s.silence] == [
+        "Hello <FAP 2 1 40 400>there. ",
+        "I am glad to see you.",
+    ] or "glad to see you" in "".join(s.text for s in sentences)
     silences = [s for s in sentences if s.silence]
     assert silences and silences[0].silence_duration == 500
 

@@ -29,8 +29,10 @@ from mp4fba.systems.check import check
 
 
 def test_a_text_is_spoken_sentence_by_sentence_with_its_bookmarks() -> None:
-    assert spoken_parts("<FAP 2 1 40 400>Hello there. How are you? <FAP 2 6 30 300>") == \
-        ["<FAP 2 1 40 400>Hello there. ", "How are you? <FAP 2 6 30 300>"]
+    assert spoken_parts("<FAP 2 1 40 400>Hello there. How are you? <FAP 2 6 30 300>") == [
+        "<FAP 2 1 40 400>Hello there. ",
+        "How are you? <FAP 2 6 30 300>",
+    ]
     assert spoken_parts("One. <FAP 2 1 40 400>. Two.") == ["One. ", "<FAP 2 1 40 400>. Two."]
     assert spoken_parts("No full stop") == ["No full stop"]
 
@@ -42,9 +44,15 @@ def test_waiting_jobs_start_earliest_deadline_first_and_a_cancelled_one_frees_it
         order: list[str] = []
         busy = asyncio.ensure_future(pool.run(NOW, release.wait, 10))
         await asyncio.sleep(0.05)
-        jobs = {name: asyncio.ensure_future(pool.run(deadline, order.append, name))
-                for name, deadline in (("late", 30.0), ("soon", 10.0), ("dropped", 5.0),
-                                       ("middle", 20.0))}
+        jobs = {
+            name: asyncio.ensure_future(pool.run(deadline, order.append, name))
+            for name, deadline in (
+                ("late", 30.0),
+                ("soon", 10.0),
+                ("dropped", 5.0),
+                ("middle", 20.0),
+            )
+        }
         await asyncio.sleep(0.05)
         assert pool.waiting == 4 and not order
         jobs["dropped"].cancel()
@@ -69,7 +77,8 @@ def test_a_worker_process_holds_streams_and_makes_their_segments() -> None:
         segments.append(worker.submit(stream_idle, "a").result(timeout=60)[0])
         other, _ms = worker.submit(stream_idle, "b").result(timeout=60)  # its own numbers
         start, (segment, end, over) = worker.submit(
-            stream_text, "a", "Hello <FAP 2 1 40 400>there. How are you?").result(timeout=60)
+            stream_text, "a", "Hello <FAP 2 1 40 400>there. How are you?"
+        ).result(timeout=60)
         assert start == 500 and end == 500 + 5000 / 30 and not over  # 5 frames first
         segments.append(segment)
         for _ in range(40):
@@ -99,8 +108,11 @@ def test_a_worker_that_dies_fails_its_sessions_only(caplog) -> None:
     from tests.test_server import SENTENCE, Client, no_tracebacks, running
 
     async def scenario() -> tuple[dict[str, object], dict[str, object]]:
-        async with running() as (url, server), aiohttp.ClientSession() as http, \
-                http.ws_connect(f"{url}/session") as ws:
+        async with (
+            running() as (url, server),
+            aiohttp.ClientSession() as http,
+            http.ws_connect(f"{url}/session") as ws,
+        ):
             client = Client(ws)
             await client.read_until("ready")
             await server.start_workers()

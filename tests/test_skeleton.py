@@ -72,8 +72,14 @@ def test_left_elbow_flexion_of_90_degrees_brings_the_forearm_forward():
     forearm_before = wrist - elbow
     forearm_after = moved["l_wrist"] - moved["l_elbow"]
     assert np.allclose(moved["l_elbow"], elbow)
-    angle = np.degrees(np.arccos(forearm_before @ forearm_after
-                                 / np.linalg.norm(forearm_before) / np.linalg.norm(forearm_after)))
+    angle = np.degrees(
+        np.arccos(
+            forearm_before
+            @ forearm_after
+            / np.linalg.norm(forearm_before)
+            / np.linalg.norm(forearm_after)
+        )
+    )
     assert angle == pytest.approx(90.0, abs=0.01)
     assert np.isclose(np.linalg.norm(forearm_after), np.linalg.norm(forearm_before))
     # forearm hangs down by default; flexed, it points forward (+z) and the hand is at elbow height
@@ -89,16 +95,24 @@ def test_shoulder_flexion_raises_the_arm_forward_and_abduction_is_about_z():
 
 
 def test_root_translation_is_in_millimetres():
-    moved = joint_positions(frame(HumanoidRoot_tr_vertical=1000, HumanoidRoot_tr_lateral=-250,
-                                  HumanoidRoot_tr_frontal=500))
+    moved = joint_positions(
+        frame(
+            HumanoidRoot_tr_vertical=1000, HumanoidRoot_tr_lateral=-250, HumanoidRoot_tr_frontal=500
+        )
+    )
     for joint in SKELETON.joints:
         assert np.allclose(moved[joint.name] - joint.center, [-0.25, 1.0, 0.5])
 
 
 def test_rotations_of_one_joint_compose_x_then_z_then_y():
-    moved = pose(frame(l_shoulder_flexion=30000, l_shoulder_abduct=40000, l_shoulder_twisting=50000))
-    expected = (axis_rotation(np.array([-1.0, 0, 0]), 0.3) @ axis_rotation(np.array([0, 0, 1.0]), 0.4)
-                @ axis_rotation(np.array([0, -1.0, 0]), 0.5))
+    moved = pose(
+        frame(l_shoulder_flexion=30000, l_shoulder_abduct=40000, l_shoulder_twisting=50000)
+    )
+    expected = (
+        axis_rotation(np.array([-1.0, 0, 0]), 0.3)
+        @ axis_rotation(np.array([0, 0, 1.0]), 0.4)
+        @ axis_rotation(np.array([0, -1.0, 0]), 0.5)
+    )
     assert np.allclose(moved["l_shoulder"][:3, :3], expected)
 
 
@@ -117,7 +131,8 @@ def _moves_something(bap: int) -> bool:
     moved = SKELETON.joint_positions(values)
     moved_sites = SKELETON.site_positions(values)
     return any(np.linalg.norm(moved[k] - base[k]) > 1e-4 for k in base) or any(
-        np.linalg.norm(moved_sites[k] - base_sites[k]) > 1e-4 for k in base_sites)
+        np.linalg.norm(moved_sites[k] - base_sites[k]) > 1e-4 for k in base_sites
+    )
 
 
 def test_every_predefined_bap_moves_something():
@@ -146,7 +161,11 @@ def test_bad_frames_are_refused():
 
 
 @settings(max_examples=10, deadline=None)
-@given(st.lists(st.lists(st.integers(-300000, 300000), min_size=186, max_size=186), min_size=1, max_size=4))
+@given(
+    st.lists(
+        st.lists(st.integers(-300000, 300000), min_size=186, max_size=186), min_size=1, max_size=4
+    )
+)
 def test_many_frames_at_once_match_one_at_a_time(frames):
     values = np.zeros((len(frames), NUM_BAPS))
     values[:, :186] = frames

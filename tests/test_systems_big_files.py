@@ -33,8 +33,14 @@ sys.exit(code)
 
 def run_cli(*args: str) -> tuple[int, str, int]:
     """Exit code, stdout and peak resident memory (MB) of one `mp4fba` command."""
-    done = subprocess.run([sys.executable, "-c", RUN, *args], capture_output=True, text=True,
-                          timeout=300, cwd=REPO, env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin"})
+    done = subprocess.run(
+        [sys.executable, "-c", RUN, *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=REPO,
+        env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin"},
+    )
     peak = int(done.stderr.rsplit("MAXRSS", 1)[1]) if "MAXRSS" in done.stderr else -1
     return done.returncode, done.stdout + done.stderr, peak
 
@@ -62,12 +68,13 @@ def big(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, bytes, Path]:
 
 
 def test_info_check_and_demux_of_a_5_gib_file_use_little_memory(
-        big: tuple[Path, bytes, Path], tmp_path: Path) -> None:
+    big: tuple[Path, bytes, Path], tmp_path: Path
+) -> None:
     path, fba, small = big
     assert path.stat().st_size > HOLE
     code, out, peak = run_cli("info", str(path), "--json")
     assert code == 0, out
-    report = json.loads(out[:out.rindex("}") + 1])
+    report = json.loads(out[: out.rindex("}") + 1])
     assert report["size"] == path.stat().st_size and report["boxes"][1]["type"] == "mdat"
     assert report["boxes"][1]["size"] > 1 << 32
     peaks = {"info": (peak, run_cli("info", str(small), "--json")[2])}

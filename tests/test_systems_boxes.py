@@ -19,17 +19,31 @@ from mp4fba.systems.mux import mux_bytes
 from mp4fba.systems.stream import ElementaryStream, Sample
 from tests.conftest import need_tool
 
-SEQUENCE = dict(TTS_Sequence_ID=0, Language_Code=0, Gender_Enable=False, Age_Enable=False,
-                Speech_Rate_Enable=False, Prosody_Enable=False, Video_Enable=False,
-                Lip_Shape_Enable=False, Trick_Mode_Enable=False)
+SEQUENCE = dict(
+    TTS_Sequence_ID=0,
+    Language_Code=0,
+    Gender_Enable=False,
+    Age_Enable=False,
+    Speech_Rate_Enable=False,
+    Prosody_Enable=False,
+    Video_Enable=False,
+    Lip_Shape_Enable=False,
+    Trick_Mode_Enable=False,
+)
 
 
 def small_file() -> bytes:
-    return mux_bytes([
-        ElementaryStream("fba", fba_decoder_specific_info(),
-                         [Sample(bytes([i]) * 7, 40 * i, is_sync=i % 4 == 0) for i in range(12)]),
-        ElementaryStream("tts", tts_audio_specific_config(SEQUENCE), [Sample(b"hi", 100)]),
-    ], compact_sizes=False)[0]
+    return mux_bytes(
+        [
+            ElementaryStream(
+                "fba",
+                fba_decoder_specific_info(),
+                [Sample(bytes([i]) * 7, 40 * i, is_sync=i % 4 == 0) for i in range(12)],
+            ),
+            ElementaryStream("tts", tts_audio_specific_config(SEQUENCE), [Sample(b"hi", 100)]),
+        ],
+        compact_sizes=False,
+    )[0]
 
 
 def rebuilt(data: bytes) -> bytes:
@@ -45,9 +59,30 @@ def test_our_file_rebuilds_byte_for_byte() -> None:
 def test_a_file_written_by_ffmpeg_rebuilds_byte_for_byte(tmp_path) -> None:
     ffmpeg = need_tool("ffmpeg")
     target = tmp_path / "ff.mp4"
-    subprocess.run([ffmpeg, "-v", "error", "-f", "lavfi", "-i", "testsrc=size=32x32:rate=5",
-                    "-f", "lavfi", "-i", "sine=d=1", "-t", "1", "-c:v", "mpeg4", "-c:a", "aac",
-                    str(target)], check=True, timeout=60)
+    subprocess.run(
+        [
+            ffmpeg,
+            "-v",
+            "error",
+            "-f",
+            "lavfi",
+            "-i",
+            "testsrc=size=32x32:rate=5",
+            "-f",
+            "lavfi",
+            "-i",
+            "sine=d=1",
+            "-t",
+            "1",
+            "-c:v",
+            "mpeg4",
+            "-c:a",
+            "aac",
+            str(target),
+        ],
+        check=True,
+        timeout=60,
+    )
     data = target.read_bytes()
     boxes = read_boxes(data)
     assert b"".join(build_box(box) for box in boxes) == data
@@ -65,9 +100,11 @@ def test_unknown_boxes_64_bit_sizes_and_uuid_are_kept() -> None:
     unknown = make("abcd", payload=b"\x01\x02\x03")
     data = b"".join(build_box(b) for b in (custom, large, unknown))
     boxes = read_boxes(data)
-    assert [(b.name, bytes(b.payload)) for b in boxes] == [("uuid", b"payload"),
-                                                            ("free", b"\0" * 5),
-                                                            ("abcd", b"\x01\x02\x03")]
+    assert [(b.name, bytes(b.payload)) for b in boxes] == [
+        ("uuid", b"payload"),
+        ("free", b"\0" * 5),
+        ("abcd", b"\x01\x02\x03"),
+    ]
     assert boxes[0].usertype == bytes(range(16)) and boxes[1].large_size
     assert boxes[1].size == 16 + 5
     assert rebuilt(data) == data
@@ -87,7 +124,7 @@ def errors_of(data: bytes) -> Mp4fbaError:
 
 def test_truncated_file() -> None:
     data = small_file()
-    error = errors_of(data[:len(data) - 3])
+    error = errors_of(data[: len(data) - 3])
     assert error.path == "mdat" and error.byte is not None and "claims" in error.message
 
 
@@ -119,16 +156,19 @@ def test_ten_thousand_deep_nesting() -> None:
 def test_sample_tables_that_disagree() -> None:
     def more_in_stts(stts: Box) -> None:
         stts.fields["entries"]["sample_count"][0] += 1
+
     error = errors_of(replace_box(small_file(), "trak/mdia/minf/stbl/stts", more_in_stts))
     assert error.path == "moov/trak[1]/mdia/minf/stbl/stts" and "stsz" in error.message
 
     def fewer_in_stsc(stsc: Box) -> None:
         stsc.fields["entries"]["samples_per_chunk"][0] -= 1
+
     error = errors_of(replace_box(small_file(), "trak/mdia/minf/stbl/stsc", fewer_in_stsc))
     assert error.path.endswith("stbl/stsc")
 
     def sync_past_the_end(stss: Box) -> None:
         stss.fields["sample_number"][-1] = 99
+
     error = errors_of(replace_box(small_file(), "trak/mdia/minf/stbl/stss", sync_past_the_end))
     assert error.path.endswith("stbl/stss")
 
@@ -136,6 +176,7 @@ def test_sample_tables_that_disagree() -> None:
 def test_chunk_offsets_past_the_end() -> None:
     def far(stco: Box) -> None:
         stco.fields["chunk_offset"][-1] = 10_000_000
+
     error = errors_of(replace_box(small_file(), "trak/mdia/minf/stbl/stco", far))
     assert error.path == "moov/trak[1]/mdia/minf/stbl/stco" and "past the end" in error.message
 
@@ -187,8 +228,10 @@ def test_co64_chunk_offsets_and_64_bit_mdat_header_are_read() -> None:
     for trak in moov.all("trak"):
         stco = trak.find("mdia/minf/stbl/stco")
         stco.type = b"co64"
-        stco.fields = {"entry_count": stco.fields["entry_count"],
-                       "chunk_offset": stco.fields["chunk_offset"].astype(">u8")}
+        stco.fields = {
+            "entry_count": stco.fields["entry_count"],
+            "chunk_offset": stco.fields["chunk_offset"].astype(">u8"),
+        }
     shift = len(build_box(moov)) - moov.size + 8  # moov grows; the mdat header takes 16 bytes
     for trak in moov.all("trak"):
         trak.find("mdia/minf/stbl/co64").fields["chunk_offset"] += shift
@@ -203,11 +246,15 @@ def test_co64_chunk_offsets_and_64_bit_mdat_header_are_read() -> None:
 
 
 def test_check_names_a_missing_iods_and_bad_mpod() -> None:
-    data = mux_bytes([ElementaryStream("bifs", b"\x18\x30", [Sample(b"\xc0", 0)]),
-                      ElementaryStream("fba", fba_decoder_specific_info(), [Sample(b"f", 0)])])[0]
+    data = mux_bytes(
+        [
+            ElementaryStream("bifs", b"\x18\x30", [Sample(b"\xc0", 0)]),
+            ElementaryStream("fba", fba_decoder_specific_info(), [Sample(b"f", 0)]),
+        ]
+    )[0]
     raw = bytearray(data.replace(b"iods", b"free", 1))  # same size: offsets stay right
     at = raw.find(b"mpod") + 4
-    raw[at:at + 4] = (7).to_bytes(4, "big")
+    raw[at : at + 4] = (7).to_bytes(4, "big")
     problems = check(bytes(raw), "x.mp4")
     messages = [p.message for p in problems]
     assert any("no 'iods'" in m for m in messages)

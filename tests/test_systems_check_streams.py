@@ -34,8 +34,9 @@ def face_stream() -> bytes:
     k = np.arange(FRAMES)
     face.values[:, 2] = np.round(200 * np.sin(k / 3)).astype(np.int64)
     face.values[:, 47] = 15 * k
-    return encode(Track(25.0, face=face),
-                  EncoderSettings(start_codes=True, intra_period=INTRA_PERIOD))
+    return encode(
+        Track(25.0, face=face), EncoderSettings(start_codes=True, intra_period=INTRA_PERIOD)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +45,13 @@ def good(tmp_path_factory: pytest.TempPathFactory) -> bytes:
     (folder / "face.fba").write_bytes(face_stream())
     timed = [(500.0 * i, text) for i, text in enumerate(TEXTS)]
     write_ttsi_file(folder / "speech.ttsi", text_stream(timed, first_id=1, duration_ms=1500.0))
-    mux_files(folder / "good.mp4", scene=EXAMPLES / "face_body_tts.xmt",
-              fba=folder / "face.fba", tts=folder / "speech.ttsi", au_ms=0)  # a plane a sample
+    mux_files(
+        folder / "good.mp4",
+        scene=EXAMPLES / "face_body_tts.xmt",
+        fba=folder / "face.fba",
+        tts=folder / "speech.ttsi",
+        au_ms=0,
+    )  # a plane a sample
     return (folder / "good.mp4").read_bytes()
 
 
@@ -115,8 +121,9 @@ def test_several_planes_per_sample_check_clean(grouped: bytes) -> None:
     assert len(sizes) == FRAMES // INTRA_PERIOD  # a sample from each I plane to the next
     assert fba.layout.sync.all() and check(grouped, "x.mp4") == []
     found = next(s for s in streams(read_mp4(grouped)) if s.kind == "fba")
-    assert stream_of_samples([s.data for s in found.samples], start_codes=True).data == \
-        face_stream()
+    assert (
+        stream_of_samples([s.data for s in found.samples], start_codes=True).data == face_stream()
+    )
 
 
 def aligned(bits: np.ndarray) -> bytes:
@@ -128,8 +135,10 @@ def aligned(bits: np.ndarray) -> bytes:
 def test_a_sample_that_cuts_a_plane_is_reported(grouped: bytes) -> None:
     def cut(stream: object) -> None:
         first, second = stream.samples[0], stream.samples[1]  # type: ignore[attr-defined]
-        bits = [np.unpackbits(np.frombuffer(s.data, np.uint8))[:payload_bits(s.data)]
-                for s in (first, second)]
+        bits = [
+            np.unpackbits(np.frombuffer(s.data, np.uint8))[: payload_bits(s.data)]
+            for s in (first, second)
+        ]
         # the same stream bits, but sample 2 now begins 20 bits before sample 1's end
         first.data = aligned(bits[0][:-20])
         second.data = aligned(np.concatenate([bits[0][-20:], bits[1]]))
@@ -229,8 +238,12 @@ def test_the_command_exits_1_and_names_the_sample(good: bytes, tmp_path: Path, c
 
 
 @given(st.data())
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-def test_any_damage_gives_a_problem_list_never_an_exception(good: bytes, data: st.DataObject) -> None:
+@settings(
+    max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+def test_any_damage_gives_a_problem_list_never_an_exception(
+    good: bytes, data: st.DataObject
+) -> None:
     spoiled = bytearray(good)
     for _ in range(data.draw(st.integers(1, 4))):
         spoiled[data.draw(st.integers(0, len(good) - 1))] = data.draw(st.integers(0, 255))
@@ -254,5 +267,6 @@ def test_nodes_newer_than_the_object_type_are_reported(good: bytes, monkeypatch)
     monkeypatch.setattr(bifs.codec, "required_version", lambda doc: 3)  # a v3 node, say
     problems = check(good, "x.mp4")
     assert [p.message for p in problems] == [
-        "the scene uses BIFS version 3 nodes but the objectTypeIndication is 2"]
+        "the scene uses BIFS version 3 nodes but the objectTypeIndication is 2"
+    ]
     assert problems[0].path == track_of(good, "bifs").path

@@ -28,15 +28,36 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     ttsi = folder / "speech.ttsi"
     sentences = [(0.0, "Hello there."), (1500.0, "<FAP 2 1 40 200> I am happy."), (3200.5, "Bye.")]
     write_ttsi_file(ttsi, text_stream(sentences, duration_ms=4000.0))
-    return {"fba": fba, "tts": ttsi, "scene": REPO / "examples" / "face_body_tts.xmt",
-            "fba_plain": folder / "joy_plain.fba"}
+    return {
+        "fba": fba,
+        "tts": ttsi,
+        "scene": REPO / "examples" / "face_body_tts.xmt",
+        "fba_plain": folder / "joy_plain.fba",
+    }
 
 
-def test_mux_then_demux_gives_the_files_back(inputs: dict[str, Path], tmp_path: Path,
-                                             capsys: pytest.CaptureFixture[str]) -> None:
+def test_mux_then_demux_gives_the_files_back(
+    inputs: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "face.mp4"
-    assert main(["mux", "--scene", str(inputs["scene"]), "--fba", str(inputs["fba"]),
-                 "--tts", str(inputs["tts"]), "-o", str(out), "--interleave", "250"]) == 0
+    assert (
+        main(
+            [
+                "mux",
+                "--scene",
+                str(inputs["scene"]),
+                "--fba",
+                str(inputs["fba"]),
+                "--tts",
+                str(inputs["tts"]),
+                "-o",
+                str(out),
+                "--interleave",
+                "250",
+            ]
+        )
+        == 0
+    )
     notes = capsys.readouterr().err
     assert "bound to ES_ID" in notes and "TTSI" in notes
     assert "declares no FBA ES: added OD" in notes  # the example scene has no visual ES
@@ -69,22 +90,38 @@ def test_mux_then_demux_gives_the_files_back(inputs: dict[str, Path], tmp_path: 
 
     # the demuxed files mux again to the same streams
     again = tmp_path / "again.mp4"
-    assert main(["mux", "--scene", str(folder / f"track{kinds['bifs'].track_id}.bifs"),
-                 "--fba", str(folder / f"track{fba_track}.fba"),
-                 "--tts", str(folder / f"track{tts_track}.ttsi"), "-o", str(again)]) == 0
+    assert (
+        main(
+            [
+                "mux",
+                "--scene",
+                str(folder / f"track{kinds['bifs'].track_id}.bifs"),
+                "--fba",
+                str(folder / f"track{fba_track}.fba"),
+                "--tts",
+                str(folder / f"track{tts_track}.ttsi"),
+                "-o",
+                str(again),
+            ]
+        )
+        == 0
+    )
     second = open_mp4(again)
     for kind in ("fba", "tts", "bifs"):
         first_track = kinds[kind]
         other = next(t for t in second.tracks if t.kind == kind)
-        assert [(s.data, s.dts_ms) for s in samples(second, other)] == \
-            [(s.data, s.dts_ms) for s in samples(mp4, first_track)]
+        assert [(s.data, s.dts_ms) for s in samples(second, other)] == [
+            (s.data, s.dts_ms) for s in samples(mp4, first_track)
+        ]
 
 
-def test_info_and_check(inputs: dict[str, Path], tmp_path: Path,
-                        capsys: pytest.CaptureFixture[str]) -> None:
+def test_info_and_check(
+    inputs: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "s.mp4"
-    assert main(["mux", "--fba", str(inputs["fba"]), "--tts", str(inputs["tts"]),
-                 "-o", str(out)]) == 0
+    assert (
+        main(["mux", "--fba", str(inputs["fba"]), "--tts", str(inputs["tts"]), "-o", str(out)]) == 0
+    )
     capsys.readouterr()
     assert main(["info", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
@@ -101,15 +138,16 @@ def test_info_and_check(inputs: dict[str, Path], tmp_path: Path,
     broken = tmp_path / "broken.mp4"
     data = bytearray(out.read_bytes())
     at = data.find(b"stco")
-    data[at + 12:at + 16] = b"\xff\xff\xff\x00"
+    data[at + 12 : at + 16] = b"\xff\xff\xff\x00"
     broken.write_bytes(bytes(data))
     assert main(["check", str(broken)]) == 1
     printed = capsys.readouterr().out
     assert "stbl/stco" in printed and "past the end" in printed
 
 
-def test_mux_needs_an_input_and_leaves_no_partial_file(tmp_path: Path,
-                                                       capsys: pytest.CaptureFixture[str]) -> None:
+def test_mux_needs_an_input_and_leaves_no_partial_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["mux", "-o", str(tmp_path / "x.mp4")]) == 1
     bad = tmp_path / "bad.fba"
     bad.write_bytes(b"\x00\x00\x01\xba" + b"\xff" * 10)
@@ -135,8 +173,9 @@ def test_mux_names_an_fba_stream_given_as_the_scene(tmp_path, capsys):
     assert not (tmp_path / "m.mp4").exists()
 
 
-def test_mux_puts_the_fit_of_encode_into_the_scene(tmp_path: Path,
-                                                   capsys: pytest.CaptureFixture[str]) -> None:
+def test_mux_puts_the_fit_of_encode_into_the_scene(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from mp4fba.compositor.sources import load_mp4
     from mp4fba.fba.fit import read_fit_rules
 
@@ -146,8 +185,10 @@ def test_mux_puts_the_fit_of_encode_into_the_scene(tmp_path: Path,
     rules = read_fit_rules(fit)
     assert rules
     scene = REPO / "examples" / "face_body_tts.xmt"
-    assert main(["mux", "--scene", str(scene), "--fba", str(fba), "--fit", str(fit),
-                 "-o", str(out)]) == 0
+    assert (
+        main(["mux", "--scene", str(scene), "--fba", str(fba), "--fit", str(fit), "-o", str(out)])
+        == 0
+    )
     assert "holds the FIT" in capsys.readouterr().err
     shown = load_mp4(out).fit
     assert shown is not None

@@ -55,7 +55,8 @@ def test_gpac_esds_iods_and_od_au_parse_and_rebuild_byte_for_byte() -> None:
     assert isinstance(esd, ESDescriptor) and esd.decoder_config is not None
     assert (esd.decoder_config.object_type_indication, esd.decoder_config.stream_type) == (1, 3)
     assert esd.decoder_config.decoder_specific_info == DecoderSpecificInfo(
-        bytes.fromhex(config["tracks"][0]["decoder_specific_info_hex"]))
+        bytes.fromhex(config["tracks"][0]["decoder_specific_info_hex"])
+    )
     assert esd.sl_config == SLConfigDescriptor(predefined=2)
     tts = parse_descriptor(audio)
     assert isinstance(tts, ESDescriptor) and tts.url == b"http://example.invalid/tts_es20"
@@ -74,8 +75,11 @@ def test_gpac_esds_iods_and_od_au_parse_and_rebuild_byte_for_byte() -> None:
 def test_gpac_od_access_unit_stored_and_rewritten_forms() -> None:
     stored = shared_path(*R3, "r3_fit_tts_od.od.au001.stored.bin").read_bytes()
     commands = parse_od_commands(stored)
-    assert commands == [ObjectDescriptorUpdate([ObjectDescriptor(
-        20, es_id_refs=[ESIDRefDescriptor(1)], tag=MP4_OD_TAG)])]
+    assert commands == [
+        ObjectDescriptorUpdate(
+            [ObjectDescriptor(20, es_id_refs=[ESIDRefDescriptor(1)], tag=MP4_OD_TAG)]
+        )
+    ]
     assert build_od_commands(commands) == stored
     raws = shared_path(*R3, "r3_fit_tts_od.od.au001.raws.bin").read_bytes()
     (update,) = parse_od_commands(raws)
@@ -97,27 +101,44 @@ widths = st.integers(0, 4)
 
 def sized(strategy: st.SearchStrategy) -> st.SearchStrategy:
     """Give some descriptors a non-minimal (4-byte, as ffmpeg writes) size field."""
+
     def widen(item: object, wide: bool) -> object:
         if wide:
             item.size_field_bytes = 4  # type: ignore[attr-defined]
         return item
+
     return st.builds(widen, strategy, st.booleans())
 
 
-raw_descriptors = sized(st.builds(RawDescriptor, st.sampled_from([0x07, 0x0C, 0x13, 0x43, 0xC0]),
-                                  st.binary(max_size=30)))
-sl_configs = sized(st.one_of(
-    st.builds(SLConfigDescriptor, predefined=st.sampled_from([1, 2])),
+raw_descriptors = sized(
     st.builds(
-        SLConfigDescriptor, predefined=st.just(0),
-        use_access_unit_start_flag=st.booleans(), use_random_access_point_flag=st.booleans(),
-        use_time_stamps_flag=st.booleans(), duration_flag=st.booleans(),
-        time_stamp_resolution=u32, ocr_resolution=u32, time_stamp_length=st.integers(0, 64),
-        au_length=st.integers(0, 32), degradation_priority_length=st.integers(0, 15),
-        au_seq_num_length=st.integers(0, 16), packet_seq_num_length=st.integers(0, 16),
-        time_scale=u32, access_unit_duration=u16, composition_unit_duration=u16,
-        extension=st.binary(max_size=4)),
-))
+        RawDescriptor, st.sampled_from([0x07, 0x0C, 0x13, 0x43, 0xC0]), st.binary(max_size=30)
+    )
+)
+sl_configs = sized(
+    st.one_of(
+        st.builds(SLConfigDescriptor, predefined=st.sampled_from([1, 2])),
+        st.builds(
+            SLConfigDescriptor,
+            predefined=st.just(0),
+            use_access_unit_start_flag=st.booleans(),
+            use_random_access_point_flag=st.booleans(),
+            use_time_stamps_flag=st.booleans(),
+            duration_flag=st.booleans(),
+            time_stamp_resolution=u32,
+            ocr_resolution=u32,
+            time_stamp_length=st.integers(0, 64),
+            au_length=st.integers(0, 32),
+            degradation_priority_length=st.integers(0, 15),
+            au_seq_num_length=st.integers(0, 16),
+            packet_seq_num_length=st.integers(0, 16),
+            time_scale=u32,
+            access_unit_duration=u16,
+            composition_unit_duration=u16,
+            extension=st.binary(max_size=4),
+        ),
+    )
+)
 
 
 @st.composite
@@ -132,32 +153,73 @@ def sl_with_start_stamps(draw: st.DrawFn) -> SLConfigDescriptor:
     return slc
 
 
-decoder_configs = sized(st.builds(
-    DecoderConfigDescriptor, object_type_indication=u8, stream_type=st.integers(0, 63),
-    up_stream=st.booleans(), buffer_size_db=st.integers(0, (1 << 24) - 1), max_bitrate=u32,
-    avg_bitrate=u32,
-    decoder_specific_info=st.none() | sized(st.builds(DecoderSpecificInfo, st.binary(max_size=64))),
-    extra=st.lists(raw_descriptors, max_size=2)))
-es_descriptors = sized(st.builds(
-    ESDescriptor, es_id=u16, depends_on_es_id=st.none() | u16, url=urls,
-    ocr_es_id=st.none() | u16, stream_priority=st.integers(0, 31),
-    decoder_config=st.none() | decoder_configs, sl_config=st.none() | sl_with_start_stamps(),
-    extra=st.lists(raw_descriptors, max_size=2)))
+decoder_configs = sized(
+    st.builds(
+        DecoderConfigDescriptor,
+        object_type_indication=u8,
+        stream_type=st.integers(0, 63),
+        up_stream=st.booleans(),
+        buffer_size_db=st.integers(0, (1 << 24) - 1),
+        max_bitrate=u32,
+        avg_bitrate=u32,
+        decoder_specific_info=st.none()
+        | sized(st.builds(DecoderSpecificInfo, st.binary(max_size=64))),
+        extra=st.lists(raw_descriptors, max_size=2),
+    )
+)
+es_descriptors = sized(
+    st.builds(
+        ESDescriptor,
+        es_id=u16,
+        depends_on_es_id=st.none() | u16,
+        url=urls,
+        ocr_es_id=st.none() | u16,
+        stream_priority=st.integers(0, 31),
+        decoder_config=st.none() | decoder_configs,
+        sl_config=st.none() | sl_with_start_stamps(),
+        extra=st.lists(raw_descriptors, max_size=2),
+    )
+)
 incs = st.lists(sized(st.builds(ESIDIncDescriptor, u32)), max_size=3)
 refs = st.lists(sized(st.builds(ESIDRefDescriptor, u16)), max_size=3)
-object_descriptors = sized(st.builds(
-    ObjectDescriptor, object_descriptor_id=st.integers(0, 1023), url=urls,
-    es_descriptors=st.lists(es_descriptors, max_size=2), es_id_incs=incs, es_id_refs=refs,
-    extra=st.lists(raw_descriptors, max_size=2), tag=st.sampled_from([0x01, 0x11])))
-initial_object_descriptors = sized(st.builds(
-    InitialObjectDescriptor, object_descriptor_id=st.integers(0, 1023), url=urls,
-    include_inline_profile_level_flag=st.booleans(), od_profile_level_indication=u8,
-    scene_profile_level_indication=u8, audio_profile_level_indication=u8,
-    visual_profile_level_indication=u8, graphics_profile_level_indication=u8,
-    es_descriptors=st.lists(es_descriptors, max_size=2), es_id_incs=incs, es_id_refs=refs,
-    extra=st.lists(raw_descriptors, max_size=2), tag=st.sampled_from([0x02, 0x10])))
-any_descriptor = st.one_of(raw_descriptors, sl_with_start_stamps(), decoder_configs,
-                           es_descriptors, object_descriptors, initial_object_descriptors)
+object_descriptors = sized(
+    st.builds(
+        ObjectDescriptor,
+        object_descriptor_id=st.integers(0, 1023),
+        url=urls,
+        es_descriptors=st.lists(es_descriptors, max_size=2),
+        es_id_incs=incs,
+        es_id_refs=refs,
+        extra=st.lists(raw_descriptors, max_size=2),
+        tag=st.sampled_from([0x01, 0x11]),
+    )
+)
+initial_object_descriptors = sized(
+    st.builds(
+        InitialObjectDescriptor,
+        object_descriptor_id=st.integers(0, 1023),
+        url=urls,
+        include_inline_profile_level_flag=st.booleans(),
+        od_profile_level_indication=u8,
+        scene_profile_level_indication=u8,
+        audio_profile_level_indication=u8,
+        visual_profile_level_indication=u8,
+        graphics_profile_level_indication=u8,
+        es_descriptors=st.lists(es_descriptors, max_size=2),
+        es_id_incs=incs,
+        es_id_refs=refs,
+        extra=st.lists(raw_descriptors, max_size=2),
+        tag=st.sampled_from([0x02, 0x10]),
+    )
+)
+any_descriptor = st.one_of(
+    raw_descriptors,
+    sl_with_start_stamps(),
+    decoder_configs,
+    es_descriptors,
+    object_descriptors,
+    initial_object_descriptors,
+)
 
 
 def _normalise_iod_with_url(item: object) -> object:
@@ -178,14 +240,23 @@ def test_descriptor_round_trip(item: object) -> None:
     assert build_descriptor(back) == data
 
 
-commands = st.lists(st.one_of(
-    sized(st.builds(ObjectDescriptorUpdate, st.lists(object_descriptors, max_size=2))),
-    sized(st.builds(ObjectDescriptorRemove, st.lists(st.integers(0, 1023), max_size=9))),
-    sized(st.builds(ESDescriptorUpdate, st.integers(0, 1023), st.lists(es_descriptors, max_size=2),
-                    st.integers(0, 63))),
-    sized(st.builds(ESDescriptorRemove, st.integers(0, 1023), st.lists(u16, max_size=4))),
-    sized(st.builds(RawCommand, st.sampled_from([0x05, 0x06, 0x80]), st.binary(max_size=8))),
-), max_size=4)
+commands = st.lists(
+    st.one_of(
+        sized(st.builds(ObjectDescriptorUpdate, st.lists(object_descriptors, max_size=2))),
+        sized(st.builds(ObjectDescriptorRemove, st.lists(st.integers(0, 1023), max_size=9))),
+        sized(
+            st.builds(
+                ESDescriptorUpdate,
+                st.integers(0, 1023),
+                st.lists(es_descriptors, max_size=2),
+                st.integers(0, 63),
+            )
+        ),
+        sized(st.builds(ESDescriptorRemove, st.integers(0, 1023), st.lists(u16, max_size=4))),
+        sized(st.builds(RawCommand, st.sampled_from([0x05, 0x06, 0x80]), st.binary(max_size=8))),
+    ),
+    max_size=4,
+)
 
 
 @settings(max_examples=100, deadline=None)

@@ -33,10 +33,16 @@ def stream(frames: int = 90, seed: int = 0, **settings: object) -> bytes:
 
 
 @settings(max_examples=25, deadline=None)
-@given(frames=st.integers(1, 80), seed=st.integers(0, 99), au_ms=st.sampled_from([0, 40, 500, 5000]),
-       start_codes=st.booleans(), intra_period=st.sampled_from([0, 7, 30]))
-def test_the_exact_stream_comes_back(frames: int, seed: int, au_ms: int, start_codes: bool,
-                                     intra_period: int) -> None:
+@given(
+    frames=st.integers(1, 80),
+    seed=st.integers(0, 99),
+    au_ms=st.sampled_from([0, 40, 500, 5000]),
+    start_codes=st.booleans(),
+    intra_period=st.sampled_from([0, 7, 30]),
+)
+def test_the_exact_stream_comes_back(
+    frames: int, seed: int, au_ms: int, start_codes: bool, intra_period: int
+) -> None:
     data = stream(frames, seed, start_codes=start_codes, intra_period=intra_period)
     es = fba_stream(data, au_ms=au_ms)
     mp4 = read_mp4(mux_bytes([es])[0])
@@ -82,8 +88,15 @@ def test_files_with_one_plane_per_sample_and_start_codes_still_read() -> None:
     """The earlier layout: samples tile the .fba file, start codes inside."""
     data = stream(45, intra_period=15, start_codes=True)
     units = access_units(data)
-    tiled = [Sample(data[u.offset:u.offset + u.size] if i + 1 < len(units) else data[u.offset:],
-                    round(u.time_ms * 0.03) * 100 / 3, None, u.is_intra) for i, u in enumerate(units)]
+    tiled = [
+        Sample(
+            data[u.offset : u.offset + u.size] if i + 1 < len(units) else data[u.offset :],
+            round(u.time_ms * 0.03) * 100 / 3,
+            None,
+            u.is_intra,
+        )
+        for i, u in enumerate(units)
+    ]
     config = fba_stream(data).decoder_specific_info
     file = mux_bytes([ElementaryStream("fba", config, tiled, timescale=30000)])[0]
     mp4 = read_mp4(file)

@@ -44,10 +44,16 @@ FFPROBE = shutil.which("ffprobe")
 def same_streams(a: list[ElementaryStream], b: list[ElementaryStream]) -> None:
     assert [s.kind for s in a] == [s.kind for s in b]
     for x, y in zip(a, b):
-        assert (x.decoder_specific_info, x.es_id, x.object_type, x.stream_type, x.last_duration_ms) == \
-            (y.decoder_specific_info, y.es_id, y.object_type, y.stream_type, y.last_duration_ms)
-        assert [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in x.samples] == \
-            [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in y.samples]
+        assert (
+            x.decoder_specific_info,
+            x.es_id,
+            x.object_type,
+            x.stream_type,
+            x.last_duration_ms,
+        ) == (y.decoder_specific_info, y.es_id, y.object_type, y.stream_type, y.last_duration_ms)
+        assert [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in x.samples] == [
+            (s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in y.samples
+        ]
 
 
 def fragmented(given: list[ElementaryStream], fragment_ms: int = 500, **options: object) -> bytes:
@@ -91,7 +97,9 @@ def test_fragmented_and_plain_files_demux_to_the_same_streams(scene_streams) -> 
     assert all(f.first_sync for f in frag.fragments if f.track_id == fba_id)  # I planes lead
 
 
-def test_segments_are_an_init_segment_and_styp_sidx_moof_mdat(scene_streams, tmp_path: Path) -> None:
+def test_segments_are_an_init_segment_and_styp_sidx_moof_mdat(
+    scene_streams, tmp_path: Path
+) -> None:
     given, iod = scene_streams
     _result, paths = write_segments(given, tmp_path / "seg", fragment_ms=500, iod=iod)
     assert paths[0].name == "init.mp4" and paths[1].name == "seg-00001.m4s"
@@ -108,8 +116,9 @@ def test_init_segment_has_empty_tables_and_one_trex_per_track(scene_streams) -> 
     moov = read_boxes(init_segment(prepare_tracks(given, iod), duration_ms=3000))[1]
     mvex = moov.first("mvex")
     assert mvex is not None and mvex.first("mehd").fields["fragment_duration"] == 3000
-    assert [t.fields["track_ID"] for t in mvex.all("trex")] == \
-        [t.find("tkhd").fields["track_ID"] for t in moov.all("trak")]
+    assert [t.fields["track_ID"] for t in mvex.all("trex")] == [
+        t.find("tkhd").fields["track_ID"] for t in moov.all("trak")
+    ]
     for trak in moov.all("trak"):
         assert trak.find("mdia/minf/stbl/stsz").fields["sample_count"] == 0
         assert trak.first("edts") is None  # times are absolute in 'tfdt'
@@ -129,8 +138,10 @@ def test_trex_holds_the_common_duration_and_flags_so_trun_carries_only_sizes() -
     trafs = [f.traf for f in mp4.fragments if f.track_id == fba_id]
     for traf in trafs[:-1]:  # the last may hold a shorter last frame
         assert traf.first("tfhd").fields["flags"] == frag.DEFAULT_BASE_IS_MOOF
-        assert traf.first("trun").fields["flags"] == \
-            frag.DATA_OFFSET | frag.FIRST_SAMPLE_FLAGS | frag.SAMPLE_SIZE
+        assert (
+            traf.first("trun").fields["flags"]
+            == frag.DATA_OFFSET | frag.FIRST_SAMPLE_FLAGS | frag.SAMPLE_SIZE
+        )
     assert len(trafs) == 5
     same_streams(streams(read_mp4(mux_bytes(given)[0])), streams(mp4))
 
@@ -143,19 +154,57 @@ def test_a_late_start_and_uneven_durations_survive_fragmenting() -> None:
 @pytest.mark.skipif(FFMPEG is None, reason="ffmpeg is not installed")
 def test_a_file_ffmpeg_fragments_reads_as_its_plain_twin(tmp_path: Path) -> None:
     plain, frag = tmp_path / "plain.mp4", tmp_path / "frag.mp4"
-    subprocess.run([FFMPEG, "-v", "error", "-f", "lavfi", "-i", "testsrc=size=32x32:rate=10",
-                    "-f", "lavfi", "-i", "sine=d=2", "-t", "2", "-c:v", "mpeg4", "-g", "5",
-                    "-c:a", "aac", str(plain)], check=True, timeout=60)
-    subprocess.run([FFMPEG, "-v", "error", "-i", str(plain), "-c", "copy", "-movflags",
-                    "frag_keyframe+empty_moov", str(frag)], check=True, timeout=60)
+    subprocess.run(
+        [
+            FFMPEG,
+            "-v",
+            "error",
+            "-f",
+            "lavfi",
+            "-i",
+            "testsrc=size=32x32:rate=10",
+            "-f",
+            "lavfi",
+            "-i",
+            "sine=d=2",
+            "-t",
+            "2",
+            "-c:v",
+            "mpeg4",
+            "-g",
+            "5",
+            "-c:a",
+            "aac",
+            str(plain),
+        ],
+        check=True,
+        timeout=60,
+    )
+    subprocess.run(
+        [
+            FFMPEG,
+            "-v",
+            "error",
+            "-i",
+            str(plain),
+            "-c",
+            "copy",
+            "-movflags",
+            "frag_keyframe+empty_moov",
+            str(frag),
+        ],
+        check=True,
+        timeout=60,
+    )
     data = frag.read_bytes()
     assert b"".join(build_box(b) for b in read_boxes(data)) == data  # byte for byte
     a, b = read_mp4(plain.read_bytes()), read_mp4(data)
     for x, y in zip(a.tracks, b.tracks):
         assert x.layout.sizes.tolist() == y.layout.sizes.tolist()
         assert x.layout.sync.tolist() == y.layout.sync.tolist()
-        assert [bytes(s.data) for s in streams(a)[0].samples] == \
-            [bytes(s.data) for s in streams(b)[0].samples]
+        assert [bytes(s.data) for s in streams(a)[0].samples] == [
+            bytes(s.data) for s in streams(b)[0].samples
+        ]
     assert int(b.tracks[0].layout.sync.sum()) == 4 and len(b.fragments) >= 8
     assert check(data, "ff.mp4") == []
     assert main(["info", str(frag)]) == 0
@@ -168,15 +217,33 @@ def test_ffprobe_reads_our_fragments_as_the_plain_file(tmp_path: Path) -> None:
     for name, data in (("plain", mux_bytes(given)[0]), ("frag", fragmented(given))):
         path = tmp_path / f"{name}.mp4"
         path.write_bytes(data)
-        packets.append(subprocess.run(
-            [FFPROBE, "-v", "error", "-show_entries", "packet=dts_time,size,flags", "-of", "csv",
-             str(path)], check=True, capture_output=True, text=True, timeout=60).stdout)
+        packets.append(
+            subprocess.run(
+                [
+                    FFPROBE,
+                    "-v",
+                    "error",
+                    "-show_entries",
+                    "packet=dts_time,size,flags",
+                    "-of",
+                    "csv",
+                    str(path),
+                ],
+                check=True,
+                capture_output=True,
+                text=True,
+                timeout=60,
+            ).stdout
+        )
     assert packets[0] == packets[1] and packets[0].count("packet") == 60
 
 
 def test_build_fragment_puts_defaults_in_tfhd_and_offsets_from_the_moof() -> None:
-    run = TrackRun(7, 3000, [RunSample(b"abc", 40, True), RunSample(b"xyz", 40, False),
-                             RunSample(b"uvw", 40, False)])
+    run = TrackRun(
+        7,
+        3000,
+        [RunSample(b"abc", 40, True), RunSample(b"xyz", 40, False), RunSample(b"uvw", 40, False)],
+    )
     data = build_fragment(5, [run], segment_type=True)
     styp, moof, _mdat = read_boxes(data)
     tfhd = moof.find("traf/tfhd").fields
@@ -185,7 +252,7 @@ def test_build_fragment_puts_defaults_in_tfhd_and_offsets_from_the_moof() -> Non
     assert (tfhd["default_sample_duration"], tfhd["default_sample_size"]) == (40, 3)
     assert trun["samples"] is None and trun["first_sample_flags"] == 0x02000000
     assert moof.find("traf/tfdt").fields["baseMediaDecodeTime"] == 3000
-    assert data[moof.offset + trun["data_offset"]:][:9] == b"abcxyzuvw"
+    assert data[moof.offset + trun["data_offset"] :][:9] == b"abcxyzuvw"
     with pytest.raises(Mp4fbaError, match="no samples"):
         build_fragment(1, [TrackRun(1, 0)])
 
@@ -205,19 +272,25 @@ def test_check_names_bad_sequence_numbers_gaps_and_undecodable_fragments() -> No
     given = [fba(60, 40, 0)]  # sync every 10 frames (400 ms)
     data = fragmented(given, 400)
     assert check(data, "ok.mp4", streams=False) == []  # the samples are not real FBA
-    problems = [str(p) for p in check(_tamper(data, "mfhd", "sequence_number", 3), "seq.mp4",
-                                      streams=False)]
+    problems = [
+        str(p) for p in check(_tamper(data, "mfhd", "sequence_number", 3), "seq.mp4", streams=False)
+    ]
     assert any("sequence_number 3 does not follow 3" in p for p in problems)
-    problems = [str(p) for p in check(_tamper(data, "traf/tfdt", "baseMediaDecodeTime", 5),
-                                      "gap.mp4", streams=False)]
+    problems = [
+        str(p)
+        for p in check(
+            _tamper(data, "traf/tfdt", "baseMediaDecodeTime", 5), "gap.mp4", streams=False
+        )
+    ]
     assert any("a gap in decoding time" in p or "an overlap" in p for p in problems)
     moof_first = fragmented([fba(60, 40, 0)], 400)
     boxes = read_boxes(moof_first)
     trun = next(b for b in boxes if b.name == "moof").find("traf/trun")
     trun.fields["first_sample_flags"] = 0x01010000  # the I plane marked as not sync
     tfhd = next(b for b in boxes if b.name == "moof").find("traf/tfhd")
-    problems = [str(p) for p in check(b"".join(build_box(b) for b in boxes), "nosync.mp4",
-                                      streams=False)]
+    problems = [
+        str(p) for p in check(b"".join(build_box(b) for b in boxes), "nosync.mp4", streams=False)
+    ]
     assert tfhd is not None
     assert any("cannot be decoded on its own" in p for p in problems)
 
@@ -251,17 +324,33 @@ def test_damaged_fragments_raise_only_the_project_error(data: st.DataObject) -> 
 
 
 def test_random_access_and_segment_index_grammars_round_trip() -> None:
-    tfra = make("tfra", {"version": 1, "track_ID": 3, "lengths": 0b010110, "number_of_entry": 2,
-                         "entries": [dict(time=0, moof_offset=1000, traf_number=1,
-                                          trun_number=2, sample_number=70000),
-                                     dict(time=500, moof_offset=2000, traf_number=2,
-                                          trun_number=1, sample_number=1)]})
-    references = np.zeros(2, [("reference", ">u4"), ("subsegment_duration", ">u4"),
-                              ("sap", ">u4")])
+    tfra = make(
+        "tfra",
+        {
+            "version": 1,
+            "track_ID": 3,
+            "lengths": 0b010110,
+            "number_of_entry": 2,
+            "entries": [
+                dict(time=0, moof_offset=1000, traf_number=1, trun_number=2, sample_number=70000),
+                dict(time=500, moof_offset=2000, traf_number=2, trun_number=1, sample_number=1),
+            ],
+        },
+    )
+    references = np.zeros(2, [("reference", ">u4"), ("subsegment_duration", ">u4"), ("sap", ">u4")])
     references[0] = (1200, 500, 0x90000000)
-    sidx = make("sidx", {"version": 0, "reference_ID": 1, "timescale": 1000,
-                         "earliest_presentation_time": 0, "first_offset": 0,
-                         "reference_count": 2, "references": references})
+    sidx = make(
+        "sidx",
+        {
+            "version": 0,
+            "reference_ID": 1,
+            "timescale": 1000,
+            "earliest_presentation_time": 0,
+            "first_offset": 0,
+            "reference_count": 2,
+            "references": references,
+        },
+    )
     for box in (tfra, sidx, make("mfro", {"size": 42}), make("mehd", {"fragment_duration": 9})):
         data = build_box(box)
         assert build_box(read_boxes(data)[0]) == data
@@ -295,17 +384,22 @@ def test_one_sidx_indexes_every_fragment_of_the_leading_track(scene_streams) -> 
     sidx = next(b for b in boxes if b.name == "sidx")
     fba_track = mp4.tracks[2]
     fields = sidx.fields
-    assert (fields["reference_ID"], fields["timescale"]) == \
-        (fba_track.track_id, fba_track.timescale)
+    assert (fields["reference_ID"], fields["timescale"]) == (
+        fba_track.track_id,
+        fba_track.timescale,
+    )
     moofs = [b for b in boxes if b.name == "moof"]
     records = fields["references"]
     assert len(records) == len(moofs) and fields["first_offset"] == 0
     assert sidx.offset + sidx.size == moofs[0].offset
     sizes = (records["reference"] & 0x7FFFFFFF).tolist()
-    assert sizes == [moof.size + mdat.size for moof, mdat in
-                     zip(moofs, [b for b in boxes if b.name == "mdat"])]
-    assert sum(records["subsegment_duration"].tolist()) == \
-        int(fba_track.layout.cts[-1]) + fba_track.layout.last_duration
+    assert sizes == [
+        moof.size + mdat.size for moof, mdat in zip(moofs, [b for b in boxes if b.name == "mdat"])
+    ]
+    assert (
+        sum(records["subsegment_duration"].tolist())
+        == int(fba_track.layout.cts[-1]) + fba_track.layout.last_duration
+    )
     assert all(sap == 0x90000000 for sap in records["sap"].tolist())  # I planes: SAP type 1
     assert check(data, "indexed.mp4") == []
 
@@ -316,13 +410,18 @@ def test_check_finds_a_sidx_that_does_not_match_the_fragments() -> None:
 
     def grow(records) -> None:  # type: ignore[no-untyped-def]
         records["reference"][0] += 4
+
     def longer(records) -> None:  # type: ignore[no-untyped-def]
         records["subsegment_duration"][1] += 40
+
     def no_sap(records) -> None:  # type: ignore[no-untyped-def]
         records["sap"][2] = 0
 
-    for change, words in ((grow, "no 'moof' starts"), (longer, "subsegment_duration is"),
-                          (no_sap, "starts_with_SAP is 0")):
+    for change, words in (
+        (grow, "no 'moof' starts"),
+        (longer, "subsegment_duration is"),
+        (no_sap, "starts_with_SAP is 0"),
+    ):
         found = [str(p) for p in check(_sidx_tampered(data, change), "bad.mp4", streams=False)]
         assert any(words in p and "§8.16.3" in p for p in found), (words, found)
 
@@ -342,33 +441,41 @@ def test_info_names_the_segment_index(tmp_path: Path, capsys: pytest.CaptureFixt
     path = tmp_path / "f.mp4"
     path.write_bytes(fragmented([fba(60, 40, 0)], 400))
     assert main(["info", str(path)]) == 0
-    assert "segment index: 1 'sidx' box(es), 6 references, indexing track 1" in \
-        capsys.readouterr().out
+    assert (
+        "segment index: 1 'sidx' box(es), 6 references, indexing track 1" in capsys.readouterr().out
+    )
 
 
-def test_mux_cli_writes_fragments_and_segments(scene_streams, tmp_path: Path,
-                                               capsys: pytest.CaptureFixture[str]) -> None:
+def test_mux_cli_writes_fragments_and_segments(
+    scene_streams, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     track = read_fap(REPO / "examples" / "xface_joy.fap")
     fba_file = tmp_path / "joy.fba"
     fba_file.write_bytes(encode(track, EncoderSettings(start_codes=True, intra_period=10)))
     scene = str(REPO / "examples" / "face_body_tts.xmt")
     out = tmp_path / "f.mp4"
-    assert main(["mux", "--scene", scene, "--fba", str(fba_file), "-o", str(out),
-                 "--fragment", "500"]) == 0
+    assert (
+        main(["mux", "--scene", scene, "--fba", str(fba_file), "-o", str(out), "--fragment", "500"])
+        == 0
+    )
     assert "fragments of about 500 ms" in capsys.readouterr().err
     assert main(["check", str(out)]) == 0
     assert main(["mux", "--fba", str(fba_file), "--segments", str(tmp_path / "seg")]) == 0
     assert (tmp_path / "seg" / "init.mp4").exists()
-    assert main(["mux", "--fba", str(fba_file), "--segments", str(tmp_path / "s2"),
-                 "-o", str(out)]) != 0
+    assert (
+        main(["mux", "--fba", str(fba_file), "--segments", str(tmp_path / "s2"), "-o", str(out)])
+        != 0
+    )
     assert "either -o OUT.mp4 or --segments DIR" in capsys.readouterr().err
-    assert main(["mux", "--fba", str(fba_file), "-o", str(tmp_path / "z.mp4"),
-                 "--fragment", "0"]) != 0
+    assert (
+        main(["mux", "--fba", str(fba_file), "-o", str(tmp_path / "z.mp4"), "--fragment", "0"]) != 0
+    )
     assert not (tmp_path / "z.mp4").exists()
 
 
 def test_demux_and_info_cli_read_a_fragmented_file_as_the_plain_one(
-        scene_streams, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scene_streams, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     given, iod = scene_streams
     plain, frag = tmp_path / "plain.mp4", tmp_path / "frag.mp4"
     plain.write_bytes(mux_bytes(given, iod=iod)[0])
@@ -401,8 +508,15 @@ def test_ffmpeg_reads_every_sample_of_our_fragmented_tracks(scene_streams, tmp_p
     mp4 = read_mp4(path.read_bytes())
     for index, track in enumerate(mp4.tracks):
         theirs, _ = probe_packets(path, index)
-        ours = [(round(s.dts_ms * track.timescale / 1000), round(s.cts_ms * track.timescale / 1000),
-                 len(s.data), hashlib.md5(s.data).hexdigest()) for s in streams(mp4)[index].samples]
+        ours = [
+            (
+                round(s.dts_ms * track.timescale / 1000),
+                round(s.cts_ms * track.timescale / 1000),
+                len(s.data),
+                hashlib.md5(s.data).hexdigest(),
+            )
+            for s in streams(mp4)[index].samples
+        ]
         assert theirs == ours, track.kind
 
 

@@ -39,14 +39,18 @@ def tool(name: str) -> str:
 def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("judges")
     fba = folder / "joy.fba"
-    fba.write_bytes(encode(read_fap(REPO / "examples" / "xface_joy.fap"),
-                           EncoderSettings(intra_period=25)))
+    fba.write_bytes(
+        encode(read_fap(REPO / "examples" / "xface_joy.fap"), EncoderSettings(intra_period=25))
+    )
     ttsi = folder / "s.ttsi"
-    write_ttsi_file(ttsi, text_stream([(0.0, "Hello there."), (900.0, "Bye.")],
-                                      duration_ms=2000.0))
+    write_ttsi_file(ttsi, text_stream([(0.0, "Hello there."), (900.0, "Bye.")], duration_ms=2000.0))
     scene = REPO / "examples" / "face_body_tts.xmt"
-    made = {"fba": {"fba": fba}, "scene_fba": {"scene": scene, "fba": fba},
-            "tts": {"tts": ttsi}, "all": {"scene": scene, "fba": fba, "tts": ttsi}}
+    made = {
+        "fba": {"fba": fba},
+        "scene_fba": {"scene": scene, "fba": fba},
+        "tts": {"tts": ttsi},
+        "all": {"scene": scene, "fba": fba, "tts": ttsi},
+    }
     out = {}
     for name, inputs in made.items():
         out[name] = folder / f"{name}.mp4"
@@ -55,13 +59,18 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def ffprobe(path: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([tool("ffprobe"), "-v", "warning", "-show_streams", "-of", "json",
-                           str(path)], capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [tool("ffprobe"), "-v", "warning", "-show_streams", "-of", "json", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 @pytest.mark.parametrize("name", ["fba", "scene_fba"])
-def test_ffprobe_reads_every_track_we_write_without_a_misreading(files: dict[str, Path],
-                                                                  name: str) -> None:
+def test_ffprobe_reads_every_track_we_write_without_a_misreading(
+    files: dict[str, Path], name: str
+) -> None:
     run = ffprobe(files[name])
     assert run.returncode == 0, run.stderr
     assert not [word for word in MISREADINGS if word in run.stderr], run.stderr
@@ -75,8 +84,9 @@ def test_ffprobe_reads_every_track_we_write_without_a_misreading(files: dict[str
 
 
 @pytest.mark.parametrize("name", ["tts", "all"])
-def test_ffprobe_refuses_ttsi_only_for_its_audio_object_type(files: dict[str, Path],
-                                                             name: str) -> None:
+def test_ffprobe_refuses_ttsi_only_for_its_audio_object_type(
+    files: dict[str, Path], name: str
+) -> None:
     """ffprobe 5.1 implements no TTSI decoder (validators.md §2.5) and stops; it must not
     stumble on our boxes before that."""
     run = ffprobe(files[name])
@@ -87,8 +97,12 @@ def test_ffprobe_refuses_ttsi_only_for_its_audio_object_type(files: dict[str, Pa
 
 
 JUDGES = REPO / "tests" / "judges"
-EXPECTED = {"fba": ("video", "mp4v"), "tts": ("audio", "mp4a"), "bifs": (None, "mp4s"),
-            "od": (None, "mp4s")}
+EXPECTED = {
+    "fba": ("video", "mp4v"),
+    "tts": ("audio", "mp4a"),
+    "bifs": (None, "mp4s"),
+    "od": (None, "mp4s"),
+}
 
 
 def mp4box_js(path: Path) -> dict[str, object]:
@@ -97,8 +111,12 @@ def mp4box_js(path: Path) -> dict[str, object]:
         if os.environ.get("CI") or os.environ.get("MP4FBA_REQUIRE_SHARED"):
             pytest.fail("tests/judges/node_modules is missing: `make test` runs npm ci there")
         pytest.skip("mp4box.js is not installed (npm ci --prefix tests/judges)")
-    run = subprocess.run([node, str(JUDGES / "mp4box_info.mjs"), str(path)], capture_output=True,
-                         text=True, timeout=60)
+    run = subprocess.run(
+        [node, str(JUDGES / "mp4box_info.mjs"), str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert run.returncode == 0, run.stderr
     assert "Invalid box" not in run.stderr and "rror" not in run.stderr, run.stderr
     found: dict[str, object] = json.loads(run.stdout)
@@ -106,8 +124,7 @@ def mp4box_js(path: Path) -> dict[str, object]:
 
 
 @pytest.mark.parametrize("name", ["fba", "scene_fba", "tts", "all"])
-def test_mp4box_js_reads_each_track_as_its_handler_says(files: dict[str, Path],
-                                                        name: str) -> None:
+def test_mp4box_js_reads_each_track_as_its_handler_says(files: dict[str, Path], name: str) -> None:
     found = mp4box_js(files[name])
     assert found["error"] is None
     ours = open_mp4(files[name]).tracks
@@ -126,6 +143,6 @@ def test_mp4box_js_reads_each_track_as_its_handler_says(files: dict[str, Path],
 def test_check_says_a_vide_track_with_mp4s_is_misread(files: dict[str, Path]) -> None:
     data = bytearray(files["fba"].read_bytes())
     at = data.find(b"mp4v")
-    data[at:at + 4] = b"mp4s"  # the earlier layout: fields a VisualSampleEntry reader overreads
+    data[at : at + 4] = b"mp4s"  # the earlier layout: fields a VisualSampleEntry reader overreads
     problems = check(bytes(data), "old.mp4")
     assert any("'mp4s' sample entry" in p.message for p in problems)

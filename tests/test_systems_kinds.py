@@ -25,10 +25,12 @@ AAC_LC_22050_MONO = bytes([0x13, 0x88])  # audioObjectType 2, index 7, channelCo
 
 def esd(stream_type: int, dsi: bytes | None) -> od.ESDescriptor:
     info = od.DecoderSpecificInfo(dsi) if dsi is not None else None
-    config = od.DecoderConfigDescriptor(object_type_indication=0x40, stream_type=stream_type,
-                                        decoder_specific_info=info)
-    return od.ESDescriptor(es_id=1, decoder_config=config,
-                           sl_config=od.SLConfigDescriptor(predefined=2))
+    config = od.DecoderConfigDescriptor(
+        object_type_indication=0x40, stream_type=stream_type, decoder_specific_info=info
+    )
+    return od.ESDescriptor(
+        es_id=1, decoder_config=config, sl_config=od.SLConfigDescriptor(predefined=2)
+    )
 
 
 def test_every_kind_but_other_is_registered_once_in_the_handler_its_stream_type_takes() -> None:
@@ -40,20 +42,24 @@ def test_every_kind_but_other_is_registered_once_in_the_handler_its_stream_type_
     assert kinds.find("other") is None and kinds.find("mpeg2") is None
 
 
-@pytest.mark.parametrize(("stream_type", "dsi", "kind"), [
-    (4, fba_decoder_specific_info(), StreamKind.FBA),
-    (4, VISUAL_OBJECT_SEQUENCE_START_CODE + b"\x01\x00\x00\x01\xb5\x09", StreamKind.OTHER),
-    (4, b"\x01\x02", StreamKind.OTHER),
-    (5, tts_audio_specific_config(TTS_SEQUENCE), StreamKind.TTSI),
-    (5, AAC_LC_22050_MONO, StreamKind.AAC),
-    (5, bytes([0x08, 0x10]), StreamKind.OTHER),  # audioObjectType 1 (AAC Main): not ours
-    (5, b"", StreamKind.OTHER),
-    (3, b"\xff", StreamKind.BIFS),
-    (1, None, StreamKind.OD),
-    (6, None, StreamKind.OTHER),
-])
+@pytest.mark.parametrize(
+    ("stream_type", "dsi", "kind"),
+    [
+        (4, fba_decoder_specific_info(), StreamKind.FBA),
+        (4, VISUAL_OBJECT_SEQUENCE_START_CODE + b"\x01\x00\x00\x01\xb5\x09", StreamKind.OTHER),
+        (4, b"\x01\x02", StreamKind.OTHER),
+        (5, tts_audio_specific_config(TTS_SEQUENCE), StreamKind.TTSI),
+        (5, AAC_LC_22050_MONO, StreamKind.AAC),
+        (5, bytes([0x08, 0x10]), StreamKind.OTHER),  # audioObjectType 1 (AAC Main): not ours
+        (5, b"", StreamKind.OTHER),
+        (3, b"\xff", StreamKind.BIFS),
+        (1, None, StreamKind.OD),
+        (6, None, StreamKind.OTHER),
+    ],
+)
 def test_a_track_is_the_first_kind_of_its_stream_type_that_claims_its_config(
-        stream_type: int, dsi: bytes | None, kind: StreamKind) -> None:
+    stream_type: int, dsi: bytes | None, kind: StreamKind
+) -> None:
     assert kinds.kind_of_es_descriptor(esd(stream_type, dsi)) is kind
 
 
@@ -75,8 +81,11 @@ def test_each_kind_is_stored_as_its_module_says_and_read_back_as_that_kind() -> 
     for stream, track in zip(given, mp4.tracks):
         spec = kinds.spec(stream.kind)
         assert track.kind is spec.kind
-        assert (track.handler, track.sample_entry, track.stream_type) == \
-            (spec.handler, spec.sample_entry, spec.stream_type)
+        assert (track.handler, track.sample_entry, track.stream_type) == (
+            spec.handler,
+            spec.sample_entry,
+            spec.stream_type,
+        )
 
 
 def test_demux_writes_each_kind_to_the_file_its_module_names(tmp_path) -> None:
@@ -87,10 +96,17 @@ def test_demux_writes_each_kind_to_the_file_its_module_names(tmp_path) -> None:
 
 
 def test_the_file_checkers_and_reporters_come_from_the_kinds() -> None:
-    assert files.CHECKERS == {"xml": "bifs.check", "fba": "mp4fba.fba.check",
-                              "ttsi": "mp4fba.tts.report", "mp4": "mp4fba.systems.check"}
-    assert files.REPORTERS == {"fba": "mp4fba.fba.report", "ttsi": "mp4fba.tts.report",
-                               "mp4": "mp4fba.systems.report"}
+    assert files.CHECKERS == {
+        "xml": "bifs.check",
+        "fba": "mp4fba.fba.check",
+        "ttsi": "mp4fba.tts.report",
+        "mp4": "mp4fba.systems.check",
+    }
+    assert files.REPORTERS == {
+        "fba": "mp4fba.fba.report",
+        "ttsi": "mp4fba.tts.report",
+        "mp4": "mp4fba.systems.report",
+    }
     assert conformance.CHECKERS is files.CHECKERS
 
 

@@ -23,26 +23,45 @@ from mp4fba.systems.mux import mux, mux_bytes
 from mp4fba.systems.stream import ElementaryStream, Sample
 from tests.conftest import shared_path
 
-TTS_SEQUENCE = dict(TTS_Sequence_ID=3, Language_Code=0x1D5A3, Gender_Enable=True,
-                    Age_Enable=False, Speech_Rate_Enable=True, Prosody_Enable=False,
-                    Video_Enable=False, Lip_Shape_Enable=False, Trick_Mode_Enable=False)
+TTS_SEQUENCE = dict(
+    TTS_Sequence_ID=3,
+    Language_Code=0x1D5A3,
+    Gender_Enable=True,
+    Age_Enable=False,
+    Speech_Rate_Enable=True,
+    Prosody_Enable=False,
+    Video_Enable=False,
+    Lip_Shape_Enable=False,
+    Trick_Mode_Enable=False,
+)
 R3 = ("spec", "bifs", "reference", "r3_fit_tts_od")
 
 
 def fba(frames: int = 50, period: int = 40, start: int = 0) -> ElementaryStream:
-    return ElementaryStream("fba", fba_decoder_specific_info(), [
-        Sample(bytes([i % 251]) * (5 + i % 17), start + i * period, start + i * period,
-               i % 10 == 0) for i in range(frames)])
+    return ElementaryStream(
+        "fba",
+        fba_decoder_specific_info(),
+        [
+            Sample(
+                bytes([i % 251]) * (5 + i % 17), start + i * period, start + i * period, i % 10 == 0
+            )
+            for i in range(frames)
+        ],
+    )
 
 
 def tts(times: tuple[int, ...] = (0, 900, 2500)) -> ElementaryStream:
-    return ElementaryStream("tts", tts_audio_specific_config(TTS_SEQUENCE),
-                            [Sample(f"sentence {i}".encode(), t) for i, t in enumerate(times)])
+    return ElementaryStream(
+        "tts",
+        tts_audio_specific_config(TTS_SEQUENCE),
+        [Sample(f"sentence {i}".encode(), t) for i, t in enumerate(times)],
+    )
 
 
 def assert_same_samples(given_stream: ElementaryStream, back: ElementaryStream) -> None:
-    assert [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in back.samples] == \
-        [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in given_stream.samples]
+    assert [(s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in back.samples] == [
+        (s.data, s.dts_ms, s.cts_ms, s.is_sync) for s in given_stream.samples
+    ]
     assert back.decoder_specific_info == given_stream.decoder_specific_info
 
 
@@ -54,15 +73,21 @@ def test_fba_and_tts_configs_say_what_validators_accept() -> None:
     asc = tts_audio_specific_config(TTS_SEQUENCE)
     assert asc[0] >> 3 == 12  # audioObjectType TTSI
     assert parse_audio_specific_config(asc) == {
-        "audioObjectType": 12, "samplingFrequencyIndex": 7, "channelConfiguration": 1,
-        **TTS_SEQUENCE}
+        "audioObjectType": 12,
+        "samplingFrequencyIndex": 7,
+        "channelConfiguration": 1,
+        **TTS_SEQUENCE,
+    }
 
 
 def test_tts_config_matches_the_ttsi_module() -> None:
     from mp4fba.tts.ttsi import DEFAULT_SEQUENCE, encode_sequence
 
-    sequence = dict(TTS_Sequence_ID=DEFAULT_SEQUENCE.sequence_id,
-                    Language_Code=DEFAULT_SEQUENCE.language_code, **DEFAULT_SEQUENCE.flags())
+    sequence = dict(
+        TTS_Sequence_ID=DEFAULT_SEQUENCE.sequence_id,
+        Language_Code=DEFAULT_SEQUENCE.language_code,
+        **DEFAULT_SEQUENCE.flags(),
+    )
     assert tts_audio_specific_config(sequence) == encode_sequence(DEFAULT_SEQUENCE)
 
 
@@ -75,10 +100,18 @@ def test_mux_demux_gives_every_stream_back(tmp_path) -> None:
     for original, back in zip(given_streams, streams(mp4)):
         assert_same_samples(original, back)
     fba_track, tts_track = mp4.tracks
-    assert (fba_track.handler, fba_track.sample_entry, fba_track.stream_type,
-            fba_track.object_type) == ("vide", "mp4v", 4, 0x20)
-    assert (tts_track.handler, tts_track.sample_entry, tts_track.stream_type,
-            tts_track.object_type) == ("soun", "mp4a", 5, 0x40)
+    assert (
+        fba_track.handler,
+        fba_track.sample_entry,
+        fba_track.stream_type,
+        fba_track.object_type,
+    ) == ("vide", "mp4v", 4, 0x20)
+    assert (
+        tts_track.handler,
+        tts_track.sample_entry,
+        tts_track.stream_type,
+        tts_track.object_type,
+    ) == ("soun", "mp4a", 5, 0x40)
     assert mp4.iod is not None and [i.track_id for i in mp4.iod.es_id_incs] == [1, 2]
     assert "no scene: the IOD lists the tracks directly" in result.notes
 
@@ -93,16 +126,16 @@ def test_sync_samples_are_the_fba_i_frames() -> None:
 
 @pytest.mark.parametrize("interleave", [0, 100, 500, 2000])
 def test_chunks_follow_decoding_time(interleave: int) -> None:
-    data, _ = mux_bytes([fba(100, 40), tts(tuple(range(0, 4000, 300)))],
-                        interleave_ms=interleave)
+    data, _ = mux_bytes([fba(100, 40), tts(tuple(range(0, 4000, 300)))], interleave_ms=interleave)
     mp4 = read_mp4(data)
     placed = []
     for track in mp4.tracks:
         layout = track.layout
         order = np.argsort(layout.offsets, kind="stable")
         assert np.all(np.diff(layout.offsets[order].astype(np.int64)) >= 0)
-        chunk_starts = np.flatnonzero(np.concatenate(
-            ([True], layout.offsets[1:] != layout.offsets[:-1] + layout.sizes[:-1])))
+        chunk_starts = np.flatnonzero(
+            np.concatenate(([True], layout.offsets[1:] != layout.offsets[:-1] + layout.sizes[:-1]))
+        )
         for start in chunk_starts:
             placed.append((int(layout.offsets[start]), int(layout.dts[start])))
         span = np.diff(layout.dts[chunk_starts]) if len(chunk_starts) > 1 else []
@@ -133,8 +166,12 @@ def test_late_start_and_composition_offsets_round_trip() -> None:
 
 
 def test_other_timescales_keep_exact_ticks() -> None:
-    stream = ElementaryStream("fba", fba_decoder_specific_info(), [
-        Sample(b"x", i * 1001 / 30, i * 1001 / 30) for i in range(40)], timescale=30000)
+    stream = ElementaryStream(
+        "fba",
+        fba_decoder_specific_info(),
+        [Sample(b"x", i * 1001 / 30, i * 1001 / 30) for i in range(40)],
+        timescale=30000,
+    )
     mp4 = read_mp4(mux_bytes([stream])[0])
     assert mp4.tracks[0].timescale == 30000
     assert mp4.tracks[0].layout.dts.tolist() == [1001 * i for i in range(40)]
@@ -143,8 +180,11 @@ def test_other_timescales_keep_exact_ticks() -> None:
 
 def test_empty_and_multi_megabyte_access_units() -> None:
     big = bytes(range(256)) * (5 * 4096)  # 5 MiB
-    stream = ElementaryStream("fba", fba_decoder_specific_info(), [
-        Sample(b"", 0), Sample(big, 40, is_sync=False), Sample(b"", 80), Sample(b"\x01", 120)])
+    stream = ElementaryStream(
+        "fba",
+        fba_decoder_specific_info(),
+        [Sample(b"", 0), Sample(big, 40, is_sync=False), Sample(b"", 80), Sample(b"\x01", 120)],
+    )
     mp4 = read_mp4(mux_bytes([stream, tts()])[0])
     assert_same_samples(stream, streams(mp4)[0])
 
@@ -157,18 +197,31 @@ def test_bad_streams_are_refused() -> None:
     with pytest.raises(Mp4fbaError, match="whole number of ticks"):
         mux_bytes([ElementaryStream("fba", b"", [Sample(b"a", 0.5)])])
     with pytest.raises(Mp4fbaError, match="same ES_ID"):
-        mux_bytes([ElementaryStream("fba", b"", [], es_id=3),
-                   ElementaryStream("tts", b"", [], es_id=3)])
+        mux_bytes(
+            [ElementaryStream("fba", b"", [], es_id=3), ElementaryStream("tts", b"", [], es_id=3)]
+        )
 
 
-sample_lists = st.lists(st.tuples(st.binary(max_size=300), st.integers(0, 1000),
-                                  st.integers(-100, 100), st.booleans()), max_size=40)
+sample_lists = st.lists(
+    st.tuples(st.binary(max_size=300), st.integers(0, 1000), st.integers(-100, 100), st.booleans()),
+    max_size=40,
+)
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(st.sampled_from(["fba", "tts", "bifs"]), sample_lists,
-                          st.sampled_from([1000, 600, 90000])), min_size=1, max_size=4),
-       st.integers(0, 3000), st.booleans())
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(["fba", "tts", "bifs"]),
+            sample_lists,
+            st.sampled_from([1000, 600, 90000]),
+        ),
+        min_size=1,
+        max_size=4,
+    ),
+    st.integers(0, 3000),
+    st.booleans(),
+)
 def test_any_streams_round_trip(specs: list, interleave: int, moov_first: bool) -> None:
     given_streams = []
     for kind, raw, scale in specs:
@@ -180,8 +233,9 @@ def test_any_streams_round_trip(specs: list, interleave: int, moov_first: bool) 
         start = items[0].dts_ms if items else 0
         for item in items:  # composition must not precede the track's first decoding time
             item.cts_ms = max(item.cts_ms, start)
-        given_streams.append(ElementaryStream(kind, bytes([len(items) % 256]), items,
-                                              timescale=scale))
+        given_streams.append(
+            ElementaryStream(kind, bytes([len(items) % 256]), items, timescale=scale)
+        )
     data, _ = mux_bytes(given_streams, interleave_ms=interleave, moov_first=moov_first)
     for original, back in zip(given_streams, streams(read_mp4(data))):
         assert_same_samples(original, back)
@@ -189,16 +243,22 @@ def test_any_streams_round_trip(specs: list, interleave: int, moov_first: bool) 
 
 # --- binding to the scene ------------------------------------------------------------------------
 
+
 def scene_od(*esds: od.ESDescriptor) -> ElementaryStream:
-    update = od.ObjectDescriptorUpdate([od.ObjectDescriptor(20 + i, es_descriptors=[esd])
-                                        for i, esd in enumerate(esds)])
+    update = od.ObjectDescriptorUpdate(
+        [od.ObjectDescriptor(20 + i, es_descriptors=[esd]) for i, esd in enumerate(esds)]
+    )
     return ElementaryStream("od", b"", [Sample(od.build_od_commands([update]), 0, is_sync=False)])
 
 
 def audio_esd(es_id: int, url: bytes | None = None) -> od.ESDescriptor:
-    return od.ESDescriptor(es_id, url=url, stream_priority=7,
-                           decoder_config=od.DecoderConfigDescriptor(0x40, 5),
-                           sl_config=od.SLConfigDescriptor())
+    return od.ESDescriptor(
+        es_id,
+        url=url,
+        stream_priority=7,
+        decoder_config=od.DecoderConfigDescriptor(0x40, 5),
+        sl_config=od.SLConfigDescriptor(),
+    )
 
 
 def bifs_stream() -> ElementaryStream:
@@ -206,8 +266,9 @@ def bifs_stream() -> ElementaryStream:
 
 
 def test_the_track_takes_the_es_id_the_scene_declares() -> None:
-    data, result = mux_bytes([bifs_stream(), scene_od(audio_esd(20, b"http://x/tts")), tts(),
-                              fba()])
+    data, result = mux_bytes(
+        [bifs_stream(), scene_od(audio_esd(20, b"http://x/tts")), tts(), fba()]
+    )
     mp4 = read_mp4(data)
     assert result.track_ids[2] == 20
     assert any("bound to ES_ID 20" in n and "URL dropped" in n for n in result.notes)
@@ -215,15 +276,16 @@ def test_the_track_takes_the_es_id_the_scene_declares() -> None:
     od_track = next(t for t in mp4.tracks if t.kind == "od")
     fba_track = next(t for t in mp4.tracks if t.kind == "fba")
     assert od_track.references["mpod"] == [20, fba_track.track_id]
-    (update, added), = [od.parse_od_commands(s.data) for s in samples(mp4, od_track)]
+    ((update, added),) = [od.parse_od_commands(s.data) for s in samples(mp4, od_track)]
     assert update.object_descriptors[0].es_id_refs == [od.ESIDRefDescriptor(1)]
     assert update.object_descriptors[0].tag == od.MP4_OD_TAG
     assert added.object_descriptors[0].es_id_refs == [od.ESIDRefDescriptor(2)]
     esd = mp4.track(20).es_descriptor
     assert esd is not None and esd.url is None and esd.es_id == 0 and esd.stream_priority == 7
     assert esd.decoder_config.decoder_specific_info.data == tts().decoder_specific_info
-    restored = od.parse_od_commands(restore_od_access_unit(mp4, od_track,
-                                                           samples(mp4, od_track)[0].data))
+    restored = od.parse_od_commands(
+        restore_od_access_unit(mp4, od_track, samples(mp4, od_track)[0].data)
+    )
     (back,) = restored[0].object_descriptors[0].es_descriptors
     assert (back.es_id, back.url, back.decoder_config.stream_type) == (20, None, 5)
 
@@ -240,12 +302,17 @@ def test_od_stream_is_added_when_the_scene_has_none() -> None:
 
 
 def test_od_access_units_without_es_descriptors_are_kept_byte_for_byte() -> None:
-    stored = od.build_od_commands([
-        od.ObjectDescriptorUpdate([od.ObjectDescriptor(5, es_id_refs=[od.ESIDRefDescriptor(1)],
-                                                       tag=od.MP4_OD_TAG)]),
-        od.ObjectDescriptorRemove([9, 10])])
-    stream = ElementaryStream("od", b"", [Sample(stored, 0, is_sync=False)],
-                              references={"mpod": [2]})
+    stored = od.build_od_commands(
+        [
+            od.ObjectDescriptorUpdate(
+                [od.ObjectDescriptor(5, es_id_refs=[od.ESIDRefDescriptor(1)], tag=od.MP4_OD_TAG)]
+            ),
+            od.ObjectDescriptorRemove([9, 10]),
+        ]
+    )
+    stream = ElementaryStream(
+        "od", b"", [Sample(stored, 0, is_sync=False)], references={"mpod": [2]}
+    )
     data, _ = mux_bytes([stream, ElementaryStream("tts", b"", [Sample(b"a", 0)], es_id=2)])
     mp4 = read_mp4(data)
     assert samples(mp4, mp4.tracks[0])[0].data == stored
@@ -259,16 +326,26 @@ def test_gpac_stored_od_form_and_descriptors_are_reproduced() -> None:
     stored = shared_path(*R3, "r3_fit_tts_od.od.au001.stored.bin").read_bytes()
     config = json.loads(shared_path(*R3, "r3_fit_tts_od.config.json").read_text())
     gpac_tracks = {t["track_id"]: t for t in config["tracks"]}
-    bifs = ElementaryStream("bifs", bytes.fromhex(gpac_tracks[1]["decoder_specific_info_hex"]),
-                            [Sample(b"\x00" * 253, 0), Sample(b"\x00" * 8, 1000, is_sync=False),
-                             Sample(b"\x00" * 6, 1500, is_sync=False)], es_id=1)
+    bifs = ElementaryStream(
+        "bifs",
+        bytes.fromhex(gpac_tracks[1]["decoder_specific_info_hex"]),
+        [
+            Sample(b"\x00" * 253, 0),
+            Sample(b"\x00" * 8, 1000, is_sync=False),
+            Sample(b"\x00" * 6, 1500, is_sync=False),
+        ],
+        es_id=1,
+    )
     ods = ElementaryStream("od", b"", [Sample(raws, 0, is_sync=False)], es_id=2)
-    iod = od.InitialObjectDescriptor(1, od_profile_level_indication=0x01,
-                                     scene_profile_level_indication=0xFE,
-                                     audio_profile_level_indication=0,
-                                     visual_profile_level_indication=0,
-                                     graphics_profile_level_indication=0xFE,
-                                     es_descriptors=[od.ESDescriptor(1), od.ESDescriptor(2)])
+    iod = od.InitialObjectDescriptor(
+        1,
+        od_profile_level_indication=0x01,
+        scene_profile_level_indication=0xFE,
+        audio_profile_level_indication=0,
+        visual_profile_level_indication=0,
+        graphics_profile_level_indication=0xFE,
+        es_descriptors=[od.ESDescriptor(1), od.ESDescriptor(2)],
+    )
     data, _ = mux_bytes([bifs, ods, tts((0,))], iod=iod)
     mp4 = read_mp4(data)
     assert samples(mp4, mp4.track(2))[0].data == stored

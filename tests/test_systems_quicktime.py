@@ -17,15 +17,30 @@ MADE = {1: ["-ar", "44100"], 2: ["-ar", "96000"]}  # ffmpeg's mov muxer: v2 abov
 
 
 @pytest.fixture(scope="module", params=sorted(MADE))
-def mov(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
-        ) -> tuple[int, Path]:
+def mov(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> tuple[int, Path]:
     version = request.param
     target = tmp_path_factory.mktemp("mov") / f"v{version}.mov"
     rate = MADE[version][1]
-    made = subprocess.run([tool("ffmpeg"), "-v", "error", "-f", "lavfi", "-i",
-                           f"sine=frequency=300:duration=1:sample_rate={rate}", "-c:a", "aac",
-                           *MADE[version], str(target)], capture_output=True, text=True,
-                          timeout=120)
+    made = subprocess.run(
+        [
+            tool("ffmpeg"),
+            "-v",
+            "error",
+            "-f",
+            "lavfi",
+            "-i",
+            f"sine=frequency=300:duration=1:sample_rate={rate}",
+            "-c:a",
+            "aac",
+            *MADE[version],
+            str(target),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert made.returncode == 0, made.stderr
     return version, target
 
@@ -50,8 +65,9 @@ def test_the_sound_description_and_its_esds_are_read(mov: tuple[int, Path]) -> N
     assert check(data, path.name) == []
 
 
-def test_info_check_and_demux_take_the_mov(mov: tuple[int, Path], tmp_path: Path,
-                                           capsys: pytest.CaptureFixture[str]) -> None:
+def test_info_check_and_demux_take_the_mov(
+    mov: tuple[int, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     _version, path = mov
     assert main(["info", str(path)]) == 0
     assert "soun/mp4a" in capsys.readouterr().out
@@ -64,8 +80,11 @@ def test_an_iso_audio_entry_v1_has_no_quicktime_fields() -> None:
     """14496-12 AudioSampleEntryV1 says version 1 too, but a box follows at once."""
     from mp4fba.systems.boxes import make
 
-    entry = make("mp4a", {"version": 1, "channelcount": 1, "samplerate": 8000 << 16},
-                 [make("btrt", payload=bytes(12))])
+    entry = make(
+        "mp4a",
+        {"version": 1, "channelcount": 1, "samplerate": 8000 << 16},
+        [make("btrt", payload=bytes(12))],
+    )
     (back,) = read_boxes(build_box(entry))
     assert back.fields is not None and back.fields["quicktime"] is None
     assert [c.name for c in back.children] == ["btrt"]

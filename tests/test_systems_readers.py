@@ -18,27 +18,46 @@ from mp4fba.systems.stream import ElementaryStream, Sample
 from tests.conftest import REPO, missing, need_tool
 
 PYMP4 = REPO / ".venv-pymp4" / "bin" / "python"
-SEQUENCE = dict(TTS_Sequence_ID=1, Language_Code=5, Gender_Enable=False, Age_Enable=False,
-                Speech_Rate_Enable=True, Prosody_Enable=False, Video_Enable=False,
-                Lip_Shape_Enable=False, Trick_Mode_Enable=False)
-
+SEQUENCE = dict(
+    TTS_Sequence_ID=1,
+    Language_Code=5,
+    Gender_Enable=False,
+    Age_Enable=False,
+    Speech_Rate_Enable=True,
+    Prosody_Enable=False,
+    Video_Enable=False,
+    Lip_Shape_Enable=False,
+    Trick_Mode_Enable=False,
+)
 
 
 def session(with_tts: bool) -> list[ElementaryStream]:
     """A scene, its OD stream, an FBA stream and (optionally) a TTSI stream."""
-    audio = od.ESDescriptor(10, decoder_config=od.DecoderConfigDescriptor(0x40, 5),
-                            sl_config=od.SLConfigDescriptor())
+    audio = od.ESDescriptor(
+        10, decoder_config=od.DecoderConfigDescriptor(0x40, 5), sl_config=od.SLConfigDescriptor()
+    )
     update = od.ObjectDescriptorUpdate([od.ObjectDescriptor(10, es_descriptors=[audio])])
     streams = [
-        ElementaryStream("bifs", bytes.fromhex("1830"), [Sample(b"\xc0" * 40, 0),
-                                                        Sample(b"\x81\x02", 1500, is_sync=False)]),
+        ElementaryStream(
+            "bifs",
+            bytes.fromhex("1830"),
+            [Sample(b"\xc0" * 40, 0), Sample(b"\x81\x02", 1500, is_sync=False)],
+        ),
         ElementaryStream("od", b"", [Sample(od.build_od_commands([update]), 0, is_sync=False)]),
-        ElementaryStream("fba", fba_decoder_specific_info(), [
-            Sample(bytes([i]) * (3 + i), 40 * i, 40 * i, i % 5 == 0) for i in range(60)]),
+        ElementaryStream(
+            "fba",
+            fba_decoder_specific_info(),
+            [Sample(bytes([i]) * (3 + i), 40 * i, 40 * i, i % 5 == 0) for i in range(60)],
+        ),
     ]
     if with_tts:
-        streams.append(ElementaryStream("tts", tts_audio_specific_config(SEQUENCE), [
-            Sample(b"hello", 0), Sample(b"world", 1200)]))
+        streams.append(
+            ElementaryStream(
+                "tts",
+                tts_audio_specific_config(SEQUENCE),
+                [Sample(b"hello", 0), Sample(b"world", 1200)],
+            )
+        )
     return streams
 
 
@@ -56,9 +75,25 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def framemd5(path: Path, index: int) -> list[tuple[int, int, int, str]]:
-    run = subprocess.run([need_tool("ffmpeg"), "-v", "error", "-i", str(path), "-map", f"0:{index}",
-                          "-c", "copy", "-f", "framemd5", "-"], capture_output=True, text=True,
-                         timeout=60)
+    run = subprocess.run(
+        [
+            need_tool("ffmpeg"),
+            "-v",
+            "error",
+            "-i",
+            str(path),
+            "-map",
+            f"0:{index}",
+            "-c",
+            "copy",
+            "-f",
+            "framemd5",
+            "-",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert run.returncode == 0, run.stderr
     rows = []
     for line in run.stdout.splitlines():
@@ -71,10 +106,25 @@ def framemd5(path: Path, index: int) -> list[tuple[int, int, int, str]]:
 
 def probe_packets(path: Path, index: int) -> tuple[list[tuple[int, int, int, str]], str]:
     """ffprobe's packets of stream `index` (dts, pts, size, md5) and what it printed on stderr."""
-    run = subprocess.run([need_tool("ffprobe"), "-v", "warning", "-select_streams", str(index),
-                          "-show_data_hash", "MD5", "-show_entries",
-                          "packet=dts,pts,size,data_hash", "-of", "csv=p=0", str(path)],
-                         capture_output=True, text=True, timeout=60)
+    run = subprocess.run(
+        [
+            need_tool("ffprobe"),
+            "-v",
+            "warning",
+            "-select_streams",
+            str(index),
+            "-show_data_hash",
+            "MD5",
+            "-show_entries",
+            "packet=dts,pts,size,data_hash",
+            "-of",
+            "csv=p=0",
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert run.returncode == 0, run.stderr
     rows = []
     for line in run.stdout.splitlines():
@@ -84,18 +134,27 @@ def probe_packets(path: Path, index: int) -> tuple[list[tuple[int, int, int, str
 
 
 def ours(track_samples: list[Sample], scale: int) -> list[tuple[int, int, int, str]]:
-    return [(round(s.dts_ms * scale / 1000), round(float(s.cts_ms or 0) * scale / 1000),
-             len(s.data), hashlib.md5(s.data).hexdigest()) for s in track_samples]
+    return [
+        (
+            round(s.dts_ms * scale / 1000),
+            round(float(s.cts_ms or 0) * scale / 1000),
+            len(s.data),
+            hashlib.md5(s.data).hexdigest(),
+        )
+        for s in track_samples
+    ]
 
 
 @pytest.mark.parametrize("name", ["full", "compact"])  # 'stsz', and 'stz2' 8-bit sizes
-def test_ffmpeg_lists_every_sample_of_each_non_ttsi_track(files: dict[str, Path],
-                                                          name: str) -> None:
+def test_ffmpeg_lists_every_sample_of_each_non_ttsi_track(
+    files: dict[str, Path], name: str
+) -> None:
     """framemd5 for the systems tracks; the FBA track ('mp4v', OTI 0x20) is taken by ffmpeg
     for MPEG-4 video it cannot decode, so its samples are listed with ffprobe's packets."""
     mp4 = open_mp4(files[name])
-    assert any(t.find("mdia/minf/stbl/stz2") for t in mp4.boxes[1].all("trak")) == \
-        (name == "compact")
+    assert any(t.find("mdia/minf/stbl/stz2") for t in mp4.boxes[1].all("trak")) == (
+        name == "compact"
+    )
     for index, track in enumerate(mp4.tracks):
         if track.kind in ("tts", "fba"):
             continue
@@ -112,12 +171,14 @@ def test_ffprobe_opens_the_file_only_without_the_ttsi_track(files: dict[str, Pat
     """Documents ffprobe 5.1: "Audio object type 12 is not implemented" and no output at all."""
     ffprobe = need_tool("ffprobe")
     command = [ffprobe, "-v", "error", "-show_entries", "stream=index,codec_type", "-of", "json"]
-    without = subprocess.run([*command, str(files["no_tts"])], capture_output=True, text=True,
-                             timeout=60)
+    without = subprocess.run(
+        [*command, str(files["no_tts"])], capture_output=True, text=True, timeout=60
+    )
     assert without.returncode == 0, without.stderr
     assert len(json.loads(without.stdout)["streams"]) == 3
-    full = subprocess.run([*command, str(files["full"])], capture_output=True, text=True,
-                          timeout=60)
+    full = subprocess.run(
+        [*command, str(files["full"])], capture_output=True, text=True, timeout=60
+    )
     assert full.returncode != 0
     assert '"streams"' not in full.stdout
 
@@ -153,8 +214,12 @@ print(json.dumps({"paths": paths, "esds": esds}))
 def test_pymp4_parses_the_box_tree_and_the_esds(files: dict[str, Path]) -> None:
     if not PYMP4.exists():
         missing("pymp4", "it lives in .venv-pymp4, which `make test` builds")
-    run = subprocess.run([str(PYMP4), "-c", PYMP4_SCRIPT, str(files["full"])],
-                         capture_output=True, text=True, timeout=60)
+    run = subprocess.run(
+        [str(PYMP4), "-c", PYMP4_SCRIPT, str(files["full"])],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert run.returncode == 0, run.stderr
     seen = json.loads(run.stdout)
     ours: set[str] = set()
@@ -170,7 +235,7 @@ def test_pymp4_parses_the_box_tree_and_the_esds(files: dict[str, Path]) -> None:
     for hexed in seen["esds"]:
         raw = bytes.fromhex(hexed)
         at = raw.find(b"esds")
-        body = raw[at + 8:] if at >= 0 else raw[4:]  # skip the FullBox header
+        body = raw[at + 8 :] if at >= 0 else raw[4:]  # skip the FullBox header
         found.append(od.parse_descriptor(body))
     ours_esds = [t.es_descriptor for t in mp4.tracks]
     assert sorted(map(repr, found)) == sorted(map(repr, ours_esds))

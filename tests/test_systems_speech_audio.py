@@ -47,7 +47,7 @@ def test_feeding_in_pieces_gives_the_same_units_as_at_once() -> None:
     pieces = AacEncoder(RATE)
     parts = []
     for start in range(0, len(pcm), 777):
-        parts += pieces.encode(pcm[start:start + 777])
+        parts += pieces.encode(pcm[start : start + 777])
     assert parts + pieces.flush() == at_once
 
 
@@ -74,16 +74,53 @@ def test_ffmpeg_decodes_the_speech_in_time_with_the_input(tmp_path: Path) -> Non
         handle.setframerate(RATE)
         handle.writeframes(pcm.tobytes())
     out = tmp_path / "speech.mp4"
-    assert main(["mux", "--fba", _fba_file(tmp_path), "--audio", str(wav), "-o", str(out),
-                 "--fragment", "500"]) == 0
-    decoded = np.frombuffer(subprocess.run(
-        [FFMPEG, "-v", "error", "-i", str(out), "-map", "0:a:0", "-f", "s16le", "-ac", "1", "-"],
-        check=True, capture_output=True, timeout=60).stdout, "<i2").astype(np.float64)
+    assert (
+        main(
+            [
+                "mux",
+                "--fba",
+                _fba_file(tmp_path),
+                "--audio",
+                str(wav),
+                "-o",
+                str(out),
+                "--fragment",
+                "500",
+            ]
+        )
+        == 0
+    )
+    decoded = np.frombuffer(
+        subprocess.run(
+            [
+                FFMPEG,
+                "-v",
+                "error",
+                "-i",
+                str(out),
+                "-map",
+                "0:a:0",
+                "-f",
+                "s16le",
+                "-ac",
+                "1",
+                "-",
+            ],
+            check=True,
+            capture_output=True,
+            timeout=60,
+        ).stdout,
+        "<i2",
+    ).astype(np.float64)
     assert abs(len(decoded) - len(pcm)) < 2 * FRAME_SAMPLES
     window = slice(RATE // 2, RATE)  # inside the chirp
     lags = range(-FRAME_SAMPLES, FRAME_SAMPLES + 1, 8)
-    scores = [float(np.dot(decoded[window.start + lag:window.stop + lag],
-                           pcm[window].astype(np.float64))) for lag in lags]
+    scores = [
+        float(
+            np.dot(decoded[window.start + lag : window.stop + lag], pcm[window].astype(np.float64))
+        )
+        for lag in lags
+    ]
     best = list(lags)[int(np.argmax(scores))]
     assert abs(best) <= 8  # no encoder delay left: the audio is on the face's time base
 
@@ -99,8 +136,9 @@ def _fba_file(folder: Path) -> str:
     return str(path)
 
 
-def test_a_wav_that_is_not_16_bit_mono_is_refused(tmp_path: Path,
-                                                  capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_wav_that_is_not_16_bit_mono_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     wav = tmp_path / "stereo.wav"
     with wave.open(str(wav), "wb") as handle:
         handle.setnchannels(2)
@@ -113,4 +151,5 @@ def test_a_wav_that_is_not_16_bit_mono_is_refused(tmp_path: Path,
     (tmp_path / "junk.wav").write_bytes(b"RIFF1234")
     with pytest.raises(Mp4fbaError, match="WAV"):
         from mp4fba.systems.speech_audio import wav_stream
+
         wav_stream(tmp_path / "junk.wav")

@@ -21,22 +21,41 @@ from mp4fba.tts.ttsi_file import format_ttsi, read_ttsi_file
 from mp4fba.tts.ttsi_speech import ttsi_stream
 from tests.test_systems_judges import tool
 
-SEQUENCE = dict(TTS_Sequence_ID=0, Language_Code=0, Gender_Enable=False, Age_Enable=False,
-                Speech_Rate_Enable=True, Prosody_Enable=False, Video_Enable=False,
-                Lip_Shape_Enable=False, Trick_Mode_Enable=False)
+SEQUENCE = dict(
+    TTS_Sequence_ID=0,
+    Language_Code=0,
+    Gender_Enable=False,
+    Age_Enable=False,
+    Speech_Rate_Enable=True,
+    Prosody_Enable=False,
+    Video_Enable=False,
+    Lip_Shape_Enable=False,
+    Trick_Mode_Enable=False,
+)
 
 
 @settings(max_examples=60, deadline=None)
-@given(frames=st.integers(1, 2000), scale=st.sampled_from([30000, 25000, 22050, 1000]),
-       delta=st.integers(1, 1001), last=st.integers(1, 3000), start=st.integers(0, 5))
-def test_movie_and_track_durations_agree(frames: int, scale: int, delta: int, last: int,
-                                         start: int) -> None:
+@given(
+    frames=st.integers(1, 2000),
+    scale=st.sampled_from([30000, 25000, 22050, 1000]),
+    delta=st.integers(1, 1001),
+    last=st.integers(1, 3000),
+    start=st.integers(0, 5),
+)
+def test_movie_and_track_durations_agree(
+    frames: int, scale: int, delta: int, last: int, start: int
+) -> None:
     ms = 1000 / scale
-    fba = ElementaryStream("fba", fba_decoder_specific_info(),
-                           [Sample(b"\xb0\x7f", start * 1000 + k * delta * ms) for k in range(frames)],
-                           timescale=scale, last_duration_ms=last * ms)
-    tts = ElementaryStream("tts", tts_audio_specific_config(SEQUENCE), [Sample(b"x", 0)],
-                           last_duration_ms=7)
+    fba = ElementaryStream(
+        "fba",
+        fba_decoder_specific_info(),
+        [Sample(b"\xb0\x7f", start * 1000 + k * delta * ms) for k in range(frames)],
+        timescale=scale,
+        last_duration_ms=last * ms,
+    )
+    tts = ElementaryStream(
+        "tts", tts_audio_specific_config(SEQUENCE), [Sample(b"x", 0)], last_duration_ms=7
+    )
     mp4 = read_mp4(mux_bytes([fba, tts])[0])
     moov = mp4.boxes[1]
     tkhd = [int(t.find("tkhd").fields["duration"]) for t in moov.all("trak")]  # type: ignore
@@ -71,8 +90,22 @@ def test_a_29_97_video_says_30000_over_1001(tmp_path: Path) -> None:
     for shade in range(4):
         writer.write(np.full((24, 32, 3), 60 * shade, np.uint8))
     writer.close()
-    run = subprocess.run([tool("ffprobe"), "-v", "error", "-select_streams", "v:0",
-                          "-show_entries", "stream=r_frame_rate", "-of", "csv=p=0", str(target)],
-                         capture_output=True, text=True, timeout=60)
+    run = subprocess.run(
+        [
+            tool("ffprobe"),
+            "-v",
+            "error",
+            "-select_streams",
+            "v:0",
+            "-show_entries",
+            "stream=r_frame_rate",
+            "-of",
+            "csv=p=0",
+            str(target),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert run.stdout.strip() == "30000/1001"
     assert open_mp4(target).tracks  # our reader takes ffmpeg's file too

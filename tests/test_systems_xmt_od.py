@@ -29,30 +29,70 @@ def element(name: str, children: list[Descriptor] | None = None, **attributes: s
 
 
 def esd_element(**attributes: str) -> Descriptor:
-    dcd = element("DecoderConfigDescriptor", [element("decSpecificInfo", [element(
-        "DecoderSpecificInfo", type="auto", src="data:application/octet-string,%00%00%01%B0c")])],
-        objectTypeIndication="MPEG4Visual", streamType="Visual", bufferSizeDB="100",
-        maxBitRate="800", avgBitRate="400", upStream="false")
-    slc = element("SLConfigDescriptor", [element(
-        "custom", useAccessUnitStartFlag="true", useTimeStampsFlag="true",
-        timeStampResolution="1000", timeStampLength="32")])
-    return element("ES_Descriptor", [element("decConfigDescr", [dcd]),
-                                     element("slConfigDescr", [slc])], **attributes)
+    dcd = element(
+        "DecoderConfigDescriptor",
+        [
+            element(
+                "decSpecificInfo",
+                [
+                    element(
+                        "DecoderSpecificInfo",
+                        type="auto",
+                        src="data:application/octet-string,%00%00%01%B0c",
+                    )
+                ],
+            )
+        ],
+        objectTypeIndication="MPEG4Visual",
+        streamType="Visual",
+        bufferSizeDB="100",
+        maxBitRate="800",
+        avgBitRate="400",
+        upStream="false",
+    )
+    slc = element(
+        "SLConfigDescriptor",
+        [
+            element(
+                "custom",
+                useAccessUnitStartFlag="true",
+                useTimeStampsFlag="true",
+                timeStampResolution="1000",
+                timeStampLength="32",
+            )
+        ],
+    )
+    return element(
+        "ES_Descriptor",
+        [element("decConfigDescr", [dcd]), element("slConfigDescr", [slc])],
+        **attributes,
+    )
 
 
 def test_es_descriptor_fields_names_and_data_urls() -> None:
     names = xmt_od.Names()
-    esd = xmt_od.es_descriptor(esd_element(ES_ID="face", streamPriority="4",
-                                           URLstring="http://x/face"), names)
+    esd = xmt_od.es_descriptor(
+        esd_element(ES_ID="face", streamPriority="4", URLstring="http://x/face"), names
+    )
     assert esd.es_id == 1  # no binaryID and no digits: the next free ES_ID
     assert (esd.stream_priority, esd.url) == (4, b"http://x/face")
     dcd = esd.decoder_config
-    assert (dcd.object_type_indication, dcd.stream_type, dcd.buffer_size_db, dcd.max_bitrate,
-            dcd.avg_bitrate) == (0x20, 4, 100, 800, 400)
+    assert (
+        dcd.object_type_indication,
+        dcd.stream_type,
+        dcd.buffer_size_db,
+        dcd.max_bitrate,
+        dcd.avg_bitrate,
+    ) == (0x20, 4, 100, 800, 400)
     assert dcd.decoder_specific_info.data == b"\x00\x00\x01\xb0c"
     slc = esd.sl_config
-    assert (slc.predefined, slc.use_access_unit_start_flag, slc.use_time_stamps_flag,
-            slc.time_stamp_resolution, slc.time_stamp_length) == (0, True, True, 1000, 32)
+    assert (
+        slc.predefined,
+        slc.use_access_unit_start_flag,
+        slc.use_time_stamps_flag,
+        slc.time_stamp_resolution,
+        slc.time_stamp_length,
+    ) == (0, True, True, 1000, 32)
     later = xmt_od.es_descriptor(esd_element(ES_ID="es7", dependsOn_ES_ID="face"), names)
     assert (later.es_id, later.depends_on_es_id) == (7, 1)
     assert od.parse_descriptor(od.build_descriptor(later)) == later
@@ -60,10 +100,20 @@ def test_es_descriptor_fields_names_and_data_urls() -> None:
 
 def test_od_commands_resolve_names() -> None:
     names = xmt_od.Names()
-    od_element = element("ObjectDescriptor", [element("Descr", [element("esDescr", [
-        esd_element(ES_ID="es20", binaryID="20")])])], objectDescriptorID="od5", binaryID="12")
-    commands = xmt_od.od_commands([ObjectDescriptorUpdate([od_element]), ObjectDescriptorRemove(["od5"]),
-                                   ESDescriptorRemove("od5", ["es20"])], names)
+    od_element = element(
+        "ObjectDescriptor",
+        [element("Descr", [element("esDescr", [esd_element(ES_ID="es20", binaryID="20")])])],
+        objectDescriptorID="od5",
+        binaryID="12",
+    )
+    commands = xmt_od.od_commands(
+        [
+            ObjectDescriptorUpdate([od_element]),
+            ObjectDescriptorRemove(["od5"]),
+            ESDescriptorRemove("od5", ["es20"]),
+        ],
+        names,
+    )
     assert commands[0].object_descriptors[0].object_descriptor_id == 12
     assert commands[0].object_descriptors[0].es_descriptors[0].es_id == 20
     assert commands[1] == od.ObjectDescriptorRemove([12])
@@ -84,8 +134,9 @@ def test_the_r3_scene_muxes_as_mp4box_stores_it() -> None:
     mp4 = read_mp4(data)
     assert [t.track_id for t in mp4.tracks] == [1, 2, 20]
     units = [u for u in config["access_units"] if u["stream"] == "bifs"]
-    assert [s.data for s in samples(mp4, mp4.track(1))] == \
-        [(folder / u["file"]).read_bytes() for u in units]
+    assert [s.data for s in samples(mp4, mp4.track(1))] == [
+        (folder / u["file"]).read_bytes() for u in units
+    ]
     assert [s.dts_ms for s in samples(mp4, mp4.track(1))] == [u["dts_ms"] for u in units]
     stored = (folder / "r3_fit_tts_od.od.au001.stored.bin").read_bytes()
     assert samples(mp4, mp4.track(2))[0].data == stored

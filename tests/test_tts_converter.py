@@ -73,8 +73,9 @@ def test_every_phoneme_espeak_speaks_in_english_is_in_the_table(spoken: list[Spe
 
 
 @pytest.mark.parametrize("fps", FPS_VALUES)
-def test_each_viseme_peaks_within_a_frame_of_its_phoneme_centre(spoken: list[Speech],
-                                                                fps: float) -> None:
+def test_each_viseme_peaks_within_a_frame_of_its_phoneme_centre(
+    spoken: list[Speech], fps: float
+) -> None:
     for speech in spoken:
         track = speech_to_track(speech, fps)
         assert track.face is not None
@@ -95,8 +96,9 @@ def _inverse_smoothstep(progress: np.ndarray) -> np.ndarray:
     return 0.5 - np.sin(np.arcsin(1.0 - 2.0 * progress) / 3.0)
 
 
-def _estimated_start(values: np.ndarray, times: np.ndarray, old: int, target: int,
-                     duration: float, after: float) -> float:
+def _estimated_start(
+    values: np.ndarray, times: np.ndarray, old: int, target: int, duration: float, after: float
+) -> float:
     """Where the smoothstep through the frames between 20% and 80% of the way must start."""
     progress = (values - old) / (target - old)
     middle = (times >= after) & (progress >= 0.2) & (progress <= 0.8)
@@ -106,8 +108,9 @@ def _estimated_start(values: np.ndarray, times: np.ndarray, old: int, target: in
 
 
 @pytest.mark.parametrize("fps", FPS_VALUES)
-def test_each_transition_starts_within_a_frame_of_its_word(spoken: list[Speech],
-                                                           fps: float) -> None:
+def test_each_transition_starts_within_a_frame_of_its_word(
+    spoken: list[Speech], fps: float
+) -> None:
     for speech in spoken:
         track = speech_to_track(speech, fps)
         face = track.face
@@ -119,8 +122,11 @@ def test_each_transition_starts_within_a_frame_of_its_word(spoken: list[Speech],
             word = next(w for w in speech.words if w.position >= mark.position)
             assert timed.heard and abs(timed.time - word.start) <= 1 / fps  # espeak's own events
             column = 1 if mark.fap == 2 else mark.fap - 1
-            values = np.where(face.mask[:, column],
-                              face.expression[:, 1] if mark.fap == 2 else face.values[:, column], 0)
+            values = np.where(
+                face.mask[:, column],
+                face.expression[:, 1] if mark.fap == 2 else face.values[:, column],
+                0,
+            )
             old = level.get(mark.fap, 0)
             duration = mark.transition_ms / 1000
             early = (times < word.start - 1 / fps) & (times >= word.start - 0.3)
@@ -205,10 +211,10 @@ def test_overlapping_transitions_continue_from_the_current_value() -> None:
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.lists(st.tuples(st.floats(0, 2.5), st.floats(0, 1.0), st.floats(-500, 500)),
-                max_size=6))
+@given(st.lists(st.tuples(st.floats(0, 2.5), st.floats(0, 1.0), st.floats(-500, 500)), max_size=6))
 def test_any_overlap_stays_between_the_values_it_moves_through(
-        raw: list[tuple[float, float, float]]) -> None:
+    raw: list[tuple[float, float, float]],
+) -> None:
     transitions = [Transition(*t) for t in raw]
     times = frame_times(300, 100.0)
     curve = transition_curve(transitions, times)
@@ -221,9 +227,11 @@ def test_any_overlap_stays_between_the_values_it_moves_through(
 
 def test_expressions_cross_fade() -> None:
     times = frame_times(3000, 1000.0)
-    marks = [TimedBookmark(Bookmark(2, 50, 300, 1), 0.2),
-             TimedBookmark(Bookmark(2, 40, 400, 2), 1.0),
-             TimedBookmark(Bookmark(2, 60, 200, 2), 2.0)]
+    marks = [
+        TimedBookmark(Bookmark(2, 50, 300, 1), 0.2),
+        TimedBookmark(Bookmark(2, 40, 400, 2), 1.0),
+        TimedBookmark(Bookmark(2, 60, 200, 2), 2.0),
+    ]
     fields = expression_frames(marks, times)
     assert fields[100].tolist() == [0, 0, 0, 0]
     assert fields[600].tolist() == [1, 50, 0, 0]
@@ -232,6 +240,7 @@ def test_expressions_cross_fade() -> None:
     assert fields[1500].tolist() == [2, 40, 1, 0]
     assert fields[2500].tolist() == [2, 60, 1, 0]
     for expression in (1, 2):  # what the face shows of each expression never jumps
-        shown = (np.where(fields[:, 0] == expression, fields[:, 1], 0)
-                 + np.where(fields[:, 2] == expression, fields[:, 3], 0))
+        shown = np.where(fields[:, 0] == expression, fields[:, 1], 0) + np.where(
+            fields[:, 2] == expression, fields[:, 3], 0
+        )
         assert np.abs(np.diff(shown)).max() <= 1

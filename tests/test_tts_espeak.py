@@ -33,8 +33,7 @@ def test_ssml_wraps_sentences_escapes_text_and_maps_positions_back() -> None:
         parse_text("A & b. <FAP 3 10 0>C<x> < d.")
     parsed = parse_text("A & b. <FAP 3 10 0>C<x> d > e.")
     ssml = build_ssml(parsed, split_sentences(parsed))
-    assert ssml.markup == ('<speak><s>A &amp; b. </s><s><mark name="b0"/>C d &gt; e.</s>'
-                           '</speak>')
+    assert ssml.markup == ('<speak><s>A &amp; b. </s><s><mark name="b0"/>C d &gt; e.</s></speak>')
     assert len(ssml.origin) == len(ssml.markup)
     for index, offset in enumerate(ssml.origin):
         if offset >= 0:
@@ -55,14 +54,20 @@ def test_synthesis_is_deterministic_and_timed() -> None:
         assert before.start + before.duration == pytest.approx(after.start)
     last = first.phonemes[-1]
     assert last.start + last.duration == pytest.approx(first.duration)
-    assert [text[w.position:w.position + w.length] for w in first.words] == [
-        "Hello", "world", "This", "is", "a", "test"]
+    assert [text[w.position : w.position + w.length] for w in first.words] == [
+        "Hello",
+        "world",
+        "This",
+        "is",
+        "a",
+        "test",
+    ]
 
 
 def test_a_mark_after_a_full_stop_is_heard() -> None:
     speech = synthesize("Hello world. <FAP 3 100 100>This is a <FAP 4 100 100>test.")
     assert all(mark.heard for mark in speech.bookmarks)
-    words = {speech.text.text[w.position:w.position + w.length]: w.start for w in speech.words}
+    words = {speech.text.text[w.position : w.position + w.length]: w.start for w in speech.words}
     assert speech.bookmarks[0].time == pytest.approx(words["This"], abs=0.002)
     assert speech.bookmarks[1].time == pytest.approx(words["test"], abs=0.002)
 
@@ -111,13 +116,27 @@ def test_bad_voice_and_rate_are_errors() -> None:
 def test_an_error_inside_the_callback_stops_synthesis(monkeypatch: pytest.MonkeyPatch) -> None:
     def broken(self: object, event: object) -> None:
         raise RuntimeError("callback failed")
+
     monkeypatch.setattr(espeak._Run, "take", broken)
     with pytest.raises(RuntimeError, match="callback failed"):
         synthesize("This will not finish.")
 
 
 def test_ten_thousand_words() -> None:
-    words = ["the", "quick", "brown", "fox", "jumps", "over", "the", "lazy", "dog", "and", "runs", "away"]
+    words = [
+        "the",
+        "quick",
+        "brown",
+        "fox",
+        "jumps",
+        "over",
+        "the",
+        "lazy",
+        "dog",
+        "and",
+        "runs",
+        "away",
+    ]
     text = " ".join(words[i % len(words)] + ("." if i % 17 == 16 else "") for i in range(10000))
     cut = text.index(" ", 600)
     text = text[:cut] + " <FAP 31 200 300>" + text[cut:]
@@ -132,8 +151,10 @@ def test_ten_thousand_words() -> None:
     track = speech_to_track(speech, 30.0)
     assert abs(track.duration - speech.duration) <= 1 / 30
     assert track.face is not None and track.face.mask[:, 30].any()
-    print(f"10,000 words: {speech.duration:.0f} s of speech synthesized in {seconds:.1f} s, "
-          f"{time.perf_counter() - began:.1f} s with the TTSI stream and the FAP track")
+    print(
+        f"10,000 words: {speech.duration:.0f} s of speech synthesized in {seconds:.1f} s, "
+        f"{time.perf_counter() - began:.1f} s with the TTSI stream and the FAP track"
+    )
 
 
 def test_a_lost_mark_takes_the_time_of_the_next_word() -> None:

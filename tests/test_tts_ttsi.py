@@ -36,10 +36,19 @@ from mp4fba.tts.ttsi_file import (
 from mp4fba.tts.ttsi_speech import speech_rate_level, voice_language
 
 FLAGS = st.booleans()
-SEQUENCES = st.builds(TtsSequence, st.integers(0, 31), st.integers(0, (1 << 18) - 1),
-                      FLAGS, FLAGS, FLAGS, FLAGS, FLAGS, FLAGS, FLAGS)
-TEXT = st.text(st.characters(blacklist_characters="<>", blacklist_categories=("Cs",)),
-               max_size=60)
+SEQUENCES = st.builds(
+    TtsSequence,
+    st.integers(0, 31),
+    st.integers(0, (1 << 18) - 1),
+    FLAGS,
+    FLAGS,
+    FLAGS,
+    FLAGS,
+    FLAGS,
+    FLAGS,
+    FLAGS,
+)
+TEXT = st.text(st.characters(blacklist_characters="<>", blacklist_categories=("Cs",)), max_size=60)
 
 
 def bits(n: int) -> st.SearchStrategy[int]:
@@ -49,11 +58,19 @@ def bits(n: int) -> st.SearchStrategy[int]:
 @st.composite
 def prosodies(draw: st.DrawFn) -> TtsProsody:
     dur, f0, energy = draw(FLAGS), draw(FLAGS), draw(FLAGS)
-    phonemes = draw(st.lists(st.builds(
-        PhonemeProsody,
-        st.just(None) if not dur else bits(12),
-        st.just(None) if not f0 else st.lists(st.tuples(bits(8), bits(12)), max_size=4).map(tuple),
-        st.just(None) if not energy else st.tuples(bits(8), bits(8), bits(8))), max_size=6))
+    phonemes = draw(
+        st.lists(
+            st.builds(
+                PhonemeProsody,
+                st.just(None) if not dur else bits(12),
+                st.just(None)
+                if not f0
+                else st.lists(st.tuples(bits(8), bits(12)), max_size=4).map(tuple),
+                st.just(None) if not energy else st.tuples(bits(8), bits(8), bits(8)),
+            ),
+            max_size=6,
+        )
+    )
     return TtsProsody(dur, f0, energy, draw(st.binary(max_size=20)), tuple(phonemes))
 
 
@@ -66,17 +83,27 @@ def sentences_for(draw: st.DrawFn, sequence: TtsSequence) -> TtsSentence:
     if draw(FLAGS):
         text += draw(st.sampled_from(["<FAP 3 200 300>", "<FAP 2 4 10 50>", "<other>"])) + "x."
     return TtsSentence(
-        sentence_id, False, None,
+        sentence_id,
+        False,
+        None,
         gender=draw(FLAGS) if sequence.gender_enable else None,
         age=draw(bits(3)) if sequence.age_enable else None,
-        speech_rate=(draw(bits(4)) if sequence.speech_rate_enable and not sequence.video_enable
-                     else None),
+        speech_rate=(
+            draw(bits(4)) if sequence.speech_rate_enable and not sequence.video_enable else None
+        ),
         text=text,
         prosody=draw(prosodies()) if sequence.prosody_enable else None,
-        video=(draw(st.builds(TtsVideo, bits(16), bits(16), bits(10)))
-               if sequence.video_enable else None),
-        lip_shapes=(tuple(draw(st.lists(st.tuples(bits(16), bits(8)), max_size=5)))
-                    if sequence.lip_shape_enable else None))
+        video=(
+            draw(st.builds(TtsVideo, bits(16), bits(16), bits(10)))
+            if sequence.video_enable
+            else None
+        ),
+        lip_shapes=(
+            tuple(draw(st.lists(st.tuples(bits(16), bits(8)), max_size=5)))
+            if sequence.lip_shape_enable
+            else None
+        ),
+    )
 
 
 @st.composite
@@ -88,7 +115,8 @@ def sequence_and_sentences(draw: st.DrawFn) -> tuple[TtsSequence, list[TtsSenten
 @settings(max_examples=150, deadline=None)
 @given(sequence_and_sentences(), st.sampled_from([22050, 16000, 44100, 12345]))
 def test_encode_then_decode_gives_back_every_field(
-        case: tuple[TtsSequence, list[TtsSentence]], frequency: int) -> None:
+    case: tuple[TtsSequence, list[TtsSentence]], frequency: int
+) -> None:
     sequence, sentences = case
     config = encode_sequence(sequence, frequency)
     decoded = decode_config(config)
@@ -99,7 +127,8 @@ def test_encode_then_decode_gives_back_every_field(
         back = decode_sentence(au, config)
         assert back == sentence
         assert [m.tag() for m in back.bookmarks] == [
-            tag for tag in ("<FAP 3 200 300>", "<FAP 2 4 10 50>") if tag in sentence.text]
+            tag for tag in ("<FAP 3 200 300>", "<FAP 2 4 10 50>") if tag in sentence.text
+        ]
         assert decode_sentence(au, sequence) == back
 
 
@@ -131,16 +160,20 @@ def test_language_codes() -> None:
     assert [speech_rate_level(w) for w in (80, 175, 200, 450)] == [4, 8, 9, 15]
 
 
-@pytest.mark.parametrize(("sentence", "words"), [
-    (TtsSentence(text="x" * 4096, speech_rate=8), "4095"),
-    (TtsSentence(text="x"), "Speech_Rate"),
-    (TtsSentence(text="x", speech_rate=8, age=3), "Age"),
-    (TtsSentence(text="x", speech_rate=16), "Speech_Rate = 16"),
-    (TtsSentence(sentence_id=1024, text="x", speech_rate=8), "TTS_Sentence_ID"),
-    (TtsSentence(silence=True), "Silence_Duration"),
-])
-def test_sentences_that_do_not_fit_the_sequence_are_refused(sentence: TtsSentence,
-                                                            words: str) -> None:
+@pytest.mark.parametrize(
+    ("sentence", "words"),
+    [
+        (TtsSentence(text="x" * 4096, speech_rate=8), "4095"),
+        (TtsSentence(text="x"), "Speech_Rate"),
+        (TtsSentence(text="x", speech_rate=8, age=3), "Age"),
+        (TtsSentence(text="x", speech_rate=16), "Speech_Rate = 16"),
+        (TtsSentence(sentence_id=1024, text="x", speech_rate=8), "TTS_Sentence_ID"),
+        (TtsSentence(silence=True), "Silence_Duration"),
+    ],
+)
+def test_sentences_that_do_not_fit_the_sequence_are_refused(
+    sentence: TtsSentence, words: str
+) -> None:
     with pytest.raises(Mp4fbaError) as caught:
         encode_sentence(sentence, DEFAULT_SEQUENCE)
     assert words in caught.value.message
@@ -167,16 +200,21 @@ def test_truncated_padded_and_bad_access_units_are_errors() -> None:
 @settings(max_examples=200, deadline=None)
 @given(st.binary(max_size=40), SEQUENCES)
 def test_random_bytes_decode_or_fail_cleanly(data: bytes, sequence: TtsSequence) -> None:
-    for action in (lambda: decode_sentence(data, sequence), lambda: decode_config(data),
-                   lambda: parse_ttsi(b"TTSI\x01" + data)):
+    for action in (
+        lambda: decode_sentence(data, sequence),
+        lambda: decode_config(data),
+        lambda: parse_ttsi(b"TTSI\x01" + data),
+    ):
         with contextlib.suppress(Mp4fbaError):
             action()
 
 
 def _stream() -> TtsiStream:
     config = encode_sequence(DEFAULT_SEQUENCE)
-    aus = [encode_sentence(TtsSentence(i, text=t, speech_rate=8))
-           for i, t in enumerate(["Hello <FAP 3 100 200>world. ", "Grüße! "])]
+    aus = [
+        encode_sentence(TtsSentence(i, text=t, speech_rate=8))
+        for i, t in enumerate(["Hello <FAP 3 100 200>world. ", "Grüße! "])
+    ]
     return TtsiStream(config, [(0.0, aus[0]), (1234.5, aus[1])], 2500.25)
 
 
@@ -201,7 +239,7 @@ def test_ttsi_file_damage_is_reported_with_its_byte(tmp_path: Path) -> None:
         parse_ttsi(data + b"x")
     with pytest.raises(Mp4fbaError, match=r"not a .ttsi file"):
         parse_ttsi(b"RIFF" + data[4:])
-    huge_count = data[:4 + 3 + 6 + 8] + struct.pack(">I", 10**9) + data[4 + 3 + 6 + 12:]
+    huge_count = data[: 4 + 3 + 6 + 8] + struct.pack(">I", 10**9) + data[4 + 3 + 6 + 12 :]
     with pytest.raises(Mp4fbaError, match="more than its size allows") as caught:
         parse_ttsi(huge_count)
     assert caught.value.byte == 21
@@ -224,8 +262,9 @@ def test_report_and_check_of_a_ttsi_file() -> None:
     report = info_report(data, "a.ttsi")
     assert report["sequence"]["language"] == "eng" and report["sampling_frequency"] == 22050
     assert [s["bookmarks"] for s in report["sentences"]] == [["<FAP 3 100 200>"], []]
-    assert report["kbit_per_s"] == pytest.approx(sum(len(au) for _t, au in _stream().sentences)
-                                                 * 8 / 2500.25)
+    assert report["kbit_per_s"] == pytest.approx(
+        sum(len(au) for _t, au in _stream().sentences) * 8 / 2500.25
+    )
     text = format_report(report)
     assert "2 sentences" in text and "'Grüße! '" in text and "1234.5 ms" in text
     assert check(data, "a.ttsi") == []

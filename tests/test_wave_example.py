@@ -77,7 +77,9 @@ def test_every_bap_quant_codes_it_in_the_closed_loop(values: np.ndarray, bap_qua
 
 
 @pytest.mark.parametrize("bap_quant", [1, 16])
-def test_it_encodes_with_the_std_table(values: np.ndarray, script: ModuleType, bap_quant: int) -> None:
+def test_it_encodes_with_the_std_table(
+    values: np.ndarray, script: ModuleType, bap_quant: int
+) -> None:
     track = script.wave_track()
     data = encode(track, EncoderSettings(bap_quant=bap_quant, bap_steps="std"))
     decoded = decode(data, bap_steps="std").track
@@ -124,5 +126,13 @@ def test_the_feet_stay_on_or_above_the_ground(values: np.ndarray) -> None:
 
 def test_the_gesture_moves_head_spine_and_legs_too(values: np.ndarray) -> None:
     moved = {bap(n + 1).joint for n in np.flatnonzero(np.abs(values).max(0) > 1000)}
-    assert {"skullbase", "vl3", "vt6", "r_hip", "r_knee", "r_shoulder", "r_elbow",
-            "r_wrist"} <= moved
+    assert {
+        "skullbase",
+        "vl3",
+        "vt6",
+        "r_hip",
+        "r_knee",
+        "r_shoulder",
+        "r_elbow",
+        "r_wrist",
+    } <= moved

@@ -35,8 +35,13 @@ def node() -> str:
 
 
 def js_decode(node: str, paths: list[Path], bap_steps: str) -> dict[str, dict]:
-    run = subprocess.run([node, str(CLI), "--bap-steps", bap_steps, *map(str, paths)],
-                         capture_output=True, text=True, timeout=120, check=True)
+    run = subprocess.run(
+        [node, str(CLI), "--bap-steps", bap_steps, *map(str, paths)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
     return json.loads(run.stdout)
 
 
@@ -47,15 +52,32 @@ def python_result(data: bytes, name: str, bap_steps: str) -> dict:
         return {"error": error.message, "bit": error.bit}
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                 HealthCheck.function_scoped_fixture])
-@given(tracks(), st.integers(0, 31), st.integers(0, 31), st.sampled_from(["reference", "tight"]),
-       st.integers(0, 4), st.booleans(), st.sampled_from(["std", "visage"]),
-       st.integers(0, 2**31))
-def test_node_decodes_what_python_decodes(node, tmp_path, track, fq, bq, ranges, period,
-                                          start_codes, table, seed):
-    s = EncoderSettings(fap_quant=fq, bap_quant=bq, ranges=ranges, intra_period=period,
-                        start_codes=start_codes, bap_steps=table)
+@settings(
+    max_examples=30,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(
+    tracks(),
+    st.integers(0, 31),
+    st.integers(0, 31),
+    st.sampled_from(["reference", "tight"]),
+    st.integers(0, 4),
+    st.booleans(),
+    st.sampled_from(["std", "visage"]),
+    st.integers(0, 2**31),
+)
+def test_node_decodes_what_python_decodes(
+    node, tmp_path, track, fap_quant, bap_quant, ranges, period, start_codes, table, seed
+):
+    s = EncoderSettings(
+        fap_quant=fap_quant,
+        bap_quant=bap_quant,
+        ranges=ranges,
+        intra_period=period,
+        start_codes=start_codes,
+        bap_steps=table,
+    )
     data = encode(track, s)
     # the whole stream, a cut one and one with a flipped bit: the same answer from both
     cut = data[: max(4, seed % len(data))]
@@ -75,8 +97,9 @@ def test_node_decodes_what_python_decodes(node, tmp_path, track, fq, bq, ranges,
             assert js == py, path.name
         else:
             assert (js["error"], js["bit"]) == (py["error"], py["bit"]), path.name
-    assert results[str(paths[0])]["dec_txt"] == format_dec_txt(decode(data, bap_steps=table),
-                                                               paths[0].name)
+    assert results[str(paths[0])]["dec_txt"] == format_dec_txt(
+        decode(data, bap_steps=table), paths[0].name
+    )
 
 
 def test_node_decodes_efficient_streams_as_python_does(node, tmp_path) -> None:
@@ -89,14 +112,18 @@ def test_node_decodes_efficient_streams_as_python_does(node, tmp_path) -> None:
     face = FaceTrack.empty(90)
     face.mask[:, 0] = True
     face.viseme[:, :3] = np.repeat([[1, 2, 63], [3, 4, 0], [5, 6, 40]], 30, axis=0)
-    tracks = {"visemes": Track(30.0, face=face),
-              "eyes": read_fap(shared_path("data", "fap", "vreng_eyes.fap")),
-              "yes": read_bap(shared_path("data", "bap", "vreng_yes.bap"))}
+    tracks = {
+        "visemes": Track(30.0, face=face),
+        "eyes": read_fap(shared_path("data", "fap", "vreng_eyes.fap")),
+        "yes": read_bap(shared_path("data", "bap", "vreng_yes.bap")),
+    }
     paths = []
     for name, track in tracks.items():
         for q in (1, 31):
-            data = encode(track, EncoderSettings(fap_quant=q, bap_quant=q, policy="efficient",
-                                                 intra_period=25))
+            data = encode(
+                track,
+                EncoderSettings(fap_quant=q, bap_quant=q, policy="efficient", intra_period=25),
+            )
             path = tmp_path / f"{name}_{q}.fba"
             path.write_bytes(data)
             paths.append(path)

@@ -46,16 +46,19 @@ def files(tmp_path_factory):
     # own commands start at 1 s: the frames asked come before them)
     for image in ("textured_face.png", "textured_chest.png"):
         shutil.copy(EXAMPLES / image, folder / image)
-    mux_files(folder / "textured.mp4", scene=EXAMPLES / "textured_avatar.xmt", fba=folder / "joy.fba")
+    mux_files(
+        folder / "textured.mp4", scene=EXAMPLES / "textured_avatar.xmt", fba=folder / "joy.fba"
+    )
     # BodyDefTables: the chest breathes and the upper arm bulges from the stream's BAPs
     (folder / "breathing.fba").write_bytes(encode(breathing(), EncoderSettings(bap_quant=2)))
-    mux_files(folder / "tables.mp4", scene=EXAMPLES / "body_def_tables.xmt",
-              fba=folder / "breathing.fba")
+    mux_files(
+        folder / "tables.mp4", scene=EXAMPLES / "body_def_tables.xmt", fba=folder / "breathing.fba"
+    )
     (folder / "not_an.mp4").write_text("this is a text file, not an MP4\n")
     mux_files(folder / "no_fba.mp4", scene=EXAMPLES / "face_body_tts.xmt")
     broken = bytearray((folder / "joy.mp4").read_bytes())
     at = broken.index(joy[4:40])  # inside the FBA sample: its first plane header and masks
-    broken[at:at + 8] = b"\xff" * 8
+    broken[at : at + 8] = b"\xff" * 8
     (folder / "corrupt.mp4").write_bytes(bytes(broken))
     return folder
 
@@ -73,8 +76,14 @@ def reference_frame(mp4: Path, t: float, folder: Path) -> np.ndarray:
     """`mp4fba render`'s frame at time t (640x480, the default camera)."""
     from PIL import Image
 
-    render_to_files(load_mp4(mp4), str(folder / "video.mp4"), fps=30.0, start=t,
-                    duration=1 / 30, frames_dir=str(folder / "frames"))
+    render_to_files(
+        load_mp4(mp4),
+        str(folder / "video.mp4"),
+        fps=30.0,
+        start=t,
+        duration=1 / 30,
+        frames_dir=str(folder / "frames"),
+    )
     first = sorted((folder / "frames").glob("*.png"))[0]
     return np.asarray(Image.open(first).convert("RGB"), np.int16)
 
@@ -83,8 +92,15 @@ def silhouette(image: np.ndarray) -> np.ndarray:
     return np.abs(image - np.array(BACKGROUND) * 255).max(axis=2) > 6
 
 
-@pytest.mark.parametrize("name, times", [("joy", (0.4, 1.0, 2.5)), ("wave", (0.5, 2.0, 3.5)),
-                                         ("textured", (0.3, 0.8)), ("tables", (0.4, 0.75))])
+@pytest.mark.parametrize(
+    "name, times",
+    [
+        ("joy", (0.4, 1.0, 2.5)),
+        ("wave", (0.5, 2.0, 3.5)),
+        ("textured", (0.3, 0.8)),
+        ("tables", (0.4, 0.75)),
+    ],
+)
 def test_the_page_draws_the_compositors_frames(browser, server, files, tmp_path, name, times):  # noqa: F811
     open_page(browser, f"{server.url}/player/?file={name}.mp4")
     assert message(browser) == ""
@@ -99,26 +115,38 @@ def test_the_page_draws_the_compositors_frames(browser, server, files, tmp_path,
         assert silhouette(page).mean() > 0.05  # the avatar is there at all
 
 
-@pytest.mark.parametrize("name, sentence", [
-    ("not_an.mp4", "not an MP4 file"),
-    ("no_fba.mp4", "has no FBA (face and body animation) track"),
-    ("corrupt.mp4", "bit "),
-])
+@pytest.mark.parametrize(
+    "name, sentence",
+    [
+        ("not_an.mp4", "not an MP4 file"),
+        ("no_fba.mp4", "has no FBA (face and body animation) track"),
+        ("corrupt.mp4", "bit "),
+    ],
+)
 def test_a_bad_file_shows_a_message_and_the_page_goes_on(browser, server, name, sentence):  # noqa: F811
     open_page(browser, f"{server.url}/player/?file=joy.mp4")
-    run_in_page(browser, f"await window.mp4fbaPlayer.guard(() => window.mp4fbaPlayer.openServerFile('{name}'))")
+    run_in_page(
+        browser,
+        f"await window.mp4fbaPlayer.guard(() => window.mp4fbaPlayer.openServerFile('{name}'))",
+    )
     assert sentence in message(browser)
     # the animation that was loaded still plays, and a good file loads after the bad one
     assert browser.execute_script("return window.mp4fbaPlayer.draw(1.0)") >= 0
-    run_in_page(browser, "await window.mp4fbaPlayer.guard(() => window.mp4fbaPlayer.openServerFile('wave.mp4'))")
+    run_in_page(
+        browser,
+        "await window.mp4fbaPlayer.guard(() => window.mp4fbaPlayer.openServerFile('wave.mp4'))",
+    )
     assert message(browser) == ""
     assert browser.execute_script("return window.mp4fbaPlayer.animation.frames") == 120
 
 
 def test_a_live_session_opens_the_mouth_while_it_speaks(browser, server):  # noqa: F811
     open_page(browser, f"{server.url}/player/")
-    run_in_page(browser, "await window.mp4fbaPlayer.guard(() => window.mp4fbaPlayer.say("
-                         "'Hello, how are you doing today? I am the avatar.'))")
+    run_in_page(
+        browser,
+        "await window.mp4fbaPlayer.guard(() => window.mp4fbaPlayer.say("
+        "'Hello, how are you doing today? I am the avatar.'))",
+    )
     assert message(browser) == ""
     jaw = []
     deadline = time.monotonic() + 30
@@ -138,7 +166,9 @@ def test_a_server_that_goes_away_shows_a_message(browser, files):  # noqa: F811
     own = Server(files)
     try:
         open_page(browser, f"{own.url}/player/")
-        run_in_page(browser, "await window.mp4fbaPlayer.guard(() => window.mp4fbaPlayer.say('Hi.'))")
+        run_in_page(
+            browser, "await window.mp4fbaPlayer.guard(() => window.mp4fbaPlayer.say('Hi.'))"
+        )
     finally:
         own.stop()
     deadline = time.monotonic() + 20
@@ -157,7 +187,8 @@ def test_playing_prints_the_frame_rate_and_times_each_stage(browser, server):  #
         rate = browser.execute_script("return document.getElementById('fps').textContent")
     assert rate.endswith("frames/s") and int(rate.split()[0]) >= 1, rate
     frames, stages = browser.execute_script(
-        "const p = window.mp4fbaPlayer; p.pause(); return [p.stats.frames, p.stats.perFrame()]")
+        "const p = window.mp4fbaPlayer; p.pause(); return [p.stats.frames, p.stats.perFrame()]"
+    )
     assert frames >= 1
     times = dict(stages)
     assert list(times) == ["timeline", "face weights", "morph", "skeleton", "render", "page text"]
@@ -165,7 +196,12 @@ def test_playing_prints_the_frame_rate_and_times_each_stage(browser, server):  #
     assert times["morph"] > 0 and times["render"] > 0  # the face moves and is drawn
 
 
-def test_the_body_def_tables_move_the_page_as_they_move_the_compositor(browser, server, files, tmp_path):  # noqa: F811
+def test_the_body_def_tables_move_the_page_as_they_move_the_compositor(
+    browser,  # noqa: F811
+    server,
+    files,
+    tmp_path,
+):
     # where the compositor's outline moves between rest (t = 0: the tables' first keys) and a
     # frame with the chest breathed out and the upper arm bulged, the page's moves the same
     open_page(browser, f"{server.url}/player/?file=tables.mp4")

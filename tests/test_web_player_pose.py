@@ -65,8 +65,12 @@ def breathing(frames: int = 24) -> Track:
 @pytest.fixture(scope="module")
 def cases(tmp_path_factory):
     folder = tmp_path_factory.mktemp("pose")
-    tracks = {"joy": read_fap(EXAMPLES / "xface_joy.fap"), "wave": read_bap(EXAMPLES / "wave.bap"),
-              "talking": talking(), "breathing": breathing()}
+    tracks = {
+        "joy": read_fap(EXAMPLES / "xface_joy.fap"),
+        "wave": read_bap(EXAMPLES / "wave.bap"),
+        "talking": talking(),
+        "breathing": breathing(),
+    }
     made = {}
     for name, track in tracks.items():
         fba = folder / f"{name}.fba"
@@ -80,8 +84,13 @@ def cases(tmp_path_factory):
 
 
 def page_poses(node_exe: str, glb: Path, fba: Path, frames: list[int]) -> dict:
-    run = subprocess.run([node_exe, str(POSE), str(glb), str(fba), *map(str, frames)],
-                         capture_output=True, text=True, timeout=120, check=True)
+    run = subprocess.run(
+        [node_exe, str(POSE), str(glb), str(fba), *map(str, frames)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
     return json.loads(run.stdout)
 
 

@@ -33,15 +33,23 @@ from bifs.xmt import read_xmt, write_xmt
 from tests.bifs_strategies import FBA_NODES, example_value, scenes, value_fields
 from tests.conftest import REPO, shared_path
 
-HEAD = (b'<?xml version="1.0" encoding="UTF-8"?>\n'
-        b'<XMT-A xmlns="urn:mpeg:mpeg4:xmta:schema:2002">\n<Body>\n')
+HEAD = (
+    b'<?xml version="1.0" encoding="UTF-8"?>\n'
+    b'<XMT-A xmlns="urn:mpeg:mpeg4:xmta:schema:2002">\n<Body>\n'
+)
 TAIL = b"\n</Body>\n</XMT-A>\n"
 
 
 def scene_xml(inner: str, commands: str = "") -> bytes:
     """A document whose scene is `inner` inside Group.children, then `commands`."""
-    return HEAD + (f"<par begin=\"0\"><Replace><Scene><Group DEF=\"TOP\"><children>{inner}"
-                   f"</children></Group></Scene></Replace></par>{commands}").encode() + TAIL
+    return (
+        HEAD
+        + (
+            f'<par begin="0"><Replace><Scene><Group DEF="TOP"><children>{inner}'
+            f"</children></Group></Scene></Replace></par>{commands}"
+        ).encode()
+        + TAIL
+    )
 
 
 def top_children(doc: SceneDocument) -> list[Node | Use]:
@@ -57,19 +65,33 @@ def assert_round_trip(doc: SceneDocument) -> None:
 
 # ---------------------------------------------------------------- field syntax
 
-@pytest.mark.parametrize("field_type, text, value", [
-    ("SFBool", "true", True), ("SFBool", "FALSE", False), ("SFInt32", "-12", -12),
-    ("SFInt32", "0x1F", 31), ("SFFloat", "1.5e2", 150.0), ("SFTime", "0.25", 0.25),
-    ("SFVec2f", "1 2", (1.0, 2.0)), ("SFVec3f", " 1, 2 3 ", (1.0, 2.0, 3.0)),
-    ("SFRotation", "0 1 0 1.57", (0.0, 1.0, 0.0, 1.57)), ("SFColor", "1 0 .5", (1.0, 0.0, 0.5)),
-    ("MFVec3f", "1 2 3, 4 5 6", [(1.0, 2.0, 3.0), (4.0, 5.0, 6.0)]),
-    ("MFVec3f", "1 2 3 4 5 6", [(1.0, 2.0, 3.0), (4.0, 5.0, 6.0)]), ("MFInt32", "", []),
-    ("MFString", '"a b" "c\\"d"', ["a b", 'c"d']), ("MFString", "'x', 'y'", ["x", "y"]),
-    ("MFString", "plain", ["plain"]), ("MFURL", '"od://20" "http://a/b"', [20, "http://a/b"]),
-    ("SFURL", "od:7", 7), ("SFString", "  keep  ", "  keep  "),
-    ("SFImage", "2 1 1 0 255", F.SFImageValue(2, 1, 1, (0, 255))),
-    ("SFFloat", "-0", -0.0),
-])
+
+@pytest.mark.parametrize(
+    "field_type, text, value",
+    [
+        ("SFBool", "true", True),
+        ("SFBool", "FALSE", False),
+        ("SFInt32", "-12", -12),
+        ("SFInt32", "0x1F", 31),
+        ("SFFloat", "1.5e2", 150.0),
+        ("SFTime", "0.25", 0.25),
+        ("SFVec2f", "1 2", (1.0, 2.0)),
+        ("SFVec3f", " 1, 2 3 ", (1.0, 2.0, 3.0)),
+        ("SFRotation", "0 1 0 1.57", (0.0, 1.0, 0.0, 1.57)),
+        ("SFColor", "1 0 .5", (1.0, 0.0, 0.5)),
+        ("MFVec3f", "1 2 3, 4 5 6", [(1.0, 2.0, 3.0), (4.0, 5.0, 6.0)]),
+        ("MFVec3f", "1 2 3 4 5 6", [(1.0, 2.0, 3.0), (4.0, 5.0, 6.0)]),
+        ("MFInt32", "", []),
+        ("MFString", '"a b" "c\\"d"', ["a b", 'c"d']),
+        ("MFString", "'x', 'y'", ["x", "y"]),
+        ("MFString", "plain", ["plain"]),
+        ("MFURL", '"od://20" "http://a/b"', [20, "http://a/b"]),
+        ("SFURL", "od:7", 7),
+        ("SFString", "  keep  ", "  keep  "),
+        ("SFImage", "2 1 1 0 255", F.SFImageValue(2, 1, 1, (0, 255))),
+        ("SFFloat", "-0", -0.0),
+    ],
+)
 def test_field_values_parse_by_type(field_type: str, text: str, value: object) -> None:
     assert F.parse_value(field_type, text) == value
     assert F.parse_value(field_type, F.format_value(field_type, value)) == value
@@ -77,26 +99,39 @@ def test_field_values_parse_by_type(field_type: str, text: str, value: object) -
 
 def test_negative_zero_keeps_its_sign_through_the_writer() -> None:
     from bifs.xmt import format_field
+
     for text in (F.format_value("SFFloat", -0.0), format_field("SFVec2f", (-0.0, 0.0))):
         assert text.startswith("-0")
         assert str(F.parse_value("SFFloat", text.split()[0])) == "-0.0"
 
 
-@pytest.mark.parametrize("field_type, text, reason", [
-    ("SFInt32", "1.5", "integer"), ("SFInt32", "4294967296", "32-bit"),
-    ("SFFloat", "nan", "decimal"), ("SFFloat", "1_0", "decimal"), ("SFFloat", "1e39", "32-bit"),
-    ("SFVec3f", "1 2", "expected 3"), ("MFVec2f", "1 2 3", "whole 2-component"),
-    ("SFBool", "yes", "true or false"), ("MFString", '"open', "not closed"),
-    ("SFImage", "2 2 1 0", "needs 4 pixels"), ("MFInt32", "1 \u0661", "integer"),
-    ("MFFloat", "1 2_0", "decimal"), ("MFFloat", "0 inf", "decimal"),
-    ("MFVec3f", "0 0 1e39", "32-bit"), ("MFInt32", "1 2147483648", "32-bit"),
-])
+@pytest.mark.parametrize(
+    "field_type, text, reason",
+    [
+        ("SFInt32", "1.5", "integer"),
+        ("SFInt32", "4294967296", "32-bit"),
+        ("SFFloat", "nan", "decimal"),
+        ("SFFloat", "1_0", "decimal"),
+        ("SFFloat", "1e39", "32-bit"),
+        ("SFVec3f", "1 2", "expected 3"),
+        ("MFVec2f", "1 2 3", "whole 2-component"),
+        ("SFBool", "yes", "true or false"),
+        ("MFString", '"open', "not closed"),
+        ("SFImage", "2 2 1 0", "needs 4 pixels"),
+        ("MFInt32", "1 \u0661", "integer"),
+        ("MFFloat", "1 2_0", "decimal"),
+        ("MFFloat", "0 inf", "decimal"),
+        ("MFVec3f", "0 0 1e39", "32-bit"),
+        ("MFInt32", "1 2147483648", "32-bit"),
+    ],
+)
 def test_bad_field_values_are_refused(field_type: str, text: str, reason: str) -> None:
     with pytest.raises(F.Mp4fbaError, match=reason):
         F.parse_value(field_type, text)
 
 
 # ---------------------------------------------------------------- every node type
+
 
 def first_member(ndt_name: str) -> str:
     """The first node (by version, then name) that may fill a field of NDT `ndt_name`."""
@@ -113,9 +148,13 @@ def test_every_node_type_parses_with_all_its_fields(type_name: str) -> None:
             child = Node(node_type(first_member(f.ndt or "")))
             expected[f.name] = child if f.type == "SFNode" else [child, Node(child.type)]
     node = Node(ntype, dict(expected), def_name="X")
-    doc = SceneDocument(None, [
-        AccessUnit(0.0, [SceneReplace(Node(node_type("Group"), def_name="G"), [])]),
-        AccessUnit(1.0, [NodeReplace("G", node)])])
+    doc = SceneDocument(
+        None,
+        [
+            AccessUnit(0.0, [SceneReplace(Node(node_type("Group"), def_name="G"), [])]),
+            AccessUnit(1.0, [NodeReplace("G", node)]),
+        ],
+    )
     written = write_xmt(doc)
     again = read_xmt(written, f"{type_name}.xmt")
     parsed = again.access_units[1].commands[0].node
@@ -128,39 +167,51 @@ def test_every_node_type_parses_with_all_its_fields(type_name: str) -> None:
 
 # ---------------------------------------------------------------- scene nodes one by one
 
+
 def test_group_transform_shape_appearance_material() -> None:
-    doc = read_xmt(scene_xml(
-        '<Transform DEF="T" translation="0 1.5 0" rotation="0 1 0 0.5" scale="2 2 2">'
-        "<children><Shape><appearance><Appearance><material>"
-        '<Material diffuseColor="0.9 0.7 0.6" shininess="0.5" transparency="0.25"/>'
-        "</material></Appearance></appearance></Shape></children></Transform>"))
+    doc = read_xmt(
+        scene_xml(
+            '<Transform DEF="T" translation="0 1.5 0" rotation="0 1 0 0.5" scale="2 2 2">'
+            "<children><Shape><appearance><Appearance><material>"
+            '<Material diffuseColor="0.9 0.7 0.6" shininess="0.5" transparency="0.25"/>'
+            "</material></Appearance></appearance></Shape></children></Transform>"
+        )
+    )
     (transform,) = top_children(doc)
     assert isinstance(transform, Node) and transform.name == "Transform"
     assert transform.fields["rotation"] == (0.0, 1.0, 0.0, 0.5)
     assert transform.get("center") == (0.0, 0.0, 0.0)
     shape = transform.fields["children"][0]
     material = shape.fields["appearance"].fields["material"]
-    assert material.fields == {"diffuseColor": (0.9, 0.7, 0.6), "shininess": 0.5,
-                               "transparency": 0.25}
+    assert material.fields == {
+        "diffuseColor": (0.9, 0.7, 0.6),
+        "shininess": 0.5,
+        "transparency": 0.25,
+    }
     assert doc.node_ids == {"TOP": 1, "T": 2}
     assert_round_trip(doc)
 
 
 def test_indexed_face_set_with_coordinate_texture_coordinate_normal_image_texture() -> None:
-    doc = read_xmt(scene_xml(
-        '<Shape><appearance><Appearance><texture><ImageTexture url="&quot;skin.png&quot;" '
-        'repeatS="false"/></texture></Appearance></appearance>'
-        '<geometry><IndexedFaceSet coordIndex="0 1 2 -1" texCoordIndex="0 1 2 -1" '
-        'solid="false" creaseAngle="0.5">'
-        '<coord><Coordinate DEF="C" point="0 0 0, 1 0 0, 0 1 0"/></coord>'
-        '<texCoord><TextureCoordinate point="0 0 1 0 0 1"/></texCoord>'
-        '<normal><Normal vector="0 0 1"/></normal>'
-        "</IndexedFaceSet></geometry></Shape>"))
+    doc = read_xmt(
+        scene_xml(
+            '<Shape><appearance><Appearance><texture><ImageTexture url="&quot;skin.png&quot;" '
+            'repeatS="false"/></texture></Appearance></appearance>'
+            '<geometry><IndexedFaceSet coordIndex="0 1 2 -1" texCoordIndex="0 1 2 -1" '
+            'solid="false" creaseAngle="0.5">'
+            '<coord><Coordinate DEF="C" point="0 0 0, 1 0 0, 0 1 0"/></coord>'
+            '<texCoord><TextureCoordinate point="0 0 1 0 0 1"/></texCoord>'
+            '<normal><Normal vector="0 0 1"/></normal>'
+            "</IndexedFaceSet></geometry></Shape>"
+        )
+    )
     (shape,) = top_children(doc)
     assert isinstance(shape, Node)
     texture = shape.fields["appearance"].fields["texture"]
-    assert texture.name == "ImageTexture" and texture.fields == {"url": ["skin.png"],
-                                                                  "repeatS": False}
+    assert texture.name == "ImageTexture" and texture.fields == {
+        "url": ["skin.png"],
+        "repeatS": False,
+    }
     ifs = shape.fields["geometry"]
     assert ifs.fields["coordIndex"] == [0, 1, 2, -1] and ifs.fields["solid"] is False
     assert ifs.fields["coord"].fields["point"] == [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
@@ -170,14 +221,17 @@ def test_indexed_face_set_with_coordinate_texture_coordinate_normal_image_textur
 
 
 def test_audio_source_world_info_viewpoint_quantization_parameter() -> None:
-    doc = read_xmt(scene_xml(
-        '<WorldInfo title="face" info="&quot;a&quot; &quot;b&quot;"/>'
-        '<Viewpoint position="0 0 10" orientation="0 0 1 0" fieldOfView="0.8" '
-        'description="front"/>'
-        '<QuantizationParameter isLocal="false" position3DQuant="true" '
-        'position3DMin="-1 -1 -1" position3DMax="1 1 1" position3DNbBits="10"/>'
-        '<Sound2D><source><AudioSource url="&quot;od://5&quot;" pitch="1.25" '
-        'numChan="1"/></source></Sound2D>'))
+    doc = read_xmt(
+        scene_xml(
+            '<WorldInfo title="face" info="&quot;a&quot; &quot;b&quot;"/>'
+            '<Viewpoint position="0 0 10" orientation="0 0 1 0" fieldOfView="0.8" '
+            'description="front"/>'
+            '<QuantizationParameter isLocal="false" position3DQuant="true" '
+            'position3DMin="-1 -1 -1" position3DMax="1 1 1" position3DNbBits="10"/>'
+            '<Sound2D><source><AudioSource url="&quot;od://5&quot;" pitch="1.25" '
+            'numChan="1"/></source></Sound2D>'
+        )
+    )
     world, viewpoint, quant, sound = top_children(doc)
     assert isinstance(world, Node) and world.fields == {"title": "face", "info": ["a", "b"]}
     assert isinstance(viewpoint, Node) and viewpoint.fields["position"] == (0.0, 0.0, 10.0)
@@ -190,19 +244,22 @@ def test_audio_source_world_info_viewpoint_quantization_parameter() -> None:
 
 
 def test_face_fap_viseme_expression_fdp_fit() -> None:
-    doc = read_xmt(scene_xml(
-        '<Face DEF="F"><fap><FAP DEF="P" open_jaw="50" stretch_l_corner="3" '
-        'stretch_l_cornerlip="4"><viseme><Viseme viseme_select1="3" viseme_blend="40"/></viseme>'
-        '<expression><Expression expression_select1="2" expression_intensity1="50"/>'
-        "</expression></FAP></fap>"
-        '<fdp><FDP useOrthoTexture="true"><featurePointsCoord><Coordinate point="0 0 0"/>'
-        "</featurePointsCoord><faceSceneGraph><Transform DEF=\"J\"/></faceSceneGraph>"
-        '<faceDefTables><FaceDefTables fapID="3" highLevelSelect="1"><faceDefTransform>'
-        '<FaceDefTransform fieldId="2" rotationDef="1 0 0 0.35"><faceSceneGraphNode>'
-        '<Transform USE="J"/></faceSceneGraphNode></FaceDefTransform></faceDefTransform>'
-        "</FaceDefTables></faceDefTables></FDP></fdp>"
-        '<fit><FIT FAPs="3 -1 5" numeratorCoefs="0.5 -0.25"/></fit></Face>',
-        '<par begin="0.5"><Replace atNode="P" atField="open_jaw" value="60"/></par>'))
+    doc = read_xmt(
+        scene_xml(
+            '<Face DEF="F"><fap><FAP DEF="P" open_jaw="50" stretch_l_corner="3" '
+            'stretch_l_cornerlip="4"><viseme><Viseme viseme_select1="3" viseme_blend="40"/></viseme>'
+            '<expression><Expression expression_select1="2" expression_intensity1="50"/>'
+            "</expression></FAP></fap>"
+            '<fdp><FDP useOrthoTexture="true"><featurePointsCoord><Coordinate point="0 0 0"/>'
+            '</featurePointsCoord><faceSceneGraph><Transform DEF="J"/></faceSceneGraph>'
+            '<faceDefTables><FaceDefTables fapID="3" highLevelSelect="1"><faceDefTransform>'
+            '<FaceDefTransform fieldId="2" rotationDef="1 0 0 0.35"><faceSceneGraphNode>'
+            '<Transform USE="J"/></faceSceneGraphNode></FaceDefTransform></faceDefTransform>'
+            "</FaceDefTables></faceDefTables></FDP></fdp>"
+            '<fit><FIT FAPs="3 -1 5" numeratorCoefs="0.5 -0.25"/></fit></Face>',
+            '<par begin="0.5"><Replace atNode="P" atField="open_jaw" value="60"/></par>',
+        )
+    )
     (face,) = top_children(doc)
     assert isinstance(face, Node)
     fap = face.fields["fap"]
@@ -212,10 +269,10 @@ def test_face_fap_viseme_expression_fdp_fit() -> None:
     assert fap.fields["stretch_l_cornerlip"] == 4
     assert fap.fields["viseme"].fields == {"viseme_select1": 3, "viseme_blend": 40}
     fdp = face.fields["fdp"]
-    transform_use = fdp.fields["faceDefTables"][0].fields["faceDefTransform"][0].fields[
-        "faceSceneGraphNode"]
-    assert isinstance(transform_use, Use) and transform_use.node is fdp.fields[
-        "faceSceneGraph"][0]
+    transform_use = (
+        fdp.fields["faceDefTables"][0].fields["faceDefTransform"][0].fields["faceSceneGraphNode"]
+    )
+    assert isinstance(transform_use, Use) and transform_use.node is fdp.fields["faceSceneGraph"][0]
     assert face.fields["fit"].fields["FAPs"] == [3, -1, 5]
     replace = doc.stream_units("bifs")[1].commands[0]
     assert doc.stream_units("bifs")[1].time == 0.5
@@ -224,14 +281,17 @@ def test_face_fap_viseme_expression_fdp_fit() -> None:
 
 
 def test_body_bdp_bap_body_def_table_and_connection_hint() -> None:
-    doc = read_xmt(scene_xml(
-        '<Body><bdp><BDP><bodyDefTables><BodyDefTable DEF="BT" bodySceneGraphNodeName="l_forearm" '
-        'bapIDs="38 40" vertexIds="0 1" bapCombinations="0 100 100 0" '
-        'displacements="0 0.1 0 0 0.2 0"/></bodyDefTables></BDP></bdp>'
-        '<bap><BAP DEF="B" l_elbow_flexion="5000" extensionBap296="7"/></bap></Body>',
-        '<par begin="1"><Replace atNode="BT"><BodySegmentConnectionHint '
-        'firstSegmentNodeName="a" secondSegmentNodeName="b" firstVertexIdList="1 2"/>'
-        "</Replace></par>"))
+    doc = read_xmt(
+        scene_xml(
+            '<Body><bdp><BDP><bodyDefTables><BodyDefTable DEF="BT" bodySceneGraphNodeName="l_forearm" '
+            'bapIDs="38 40" vertexIds="0 1" bapCombinations="0 100 100 0" '
+            'displacements="0 0.1 0 0 0.2 0"/></bodyDefTables></BDP></bdp>'
+            '<bap><BAP DEF="B" l_elbow_flexion="5000" extensionBap296="7"/></bap></Body>',
+            '<par begin="1"><Replace atNode="BT"><BodySegmentConnectionHint '
+            'firstSegmentNodeName="a" secondSegmentNodeName="b" firstVertexIdList="1 2"/>'
+            "</Replace></par>",
+        )
+    )
     (body,) = top_children(doc)
     assert isinstance(body, Node) and body.type.version == 2
     table = body.fields["bdp"].fields["bodyDefTables"][0]
@@ -245,27 +305,40 @@ def test_body_bdp_bap_body_def_table_and_connection_hint() -> None:
 
 
 def test_timed_commands_of_every_kind() -> None:
-    doc = read_xmt(scene_xml(
-        '<Transform DEF="T"/><TimeSensor DEF="CLK"/>'
-        '<Shape><geometry><IndexedFaceSet><coord><Coordinate DEF="C" point="0 0 0 1 1 1"/>'
-        "</coord></IndexedFaceSet></geometry></Shape>",
-        '<par begin="1"><Insert atNode="T" position="BEGIN"><Shape DEF="S"/></Insert>'
-        '<Insert atNode="C" atField="point" position="1" value="2 2 2"/>'
-        '<Replace atNode="C" atField="point" position="0" value="3 3 3"/>'
-        '<Delete atNode="C" atField="point" position="END"/>'
-        '<Insert><ROUTE DEF="R" fromNode="CLK" fromField="fraction_changed" toNode="CLK" '
-        'toField="set_fraction"/></Insert></par>'
-        '<par begin="2.5"><Replace atRoute="R"><ROUTE fromNode="CLK" fromField="isActive" '
-        'toNode="CLK" toField="enabled"/></Replace><Delete atRoute="R"/>'
-        '<Replace atNode="T" atField="children"><Shape USE="S"/><Group/></Replace>'
-        '<Delete atNode="S"/><Replace atNode="T">NULL</Replace></par>'))
+    doc = read_xmt(
+        scene_xml(
+            '<Transform DEF="T"/><TimeSensor DEF="CLK"/>'
+            '<Shape><geometry><IndexedFaceSet><coord><Coordinate DEF="C" point="0 0 0 1 1 1"/>'
+            "</coord></IndexedFaceSet></geometry></Shape>",
+            '<par begin="1"><Insert atNode="T" position="BEGIN"><Shape DEF="S"/></Insert>'
+            '<Insert atNode="C" atField="point" position="1" value="2 2 2"/>'
+            '<Replace atNode="C" atField="point" position="0" value="3 3 3"/>'
+            '<Delete atNode="C" atField="point" position="END"/>'
+            '<Insert><ROUTE DEF="R" fromNode="CLK" fromField="fraction_changed" toNode="CLK" '
+            'toField="set_fraction"/></Insert></par>'
+            '<par begin="2.5"><Replace atRoute="R"><ROUTE fromNode="CLK" fromField="isActive" '
+            'toNode="CLK" toField="enabled"/></Replace><Delete atRoute="R"/>'
+            '<Replace atNode="T" atField="children"><Shape USE="S"/><Group/></Replace>'
+            '<Delete atNode="S"/><Replace atNode="T">NULL</Replace></par>',
+        )
+    )
     first, second = doc.access_units[1].commands, doc.access_units[2].commands
-    assert [type(c) for c in first] == [NodeInsert, IndexedValueInsert, IndexedValueReplace,
-                                        IndexedValueDelete, RouteInsert]
+    assert [type(c) for c in first] == [
+        NodeInsert,
+        IndexedValueInsert,
+        IndexedValueReplace,
+        IndexedValueDelete,
+        RouteInsert,
+    ]
     assert first[0].position == "BEGIN" and first[1].value == (2.0, 2.0, 2.0)
     assert first[3].position == "END"
-    assert [type(c) for c in second] == [RouteReplace, RouteDelete, FieldReplace, NodeDelete,
-                                         NodeReplace]
+    assert [type(c) for c in second] == [
+        RouteReplace,
+        RouteDelete,
+        FieldReplace,
+        NodeDelete,
+        NodeReplace,
+    ]
     assert isinstance(second[2].value[0], Use) and second[4].node is None
     assert doc.route_ids == {"R": 1}
     assert_round_trip(doc)
@@ -289,8 +362,13 @@ def test_descriptors_and_od_updates_are_kept_losslessly() -> None:
 
 # ---------------------------------------------------------------- reference and example scenes
 
-REFERENCE_SCENES = ["r1_face_fap_routes", "r2_fdp_deftables", "r3_fit_tts_od", "r4_body_bap",
-                    "r5_quant_usenames_v2"]
+REFERENCE_SCENES = [
+    "r1_face_fap_routes",
+    "r2_fdp_deftables",
+    "r3_fit_tts_od",
+    "r4_body_bap",
+    "r5_quant_usenames_v2",
+]
 
 
 @pytest.mark.parametrize("scene", REFERENCE_SCENES)
@@ -328,6 +406,7 @@ def test_examples_exist() -> None:
 
 # ---------------------------------------------------------------- generated scenes
 
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenes(any_def_order=True))
 def test_generated_scenes_round_trip_through_xmt(doc: SceneDocument) -> None:
@@ -347,6 +426,7 @@ def test_generated_face_and_body_scenes_round_trip_through_xmt(doc: SceneDocumen
 
 def test_demo_step_checks_and_writes_every_example(tmp_path: Path) -> None:
     from bifs.demo import demo_step
+
     lines = demo_step(REPO / "examples", tmp_path)
     assert len(lines) == len(EXAMPLES)
     assert all("checks OK" in line and "reads back the same" in line for line in lines)
@@ -356,10 +436,13 @@ def test_demo_step_checks_and_writes_every_example(tmp_path: Path) -> None:
 
 
 def test_conditional_command_buffer_holds_commands() -> None:
-    doc = read_xmt(scene_xml(
-        '<Transform DEF="T"/><TouchSensor DEF="TS"/>'
-        '<Conditional DEF="C"><buffer><Replace atNode="T" atField="scale" value="2 2 2"/>'
-        '<Insert atNode="T"><Shape/></Insert></buffer></Conditional>'))
+    doc = read_xmt(
+        scene_xml(
+            '<Transform DEF="T"/><TouchSensor DEF="TS"/>'
+            '<Conditional DEF="C"><buffer><Replace atNode="T" atField="scale" value="2 2 2"/>'
+            '<Insert atNode="T"><Shape/></Insert></buffer></Conditional>'
+        )
+    )
     conditional = top_children(doc)[2]
     assert isinstance(conditional, Node)
     first, second = conditional.fields["buffer"]
@@ -370,8 +453,10 @@ def test_conditional_command_buffer_holds_commands() -> None:
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.text(alphabet="0123456789+-.eE, _xinf\u0661", max_size=20),
-       st.sampled_from(["MFFloat", "MFTime", "MFInt32", "MFVec2f"]))
+@given(
+    st.text(alphabet="0123456789+-.eE, _xinf\u0661", max_size=20),
+    st.sampled_from(["MFFloat", "MFTime", "MFInt32", "MFVec2f"]),
+)
 def test_fast_number_lists_accept_exactly_the_strict_syntax(text: str, field_type: str) -> None:
     words = text.replace(",", " ").split()
     strict = F._parse_int if field_type == "MFInt32" else F._parse_float
@@ -384,5 +469,7 @@ def test_fast_number_lists_accept_exactly_the_strict_syntax(text: str, field_typ
 
     slow = outcome(lambda: [strict(field_type, w) for w in words])
     if slow != "error" and field_type == "MFVec2f":
-        slow = "error" if len(words) % 2 else [tuple(slow[i:i + 2]) for i in range(0, len(slow), 2)]
+        slow = (
+            "error" if len(words) % 2 else [tuple(slow[i : i + 2]) for i in range(0, len(slow), 2)]
+        )
     assert outcome(lambda: F.parse_value(field_type, text)) == slow

@@ -16,29 +16,55 @@ import numpy as np
 from mp4fba.compositor.body import key_weights
 from mp4fba.compositor.model import BodyDefTable
 
-FIXTURE = Path(__file__).resolve().parents[1] / "mp4fba" / "web" / "test" / "fixtures" / \
-    "key_weights.json"
+FIXTURE = (
+    Path(__file__).resolve().parents[1]
+    / "mp4fba"
+    / "web"
+    / "test"
+    / "fixtures"
+    / "key_weights.json"
+)
 NUM_BAPS = 296
 
 
 def _table(bap_ids: list[int], keys: np.ndarray) -> BodyDefTable:
-    return BodyDefTable(mesh="segment", bap_ids=np.array(bap_ids), vertex_ids=np.array([0]),
-                        combinations=keys, displacements=np.zeros((len(keys), 1, 3)))
+    return BodyDefTable(
+        mesh="segment",
+        bap_ids=np.array(bap_ids),
+        vertex_ids=np.array([0]),
+        combinations=keys,
+        displacements=np.zeros((len(keys), 1, 3)),
+    )
 
 
 def _tables() -> list[tuple[str, list[int], np.ndarray, list[dict[int, float]]]]:
     """(what, BAP ids, keys, frames as {BAP: value}) of every case."""
     rng = np.random.default_rng(18)
     cases = [
-        ("examples/body_def_tables.xmt: the breath", [188], np.array([[0.0], [1000.0]]),
-         [{188: v} for v in (-500, 0, 1, 250, 999, 1000, 4000)]),
-        ("examples/body_def_tables.xmt: the elbow's bulge", [38],
-         np.array([[0.0], [80000.0], [160000.0]]),
-         [{38: v} for v in (-1, 0, 40000, 79999, 80000, 80001, 120000, 160000, 300000)]),
-        ("a key repeated: a piece of length 0", [5], np.array([[0.0], [0.0], [10.0]]),
-         [{5: v} for v in (-3, 0, 5, 12)]),
-        ("a polyline back and forth: equally near pieces, the first wins", [7],
-         np.array([[0.0], [100.0], [0.0]]), [{7: v} for v in (50, 100, 150)]),
+        (
+            "examples/body_def_tables.xmt: the breath",
+            [188],
+            np.array([[0.0], [1000.0]]),
+            [{188: v} for v in (-500, 0, 1, 250, 999, 1000, 4000)],
+        ),
+        (
+            "examples/body_def_tables.xmt: the elbow's bulge",
+            [38],
+            np.array([[0.0], [80000.0], [160000.0]]),
+            [{38: v} for v in (-1, 0, 40000, 79999, 80000, 80001, 120000, 160000, 300000)],
+        ),
+        (
+            "a key repeated: a piece of length 0",
+            [5],
+            np.array([[0.0], [0.0], [10.0]]),
+            [{5: v} for v in (-3, 0, 5, 12)],
+        ),
+        (
+            "a polyline back and forth: equally near pieces, the first wins",
+            [7],
+            np.array([[0.0], [100.0], [0.0]]),
+            [{7: v} for v in (50, 100, 150)],
+        ),
     ]
     for k in range(8):
         count = int(rng.integers(1, 4))
@@ -59,11 +85,17 @@ def fixture() -> dict[str, Any]:
             values = np.zeros(NUM_BAPS)
             for number, value in frame.items():
                 values[number - 1] = value
-            rows.append({"frame": {str(n): v for n, v in frame.items()},
-                         "weights": [float(w) for w in key_weights(table, values)]})
+            rows.append(
+                {
+                    "frame": {str(n): v for n, v in frame.items()},
+                    "weights": [float(w) for w in key_weights(table, values)],
+                }
+            )
         out.append({"what": what, "baps": bap_ids, "keys": keys.tolist(), "frames": rows})
-    return {"made by": "python -m tests.web_key_weights (compositor/body.py key_weights)",
-            "cases": out}
+    return {
+        "made by": "python -m tests.web_key_weights (compositor/body.py key_weights)",
+        "cases": out,
+    }
 
 
 def text() -> str:

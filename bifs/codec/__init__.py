@@ -84,8 +84,10 @@ def _attr_int(element: Descriptor | None, name: str) -> int | None:
     try:
         return int(element.attributes[name])
     except ValueError:
-        raise Mp4fbaError(f"{element.element} {name}={element.attributes[name]!r} is not an "
-                          "integer", line=element.line) from None
+        raise Mp4fbaError(
+            f"{element.element} {name}={element.attributes[name]!r} is not an integer",
+            line=element.line,
+        ) from None
 
 
 def _attr_bool(element: Descriptor | None, name: str) -> bool | None:
@@ -120,28 +122,36 @@ def scene_config(doc: SceneDocument, *, version: int | None = None) -> BIFSConfi
     width = _attr_int(size, "pixelWidth")
     height = _attr_int(size, "pixelHeight")
     return BIFSConfig(
-        version=chosen, node_id_bits=node_bits, route_id_bits=route_bits,
+        version=chosen,
+        node_id_bits=node_bits,
+        route_id_bits=route_bits,
         proto_id_bits=proto_bits if chosen == 2 else 0,
         pixel_metric=bool(_attr_bool(command, "pixelMetric")),
         pixel_width=width if height is not None else None,
-        pixel_height=height if width is not None else None)
+        pixel_height=height if width is not None else None,
+    )
 
 
 def config_descriptor(config: BIFSConfig) -> Descriptor:
     """The XMT-A element for a BIFSConfig (`BIFSConfig` or `BIFSv2Config`)."""
-    attributes = {"nodeIDbits": str(config.node_id_bits),
-                  "routeIDbits": str(config.route_id_bits)}
+    attributes = {"nodeIDbits": str(config.node_id_bits), "routeIDbits": str(config.route_id_bits)}
     if config.version == 2:
         attributes["protoIDbits"] = str(config.proto_id_bits)
         attributes["use3DMeshCoding"] = str(config.use_3d_mesh_coding).lower()
         attributes["usePredictiveMFField"] = str(config.use_predictive_mf_field).lower()
     children = []
     if config.is_command_stream:
-        command = Descriptor("commandStream",
-                             {"pixelMetric": str(config.pixel_metric).lower()})
+        command = Descriptor("commandStream", {"pixelMetric": str(config.pixel_metric).lower()})
         if config.pixel_width is not None:
-            command.children.append(Descriptor("size", {
-                "pixelWidth": str(config.pixel_width), "pixelHeight": str(config.pixel_height)}))
+            command.children.append(
+                Descriptor(
+                    "size",
+                    {
+                        "pixelWidth": str(config.pixel_width),
+                        "pixelHeight": str(config.pixel_height),
+                    },
+                )
+            )
         children.append(command)
     name = "BIFSv2Config" if config.version == 2 else "BIFSConfig"
     return Descriptor(name, attributes, children)
@@ -149,26 +159,34 @@ def config_descriptor(config: BIFSConfig) -> Descriptor:
 
 def _iod_for(config: BIFSConfig) -> Descriptor:
     """A minimal InitialObjectDescriptor holding the scene ES with this config."""
-    dcd = Descriptor("DecoderConfigDescriptor", {
-        "objectTypeIndication": str(config.version), "streamType": str(BIFS_STREAM_TYPE)},
-        [Descriptor("decSpecificInfo", {}, [config_descriptor(config)])])
-    esd = Descriptor("ES_Descriptor", {"ES_ID": "es1", "binaryID": "1"},
-                     [Descriptor("decConfigDescr", {}, [dcd])])
-    return Descriptor("InitialObjectDescriptor", {"objectDescriptorID": "od1", "binaryID": "1"},
-                      [Descriptor("Descr", {}, [Descriptor("esDescr", {}, [esd])])])
+    dcd = Descriptor(
+        "DecoderConfigDescriptor",
+        {"objectTypeIndication": str(config.version), "streamType": str(BIFS_STREAM_TYPE)},
+        [Descriptor("decSpecificInfo", {}, [config_descriptor(config)])],
+    )
+    esd = Descriptor(
+        "ES_Descriptor",
+        {"ES_ID": "es1", "binaryID": "1"},
+        [Descriptor("decConfigDescr", {}, [dcd])],
+    )
+    return Descriptor(
+        "InitialObjectDescriptor",
+        {"objectDescriptorID": "od1", "binaryID": "1"},
+        [Descriptor("Descr", {}, [Descriptor("esDescr", {}, [esd])])],
+    )
 
 
 def _ids_complete(doc: SceneDocument) -> bool:
     """True if every DEF'd node and route already has its binary ID in the document."""
     for node in doc.nodes():
-        if node.def_name is not None and (node.def_name not in doc.node_ids
-                                          or node.node_id != doc.node_ids[node.def_name]):
+        if node.def_name is not None and (
+            node.def_name not in doc.node_ids or node.node_id != doc.node_ids[node.def_name]
+        ):
             return False
     for item in iter_items(doc):
         if isinstance(item, Use) and item.node_id != doc.node_ids.get(item.name):
             return False
-    return all(route.def_name is None or route.def_name in doc.route_ids
-               for route in doc.routes())
+    return all(route.def_name is None or route.def_name in doc.route_ids for route in doc.routes())
 
 
 def _node_table(doc: SceneDocument) -> NodeIds:
@@ -179,9 +197,13 @@ def _node_table(doc: SceneDocument) -> NodeIds:
     return ids
 
 
-def encode_scene(doc: SceneDocument, *, version: int | None = None,
-                 use_names: bool | None = None,
-                 traces: list[list[tuple[int, int, int]]] | None = None) -> EncodedScene:
+def encode_scene(
+    doc: SceneDocument,
+    *,
+    version: int | None = None,
+    use_names: bool | None = None,
+    traces: list[list[tuple[int, int, int]]] | None = None,
+) -> EncodedScene:
     """Code every BIFS access unit of `doc` (times in seconds) and its BIFSConfig.
 
     `version=1` writes a v1 config as GPAC does even for v2 nodes (their codes escape the v1
@@ -192,8 +214,11 @@ def encode_scene(doc: SceneDocument, *, version: int | None = None,
         assign_node_ids(doc)  # GPAC's numbering; a decoded document keeps its own IDs
     config = scene_config(doc, version=version)
     if use_names is None:
-        use_names = any(isinstance(c, SceneReplace) and c.use_names
-                        for au in doc.stream_units("bifs") for c in au.commands)
+        use_names = any(
+            isinstance(c, SceneReplace) and c.use_names
+            for au in doc.stream_units("bifs")
+            for c in au.commands
+        )
     encoder = NodeEncoder(config, _node_table(doc), use_names)
     encoder.proto_ids = {p.name: p.proto_id for p in doc.protos() if p.proto_id is not None}
     units: list[tuple[float, bytes]] = []
@@ -207,13 +232,15 @@ def encode_scene(doc: SceneDocument, *, version: int | None = None,
         except Mp4fbaError as error:
             raise error.located(file=doc.file, line=au.line) from None
         except RecursionError:
-            raise Mp4fbaError("the scene nests too deeply to encode", file=doc.file,
-                              line=au.line) from None
+            raise Mp4fbaError(
+                "the scene nests too deeply to encode", file=doc.file, line=au.line
+            ) from None
     return EncodedScene(encode_config(config), config, units, doc.stream_units("od"))
 
 
-def decode_scene(config: bytes, access_units: list[tuple[float, bytes]], *,
-                 object_type_indication: int = 1) -> SceneDocument:
+def decode_scene(
+    config: bytes, access_units: list[tuple[float, bytes]], *, object_type_indication: int = 1
+) -> SceneDocument:
     """Read a BIFS stream (BIFSConfig bytes + timed AUs) back into a SceneDocument.
 
     DEF names come from the stream when it uses names, else GPAC's `N<ID-1>` / `R<ID-1>`.
@@ -224,8 +251,9 @@ def decode_scene(config: bytes, access_units: list[tuple[float, bytes]], *,
     except Mp4fbaError as error:
         raise error.located(path="BIFSConfig") from None
     if not bifs_config.is_command_stream:
-        raise Mp4fbaError("BIFS-Anim streams are not supported; only command streams",
-                          path="BIFSConfig")
+        raise Mp4fbaError(
+            "BIFS-Anim streams are not supported; only command streams", path="BIFSConfig"
+        )
     decoder = NodeDecoder(bifs_config)
     routes: dict[int, str] = {}
     doc = SceneDocument(iod=_iod_for(bifs_config))
@@ -237,8 +265,9 @@ def decode_scene(config: bytes, access_units: list[tuple[float, bytes]], *,
         except Mp4fbaError as error:
             raise error.located(path=f"BIFS access unit {index + 1} (t={time:g} s)") from None
         except RecursionError:
-            raise Mp4fbaError("the access unit nests too deeply to decode",
-                              path=f"BIFS access unit {index + 1}") from None
+            raise Mp4fbaError(
+                "the access unit nests too deeply to decode", path=f"BIFS access unit {index + 1}"
+            ) from None
         doc.access_units.append(AccessUnit(float(time), commands, "bifs"))
     for node in doc.nodes():
         if node.def_name is not None and node.node_id is not None:

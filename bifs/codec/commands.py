@@ -49,6 +49,7 @@ EXT_NODE_DELETE_EX = 6
 
 # ================================================================== encoding
 
+
 def _target(enc: NodeEncoder, name: str) -> tuple[int, Node]:
     node_id = enc.node_id_of(name)
     node = enc.ids.by_name.get(name)
@@ -61,8 +62,9 @@ def _field_index(ntype: NodeType, field_name: str, mode: str) -> tuple[int, int,
     fdef = ntype.field(field_name)
     index = fdef.index[mode]
     if index is None:
-        raise Mp4fbaError(f"{ntype.name}.{field_name} ({fdef.event}) cannot be used in "
-                          f"{mode.upper()} mode here")
+        raise Mp4fbaError(
+            f"{ntype.name}.{field_name} ({fdef.event}) cannot be used in {mode.upper()} mode here"
+        )
     return index, bits_for(ntype.counts[mode] - 1), fdef
 
 
@@ -151,16 +153,21 @@ def write_command(enc: NodeEncoder, out: BitWriter, command: Any) -> None:
             raise Mp4fbaError(f"{target.type.name} has no children field to insert a node into")
         enc.write_node(out, command.node, child_ndt)
     elif isinstance(command, (IndexedValueInsert, IndexedValueReplace, IndexedValueDelete)):
-        code = {IndexedValueInsert: INSERT, IndexedValueReplace: REPLACE,
-                IndexedValueDelete: DELETE}[type(command)]
+        code = {
+            IndexedValueInsert: INSERT,
+            IndexedValueReplace: REPLACE,
+            IndexedValueDelete: DELETE,
+        }[type(command)]
         out.write(code, 2)
         out.write(SUB_INDEXED, 2)
         node_id, target = _target(enc, command.target)
         enc.write_node_id(out, node_id)
         index, bits, fdef = _field_index(target.type, command.field, "in")
         if not fdef.is_mf:
-            raise Mp4fbaError(f"{target.type.name}.{command.field} is not an MF field, so it "
-                              "has no indexed values")
+            raise Mp4fbaError(
+                f"{target.type.name}.{command.field} is not an MF field, so it "
+                "has no indexed values"
+            )
         out.write(index, bits)
         _write_position(out, command.position, 16)
         if not isinstance(command, IndexedValueDelete):
@@ -212,8 +219,10 @@ def write_extended(enc: NodeEncoder, out: BitWriter, command: Any) -> None:
         for name in command.values:
             fdef = target.type.field(name)
             if fdef.index["def"] is None:
-                raise Mp4fbaError(f"{target.type.name}.{name} ({fdef.event}) cannot be replaced "
-                                  "in a multiple field replace (it has no DEF index)")
+                raise Mp4fbaError(
+                    f"{target.type.name}.{name} ({fdef.event}) cannot be replaced "
+                    "in a multiple field replace (it has no DEF index)"
+                )
         out.write(1, 1)  # isMask: GPAC's rule `count < 1 + count*(1+bits)` always picks mask
         for fdef in target.type.fields_in("def"):
             present = fdef.name in command.values
@@ -277,13 +286,16 @@ def _explicit_position(position: Any) -> int:
     if position == "BEGIN":
         return 0
     if isinstance(position, str):
-        raise Mp4fbaError(f"position {position} has no number in a multiple indexed replace "
-                          "(GPAC codes explicit positions only)")
+        raise Mp4fbaError(
+            f"position {position} has no number in a multiple indexed replace "
+            "(GPAC codes explicit positions only)"
+        )
     return int(position)
 
 
-def encode_commands(enc: NodeEncoder, commands: list[Any],
-                    trace: list[tuple[int, int, int]] | None = None) -> bytes:
+def encode_commands(
+    enc: NodeEncoder, commands: list[Any], trace: list[tuple[int, int, int]] | None = None
+) -> bytes:
     """One access unit: the commands, moreCommands flags and zero padding (`trace` collects
     every written field as (bit offset, nbits, value))."""
     if not commands:
@@ -307,8 +319,12 @@ def fold_route_inserts(commands: list[Any]) -> list[Any]:
     for command in commands:
         previous = folded[-1] if folded else None
         if isinstance(command, RouteInsert) and isinstance(previous, SceneReplace):
-            folded[-1] = SceneReplace(previous.root, [*previous.routes, command.route],
-                                      use_names=previous.use_names, line=previous.line)
+            folded[-1] = SceneReplace(
+                previous.root,
+                [*previous.routes, command.route],
+                use_names=previous.use_names,
+                line=previous.line,
+            )
         else:
             folded.append(command)
     return folded
@@ -328,13 +344,13 @@ def encode_command_buffer(enc: NodeEncoder, out: BitWriter, commands: list[Any])
 
 # ================================================================== decoding
 
+
 def _read_target(dec: NodeDecoder, reader: BitReader) -> tuple[str, Node]:
     start = reader.pos
     node_id = dec.read_node_ref(reader, "a command target node ID")
     node = dec.nodes.get(node_id)
     if node is None:
-        raise reader.error(f"a command targets node ID {node_id}, which no node DEFines",
-                           bit=start)
+        raise reader.error(f"a command targets node ID {node_id}, which no node DEFines", bit=start)
     return dec.node_name(node_id), node
 
 
@@ -345,8 +361,11 @@ def _read_field_index(reader: BitReader, ntype: NodeType, mode: str) -> FieldDef
         raise reader.error(f"{ntype.name} has no field in {mode.upper()} mode")
     index = reader.read(bits_for(count - 1), f"a {ntype.name} {mode.upper()} field index")
     if index >= count:
-        raise reader.error(f"field index {index} is out of range: {ntype.name} has {count} "
-                           f"fields in {mode.upper()} mode", bit=start)
+        raise reader.error(
+            f"field index {index} is out of range: {ntype.name} has {count} "
+            f"fields in {mode.upper()} mode",
+            bit=start,
+        )
     return ntype.fields_in(mode)[index]
 
 
@@ -362,8 +381,9 @@ def _read_position(reader: BitReader, width: int) -> Any:
     raise reader.error("position code 1 is reserved", bit=start)
 
 
-def read_route(dec: NodeDecoder, reader: BitReader, routes: dict[int, str], *,
-               with_def: bool) -> Route:
+def read_route(
+    dec: NodeDecoder, reader: BitReader, routes: dict[int, str], *, with_def: bool
+) -> Route:
     """Inverse of `write_route`; DEF'd routes are entered in `routes` (ID -> name)."""
     def_name = None
     route_id = None
@@ -375,8 +395,9 @@ def read_route(dec: NodeDecoder, reader: BitReader, routes: dict[int, str], *,
     from_field = _read_field_index(reader, from_node.type, "out")
     to_name, to_node = _read_target(dec, reader)
     to_field = _read_field_index(reader, to_node.type, "in")
-    return Route(from_name, from_field.name, to_name, to_field.name, def_name=def_name,
-                 route_id=route_id)
+    return Route(
+        from_name, from_field.name, to_name, to_field.name, def_name=def_name, route_id=route_id
+    )
 
 
 def _read_route_name(dec: NodeDecoder, reader: BitReader, routes: dict[int, str]) -> str:
@@ -384,8 +405,9 @@ def _read_route_name(dec: NodeDecoder, reader: BitReader, routes: dict[int, str]
     return routes.get(route_id, f"R{route_id - 1}")
 
 
-def _read_scene_replace(dec: NodeDecoder, reader: BitReader,
-                        routes: dict[int, str]) -> SceneReplace:
+def _read_scene_replace(
+    dec: NodeDecoder, reader: BitReader, routes: dict[int, str]
+) -> SceneReplace:
     reader.read(6, "SceneReplace reserved bits")
     dec.use_names = reader.read_bool("the USENAMES flag")
     dec.nodes.clear()
@@ -443,8 +465,9 @@ def read_command(dec: NodeDecoder, reader: BitReader, routes: dict[int, str]) ->
             position = _read_position(reader, 8)
             child_ndt = target.type.child_ndt
             if child_ndt is None:
-                raise reader.error(f"a node is inserted into a {target.type.name}, which has "
-                                   "no children field")
+                raise reader.error(
+                    f"a node is inserted into a {target.type.name}, which has no children field"
+                )
             node = dec.read_node(reader, child_ndt)
             if node is None:
                 raise reader.error("a NULL node is inserted")
@@ -456,8 +479,9 @@ def read_command(dec: NodeDecoder, reader: BitReader, routes: dict[int, str]) ->
     if sub == SUB_FIELD:
         return FieldReplace(target_name, fdef.name, dec.read_field(reader, fdef))
     if not fdef.is_mf:
-        raise reader.error(f"an indexed command targets {target.type.name}.{fdef.name}, which "
-                           "is not an MF field")
+        raise reader.error(
+            f"an indexed command targets {target.type.name}.{fdef.name}, which is not an MF field"
+        )
     position = _read_position(reader, 16)
     if code == DELETE:
         return IndexedValueDelete(target_name, fdef.name, position)
@@ -488,8 +512,10 @@ def read_extended(dec: NodeDecoder, reader: BitReader) -> Any:
         name, target = _read_target(dec, reader)
         fdef = _read_field_index(reader, target.type, "in")
         if not fdef.is_mf:
-            raise reader.error(f"a multiple indexed replace targets {target.type.name}."
-                               f"{fdef.name}, which is not an MF field")
+            raise reader.error(
+                f"a multiple indexed replace targets {target.type.name}."
+                f"{fdef.name}, which is not an MF field"
+            )
         position_bits = reader.read(5, "a position size")
         count = reader.read(reader.read(5, "a count size"), "a value count")
         if count > reader.remaining():
@@ -503,8 +529,10 @@ def read_extended(dec: NodeDecoder, reader: BitReader) -> Any:
         node = dec.read_node(reader, "SFWorldNode")
         quantiser = node.node if isinstance(node, Use) else node
         if quantiser is not None and quantiser.type.name != "QuantizationParameter":
-            raise reader.error(f"a global quantizer is a {quantiser.type.name}, not a "
-                               "QuantizationParameter", bit=start)
+            raise reader.error(
+                f"a global quantizer is a {quantiser.type.name}, not a QuantizationParameter",
+                bit=start,
+            )
         dec.global_qp = qp_values(quantiser) if quantiser is not None else None
         dec.quant.active, dec.quant.stack = dec.global_qp, []
         return GlobalQuantizer(node)
@@ -535,8 +563,9 @@ def au_reader(data: bytes) -> BitReader:
     return BitReader(data, unit="the access unit", hint=" (truncated or corrupt BIFS)")
 
 
-def decode_commands(dec: NodeDecoder, data: bytes, routes: dict[int, str],
-                    reader: BitReader | None = None) -> list[Any]:
+def decode_commands(
+    dec: NodeDecoder, data: bytes, routes: dict[int, str], reader: BitReader | None = None
+) -> list[Any]:
     """Every command of one access unit (the padding after the last must be zero bits)."""
     reader = reader or au_reader(data)
     commands: list[Any] = []
@@ -580,8 +609,11 @@ def decode_command_buffers(dec: NodeDecoder, routes: dict[int, str]) -> None:
         for commands, data, start, nodes, proto in waiting:
             dec.nodes, dec.proto = nodes, proto  # a buffer in a PROTO body names its nodes
             try:
-                scope = routes if proto is None else {
-                    route_id: name for name, route_id in proto.route_ids.items()}
+                scope = (
+                    routes
+                    if proto is None
+                    else {route_id: name for name, route_id in proto.route_ids.items()}
+                )
                 commands[:] = decode_commands(dec, data, scope, au_reader(data))
             except Mp4fbaError as error:
                 if error.bit is not None:

@@ -60,10 +60,13 @@ def _check(config: BIFSConfig) -> None:
         value = getattr(config, name)
         if not 0 <= value <= 31:
             raise Mp4fbaError(f"BIFSConfig {name} is {value}, but the field has 5 bits (0..31)")
-    if config.version == 1 and (config.proto_id_bits or config.use_3d_mesh_coding
-                                or config.use_predictive_mf_field):
-        raise Mp4fbaError("protoIDbits, use3DMeshCoding and usePredictiveMFField need a "
-                          "BIFSv2Config; a version 1 BIFSConfig has no room for them")
+    if config.version == 1 and (
+        config.proto_id_bits or config.use_3d_mesh_coding or config.use_predictive_mf_field
+    ):
+        raise Mp4fbaError(
+            "protoIDbits, use3DMeshCoding and usePredictiveMFField need a "
+            "BIFSv2Config; a version 1 BIFSConfig has no room for them"
+        )
     if (config.pixel_width is None) != (config.pixel_height is None):
         raise Mp4fbaError("BIFSConfig needs both pixelWidth and pixelHeight, or neither")
     for size in (config.pixel_width, config.pixel_height):
@@ -74,8 +77,9 @@ def _check(config: BIFSConfig) -> None:
             raise Mp4fbaError("a BIFS-Anim BIFSConfig needs at least one animated node")
         for node_id in config.anim_node_ids:
             if not 1 <= node_id <= 1 << config.node_id_bits:
-                raise Mp4fbaError(f"animated node ID {node_id} does not fit nodeIDbits "
-                                  f"{config.node_id_bits}")
+                raise Mp4fbaError(
+                    f"animated node ID {node_id} does not fit nodeIDbits {config.node_id_bits}"
+                )
 
 
 # The grammars run over the bit-expanded config (one byte per bit, as numpy.unpackbits gives).
@@ -122,20 +126,30 @@ GRAMMARS: dict[int, Construct] = {1: BIFSConfigV1, 2: BIFSv2Config}
 
 def _fields_of(config: BIFSConfig) -> dict[str, Any]:
     if config.is_command_stream:
-        stream: dict[str, Any] = {"pixelMetric": config.pixel_metric,
-                                  "hasSize": config.pixel_width is not None,
-                                  "pixelWidth": config.pixel_width,
-                                  "pixelHeight": config.pixel_height}
+        stream: dict[str, Any] = {
+            "pixelMetric": config.pixel_metric,
+            "hasSize": config.pixel_width is not None,
+            "pixelWidth": config.pixel_width,
+            "pixelHeight": config.pixel_height,
+        }
     else:
         ids = config.anim_node_ids
-        stream = {"randomAccess": config.random_access,
-                  "masks": [{"nodeID": node_id - 1, "moreMasks": index + 1 < len(ids)}
-                            for index, node_id in enumerate(ids)]}
-    return {"use3DMeshCoding": config.use_3d_mesh_coding,
-            "usePredictiveMFField": config.use_predictive_mf_field,
-            "nodeIDbits": config.node_id_bits, "routeIDbits": config.route_id_bits,
-            "protoIDbits": config.proto_id_bits, "isCommandStream": config.is_command_stream,
-            "stream": stream}
+        stream = {
+            "randomAccess": config.random_access,
+            "masks": [
+                {"nodeID": node_id - 1, "moreMasks": index + 1 < len(ids)}
+                for index, node_id in enumerate(ids)
+            ],
+        }
+    return {
+        "use3DMeshCoding": config.use_3d_mesh_coding,
+        "usePredictiveMFField": config.use_predictive_mf_field,
+        "nodeIDbits": config.node_id_bits,
+        "routeIDbits": config.route_id_bits,
+        "protoIDbits": config.proto_id_bits,
+        "isCommandStream": config.is_command_stream,
+        "stream": stream,
+    }
 
 
 def encode_config(config: BIFSConfig) -> bytes:
@@ -153,13 +167,18 @@ def decode_config(data: bytes, version: int = 1) -> BIFSConfig:
     try:
         parsed = GRAMMARS[version].parse(bits)
     except ConstructError as error:
-        raise Mp4fbaError(f"the BIFSConfig of {len(data)} bytes ends inside a field "
-                          f"({error.path or 'BIFSConfig'})", bit=8 * len(data)) from None
+        raise Mp4fbaError(
+            f"the BIFSConfig of {len(data)} bytes ends inside a field "
+            f"({error.path or 'BIFSConfig'})",
+            bit=8 * len(data),
+        ) from None
     check_padding(bits, parsed.bits_used, "BIFSConfig")
     stream = parsed.stream
     command = bool(parsed.isCommandStream)
     return BIFSConfig(
-        version=version, node_id_bits=parsed.nodeIDbits, route_id_bits=parsed.routeIDbits,
+        version=version,
+        node_id_bits=parsed.nodeIDbits,
+        route_id_bits=parsed.routeIDbits,
         proto_id_bits=parsed.get("protoIDbits") or 0,
         use_3d_mesh_coding=bool(parsed.get("use3DMeshCoding")),
         use_predictive_mf_field=bool(parsed.get("usePredictiveMFField")),
@@ -168,4 +187,5 @@ def decode_config(data: bytes, version: int = 1) -> BIFSConfig:
         pixel_width=stream.pixelWidth if command else None,
         pixel_height=stream.pixelHeight if command else None,
         random_access=False if command else bool(stream.randomAccess),
-        anim_node_ids=() if command else tuple(m.nodeID + 1 for m in stream.masks))
+        anim_node_ids=() if command else tuple(m.nodeID + 1 for m in stream.masks),
+    )

@@ -44,12 +44,15 @@ class BifsFile:
 def build_bifs_file(content: BifsFile) -> bytes:
     """The bytes of a `.bifs` file."""
     if content.object_type_indication not in (1, 2):
-        raise Mp4fbaError(f"objectTypeIndication {content.object_type_indication} is not "
-                          "BIFS v1 or v2")
+        raise Mp4fbaError(
+            f"objectTypeIndication {content.object_type_indication} is not BIFS v1 or v2"
+        )
     if len(content.config) > 0xFFFF:
         raise Mp4fbaError("a BIFSConfig longer than 65535 bytes cannot be stored")
-    parts = [_HEADER.pack(MAGIC, FORMAT_VERSION, content.object_type_indication,
-                          len(content.config)), content.config]
+    parts = [
+        _HEADER.pack(MAGIC, FORMAT_VERSION, content.object_type_indication, len(content.config)),
+        content.config,
+    ]
     units = [(SCENE_STREAM, t, data) for t, data in content.access_units]
     units += [(OD_STREAM, t, data) for t, data in content.od_access_units]
     parts.append(struct.pack(">I", len(units)))
@@ -63,6 +66,7 @@ def build_bifs_file(content: BifsFile) -> bytes:
 
 def parse_bifs_file(data: bytes, name: str | None = None) -> BifsFile:
     """Read a `.bifs` file; every inconsistency is an Mp4fbaError with the byte offset."""
+
     def fail(message: str, offset: int) -> Mp4fbaError:
         return Mp4fbaError(message, file=name, byte=offset)
 
@@ -77,9 +81,8 @@ def parse_bifs_file(data: bytes, name: str | None = None) -> BifsFile:
         raise fail(f"objectTypeIndication {oti} is not BIFS v1 or v2", 9)
     offset = _HEADER.size
     if offset + config_length + 4 > len(data):
-        raise fail(f"the BIFSConfig of {config_length} bytes runs past the end of the file",
-                   10)
-    config = data[offset:offset + config_length]
+        raise fail(f"the BIFSConfig of {config_length} bytes runs past the end of the file", 10)
+    config = data[offset : offset + config_length]
     offset += config_length
     (count,) = struct.unpack_from(">I", data, offset)
     if count * _UNIT.size > len(data) - offset - 4:
@@ -92,17 +95,24 @@ def parse_bifs_file(data: bytes, name: str | None = None) -> BifsFile:
             raise fail(f"access unit {index + 1} header runs past the end of the file", offset)
         stream, time, length = _UNIT.unpack_from(data, offset)
         if stream not in last:
-            raise fail(f"access unit {index + 1} has stream type {stream} (only 3 = BIFS and "
-                       "1 = OD)", offset)
+            raise fail(
+                f"access unit {index + 1} has stream type {stream} (only 3 = BIFS and 1 = OD)",
+                offset,
+            )
         if not math.isfinite(time) or time < 0 or time < last[stream]:
-            raise fail(f"access unit {index + 1} has time {time}, not a finite time at or "
-                       "after the previous unit of its stream", offset + 1)
+            raise fail(
+                f"access unit {index + 1} has time {time}, not a finite time at or "
+                "after the previous unit of its stream",
+                offset + 1,
+            )
         last[stream] = time
         offset += _UNIT.size
         if offset + length > len(data):
-            raise fail(f"access unit {index + 1} of {length} bytes runs past the end of the "
-                       "file", offset - 4)
-        unit = bytes(data[offset:offset + length])
+            raise fail(
+                f"access unit {index + 1} of {length} bytes runs past the end of the file",
+                offset - 4,
+            )
+        unit = bytes(data[offset : offset + length])
         offset += length
         target = result.access_units if stream == SCENE_STREAM else result.od_access_units
         target.append((time, unit))

@@ -25,6 +25,7 @@ MAX_MF_ITEMS = 1 << 24  # a list longer than this is refused (it cannot fit a sa
 
 # ------------------------------------------------------------------ mantissa float
 
+
 def write_mantissa_float(out: BitWriter, value: float) -> None:
     """GPAC's 'efficient' float coding (QP useEfficientCoding): lossy, 4..31 bits."""
     if value == 0:
@@ -72,8 +73,14 @@ def read_mantissa_float(reader: BitReader) -> float:
 
 # ------------------------------------------------------------------ SF values
 
-FLOAT_COUNTS = {"SFFloat": 1, "SFVec2f": 2, "SFVec3f": 3, "SFColor": 3, "SFRotation": 4,
-                "SFVec4f": 4}
+FLOAT_COUNTS = {
+    "SFFloat": 1,
+    "SFVec2f": 2,
+    "SFVec3f": 3,
+    "SFColor": 3,
+    "SFRotation": 4,
+    "SFVec4f": 4,
+}
 
 
 def write_string(out: BitWriter, text: str) -> None:
@@ -140,10 +147,13 @@ def _write_sf(out: BitWriter, field_type: str, value: Any, efficient_float: bool
             write_string(out, str(value))
     elif field_type == "SFImage":
         image = SFImageValue(*value)
-        if not (0 <= image.width < 4096 and 0 <= image.height < 4096
-                and 1 <= image.components <= 4):
-            raise Mp4fbaError(f"SFImage {image.width}x{image.height}x{image.components} does not "
-                              "fit BIFS (12-bit sizes, 1-4 components)")
+        if not (
+            0 <= image.width < 4096 and 0 <= image.height < 4096 and 1 <= image.components <= 4
+        ):
+            raise Mp4fbaError(
+                f"SFImage {image.width}x{image.height}x{image.components} does not "
+                "fit BIFS (12-bit sizes, 1-4 components)"
+            )
         if len(image.pixels) != image.width * image.height:
             raise Mp4fbaError("SFImage pixel count differs from width x height")
         out.write(image.width, 12)
@@ -152,8 +162,9 @@ def _write_sf(out: BitWriter, field_type: str, value: Any, efficient_float: bool
         width = 8 * image.components
         for pixel in image.pixels:
             if not 0 <= int(pixel) < 1 << width:
-                raise Mp4fbaError(f"SFImage pixel {pixel} does not fit {image.components} "
-                                  "unsigned byte(s)")
+                raise Mp4fbaError(
+                    f"SFImage pixel {pixel} does not fit {image.components} unsigned byte(s)"
+                )
             out.write(int(pixel), width)
     else:
         raise Mp4fbaError(f"BIFS coding of {field_type} fields is not supported")
@@ -186,8 +197,10 @@ def read_sf_value(reader: BitReader, field_type: str, efficient_float: bool) -> 
         components = reader.read(2, "an SFImage component count") + 1
         size = width * height * components
         if reader.remaining() < 8 * size:
-            raise reader.error(f"an SFImage of {width}x{height}x{components} bytes runs past "
-                               "the end of the access unit")
+            raise reader.error(
+                f"an SFImage of {width}x{height}x{components} bytes runs past "
+                "the end of the access unit"
+            )
         pixels = tuple(reader.read(8 * components, "a pixel") for _ in range(width * height))
         return SFImageValue(width, height, components, pixels)
     raise reader.error(f"BIFS decoding of {field_type} fields is not supported")
@@ -195,9 +208,15 @@ def read_sf_value(reader: BitReader, field_type: str, efficient_float: bool) -> 
 
 # ------------------------------------------------------------------ MF vectors in bulk
 
-_BULK_DTYPES = {"SFInt32": (">i4", 1), "SFFloat": (">f4", 1), "SFVec2f": (">f4", 2),
-                "SFVec3f": (">f4", 3), "SFColor": (">f4", 3), "SFRotation": (">f4", 4),
-                "SFVec4f": (">f4", 4)}
+_BULK_DTYPES = {
+    "SFInt32": (">i4", 1),
+    "SFFloat": (">f4", 1),
+    "SFVec2f": (">f4", 2),
+    "SFVec3f": (">f4", 3),
+    "SFColor": (">f4", 3),
+    "SFRotation": (">f4", 4),
+    "SFVec4f": (">f4", 4),
+}
 
 
 def write_bulk(out: BitWriter, sf_type: str, values: Any) -> bool:
@@ -235,6 +254,7 @@ def read_bulk(reader: BitReader, sf_type: str, count: int) -> list[Any] | None:
 
 # ------------------------------------------------------------------ MF frame
 
+
 def mf_uses_list(count: int) -> bool:
     """GPAC's choice between list and vector MF coding."""
     return count == 0 or bits_for(count) + 5 > count + 1
@@ -263,8 +283,7 @@ def read_mf_header(reader: BitReader) -> int | None:
     nbits = reader.read(5, "an MF count size")
     count = reader.read(nbits, "an MF count")
     if count > MAX_MF_ITEMS or count > reader.remaining():
-        raise reader.error(f"an MF field claims {count} values, more than the access unit "
-                           "can hold")
+        raise reader.error(f"an MF field claims {count} values, more than the access unit can hold")
     return count
 
 
@@ -279,11 +298,14 @@ def read_mantissa_floats(reader: BitReader, count: int) -> list[float]:
         nonlocal pos
         if pos + nbits > end:
             reader.pos = pos
-            raise reader.error(f"the access unit ends at bit {end}, but a mantissa float needs "
-                               f"{nbits} bits here (truncated or corrupt BIFS)")
+            raise reader.error(
+                f"the access unit ends at bit {end}, but a mantissa float needs "
+                f"{nbits} bits here (truncated or corrupt BIFS)"
+            )
         first, last = pos >> 3, (pos + nbits + 7) >> 3
-        value = (int.from_bytes(data[first:last], "big") >> (last * 8 - pos - nbits)) & \
-            ((1 << nbits) - 1)
+        value = (int.from_bytes(data[first:last], "big") >> (last * 8 - pos - nbits)) & (
+            (1 << nbits) - 1
+        )
         pos += nbits
         return value
 

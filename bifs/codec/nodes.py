@@ -55,8 +55,9 @@ from .quant import (
 )
 
 COORDINATE_NODES = frozenset({"Coordinate", "Coordinate2D"})
-INDEXED_GEOMETRY_NODES = frozenset({"IndexedFaceSet", "IndexedFaceSet2D", "IndexedLineSet",
-                                    "IndexedLineSet2D"})
+INDEXED_GEOMETRY_NODES = frozenset(
+    {"IndexedFaceSet", "IndexedFaceSet2D", "IndexedLineSet", "IndexedLineSet2D"}
+)
 MAX_NAME_BYTES = 4096
 MAX_DEPTH = 120  # nodes nested deeper than this are refused (keeps Python's stack safe)
 
@@ -91,12 +92,14 @@ def _codes(ndt_name: str, version: int) -> dict[int, str]:
 
 def qp_values(node: Node) -> dict[str, Any]:
     """Every QuantizationParameter field value (explicit, else GPAC's fresh-node value)."""
-    return {f.name: node.fields.get(f.name, f.gpac_default) for f in node.type.fields
-            if not f.is_event}
+    return {
+        f.name: node.fields.get(f.name, f.gpac_default) for f in node.type.fields if not f.is_event
+    }
 
 
 def _same_float32(a: Any, b: Any) -> bool:
     import struct
+
     try:
         return struct.pack(">f", float(a)) == struct.pack(">f", float(b))
     except (OverflowError, TypeError, ValueError):
@@ -113,9 +116,12 @@ def equals_gpac_default(fdef: FieldDef, value: Any) -> bool:
     if fdef.type in ("SFFloat",):
         return _same_float32(value, default)
     if fdef.type in FLOAT_COUNTS and fdef.type != "SFFloat":
-        return bool(isinstance(value, (tuple, list)) and isinstance(default, (tuple, list))
-                    and len(value) == len(default)
-                    and all(_same_float32(a, b) for a, b in zip(value, default)))
+        return bool(
+            isinstance(value, (tuple, list))
+            and isinstance(default, (tuple, list))
+            and len(value) == len(default)
+            and all(_same_float32(a, b) for a, b in zip(value, default))
+        )
     if fdef.type in ("MFFloat", "MFVec2f", "MFVec3f", "MFColor", "MFRotation", "MFVec4f"):
         if not isinstance(value, list) or not isinstance(default, list):
             return False
@@ -123,8 +129,10 @@ def equals_gpac_default(fdef: FieldDef, value: Any) -> bool:
             return False
         if fdef.type == "MFFloat":
             return all(_same_float32(a, b) for a, b in zip(value, default))
-        return all(len(a) == len(b) and all(_same_float32(x, y) for x, y in zip(a, b))
-                   for a, b in zip(value, default))
+        return all(
+            len(a) == len(b) and all(_same_float32(x, y) for x, y in zip(a, b))
+            for a, b in zip(value, default)
+        )
     if fdef.type == "SFInt32" and isinstance(value, float) and math.isinf(value):
         return bool(default == -(2**31))
     return bool(value == default)
@@ -216,10 +224,19 @@ class MFQuantRule:
             self.quant.remove(self.initial)
 
 
-_URL_FIELD = FieldDef(name="externProto", event="field", type="MFURL", ndt=None, default=[],
-                      gpac_default=[], index={"all": 0, "def": 0, "in": None, "out": None,
-                                              "dyn": None},
-                      quant=None, anim=None, qt13_bits=None, bounds=None)
+_URL_FIELD = FieldDef(
+    name="externProto",
+    event="field",
+    type="MFURL",
+    ndt=None,
+    default=[],
+    gpac_default=[],
+    index={"all": 0, "def": 0, "in": None, "out": None, "dyn": None},
+    quant=None,
+    anim=None,
+    qt13_bits=None,
+    bounds=None,
+)
 """The URL list of an EXTERNPROTO, coded as an MFURL field."""
 
 
@@ -235,6 +252,7 @@ class NodeIds:
 def proto_table(proto: ProtoDeclaration) -> NodeIds:
     """The DEF namespace of a PROTO body: its node and route IDs and its DEF'd nodes."""
     from bifs.scene import proto_items
+
     ids = NodeIds(nodes=dict(proto.node_ids), routes=dict(proto.route_ids))
     for item in proto_items(proto):
         if isinstance(item, Node) and item.def_name is not None:
@@ -273,8 +291,9 @@ class NodeEncoder:
         """nodeID-1 in nodeIDbits."""
         bits = self.config.node_id_bits
         if not 1 <= node_id < (1 << bits):
-            raise Mp4fbaError(f"node ID {node_id} does not fit nodeIDbits={bits} "
-                              "(the all-ones value is NULL)")
+            raise Mp4fbaError(
+                f"node ID {node_id} does not fit nodeIDbits={bits} (the all-ones value is NULL)"
+            )
         out.write(node_id - 1, bits)
 
     def write_name(self, out: BitWriter, name: str) -> None:
@@ -308,8 +327,12 @@ class NodeEncoder:
         ntype = node.type
         entry = ntype.ndts.get(ndt_name)
         if entry is None:
-            raise Mp4fbaError(f"a {ntype.name} node cannot stand where {ndt_name} is expected",
-                              line=node.line, column=node.column, rule="NDT")
+            raise Mp4fbaError(
+                f"a {ntype.name} node cannot stand where {ndt_name} is expected",
+                line=node.line,
+                column=node.column,
+                rule="NDT",
+            )
         if node.def_name is not None:
             self.coded.add(id(node))
         self.depth += 1
@@ -344,8 +367,9 @@ class NodeEncoder:
             self.write_script_fields(out, node)
             return
         if ntype.coding not in ("N", "P"):
-            raise Mp4fbaError(f"{ntype.name} nodes use a special syntax this codec does not "
-                              "support")
+            raise Mp4fbaError(
+                f"{ntype.name} nodes use a special syntax this codec does not support"
+            )
         if self.proto is not None:
             self.write_proto_body_fields(out, node)
             return
@@ -354,8 +378,9 @@ class NodeEncoder:
         for name in node.fields:
             fdef = ntype.field(name)
             if fdef.index["def"] is None:
-                raise Mp4fbaError(f"{ntype.name}.{name} is an {fdef.event}; it has no value "
-                                  "in a node body")
+                raise Mp4fbaError(
+                    f"{ntype.name}.{name} is an {fdef.event}; it has no value in a node body"
+                )
         def_fields = ordered_def_fields(ntype)
         count = len(def_fields)
         if not count:
@@ -363,8 +388,11 @@ class NodeEncoder:
             out.write(1, 1)
             return
         index_bits = bits_for(count - 1)
-        coded = [f for f in def_fields
-                 if f.name in node.fields and not equals_gpac_default(f, node.fields[f.name])]
+        coded = [
+            f
+            for f in def_fields
+            if f.name in node.fields and not equals_gpac_default(f, node.fields[f.name])
+        ]
         coded_names = {f.name for f in coded}
         use_list = ntype.name == "FDP" or not count < 1 + len(coded) * (1 + index_bits)
         out.write(0 if use_list else 1, 1)
@@ -390,8 +418,12 @@ class NodeEncoder:
             raise Mp4fbaError("a Script inside a PROTO body is not coded by this encoder")
         fields = node.type.fields_in("def")[:3]
         def_bits = bits_for(node.type.counts["def"] - 1)
-        coded = [f for f in fields if f.type == "MFScript" or (
-            f.name in node.fields and not equals_gpac_default(f, node.fields[f.name]))]
+        coded = [
+            f
+            for f in fields
+            if f.type == "MFScript"
+            or (f.name in node.fields and not equals_gpac_default(f, node.fields[f.name]))
+        ]
         use_list = 1 + len(coded) * (1 + def_bits) <= 3  # GPAC: mask when 3 < list cost
         out.write(0 if use_list else 1, 1)
         for fdef in fields:
@@ -413,6 +445,7 @@ class NodeEncoder:
         from bifs.protos import script_interface
 
         from .script import encode_script
+
         if self.config.use_predictive_mf_field:
             out.write(0, 1)
         use_list = write_mf_header(out, len(urls))
@@ -425,8 +458,9 @@ class NodeEncoder:
         if use_list:
             out.write(1, 1)
 
-    def write_script_interface(self, out: BitWriter, node: Node,
-                               interface: list[ProtoField]) -> None:
+    def write_script_interface(
+        self, out: BitWriter, node: Node, interface: list[ProtoField]
+    ) -> None:
         """isList(1) [nbBits(4) count] then per field: [end=0] eventType(2: field 0,
         eventIn 1, eventOut 2) fieldType(6) name [hasInitialValue(1) value]."""
         count = len(interface)
@@ -467,8 +501,9 @@ class NodeEncoder:
         """A protoID in protoIDbits (GPAC writes the ID itself, not ID-1)."""
         bits = self.config.proto_id_bits
         if self.config.version < 2 or not 0 <= proto_id < (1 << bits):
-            raise Mp4fbaError(f"protoID {proto_id} does not fit protoIDbits={bits} (PROTOs need "
-                              "a BIFSv2Config)")
+            raise Mp4fbaError(
+                f"protoID {proto_id} does not fit protoIDbits={bits} (PROTOs need a BIFSv2Config)"
+            )
         out.write(proto_id, bits)
 
     def write_proto_list(self, out: BitWriter, protos: list[ProtoDeclaration]) -> None:
@@ -498,8 +533,9 @@ class NodeEncoder:
             if self.use_names:
                 self.write_name(out, item.name)
             if item.event in ("field", "exposedField"):
-                self.write_field(out, proto.node_type(), proto.node_type().field(item.name),
-                                 item.value)
+                self.write_field(
+                    out, proto.node_type(), proto.node_type().field(item.name), item.value
+                )
         out.write(0, 1)
         out.write_bool(proto.is_extern)
         if proto.urls is not None:
@@ -531,14 +567,20 @@ class NodeEncoder:
         interface = [f.name for f in self.proto.fields]
         for name in node.fields:
             if ntype.field(name).index["def"] is None:
-                raise Mp4fbaError(f"{ntype.name}.{name} is an {ntype.field(name).event}; it "
-                                  "has no value in a node body")
+                raise Mp4fbaError(
+                    f"{ntype.name}.{name} is an {ntype.field(name).event}; it "
+                    "has no value in a node body"
+                )
         for name, target in node.connects.items():
             ntype.field(name)
             if target not in interface:
                 raise Mp4fbaError(f"IS {target!r}: PROTO {self.proto.name} has no such field")
-        coded = [f for f in fields if f.name in node.connects or (
-            f.name in node.fields and not equals_gpac_default(f, node.fields[f.name]))]
+        coded = [
+            f
+            for f in fields
+            if f.name in node.connects
+            or (f.name in node.fields and not equals_gpac_default(f, node.fields[f.name]))
+        ]
         if not fields:
             out.write(0, 1)
             out.write(1, 1)
@@ -566,8 +608,9 @@ class NodeEncoder:
             out.write(1, 1)
 
     # ---------------------------------------------------------------- field values
-    def write_field(self, out: BitWriter, node: Node | NodeType, fdef: FieldDef,
-                    value: Any) -> None:
+    def write_field(
+        self, out: BitWriter, node: Node | NodeType, fdef: FieldDef, value: Any
+    ) -> None:
         """One field value (SF or MF, node or not) of `node`'s field `fdef`."""
         if not fdef.is_mf:
             self.write_sf(out, fdef, fdef.type, value)
@@ -614,8 +657,12 @@ class NodeEncoder:
         count = len(values)
         use_list = write_mf_header(out, count)
         # bulk writing gives the same bits; a traced writer codes value by value
-        if not use_list and out.trace is None and plain_field(self.quant, fdef, sf_type) \
-                and write_bulk(out, sf_type, values):
+        if (
+            not use_list
+            and out.trace is None
+            and plain_field(self.quant, fdef, sf_type)
+            and write_bulk(out, sf_type, values)
+        ):
             self.quant.set_length(count)
             return
         if not use_list and out.trace is None and sf_type != "SFNode":
@@ -650,8 +697,9 @@ class NodeDecoder:
         self.depth = 0
         # (list to fill, bytes, bit offset, DEF namespace, PROTO body): command buffers,
         # decoded at the end of the AU
-        self.command_buffers: list[tuple[list[Any], bytes, int, dict[int, Node],
-                                         ProtoDeclaration | None]] = []
+        self.command_buffers: list[
+            tuple[list[Any], bytes, int, dict[int, Node], ProtoDeclaration | None]
+        ] = []
         self.global_qp: dict[str, Any] | None = None  # GPAC's extended globalQuant
         self.protos: dict[int, ProtoDeclaration] = {}  # protoID -> declaration
         self.proto: ProtoDeclaration | None = None  # the PROTO whose body is being read
@@ -699,16 +747,20 @@ class NodeDecoder:
                 proto_id = self.read_proto_id(reader)
                 proto = self.protos.get(proto_id)
                 if proto is None:
-                    raise reader.error(f"an instance of protoID {proto_id}, which no PROTO "
-                                       "declares", bit=start)
+                    raise reader.error(
+                        f"an instance of protoID {proto_id}, which no PROTO declares", bit=start
+                    )
                 return proto.node_type()
             name = _codes(ndt_name, version).get(code)
             if name is None:
-                raise reader.error(f"node code {code} is not in the version {version} table of "
-                                   f"{ndt_name}", bit=start)
+                raise reader.error(
+                    f"node code {code} is not in the version {version} table of {ndt_name}",
+                    bit=start,
+                )
             return node_type(name)
-        raise reader.error(f"the {ndt_name} node code escapes past BIFS version {MAX_VERSION}",
-                           bit=start)
+        raise reader.error(
+            f"the {ndt_name} node code escapes past BIFS version {MAX_VERSION}", bit=start
+        )
 
     def read_node(self, reader: BitReader, ndt_name: str) -> Node | Use | None:
         """A node (or USE, or NULL) where NDT `ndt_name` is expected."""
@@ -719,11 +771,13 @@ class NodeDecoder:
                 return None
             target = self.nodes.get(node_id)
             if target is None:
-                raise reader.error(f"USE of node ID {node_id}, which no earlier node DEFines",
-                                   bit=start)
+                raise reader.error(
+                    f"USE of node ID {node_id}, which no earlier node DEFines", bit=start
+                )
             if ndt_name not in target.type.ndts:
-                raise reader.error(f"USE of a {target.type.name} where {ndt_name} is expected",
-                                   bit=start)
+                raise reader.error(
+                    f"USE of a {target.type.name} where {ndt_name} is expected", bit=start
+                )
             if target.type.name in COORDINATE_NODES:
                 self.quant.enter_coord(True)
                 self.quant.set_length(len(target.fields.get("point", [])))
@@ -734,8 +788,9 @@ class NodeDecoder:
             raise reader.error(f"nodes nest deeper than {MAX_DEPTH} levels")
         ntype = self.read_node_type(reader, ndt_name)
         if ntype.coding not in ("N", "P", "S"):
-            raise reader.error(f"{ntype.name} nodes use a special syntax this decoder does not "
-                               "support", bit=start)
+            raise reader.error(
+                f"{ntype.name} nodes use a special syntax this decoder does not support", bit=start
+            )
         if self.config.use_3d_mesh_coding and ntype.name == "IndexedFaceSet":
             raise reader.error("3D mesh coded IndexedFaceSet (use3DMeshCoding) is not supported")
         node = Node(ntype)
@@ -772,8 +827,10 @@ class NodeDecoder:
             start = reader.pos
             index = reader.read(index_bits, f"a {ntype.name} field index")
             if index >= count:
-                raise reader.error(f"field index {index} is out of range: {ntype.name} has "
-                                   f"{count} DEF fields", bit=start)
+                raise reader.error(
+                    f"field index {index} is out of range: {ntype.name} has {count} DEF fields",
+                    bit=start,
+                )
             fdef = def_fields[index]
             if fdef.name in node.fields:
                 raise reader.error(f"{ntype.name}.{fdef.name} is coded twice", bit=start)
@@ -806,6 +863,7 @@ class NodeDecoder:
         from bifs.protos import script_type
 
         from .script import decode_script
+
         if self.config.use_predictive_mf_field and reader.read_bool("usePredictive"):
             raise reader.error("predictive MF field coding is not supported by this decoder")
         count = read_mf_header(reader)
@@ -825,10 +883,12 @@ class NodeDecoder:
     def read_script_interface(self, reader: BitReader, node: Node) -> list[ProtoField]:
         """Inverse of `NodeEncoder.write_script_interface`."""
         from bifs.protos import script_type
+
         interface: list[ProtoField] = []
         use_list = reader.read_bool("the Script interface isList flag")
-        count = None if use_list else reader.read(reader.read(4, "a field count size"),
-                                                  "a field count")
+        count = (
+            None if use_list else reader.read(reader.read(4, "a field count size"), "a field count")
+        )
         events = {0: "field", 1: "eventIn", 2: "eventOut"}
         while True:
             if count is None:
@@ -845,7 +905,8 @@ class NodeDecoder:
             interface.append(item)
             if event == "field" and reader.read_bool("a hasInitialValue flag"):
                 item.value = self.read_field(
-                    reader, script_type(node_type("Script"), interface).field(item.name))
+                    reader, script_type(node_type("Script"), interface).field(item.name)
+                )
             if len(interface) > MAX_NAME_BYTES:
                 raise reader.error("the Script interface does not end")
         return interface
@@ -913,8 +974,11 @@ class NodeDecoder:
             finally:
                 self.nodes, self.proto = outer_nodes, outer_proto
         if reader.read_bool("the useQuant flag") | reader.read_bool("the useAnim flag"):
-            raise reader.error(f"PROTO {name} quantises or animates its interface fields, which "
-                               "this decoder does not support", bit=start)
+            raise reader.error(
+                f"PROTO {name} quantises or animates its interface fields, which "
+                "this decoder does not support",
+                bit=start,
+            )
         assert ntype is proto.node_type()
         return proto
 
@@ -934,8 +998,10 @@ class NodeDecoder:
             at = reader.pos
             index = reader.read(proto_bits, "an IS interface field index")
             if index >= len(interface):
-                raise reader.error(f"IS names interface field {index}; PROTO {proto_name} has "
-                                   f"{len(interface)}", bit=at)
+                raise reader.error(
+                    f"IS names interface field {index}; PROTO {proto_name} has {len(interface)}",
+                    bit=at,
+                )
             node.connects[fdef.name] = interface[index].name
 
         if reader.read_bool("an isMask flag"):
@@ -965,6 +1031,7 @@ class NodeDecoder:
     def read_proto_insert(self, reader: BitReader) -> Any:
         """The body of an extended ProtoInsert: a PROTO list."""
         from bifs.scene import ProtoInsert
+
         return ProtoInsert(self.read_proto_list(reader))
 
     def read_field(self, reader: BitReader, fdef: FieldDef) -> Any:
@@ -998,13 +1065,17 @@ class NodeDecoder:
         node_id = self.read_node_ref(reader, "an attribute reference node ID")
         target = self.nodes.get(node_id)
         if target is None:
-            raise reader.error(f"an attribute reference names node ID {node_id}, which no "
-                               "earlier node DEFines", bit=start)
+            raise reader.error(
+                f"an attribute reference names node ID {node_id}, which no earlier node DEFines",
+                bit=start,
+            )
         count = target.type.counts["def"]
         index = reader.read(bits_for(count - 1), "an attribute reference field index")
         if index >= count:
-            raise reader.error(f"field index {index} is out of range: {target.type.name} has "
-                               f"{count} DEF fields", bit=start)
+            raise reader.error(
+                f"field index {index} is out of range: {target.type.name} has {count} DEF fields",
+                bit=start,
+            )
         return f"{self.node_name(node_id)}.{target.type.fields_in('def')[index].name}"
 
     def read_mf(self, reader: BitReader, fdef: FieldDef) -> list[Any]:
@@ -1018,14 +1089,18 @@ class NodeDecoder:
                 return bulk
         elif count and sf_type != "SFNode":
             try:
-                quant = self.quant.for_field(sf_type, fdef.quant, fdef.qt13_bits,
-                                             fdef.gpac_bounds)
+                quant = self.quant.for_field(sf_type, fdef.quant, fdef.qt13_bits, fdef.gpac_bounds)
             except Mp4fbaError as error:
                 raise error.located(bit=reader.pos) from None
             found = read_quantized_bulk(reader, sf_type, quant, count) if quant else None
             width = FLOAT_COUNTS.get(sf_type)
-            if found is None and quant is None and width is not None and self.quant.active \
-                    and self.quant.active.get("useEfficientCoding"):
+            if (
+                found is None
+                and quant is None
+                and width is not None
+                and self.quant.active
+                and self.quant.active.get("useEfficientCoding")
+            ):
                 numbers = read_mantissa_floats(reader, count * width)
                 found = numbers if width == 1 else list(zip(*[iter(numbers)] * width))
             if found is not None:

@@ -34,8 +34,12 @@ CATEGORY_FIELDS: dict[int, tuple[str, str, str | None, str | None]] = {
     2: ("position2DQuant", "position2DNbBits", "position2DMin", "position2DMax"),
     3: ("drawOrderQuant", "drawOrderNbBits", "drawOrderMin", "drawOrderMax"),
     4: ("colorQuant", "colorNbBits", "colorMin", "colorMax"),
-    5: ("textureCoordinateQuant", "textureCoordinateNbBits", "textureCoordinateMin",
-        "textureCoordinateMax"),
+    5: (
+        "textureCoordinateQuant",
+        "textureCoordinateNbBits",
+        "textureCoordinateMin",
+        "textureCoordinateMax",
+    ),
     6: ("angleQuant", "angleNbBits", "angleMin", "angleMax"),
     7: ("scaleQuant", "scaleNbBits", "scaleMin", "scaleMax"),
     8: ("keyQuant", "keyNbBits", "keyMin", "keyMax"),
@@ -47,8 +51,7 @@ CATEGORY_FIELDS: dict[int, tuple[str, str, str | None, str | None]] = {
 FLOAT_CATEGORIES = frozenset({1, 2, 3, 4, 5, 6, 7, 8, 11, 12})
 LINEAR_SCALAR = 13
 COORD_INDEX = 14
-QUANTISABLE_TYPES = frozenset({"SFInt32", "SFFloat", "SFRotation", "SFVec2f", "SFVec3f",
-                               "SFColor"})
+QUANTISABLE_TYPES = frozenset({"SFInt32", "SFFloat", "SFRotation", "SFVec2f", "SFVec3f", "SFColor"})
 
 
 @dataclass(frozen=True)
@@ -125,8 +128,9 @@ class QuantState:
             return 0
         return math.ceil(math.log1p(self.num_coord) / math.log(2))
 
-    def for_field(self, field_type: str, category: int | None, qt13_bits: int | None,
-                  gpac_bounds: Any) -> Quant | None:
+    def for_field(
+        self, field_type: str, category: int | None, qt13_bits: int | None, gpac_bounds: Any
+    ) -> Quant | None:
         """The quantisation of a field under the active QP, or None for plain coding."""
         qp = self.active
         if qp is None or not category or field_type not in QUANTISABLE_TYPES:
@@ -142,8 +146,10 @@ class QuantState:
         if category == COORD_INDEX:
             nbits = self.coord_index_bits()
             if not nbits:
-                raise Mp4fbaError("a coordinate index is quantised (category 14) before any "
-                                  "Coordinate was coded, so its bit count is unknown")
+                raise Mp4fbaError(
+                    "a coordinate index is quantised (category 14) before any "
+                    "Coordinate was coded, so its bit count is unknown"
+                )
             return Quant(category, nbits, (low,) * 3, (high,) * 3, int(low))
         if category not in CATEGORY_FIELDS:
             return None
@@ -201,12 +207,15 @@ def write_quantized(out: BitWriter, field_type: str, value: Any, quant: Quant) -
     category = quant.category
     if category in (LINEAR_SCALAR, COORD_INDEX):
         if field_type != "SFInt32":
-            raise Mp4fbaError(f"quantisation category {category} applies to integers, "
-                              f"not to {field_type}")
+            raise Mp4fbaError(
+                f"quantisation category {category} applies to integers, not to {field_type}"
+            )
         shifted = int(value) - quant.int_min
         if not 0 <= shifted < (1 << quant.nbits):
-            raise Mp4fbaError(f"{value} does not fit quantisation category {category} "
-                              f"({quant.nbits} bits from {quant.int_min})")
+            raise Mp4fbaError(
+                f"{value} does not fit quantisation category {category} "
+                f"({quant.nbits} bits from {quant.int_min})"
+            )
         out.write(shifted, quant.nbits)
         return
     if category == 9:
@@ -223,8 +232,9 @@ def write_quantized(out: BitWriter, field_type: str, value: Any, quant: Quant) -
         raise Mp4fbaError(f"a {field_type} cannot be quantised as category {category}")
     components = (value,) if field_type == "SFFloat" else tuple(value)
     for index, component in enumerate(components):
-        out.write(quantize(quant.bmin[index], quant.bmax[index], quant.nbits, component),
-                  quant.nbits)
+        out.write(
+            quantize(quant.bmin[index], quant.bmax[index], quant.nbits, component), quant.nbits
+        )
 
 
 def read_quantized(reader: BitReader, field_type: str, quant: Quant) -> Any:
@@ -242,13 +252,17 @@ def read_quantized(reader: BitReader, field_type: str, quant: Quant) -> Any:
     if field_type in ("SFInt32", "SFRotation"):
         raise reader.error(f"a {field_type} cannot be quantised as category {category}")
     count = {"SFFloat": 1, "SFVec2f": 2}.get(field_type, 3)
-    values = tuple(inverse_quantize(quant.bmin[i], quant.bmax[i], quant.nbits,
-                                    reader.read(quant.nbits, "a quantised value"))
-                   for i in range(count))
+    values = tuple(
+        inverse_quantize(
+            quant.bmin[i], quant.bmax[i], quant.nbits, reader.read(quant.nbits, "a quantised value")
+        )
+        for i in range(count)
+    )
     return values[0] if field_type == "SFFloat" else values
 
 
 # ------------------------------------------------------------------ normals and rotations
+
 
 def write_unit_sphere(out: BitWriter, nbits: int, comp: tuple[float, ...]) -> None:
     """Write a unit vector (2 free components) or quaternion (3) on the unit cube.
@@ -287,8 +301,9 @@ def read_unit_sphere(reader: BitReader, nbits: int, free: int) -> tuple[float, .
     for _ in range(free):
         value = reader.read(nbits, "a quantised component") - (1 << (nbits - 1))
         sign = 1.0 if value >= 0 else -1.0
-        tangents.append(math.tan(math.pi / 4 * sign *
-                                 inverse_quantize(0.0, 1.0, nbits - 1, int(abs(value)))))
+        tangents.append(
+            math.tan(math.pi / 4 * sign * inverse_quantize(0.0, 1.0, nbits - 1, int(abs(value))))
+        )
     delta = direction / math.sqrt(1.0 + sum(t * t for t in tangents))
     comp = [0.0] * (free + 1)
     comp[orientation] = delta
@@ -317,8 +332,12 @@ def _rotation_from_quaternion(comp: tuple[float, ...]) -> tuple[float, float, fl
     s = math.sin(q / 2)
     if abs(s) <= 1e-6:
         return (0.0, 0.0, 1.0, float(F32(q)))
-    return (float(F32(comp[1] / s)), float(F32(comp[2] / s)), float(F32(comp[3] / s)),
-            float(F32(q)))
+    return (
+        float(F32(comp[1] / s)),
+        float(F32(comp[2] / s)),
+        float(F32(comp[3] / s)),
+        float(F32(q)),
+    )
 
 
 # ------------------------------------------------------------------ whole MF fields at once
@@ -351,8 +370,10 @@ def write_quantized_bulk(out: BitWriter, field_type: str, values: Any, quant: Qu
         codes = array[:, 0].astype(np.int64) - quant.int_min
         bad = np.flatnonzero((codes < 0) | (codes > top))
         if len(bad):
-            raise Mp4fbaError(f"{int(array[bad[0], 0])} does not fit quantisation category "
-                              f"{quant.category} ({quant.nbits} bits from {quant.int_min})")
+            raise Mp4fbaError(
+                f"{int(array[bad[0], 0])} does not fit quantisation category "
+                f"{quant.category} ({quant.nbits} bits from {quant.int_min})"
+            )
         codes = codes[:, None]
     else:
         low = np.array(quant.bmin[:width], np.float32)
@@ -366,8 +387,9 @@ def write_quantized_bulk(out: BitWriter, field_type: str, values: Any, quant: Qu
     return True
 
 
-def read_quantized_bulk(reader: BitReader, field_type: str, quant: Quant,
-                        count: int) -> list[Any] | None:
+def read_quantized_bulk(
+    reader: BitReader, field_type: str, quant: Quant, count: int
+) -> list[Any] | None:
     """Read `count` values of an MF field with one quantisation at once (None: no bulk form)."""
     width = _bulk_width(field_type, quant)
     if width is None or not count:
@@ -400,7 +422,7 @@ def _read_fixed(reader: BitReader, count: int, nbits: int, what: str) -> np.ndar
     value = reader.read(total, what)
     nbytes = (total + 7) // 8
     raw = np.frombuffer(value.to_bytes(nbytes, "big"), np.uint8)
-    bits = np.unpackbits(raw)[8 * nbytes - total:]
-    weights = (1 << np.arange(nbits - 1, -1, -1, dtype=np.int64))
+    bits = np.unpackbits(raw)[8 * nbytes - total :]
+    weights = 1 << np.arange(nbits - 1, -1, -1, dtype=np.int64)
     codes: np.ndarray[Any, Any] = bits.reshape(count, nbits).astype(np.int64) @ weights
     return codes

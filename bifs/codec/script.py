@@ -21,19 +21,135 @@ from mp4fba.errors import Mp4fbaError
 # statement types (3 bits) and expression types (6 bits)
 ST_IF, ST_FOR, ST_WHILE, ST_RETURN, ST_COMPOUND, ST_BREAK, ST_CONTINUE, ST_SWITCH = range(8)
 EXPRESSION_TYPES = (
-    "curved", "negative", "!", "~", "++", "--", "post++", "post--", "?", "string", "number",
-    "identifier", "call", "new", "member", "method", "index", "=", "+=", "-=", "*=", "/=",
-    "%=", "&=", "|=", "^=", "<<=", ">>=", ">>>=", "==", "!=", "<", "<=", ">", ">=", "+", "-",
-    "*", "/", "%", "&&", "||", "&", "|", "^", "<<", ">>", ">>>", "boolean", "var",
-    "function")
+    "curved",
+    "negative",
+    "!",
+    "~",
+    "++",
+    "--",
+    "post++",
+    "post--",
+    "?",
+    "string",
+    "number",
+    "identifier",
+    "call",
+    "new",
+    "member",
+    "method",
+    "index",
+    "=",
+    "+=",
+    "-=",
+    "*=",
+    "/=",
+    "%=",
+    "&=",
+    "|=",
+    "^=",
+    "<<=",
+    ">>=",
+    ">>>=",
+    "==",
+    "!=",
+    "<",
+    "<=",
+    ">",
+    ">=",
+    "+",
+    "-",
+    "*",
+    "/",
+    "%",
+    "&&",
+    "||",
+    "&",
+    "|",
+    "^",
+    "<<",
+    ">>",
+    ">>>",
+    "boolean",
+    "var",
+    "function",
+)
 ET = {name: code for code, name in enumerate(EXPRESSION_TYPES)}
 # GPAC's operator ranks per expression type, and which ranks associate to the left
-RANKS = (1, 2, 2, 2, 2, 2, 2, 2, 14, 0, 0, 0, 1, 2, 1, 1, 1, 14, 14, 14, 14, 14, 14, 14, 14,
-         14, 14, 14, 14, 8, 9, 6, 6, 7, 7, 5, 5, 3, 3, 3, 13, 14, 10, 12, 11, 5, 6, 6, 0, 14,
-         0)
+RANKS = (
+    1,
+    2,
+    2,
+    2,
+    2,
+    2,
+    2,
+    2,
+    14,
+    0,
+    0,
+    0,
+    1,
+    2,
+    1,
+    1,
+    1,
+    14,
+    14,
+    14,
+    14,
+    14,
+    14,
+    14,
+    14,
+    14,
+    14,
+    14,
+    14,
+    8,
+    9,
+    6,
+    6,
+    7,
+    7,
+    5,
+    5,
+    3,
+    3,
+    3,
+    13,
+    14,
+    10,
+    12,
+    11,
+    5,
+    6,
+    6,
+    0,
+    14,
+    0,
+)
 LEFT_ASSOCIATIVE = (1, 1, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0)
-BINARY = ("*", "/", "%", "+", "-", "<<", ">>", ">>>", "<", "<=", ">", ">=", "==", "!=", "&",
-          "^", "|", "&&", "||")
+BINARY = (
+    "*",
+    "/",
+    "%",
+    "+",
+    "-",
+    "<<",
+    ">>",
+    ">>>",
+    "<",
+    "<=",
+    ">",
+    ">=",
+    "==",
+    "!=",
+    "&",
+    "^",
+    "|",
+    "&&",
+    "||",
+)
 ASSIGNMENTS = ("=", "+=", "-=", "*=", "/=", "%=", "<<=", ">>=", ">>>=", "&=", "^=", "|=")
 
 
@@ -57,8 +173,9 @@ class ScriptEncoder:
     def take(self, kind: str | None = None) -> Token:
         token = self.peek()
         if kind is not None and token.kind != kind:
-            raise Mp4fbaError(f"the script has {token.text or 'its end'!r} where {kind!r} is "
-                              "expected")
+            raise Mp4fbaError(
+                f"the script has {token.text or 'its end'!r} where {kind!r} is expected"
+            )
         self.at += 1
         return token
 
@@ -247,8 +364,9 @@ class ScriptEncoder:
             token = self.peek()
             if token.kind == "eof":
                 raise Mp4fbaError("the script ends inside an expression")
-            if depth == 0 and (token.kind in (";", ")", "}") or (
-                    token.kind == ":" and not open_tests)):
+            if depth == 0 and (
+                token.kind in (";", ")", "}") or (token.kind == ":" and not open_tests)
+            ):
                 break
             if token.kind in ("(", "[", "{"):
                 depth += 1
@@ -331,8 +449,7 @@ class ScriptEncoder:
                 raise Mp4fbaError(f"the script has {token.text!r} inside an expression")
             if current is not None:
                 current_rank = RANKS[ET[current]]
-                if current_rank > rank or (current_rank == rank
-                                           and LEFT_ASSOCIATIVE[current_rank]):
+                if current_rank > rank or (current_rank == rank and LEFT_ASSOCIATIVE[current_rank]):
                     best, where, rank = current, here, current_rank
                 previous = kind
             index += 1
@@ -347,12 +464,12 @@ class ScriptEncoder:
     def operands(self, kind: str, items: list[Token], where: int) -> None:
         if kind in BINARY:
             self.expression(items[:where])
-            self.expression(items[where + 1:])
+            self.expression(items[where + 1 :])
         elif kind in ASSIGNMENTS:
             target = self.expression(items[:where])
             if target not in ("identifier", "member", "index"):
                 raise Mp4fbaError(f"the script assigns to a {target}, not a variable")
-            self.expression(items[where + 1:])
+            self.expression(items[where + 1 :])
         elif kind == "identifier":
             self.identifier(self.values.popleft())
         elif kind == "number":
@@ -367,11 +484,11 @@ class ScriptEncoder:
                 self.identifier(self.values.popleft())
             self.out.write(0, 1)
         elif kind in ("negative", "!", "~", "++", "--"):
-            self.expression(items[where + 1:])
+            self.expression(items[where + 1 :])
         elif kind in ("post++", "post--"):
             self.expression(items[:where])
         elif kind == "curved":
-            self.compound(items[where + 1:-1])
+            self.compound(items[where + 1 : -1])
         elif kind == "call":
             self.identifier(self.values.popleft())
             self.parameters(items[2:-1])
@@ -381,18 +498,18 @@ class ScriptEncoder:
         elif kind == "method":
             self.expression(items[:where])
             self.identifier(self.values.popleft())
-            self.parameters(items[where + 3:-1])
+            self.parameters(items[where + 3 : -1])
         elif kind == "index":
             self.expression(items[:where])
-            self.compound(items[where + 1:-1])
+            self.compound(items[where + 1 : -1])
         elif kind == "new":
             self.identifier(self.values.popleft())
             self.parameters(items[3:-1])
         elif kind == "?":
             self.expression(items[:where])
             separator = _condition_separator(items, where)
-            self.expression(items[where + 1:separator])
-            self.expression(items[separator + 1:])
+            self.expression(items[where + 1 : separator])
+            self.expression(items[separator + 1 :])
         else:
             raise Mp4fbaError(f"the script uses a {kind} expression this coder does not code")
 
@@ -529,8 +646,7 @@ class ScriptDecoder:
             start = self.reader.pos
             index = self.bits((len(self.names) - 1).bit_length(), "an identifier index")
             if index >= len(self.names):
-                raise self.reader.error(f"identifier index {index} is not a known name",
-                                        bit=start)
+                raise self.reader.error(f"identifier index {index} is not a known name", bit=start)
             return self.names[index]
         name = self.text("an identifier")
         self.names.append(name)
@@ -568,8 +684,10 @@ class ScriptDecoder:
                 text += f" else {self.block()}"
             return text
         if kind == ST_FOR:
-            parts = [self.compound() if self.bit("a hasCompoundExpression flag") else ""
-                     for _ in range(3)]
+            parts = [
+                self.compound() if self.bit("a hasCompoundExpression flag") else ""
+                for _ in range(3)
+            ]
             return f"for ({parts[0]}; {parts[1]}; {parts[2]}) {self.block()}"
         if kind == ST_WHILE:
             return f"while ({self.compound()}) {self.block()}"
@@ -659,8 +777,9 @@ class ScriptDecoder:
                 self.guard()
                 names.append(self.identifier())
             return "var " + ", ".join(names)
-        raise self.reader.error(f"a {kind} expression is not decoded by this Script decoder",
-                                bit=start)
+        raise self.reader.error(
+            f"a {kind} expression is not decoded by this Script decoder", bit=start
+        )
 
     def number(self) -> str:
         if self.bit("an isInteger flag"):

@@ -60,25 +60,39 @@ JOBS: dict[str, Job] = {
     "encode": Job((".fap", ".bap", ".bvh", ".csv"), ".fba", lambda i, o: [i, "-o", o[0]]),
     "bvh": Job((".bvh",), ".bap", lambda i, o: [i, "-o", o[0]]),
     "mux": Job((".fba",), ".mp4", lambda i, o: ["--fba", i, "-o", o[0]]),
-    "render": Job((".mp4",), ".mp4", lambda i, o: [i, "-o", o[0], "--sheet", o[1]],
-                  extra_outputs=(".sheet.png",)),
+    "render": Job(
+        (".mp4",),
+        ".mp4",
+        lambda i, o: [i, "-o", o[0], "--sheet", o[1]],
+        extra_outputs=(".sheet.png",),
+    ),
     "check": Job((".xmt", ".fba", ".ttsi", ".mp4", ".bifs"), None, lambda i, o: [i]),
     "export": Job((".xmt", ".bifs", ".mp4"), ".glb", lambda i, o: [i, "-o", o[0]]),
 }
 
 # options of batch itself, and how many values each takes; everything else is the job's
-BATCH_OPTIONS = {"-o": 1, "--output": 1, "--workers": 1, "--scheduler": 1, "--report": 1,
-                 "--force": 0, "--no-progress": 0}
+BATCH_OPTIONS = {
+    "-o": 1,
+    "--output": 1,
+    "--workers": 1,
+    "--scheduler": 1,
+    "--report": 1,
+    "--force": 0,
+    "--no-progress": 0,
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `mp4fba batch`."""
-    parser = add_command(subparsers, "batch", "run a command over many inputs on Dask",
-                         DESCRIPTION)
+    parser = add_command(subparsers, "batch", "run a command over many inputs on Dask", DESCRIPTION)
     parser.add_argument("job", choices=sorted(JOBS), help="the command to run on each input")
-    parser.add_argument("rest", nargs=argparse.REMAINDER, metavar="INPUT... [OPTIONS]",
-                        help="inputs, then -o DIR, --workers N, --scheduler ADDR, --report R,"
-                             " --force, --no-progress, and the job's own options")
+    parser.add_argument(
+        "rest",
+        nargs=argparse.REMAINDER,
+        metavar="INPUT... [OPTIONS]",
+        help="inputs, then -o DIR, --workers N, --scheduler ADDR, --report R,"
+        " --force, --no-progress, and the job's own options",
+    )
     parser.set_defaults(func=run)
 
 
@@ -143,16 +157,24 @@ def split_arguments(job: str, rest: list[str]) -> BatchArguments:
     workers = own.get("workers") or "2"
     if not workers.isdigit() or int(workers) < 1:
         raise Mp4fbaError(f"--workers takes a whole number of at least 1, not '{workers}'")
-    return BatchArguments(inputs, job_options, own.get("o") or own.get("output"), int(workers),
-                          own.get("scheduler"), own.get("report"), "force" in own,
-                          "no-progress" not in own)
+    return BatchArguments(
+        inputs,
+        job_options,
+        own.get("o") or own.get("output"),
+        int(workers),
+        own.get("scheduler"),
+        own.get("report"),
+        "force" in own,
+        "no-progress" not in own,
+    )
 
 
 def _option_values(action: argparse.Action, tokens: list[str]) -> list[str]:
     """Take from `tokens` the values an option of the job's parser consumes."""
     nargs = action.nargs
-    if action.nargs == 0 or isinstance(action, argparse._StoreConstAction | argparse._CountAction
-                                       | argparse._StoreTrueAction):
+    if action.nargs == 0 or isinstance(
+        action, argparse._StoreConstAction | argparse._CountAction | argparse._StoreTrueAction
+    ):
         return []
     if nargs is None:
         count = 1
@@ -176,8 +198,9 @@ def run(args: argparse.Namespace) -> int:
         raise Mp4fbaError(f"batch {args.job} needs -o DIR for its outputs")
     out_dir = Path(options.output) if options.output else None
     if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
-        raise Mp4fbaError("-o names a file; batch writes its outputs into a directory",
-                          file=str(out_dir))
+        raise Mp4fbaError(
+            "-o names a file; batch writes its outputs into a directory", file=str(out_dir)
+        )
     inputs = batch.collect_inputs(options.inputs, job.suffixes)
     tasks = plan_tasks(args.job, inputs, out_dir, options.job_options)
     _validate_job_options(args.job, tasks[0])
@@ -185,10 +208,15 @@ def run(args: argparse.Namespace) -> int:
     def print_failure(outcome: batch.Outcome) -> None:
         print(_failure_line(outcome), file=sys.stderr)
 
-    outcomes, summary = batch.run(tasks, run_task, workers=options.workers,
-                                  scheduler=options.scheduler, force=options.force,
-                                  progress=options.progress and sys.stderr.isatty(),
-                                  on_failure=print_failure)
+    outcomes, summary = batch.run(
+        tasks,
+        run_task,
+        workers=options.workers,
+        scheduler=options.scheduler,
+        force=options.force,
+        progress=options.progress and sys.stderr.isatty(),
+        on_failure=print_failure,
+    )
     for outcome in outcomes:
         if outcome.status == batch.PROBLEMS:
             print(_failure_line(outcome), file=sys.stderr)
@@ -197,8 +225,10 @@ def run(args: argparse.Namespace) -> int:
         batch.write_report(Path(report), args.job, outcomes, summary, _thumbnail)
     counts = ", ".join(f"{n} {status}" for status, n in sorted(summary.counts.items()))
     where = f"; report {report}" if report else ""
-    print(f"batch {args.job}: {summary.total} inputs in {summary.seconds:.1f} s on "
-          f"{summary.workers} workers: {counts}{where}")
+    print(
+        f"batch {args.job}: {summary.total} inputs in {summary.seconds:.1f} s on "
+        f"{summary.workers} workers: {counts}{where}"
+    )
     return 0 if summary.ok else 1
 
 
@@ -210,8 +240,9 @@ def _failure_line(outcome: batch.Outcome) -> str:
     return f"{outcome.input}: {outcome.message}"
 
 
-def plan_tasks(job_name: str, inputs: list[batch.Input], out_dir: Path | None,
-               job_options: list[str]) -> list[batch.Task]:
+def plan_tasks(
+    job_name: str, inputs: list[batch.Input], out_dir: Path | None, job_options: list[str]
+) -> list[batch.Task]:
     """One task per input: its outputs in `out_dir` and the job's argv for it."""
     from mp4fba import batch
 
@@ -220,11 +251,15 @@ def plan_tasks(job_name: str, inputs: list[batch.Input], out_dir: Path | None,
         outputs: list[list[str]] = [[] for _ in inputs]
     else:
         mains = batch.output_names(inputs, out_dir, job.output_suffix)
-        outputs = [[str(m)] + [str(m.with_suffix(s)) for s in job.extra_outputs]
-                   for m in mains]
-    return [batch.Task(str(item.path), tuple(outs),
-                       (job_name, *job.arguments(str(item.path), outs), *job_options))
-            for item, outs in zip(inputs, outputs)]
+        outputs = [[str(m)] + [str(m.with_suffix(s)) for s in job.extra_outputs] for m in mains]
+    return [
+        batch.Task(
+            str(item.path),
+            tuple(outs),
+            (job_name, *job.arguments(str(item.path), outs), *job_options),
+        )
+        for item, outs in zip(inputs, outputs)
+    ]
 
 
 def _validate_job_options(job_name: str, task: batch.Task) -> None:
@@ -248,13 +283,18 @@ def run_task(task: batch.Task) -> batch.Outcome:
         except SystemExit as stop:  # a usage error inside the job's parser
             code = stop.code if isinstance(stop.code, int) else 2
         except Exception as error:  # a bug: recorded for this input, the batch goes on
-            print(f"mp4fba {task.argv[0]}: internal error: {type(error).__name__}: {error}",
-                  file=sys.stderr)
+            print(
+                f"mp4fba {task.argv[0]}: internal error: {type(error).__name__}: {error}",
+                file=sys.stderr,
+            )
             code = 70
     seconds = time.perf_counter() - started
     log = stdout.getvalue() + stderr.getvalue()
-    errors = [line for line in stderr.getvalue().splitlines() if ": error: " in line
-              or "internal error" in line]
+    errors = [
+        line
+        for line in stderr.getvalue().splitlines()
+        if ": error: " in line or "internal error" in line
+    ]
     if code == 0:
         status, message = batch.DONE, ""
     elif task.argv[0] == "check" and code == 1 and not errors:
@@ -262,11 +302,15 @@ def run_task(task: batch.Task) -> batch.Outcome:
         status, message = batch.PROBLEMS, lines[-1] if lines else "problems found"
     else:
         status = batch.FAILED
-        message = errors[-1].split(": error: ", 1)[-1] if errors else (
-            log.strip().splitlines() or [f"exit status {code}"])[-1]
+        message = (
+            errors[-1].split(": error: ", 1)[-1]
+            if errors
+            else (log.strip().splitlines() or [f"exit status {code}"])[-1]
+        )
     outputs = tuple(o for o in task.outputs if os.path.exists(o))
-    return batch.Outcome(task.input, status, outputs, message, seconds, log[-4000:],
-                         f"pid {os.getpid()}")
+    return batch.Outcome(
+        task.input, status, outputs, message, seconds, log[-4000:], f"pid {os.getpid()}"
+    )
 
 
 def _thumbnail(outcome: batch.Outcome) -> str | None:

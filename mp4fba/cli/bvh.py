@@ -43,8 +43,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser = add_command(subparsers, "bvh", "turn BVH motion capture into a .bap file", DESCRIPTION)
     parser.add_argument("input", metavar="IN.bvh", help="the BVH file")
     parser.add_argument(
-        "-o", "--output", required=True, metavar="OUT.bap",
-        help="the .bap file to write (- for standard output)"
+        "-o",
+        "--output",
+        required=True,
+        metavar="OUT.bap",
+        help="the .bap file to write (- for standard output)",
     )
     parser.add_argument(
         "--rig",
@@ -108,8 +111,10 @@ def report_lines(result: Retargeted, output: str | Path) -> list[str]:
     if result.ignored:
         lines.append("BVH joints that drive no H-Anim joint: " + ", ".join(result.ignored))
     if result.absent:
-        lines.append("rig map joints not in the BVH (check their spelling; names are compared "
-                     "without case and namespace): " + ", ".join(result.absent))
+        lines.append(
+            "rig map joints not in the BVH (check their spelling; names are compared "
+            "without case and namespace): " + ", ".join(result.absent)
+        )
     overflows = std_table_overflows(track)
     if overflows:
         lines.append(

@@ -35,11 +35,12 @@ example:
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `mp4fba check`."""
     parser = add_command(
-        subparsers, "check", "check scenes, FBA streams and MP4 files for conformance",
-        DESCRIPTION)
+        subparsers, "check", "check scenes, FBA streams and MP4 files for conformance", DESCRIPTION
+    )
     parser.add_argument("inputs", nargs="+", help="files to check (.xmt, .fba, .ttsi, .mp4)")
-    parser.add_argument("--json", action="store_true",
-                        help="print every problem and a summary per file as JSON")
+    parser.add_argument(
+        "--json", action="store_true", help="print every problem and a summary per file as JSON"
+    )
     add_bap_steps_option(parser, "FBA streams")
     parser.set_defaults(func=run)
 
@@ -55,8 +56,9 @@ def run(args: argparse.Namespace) -> int:
         except Mp4fbaError as error:
             results.append(conformance.FileResult(name, None, unreadable=error.message))
             continue
-        results.append(conformance.check_data(data, name, sniff_kind(data),
-                                              bap_steps=args.bap_steps))
+        results.append(
+            conformance.check_data(data, name, sniff_kind(data), bap_steps=args.bap_steps)
+        )
     if args.json:
         print(json.dumps(conformance.report(results), indent=2))
         return conformance.exit_status(results)

@@ -29,17 +29,26 @@ example:
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `mp4fba compare`."""
-    parser = add_command(subparsers, "compare", "errors of a coded animation against its source",
-                         DESCRIPTION)
+    parser = add_command(
+        subparsers, "compare", "errors of a coded animation against its source", DESCRIPTION
+    )
     parser.add_argument("reference", metavar="REF", help=".fap/.bap/.bvh file or FBA stream")
     parser.add_argument("output", metavar="OUT", help="FBA stream or MP4 file")
     parser.add_argument("--json", action="store_true", help="print the comparison as JSON")
-    parser.add_argument("--fit", metavar="SCENE.xmt", default=None,
-                        help="an XMT-A scene whose FIT node OUT's decoder is given (as written "
-                             "by mp4fba encode --fit)")
+    parser.add_argument(
+        "--fit",
+        metavar="SCENE.xmt",
+        default=None,
+        help="an XMT-A scene whose FIT node OUT's decoder is given (as written "
+        "by mp4fba encode --fit)",
+    )
     add_bap_steps_option(parser, "decoding BAPs and their steps")
-    parser.add_argument("--bap-units", choices=("rad1e5", "vreng_deg"), default="rad1e5",
-                        help="unit of a .bap file's values (default: rad1e5, as written)")
+    parser.add_argument(
+        "--bap-units",
+        choices=("rad1e5", "vreng_deg"),
+        default="rad1e5",
+        help="unit of a .bap file's values (default: rad1e5, as written)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -48,12 +57,16 @@ def table(result: Comparison) -> str:
     lines = [f"{'parameter':32} {'max':>9} {'rms':>9} {'max st':>8} {'rms st':>8} {'frame':>6}"]
     for p in result.parameters:
         label = f"{p.kind} {p.number} {p.name}"
-        lines.append(f"{label[:32]:32} {p.max_units:>9.4g} {p.rms_units:>9.4g} "
-                     f"{p.max_steps:>8.4g} {p.rms_steps:>8.4g} {p.worst_frame:>6}")
+        lines.append(
+            f"{label[:32]:32} {p.max_units:>9.4g} {p.rms_units:>9.4g} "
+            f"{p.max_steps:>8.4g} {p.rms_steps:>8.4g} {p.worst_frame:>6}"
+        )
     rate = f"{result.kbit_s:.3f} kbit/s ({result.stream_bytes} bytes)" if result.kbit_s else "-"
-    lines.append(f"{result.frames} frames at {result.fps:g} fps; max error {result.max_steps:.4g} "
-                 f"steps at quant 1 ({result.worst or 'none'}), RMS {result.rms_steps:.4g} steps; "
-                 f"OUT {rate}")
+    lines.append(
+        f"{result.frames} frames at {result.fps:g} fps; max error {result.max_steps:.4g} "
+        f"steps at quant 1 ({result.worst or 'none'}), RMS {result.rms_steps:.4g} steps; "
+        f"OUT {rate}"
+    )
     return "\n".join(lines)
 
 
@@ -61,7 +74,12 @@ def run(args: argparse.Namespace) -> int:
     """Compare and print."""
     from mp4fba.compare import compare
 
-    result = compare(args.reference, args.output, bap_steps_table=args.bap_steps,
-                     bap_units=args.bap_units, fit_path=args.fit)
+    result = compare(
+        args.reference,
+        args.output,
+        bap_steps_table=args.bap_steps,
+        bap_units=args.bap_units,
+        fit_path=args.fit,
+    )
     print(json.dumps(result.as_json(), indent=2) if args.json else table(result))
     return 0

@@ -29,8 +29,10 @@ STEPS: list[tuple[str, str]] = [
     ("XMT-A scenes: schema and semantic checks", "bifs.demo:demo_step"),
     ("XMT-A scenes to binary BIFS and back", "mp4fba.cli.scene:demo_step"),
     ("speech with bookmarks through espeak-ng", "mp4fba.cli.speak:demo_step"),
-    ("the avatar: face and body animation, scene and speech in one MP4",
-     "mp4fba.cli.demo:avatar_step"),
+    (
+        "the avatar: face and body animation, scene and speech in one MP4",
+        "mp4fba.cli.demo:avatar_step",
+    ),
     ("rendering the MP4 to video with sound", "mp4fba.cli.render:demo_step"),
     ("conformance of every stream, scene and file the demo made", "mp4fba.cli.demo:check_step"),
 ]
@@ -41,17 +43,24 @@ WAVE_STARTS_S = (0.5, 9.0)  # when the bundled body motion plays during the spee
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `mp4fba demo`."""
     parser = add_command(
-        subparsers, "demo", "run the main job on the bundled examples",
+        subparsers,
+        "demo",
+        "run the main job on the bundled examples",
         "Encode the bundled animation, check and code the bundled scenes, speak the bundled\n"
         "text with its bookmarks, put the spoken face and the bundled body motion on the\n"
         "default avatar in one MP4 with the speech, and render it to a video with sound.\n"
-        "Every output goes to the output folder; the last lines say where the video is.")
+        "Every output goes to the output folder; the last lines say where the video is.",
+    )
     parser.add_argument("examples", nargs="?", default="examples", help="folder of inputs")
     parser.add_argument("-o", "--output", default="build/demo", help="folder for the outputs")
-    parser.add_argument("--policy", choices=("efficient", "reference"), default="efficient",
-                        help="encoder policy of every FBA stream the demo codes: efficient "
-                             "(default; the cheapest stream within half a step) or reference "
-                             "(the reference encoder's choices)")
+    parser.add_argument(
+        "--policy",
+        choices=("efficient", "reference"),
+        default="efficient",
+        help="encoder policy of every FBA stream the demo codes: efficient "
+        "(default; the cheapest stream within half a step) or reference "
+        "(the reference encoder's choices)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -95,7 +104,7 @@ def body_motion_for(n_frames: int, fps: float, motion_file: Path) -> BodyTrack:
         first = round(start_s * fps)
         count = min(steps.n_frames, n_frames - first)
         if count > 0:
-            values[first:first + count] = np.where(steps.mask[:count], steps.values[:count], 0)
+            values[first : first + count] = np.where(steps.mask[:count], steps.values[:count], 0)
     return BodyTrack(mask=mask, values=values)
 
 
@@ -115,8 +124,13 @@ def avatar_step(examples: Path, out: Path, policy: str = "efficient") -> list[st
     if policy == "efficient":
         from mp4fba.fba.efficient import default_intra_period
 
-        settings = EncoderSettings(fap_quant=4, bap_quant=4, start_codes=True, policy=policy,
-                                   intra_period=default_intra_period(track.fps))
+        settings = EncoderSettings(
+            fap_quant=4,
+            bap_quant=4,
+            start_codes=True,
+            policy=policy,
+            intra_period=default_intra_period(track.fps),
+        )
     else:
         settings = EncoderSettings(fap_quant=4, bap_quant=4, start_codes=True, ranges="tight")
     stream = encode(track, settings)
@@ -127,12 +141,14 @@ def avatar_step(examples: Path, out: Path, policy: str = "efficient") -> list[st
     scene = scenes["avatar.xmt"]
     target = out / "demo.mp4"
     notes, size = mux_files(target, scene=scene, fba=fba, tts=out / "speech.ttsi")
-    return [f"{fba}: {track.n_frames} frames of face and body at {track.fps:g} fps, "
-            f"{len(stream)} bytes, {kbits:.2f} kbit/s ({policy} policy, fap_quant 4, "
-            "bap_quant 4)",
-            f"{scene}: the default avatar (face with FDP and FaceDefTables, body with BDP)",
-            f"{target}: {size} bytes holding the scene, the animation and the speech",
-            *notes]
+    return [
+        f"{fba}: {track.n_frames} frames of face and body at {track.fps:g} fps, "
+        f"{len(stream)} bytes, {kbits:.2f} kbit/s ({policy} policy, fap_quant 4, "
+        "bap_quant 4)",
+        f"{scene}: the default avatar (face with FDP and FaceDefTables, body with BDP)",
+        f"{target}: {size} bytes holding the scene, the animation and the speech",
+        *notes,
+    ]
 
 
 def check_step(examples: Path, out: Path) -> list[str]:
@@ -141,8 +157,12 @@ def check_step(examples: Path, out: Path) -> list[str]:
     from mp4fba.inputs import read_input, sniff_kind
 
     lines = []
-    made = sorted(p for pattern in ("*.fba", "*.ttsi", "*.xmt", "demo.mp4")
-                  for p in out.rglob(pattern) if not p.name.endswith(".normalised.xmt"))
+    made = sorted(
+        p
+        for pattern in ("*.fba", "*.ttsi", "*.xmt", "demo.mp4")
+        for p in out.rglob(pattern)
+        if not p.name.endswith(".normalised.xmt")
+    )
     for path in made:
         data = read_input(path)
         problems = check_data(data, str(path), sniff_kind(data)).errors

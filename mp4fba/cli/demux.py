@@ -29,9 +29,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser = add_command(subparsers, "demux", "extract the streams of an MP4 file", DESCRIPTION)
     parser.add_argument("input", help="an .mp4 file")
     parser.add_argument("-d", "--dir", required=True, metavar="DIR", help="output folder")
-    parser.add_argument("--start-codes", action="store_true",
-                        help="write next_start_code() and a plane start code before every FBA "
-                        "plane (the layout of `encode --start-codes`)")
+    parser.add_argument(
+        "--start-codes",
+        action="store_true",
+        help="write next_start_code() and a plane start code before every FBA "
+        "plane (the layout of `encode --start-codes`)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -43,9 +46,11 @@ def run(args: argparse.Namespace) -> int:
     mp4 = open_mp4(args.input)
     for track in mp4.tracks:
         oti = f"0x{track.object_type:02X}" if track.object_type is not None else "-"
-        print(f"track {track.track_id}: {track.kind} ({track.handler}/{track.sample_entry}, "
-              f"streamType {track.stream_type}, OTI {oti}), {len(track.layout.sizes)} samples, "
-              f"{int(track.layout.sizes.sum())} bytes")
+        print(
+            f"track {track.track_id}: {track.kind} ({track.handler}/{track.sample_entry}, "
+            f"streamType {track.stream_type}, OTI {oti}), {len(track.layout.sizes)} samples, "
+            f"{int(track.layout.sizes.sum())} bytes"
+        )
     for path in extract(mp4, args.dir, start_codes=args.start_codes):
         print(f"wrote {path}")
     return 0

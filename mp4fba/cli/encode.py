@@ -50,51 +50,115 @@ as in the reference streams without __std in their name)."""
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `mp4fba encode`."""
-    parser = add_command(subparsers, "encode", "code .fap/.bap animation as an FBA stream",
-                         DESCRIPTION)
-    parser.add_argument("inputs", nargs="+", metavar="IN",
-                        help="a .fap file and/or a .bap file (or a .bvh capture, retargeted "
-                             "as by mp4fba bvh; or a Live Link Face .csv face capture, mapped "
-                             "to FAPs as docs/livelink.md says)")
-    parser.add_argument("-o", "--output", required=True, metavar="OUT.fba",
-                        help="the stream to write (- for standard output)")
-    parser.add_argument("--fap-quant", type=int, default=1, metavar="Q",
-                        help="fap_quant 0..31 (0 = lossless; default 1)")
-    parser.add_argument("--bap-quant", type=int, default=1, metavar="Q",
-                        help="bap_quant 0..31 (0 = lossless; default 1)")
-    parser.add_argument("--policy", choices=("efficient", "reference"), default="efficient",
-                        help="efficient (default): the cheapest stream within the error bound; "
-                             "reference: the reference encoder's bytes")
-    parser.add_argument("--max-error", type=float, default=None, metavar="E",
-                        help="efficient: every decoded value within E steps at quant 1 of the "
-                             "input (default: half a step at --fap-quant/--bap-quant)")
-    parser.add_argument("--kbps", type=float, default=None, metavar="R",
-                        help="efficient: the error bound that lands the stream within 10 %% of R "
-                             "kbit/s (instead of --max-error)")
-    parser.add_argument("--fit", metavar="OUT.xmt", default=None,
-                        help="efficient: leave FAPs that copy another one to a FIT node (FAP "
-                             "Interpolation Table) and write it as an XMT-A scene; the stream "
-                             "then needs that FIT in its scene")
-    parser.add_argument("--smooth", type=int, default=None, metavar="N",
-                        help="average every FAP/BAP over N frames (odd) before coding, for "
-                             "noisy capture (default: off); says how far the values moved")
-    parser.add_argument("--intra-period", type=int, default=None, metavar="N",
-                        help="an I frame every N frames as well (efficient default: about 2 s; "
-                             "reference default 0: only when needed)")
-    parser.add_argument("--fps", type=float, default=None, metavar="F",
-                        help="frame rate to code instead of the input file's: a .bvh or Live "
-                             "Link capture is resampled to it; .fap/.bap frames are decimated "
-                             "to a lower F (the nearest frame each 1/F s; the stream header "
-                             "says F, players interpolate; off unless given, reported)")
+    parser = add_command(
+        subparsers, "encode", "code .fap/.bap animation as an FBA stream", DESCRIPTION
+    )
+    parser.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="IN",
+        help="a .fap file and/or a .bap file (or a .bvh capture, retargeted "
+        "as by mp4fba bvh; or a Live Link Face .csv face capture, mapped "
+        "to FAPs as docs/livelink.md says)",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="OUT.fba",
+        help="the stream to write (- for standard output)",
+    )
+    parser.add_argument(
+        "--fap-quant",
+        type=int,
+        default=1,
+        metavar="Q",
+        help="fap_quant 0..31 (0 = lossless; default 1)",
+    )
+    parser.add_argument(
+        "--bap-quant",
+        type=int,
+        default=1,
+        metavar="Q",
+        help="bap_quant 0..31 (0 = lossless; default 1)",
+    )
+    parser.add_argument(
+        "--policy",
+        choices=("efficient", "reference"),
+        default="efficient",
+        help="efficient (default): the cheapest stream within the error bound; "
+        "reference: the reference encoder's bytes",
+    )
+    parser.add_argument(
+        "--max-error",
+        type=float,
+        default=None,
+        metavar="E",
+        help="efficient: every decoded value within E steps at quant 1 of the "
+        "input (default: half a step at --fap-quant/--bap-quant)",
+    )
+    parser.add_argument(
+        "--kbps",
+        type=float,
+        default=None,
+        metavar="R",
+        help="efficient: the error bound that lands the stream within 10 %% of R "
+        "kbit/s (instead of --max-error)",
+    )
+    parser.add_argument(
+        "--fit",
+        metavar="OUT.xmt",
+        default=None,
+        help="efficient: leave FAPs that copy another one to a FIT node (FAP "
+        "Interpolation Table) and write it as an XMT-A scene; the stream "
+        "then needs that FIT in its scene",
+    )
+    parser.add_argument(
+        "--smooth",
+        type=int,
+        default=None,
+        metavar="N",
+        help="average every FAP/BAP over N frames (odd) before coding, for "
+        "noisy capture (default: off); says how far the values moved",
+    )
+    parser.add_argument(
+        "--intra-period",
+        type=int,
+        default=None,
+        metavar="N",
+        help="an I frame every N frames as well (efficient default: about 2 s; "
+        "reference default 0: only when needed)",
+    )
+    parser.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        metavar="F",
+        help="frame rate to code instead of the input file's: a .bvh or Live "
+        "Link capture is resampled to it; .fap/.bap frames are decimated "
+        "to a lower F (the nearest frame each 1/F s; the stream header "
+        "says F, players interpolate; off unless given, reported)",
+    )
     add_bap_steps_option(parser, "quantising the BAPs")
-    parser.add_argument("--ranges", choices=("reference", "tight"), default="reference",
-                        help="ranges sent on I frames: the widest (reference, default) or the "
-                             "smallest that hold the values (tight)")
-    parser.add_argument("--start-codes", action="store_true",
-                        help="a plane start code before every frame (byte-aligned access units)")
-    parser.add_argument("--bap-units", choices=("rad1e5", "vreng_deg"), default="rad1e5",
-                        help="unit of .bap values: 1e-5 rad as written (default), or VREng's "
-                             "degrees x 1e5/180 (converted)")
+    parser.add_argument(
+        "--ranges",
+        choices=("reference", "tight"),
+        default="reference",
+        help="ranges sent on I frames: the widest (reference, default) or the "
+        "smallest that hold the values (tight)",
+    )
+    parser.add_argument(
+        "--start-codes",
+        action="store_true",
+        help="a plane start code before every frame (byte-aligned access units)",
+    )
+    parser.add_argument(
+        "--bap-units",
+        choices=("rad1e5", "vreng_deg"),
+        default="rad1e5",
+        help="unit of .bap values: 1e-5 rad as written (default), or VREng's "
+        "degrees x 1e5/180 (converted)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -106,35 +170,49 @@ def run(args: argparse.Namespace) -> int:
 
     check_outputs([args.output, *([args.fit] if args.fit else [])], args.inputs)
     files_only = all(str(p).lower().endswith((".fap", ".bap")) for p in args.inputs)
-    track = read_animation_files(args.inputs, bap_units=args.bap_units,
-                                 fps=None if files_only else args.fps)
+    track = read_animation_files(
+        args.inputs, bap_units=args.bap_units, fps=None if files_only else args.fps
+    )
     report = report_stream(args.output)
     notes = []
     if files_only and args.fps is not None and abs(args.fps - track.fps) > 1e-9:
         from mp4fba.fba.decimate import decimate
 
         full, track = track, decimate(track, args.fps)
-        notes.append(f"decimated from {full.fps:g} to {track.fps:g} frames/s: "
-                     f"{full.n_frames} -> {track.n_frames} frames")
+        notes.append(
+            f"decimated from {full.fps:g} to {track.fps:g} frames/s: "
+            f"{full.n_frames} -> {track.n_frames} frames"
+        )
     if args.smooth is not None:
         from mp4fba.fba.smooth import smoothed, smoothing_change
 
         raw, track = track, smoothed(track, args.smooth)
-        notes.append(f"smoothed over {args.smooth} frames: values moved by up to "
-                     f"{smoothing_change(raw, track)} units before coding")
+        notes.append(
+            f"smoothed over {args.smooth} frames: values moved by up to "
+            f"{smoothing_change(raw, track)} units before coding"
+        )
     intra_period = args.intra_period
     if intra_period is None:
         from mp4fba.fba.efficient import default_intra_period
 
         intra_period = default_intra_period(track.fps) if args.policy == "efficient" else 0
-    settings = EncoderSettings(fap_quant=args.fap_quant, bap_quant=args.bap_quant,
-                               intra_period=intra_period, bap_steps=args.bap_steps,
-                               ranges=args.ranges, start_codes=args.start_codes,
-                               policy=args.policy, max_error=args.max_error)
-    if args.policy == "reference" and (args.kbps is not None or args.max_error is not None
-                                       or args.fit is not None):
-        raise Mp4fbaError("--kbps, --max-error and --fit are choices of the efficient policy: "
-                          "they cannot be used with --policy reference")
+    settings = EncoderSettings(
+        fap_quant=args.fap_quant,
+        bap_quant=args.bap_quant,
+        intra_period=intra_period,
+        bap_steps=args.bap_steps,
+        ranges=args.ranges,
+        start_codes=args.start_codes,
+        policy=args.policy,
+        max_error=args.max_error,
+    )
+    if args.policy == "reference" and (
+        args.kbps is not None or args.max_error is not None or args.fit is not None
+    ):
+        raise Mp4fbaError(
+            "--kbps, --max-error and --fit are choices of the efficient policy: "
+            "they cannot be used with --policy reference"
+        )
     if args.policy == "reference":
         data = encode(track, settings)
         write_outputs([(args.output, data)], inputs=args.inputs)
@@ -159,8 +237,7 @@ def run(args: argparse.Namespace) -> int:
         from mp4fba.fba.fit import fit_document
 
         files.append((args.fit, fit_document(result.fit_rules).encode("utf-8")))
-        notes.append(f"wrote {args.fit}: a FIT for {len(result.fit_rules)} FAPs that copy "
-                     "another")
+        notes.append(f"wrote {args.fit}: a FIT for {len(result.fit_rules)} FAPs that copy another")
     elif fit:
         notes.append(f"no FAP copies another one: {args.fit} not written")
     write_outputs(files, inputs=args.inputs)
@@ -177,16 +254,20 @@ def achieved(result: EfficientResult) -> str:
         value = getattr(result, name)
         if value is not None:
             quants.append(f"{name} {value}")
-    return (f"efficient: {', '.join(quants)}; max error {result.achieved_error:.4g} steps at "
-            f"quant 1 (bound {result.max_error:.4g}); {result.intra_frames} I frames; "
-            f"{result.kbit_s:.3f} kbit/s")
+    return (
+        f"efficient: {', '.join(quants)}; max error {result.achieved_error:.4g} steps at "
+        f"quant 1 (bound {result.max_error:.4g}); {result.intra_frames} I frames; "
+        f"{result.kbit_s:.3f} kbit/s"
+    )
 
 
 def summary(name: str | Path, data: bytes, track: Track) -> str:
     """`OUT: N bytes, F frames, K kbit/s`."""
     kbit_s = len(data) * 8 / track.duration / 1000
-    return (f"{name}: {len(data)} bytes, {track.n_frames} frames at {track.fps:g} fps, "
-            f"{kbit_s:.3f} kbit/s")
+    return (
+        f"{name}: {len(data)} bytes, {track.n_frames} frames at {track.fps:g} fps, "
+        f"{kbit_s:.3f} kbit/s"
+    )
 
 
 def demo_step(examples: Path, out: Path, policy: str = "efficient") -> list[str]:

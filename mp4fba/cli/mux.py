@@ -46,30 +46,54 @@ Example:
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `mp4fba mux`."""
-    parser = add_command(subparsers, "mux", "mux a scene, FBA and TTSI streams into an MP4",
-                         DESCRIPTION)
+    parser = add_command(
+        subparsers, "mux", "mux a scene, FBA and TTSI streams into an MP4", DESCRIPTION
+    )
     parser.add_argument("--scene", metavar="SCENE", help="XMT-A scene (.xmt) or .bifs file")
     parser.add_argument("--fba", metavar="A.fba", help="FBA elementary stream")
     parser.add_argument("--tts", metavar="S.ttsi", help="TTSI stream (.ttsi)")
-    parser.add_argument("--fit", metavar="FIT.xmt",
-                        help="an XMT-A file with a FIT node (from `mp4fba encode --fit`): put "
-                             "into every Face of the --scene (XMT-A), so that the decoder "
-                             "computes the FAPs the stream leaves out")
-    parser.add_argument("--audio", metavar="SPEECH.wav",
-                        help="the speech as WAV, added as an AAC track")
-    parser.add_argument("-o", "--output", metavar="OUT.mp4",
-                        help="MP4 file (- for standard output)")
-    parser.add_argument("--interleave", type=int, default=500, metavar="MS",
-                        help="chunk duration in ms of decoding time (default 500)")
-    parser.add_argument("--au-ms", type=float, default=500, metavar="MS",
-                        help="stream time one FBA sample may span (default 500: adds up to "
-                        "500 ms of latency to live delivery; 0: one plane per sample)")
-    parser.add_argument("--mdat-first", action="store_true",
-                        help="write mdat before moov (default: moov first)")
-    parser.add_argument("--fragment", type=int, metavar="MS",
-                        help="write a fragmented MP4 with fragments of about MS ms")
-    parser.add_argument("--segments", metavar="DIR",
-                        help="write an init segment and media segments into DIR (not with -o)")
+    parser.add_argument(
+        "--fit",
+        metavar="FIT.xmt",
+        help="an XMT-A file with a FIT node (from `mp4fba encode --fit`): put "
+        "into every Face of the --scene (XMT-A), so that the decoder "
+        "computes the FAPs the stream leaves out",
+    )
+    parser.add_argument(
+        "--audio", metavar="SPEECH.wav", help="the speech as WAV, added as an AAC track"
+    )
+    parser.add_argument(
+        "-o", "--output", metavar="OUT.mp4", help="MP4 file (- for standard output)"
+    )
+    parser.add_argument(
+        "--interleave",
+        type=int,
+        default=500,
+        metavar="MS",
+        help="chunk duration in ms of decoding time (default 500)",
+    )
+    parser.add_argument(
+        "--au-ms",
+        type=float,
+        default=500,
+        metavar="MS",
+        help="stream time one FBA sample may span (default 500: adds up to "
+        "500 ms of latency to live delivery; 0: one plane per sample)",
+    )
+    parser.add_argument(
+        "--mdat-first", action="store_true", help="write mdat before moov (default: moov first)"
+    )
+    parser.add_argument(
+        "--fragment",
+        type=int,
+        metavar="MS",
+        help="write a fragmented MP4 with fragments of about MS ms",
+    )
+    parser.add_argument(
+        "--segments",
+        metavar="DIR",
+        help="write an init segment and media segments into DIR (not with -o)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -82,11 +106,20 @@ def run(args: argparse.Namespace) -> int:
         raise Mp4fbaError("give either -o OUT.mp4 or --segments DIR")
     update, close = progress_bar("AU", "mux")
     try:
-        notes, size = mux_files(args.output or "", scene=args.scene, fba=args.fba, tts=args.tts,
-                                interleave_ms=args.interleave, moov_first=not args.mdat_first,
-                                progress=update, fragment_ms=args.fragment,
-                                segments=args.segments, audio=args.audio,
-                                au_ms=args.au_ms, fit=args.fit)
+        notes, size = mux_files(
+            args.output or "",
+            scene=args.scene,
+            fba=args.fba,
+            tts=args.tts,
+            interleave_ms=args.interleave,
+            moov_first=not args.mdat_first,
+            progress=update,
+            fragment_ms=args.fragment,
+            segments=args.segments,
+            audio=args.audio,
+            au_ms=args.au_ms,
+            fit=args.fit,
+        )
     finally:
         close()
     for note in notes:

@@ -35,27 +35,52 @@ Needs matplotlib: pip install 'mp4fba[plot]'."""
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `mp4fba plot`."""
-    parser = add_command(subparsers, "plot", "draw FAP/BAP curves over time into a PNG",
-                         DESCRIPTION)
+    parser = add_command(
+        subparsers, "plot", "draw FAP/BAP curves over time into a PNG", DESCRIPTION
+    )
     parser.add_argument("input", help="a .fap or .bap file, an .fba stream or an MP4 file")
-    parser.add_argument("-o", "--output", required=True,
-                        help="the PNG to write (- for standard output)")
+    parser.add_argument(
+        "-o", "--output", required=True, help="the PNG to write (- for standard output)"
+    )
     choice = parser.add_mutually_exclusive_group()
     choice.add_argument("--params", help="parameters to draw: 3,4,48 or 3-10 or open_jaw")
     choice.add_argument("--group", help="draw the transmitted parameters of this group")
-    choice.add_argument("--active", action="store_true",
-                        help="draw every transmitted parameter that moves (the default)")
-    parser.add_argument("--from", dest="start", type=float, metavar="S",
-                        help="first second to show (default: the first frame)")
-    parser.add_argument("--to", dest="end", type=float, metavar="S",
-                        help="last second to show (default: the last frame)")
-    parser.add_argument("--size", metavar="WxH", help="image size in pixels, e.g. 1600x900 "
-                        "(default: 1400 wide, 340 per panel)")
+    choice.add_argument(
+        "--active",
+        action="store_true",
+        help="draw every transmitted parameter that moves (the default)",
+    )
+    parser.add_argument(
+        "--from",
+        dest="start",
+        type=float,
+        metavar="S",
+        help="first second to show (default: the first frame)",
+    )
+    parser.add_argument(
+        "--to",
+        dest="end",
+        type=float,
+        metavar="S",
+        help="last second to show (default: the last frame)",
+    )
+    parser.add_argument(
+        "--size",
+        metavar="WxH",
+        help="image size in pixels, e.g. 1600x900 (default: 1400 wide, 340 per panel)",
+    )
     add_bap_steps_option(parser, "decoding an FBA stream")
-    parser.add_argument("--bap-units", choices=("rad1e5", "vreng_deg"), default="rad1e5",
-                        help="unit of a .bap file's values (default: rad1e5, as written)")
-    parser.add_argument("--rd", action="store_true",
-                        help="a rate-distortion plot of both encoder policies instead of curves")
+    parser.add_argument(
+        "--bap-units",
+        choices=("rad1e5", "vreng_deg"),
+        default="rad1e5",
+        help="unit of a .bap file's values (default: rad1e5, as written)",
+    )
+    parser.add_argument(
+        "--rd",
+        action="store_true",
+        help="a rate-distortion plot of both encoder policies instead of curves",
+    )
     parser.set_defaults(func=run)
 
 
@@ -72,11 +97,13 @@ def parse_size(text: str | None) -> tuple[int, int] | None:
 def describe(summary: PlotSummary, output: str | Path) -> str:
     """One line saying what a plot shows."""
     panels = ", ".join(summary.panels)
-    return (f"{output}: {summary.parameters} parameter{'s' if summary.parameters != 1 else ''} "
-            f"({summary.curves} distinct curve{'s' if summary.curves != 1 else ''}) "
-            f"from {summary.start:.2f} s to {summary.end:.2f} s in {len(summary.panels)} "
-            f"panel{'s' if len(summary.panels) != 1 else ''} ({panels}), "
-            f"{summary.width}x{summary.height} px")
+    return (
+        f"{output}: {summary.parameters} parameter{'s' if summary.parameters != 1 else ''} "
+        f"({summary.curves} distinct curve{'s' if summary.curves != 1 else ''}) "
+        f"from {summary.start:.2f} s to {summary.end:.2f} s in {len(summary.panels)} "
+        f"panel{'s' if len(summary.panels) != 1 else ''} ({panels}), "
+        f"{summary.width}x{summary.height} px"
+    )
 
 
 def run_rd(args: argparse.Namespace) -> int:
@@ -86,14 +113,21 @@ def run_rd(args: argparse.Namespace) -> int:
 
     track, stream = load(args.input, bap_steps_table=args.bap_steps, bap_units=args.bap_units)
     if stream is not None:
-        raise Mp4fbaError("--rd codes a source animation: give the .fap, .bap or .bvh file, "
-                          "not a coded stream", file=args.input)
+        raise Mp4fbaError(
+            "--rd codes a source animation: give the .fap, .bap or .bvh file, not a coded stream",
+            file=args.input,
+        )
     curves = rd_curves(track, bap_steps=args.bap_steps)
-    draw_rd(curves, args.output, title=f"{Path(args.input).name}: rate-distortion",
-            size=parse_size(args.size) or (1000, 700))
+    draw_rd(
+        curves,
+        args.output,
+        title=f"{Path(args.input).name}: rate-distortion",
+        size=parse_size(args.size) or (1000, 700),
+    )
     for policy, points in curves.items():
-        figures = ", ".join(f"q{p.quant} {p.kbit_s:.3f} kbit/s err {p.max_error:.3g}"
-                            for p in points)
+        figures = ", ".join(
+            f"q{p.quant} {p.kbit_s:.3f} kbit/s err {p.max_error:.3g}" for p in points
+        )
         print(f"{policy}: {figures}")
     print(f"wrote {args.output}")
     return 0
@@ -105,9 +139,17 @@ def run(args: argparse.Namespace) -> int:
         return run_rd(args)
     from mp4fba.plot import plot_file
 
-    summary = plot_file(args.input, args.output, params=args.params, group=args.group,
-                        start=args.start, end=args.end, size=parse_size(args.size),
-                        bap_steps=args.bap_steps, bap_units=args.bap_units)
+    summary = plot_file(
+        args.input,
+        args.output,
+        params=args.params,
+        group=args.group,
+        start=args.start,
+        end=args.end,
+        size=parse_size(args.size),
+        bap_steps=args.bap_steps,
+        bap_units=args.bap_units,
+    )
     print_warnings(summary.warnings)
     print(describe(summary, args.output), file=report_stream(args.output))
     return 0
@@ -118,8 +160,10 @@ def demo_step(examples: Path, out: Path) -> list[str]:
     from mp4fba.plot import plot_file
 
     lines = []
-    for source, target in (("xface_joy.fap", "xface_joy_curves.png"),
-                           ("wave.bap", "wave_curves.png")):
+    for source, target in (
+        ("xface_joy.fap", "xface_joy_curves.png"),
+        ("wave.bap", "wave_curves.png"),
+    ):
         if (examples / source).exists() or source == "xface_joy.fap":
             summary = plot_file(examples / source, out / target)
             lines.append(describe(summary, out / target))

@@ -56,7 +56,8 @@ def _size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"{text!r} is not a size like 640x480") from None
     if width < MIN_SIDE or height < MIN_SIDE or width > MAX_SIDE or height > MAX_SIDE:
         raise argparse.ArgumentTypeError(
-            f"width and height must be {MIN_SIDE} to {MAX_SIDE} pixels, not {width}x{height}")
+            f"width and height must be {MIN_SIDE} to {MAX_SIDE} pixels, not {width}x{height}"
+        )
     if width % 2 or height % 2:
         raise argparse.ArgumentTypeError("width and height must be even (H.264 4:2:0)")
     return width, height

@@ -34,32 +34,51 @@ Examples:
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `mp4fba scene` with its `encode` and `decode` subcommands."""
-    parser = add_command(subparsers, "scene", "encode XMT-A scenes to BIFS and decode them",
-                         DESCRIPTION)
+    parser = add_command(
+        subparsers, "scene", "encode XMT-A scenes to BIFS and decode them", DESCRIPTION
+    )
     actions = parser.add_subparsers(dest="action", metavar="ACTION")
-    encode = actions.add_parser("encode", help="XMT-A scene -> .bifs access units",
-                                description=DESCRIPTION,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    encode = actions.add_parser(
+        "encode",
+        help="XMT-A scene -> .bifs access units",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     encode.add_argument("input", help="XMT-A scene (.xmt)")
-    encode.add_argument("-o", "--output", required=True,
-                        help="the .bifs file to write (- for standard output)")
+    encode.add_argument(
+        "-o", "--output", required=True, help="the .bifs file to write (- for standard output)"
+    )
     encode.add_argument("--config", help="also write the BIFSConfig bytes to this file")
     encode.add_argument("--split", metavar="DIR", help="also write each AU as DIR/au_NNN.bin")
-    encode.add_argument("--gpac-v1", action="store_true",
-                        help="write a v1 BIFSConfig (OTI 1) even for v2 nodes, as MP4Box does "
-                             "(v2 only for a scene with PROTOs)")
-    encode.add_argument("--use-names", action="store_true",
-                        help="keep DEF names in the stream (USENAMES, MP4Box -def)")
+    encode.add_argument(
+        "--gpac-v1",
+        action="store_true",
+        help="write a v1 BIFSConfig (OTI 1) even for v2 nodes, as MP4Box does "
+        "(v2 only for a scene with PROTOs)",
+    )
+    encode.add_argument(
+        "--use-names",
+        action="store_true",
+        help="keep DEF names in the stream (USENAMES, MP4Box -def)",
+    )
     encode.set_defaults(func=run_encode)
-    decode = actions.add_parser("decode", help=".bifs access units -> XMT-A scene",
-                                description=DESCRIPTION,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    decode = actions.add_parser(
+        "decode",
+        help=".bifs access units -> XMT-A scene",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     decode.add_argument("input", help="a .bifs file (or one raw AU when --config is given)")
     decode.add_argument("--config", help="BIFSConfig bytes to use instead of the file's")
-    decode.add_argument("--oti", type=int, choices=(1, 2),
-                        help="objectTypeIndication for --config with a raw AU (default 1)")
-    decode.add_argument("-o", "--output", required=True,
-                        help="the XMT-A file to write (- for standard output)")
+    decode.add_argument(
+        "--oti",
+        type=int,
+        choices=(1, 2),
+        help="objectTypeIndication for --config with a raw AU (default 1)",
+    )
+    decode.add_argument(
+        "-o", "--output", required=True, help="the XMT-A file to write (- for standard output)"
+    )
     decode.set_defaults(func=run_decode)
     parser.set_defaults(func=lambda args: _print_help(parser))
 
@@ -80,22 +99,29 @@ def run_encode(args: argparse.Namespace) -> int:
 
     check_outputs((args.output, args.config), [args.input])
     doc = read_xmt_file(args.input)
-    coded = encode_scene(doc, version=gpac_version(doc) if args.gpac_v1 else None,
-                         use_names=True if args.use_names else None)
+    coded = encode_scene(
+        doc,
+        version=gpac_version(doc) if args.gpac_v1 else None,
+        use_names=True if args.use_names else None,
+    )
     content = bifs_file_of(coded, doc)
     files: list[tuple[str | Path, bytes | str]] = [(args.output, build_bifs_file(content))]
     if args.config:
         files.append((args.config, coded.config))
     if args.split:
         folder = Path(args.split)
-        files += [(folder / f"au_{index:03d}.bin", data)
-                  for index, (_, data) in enumerate(coded.access_units, start=1)]
+        files += [
+            (folder / f"au_{index:03d}.bin", data)
+            for index, (_, data) in enumerate(coded.access_units, start=1)
+        ]
     write_outputs(files, inputs=[args.input])
     total = sum(len(data) for _, data in coded.access_units)
-    print(f"{args.output}: {len(coded.access_units)} BIFS access units ({total} bytes), "
-          f"{len(content.od_access_units)} OD access units, BIFS v"
-          f"{coded.object_type_indication} config {coded.config.hex()}",
-          file=report_stream(args.output, args.config))
+    print(
+        f"{args.output}: {len(coded.access_units)} BIFS access units ({total} bytes), "
+        f"{len(content.od_access_units)} OD access units, BIFS v"
+        f"{coded.object_type_indication} config {coded.config.hex()}",
+        file=report_stream(args.output, args.config),
+    )
     return 0
 
 
@@ -110,9 +136,12 @@ def run_decode(args: argparse.Namespace) -> int:
     if sniff_kind(data) == "bifs":
         content = parse_bifs_file(data, args.input)
         if args.oti and not args.config:
-            raise Mp4fbaError(f"--oti goes with --config: a .bifs file says its own "
-                              f"objectTypeIndication ({content.object_type_indication}), "
-                              "which is used with its own config", file=args.input)
+            raise Mp4fbaError(
+                f"--oti goes with --config: a .bifs file says its own "
+                f"objectTypeIndication ({content.object_type_indication}), "
+                "which is used with its own config",
+                file=args.input,
+            )
         if args.config:
             content.config = read_input(args.config)
             if args.oti:
@@ -120,17 +149,20 @@ def run_decode(args: argparse.Namespace) -> int:
     elif args.config:
         content = BifsFile(args.oti or 1, read_input(args.config), [(0.0, data)])
     else:
-        raise Mp4fbaError("not a .bifs file; give --config to decode a raw access unit",
-                          file=args.input, byte=0)
+        raise Mp4fbaError(
+            "not a .bifs file; give --config to decode a raw access unit", file=args.input, byte=0
+        )
     try:
         doc = decoded_document(content)
     except Mp4fbaError as error:
         in_config = args.config and (error.path or "").startswith("BIFSConfig")
         raise error.located(file=args.config if in_config else args.input) from None
     write_outputs([(args.output, write_xmt(doc))], inputs=[args.input, args.config])
-    print(f"{args.output}: {len(doc.stream_units('bifs'))} BIFS and "
-          f"{len(doc.stream_units('od'))} OD access units decoded",
-          file=report_stream(args.output))
+    print(
+        f"{args.output}: {len(doc.stream_units('bifs'))} BIFS and "
+        f"{len(doc.stream_units('od'))} OD access units decoded",
+        file=report_stream(args.output),
+    )
     return 0
 
 
@@ -157,10 +189,12 @@ def demo_step(examples: Path, out: Path) -> list[str]:
         source = read_xmt(path.read_bytes(), str(path))
         same = canonical(back, header=False) == canonical(source, header=False)
         total = sum(len(data) for _, data in coded.access_units)
-        lines.append(f"{path.name}: {len(coded.access_units)} BIFS AUs, {total} bytes, "
-                     f"{len(content.od_access_units)} OD AUs, "
-                     f"OTI {coded.object_type_indication} -> {target} "
-                     f"(decoded back: {'same scene' if same else 'DIFFERENT scene'})")
+        lines.append(
+            f"{path.name}: {len(coded.access_units)} BIFS AUs, {total} bytes, "
+            f"{len(content.od_access_units)} OD AUs, "
+            f"OTI {coded.object_type_indication} -> {target} "
+            f"(decoded back: {'same scene' if same else 'DIFFERENT scene'})"
+        )
     if not lines:
         lines.append(f"no .xmt scene in {examples}")
     return lines

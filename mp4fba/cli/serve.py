@@ -30,24 +30,52 @@ example:
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `mp4fba serve`."""
-    parser = add_command(subparsers, "serve", "serve a live talking avatar over WebSocket",
-                         DESCRIPTION)
-    parser.add_argument("--host", default="127.0.0.1",
-                        help="address to listen on (default 127.0.0.1: this machine only)")
+    parser = add_command(
+        subparsers, "serve", "serve a live talking avatar over WebSocket", DESCRIPTION
+    )
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (default 127.0.0.1: this machine only)",
+    )
     parser.add_argument("--port", type=int, default=8080, help="TCP port (default 8080; 0: any)")
     parser.add_argument("--files", metavar="DIR", help="serve the MP4 files in DIR")
     parser.add_argument("--voice", default="en", help="espeak-ng voice (default en)")
-    parser.add_argument("--rate", type=int, default=175, metavar="WPM",
-                        help="words per minute, 80..450 (default 175)")
-    parser.add_argument("--fragment", type=int, default=500, metavar="MS",
-                        help="segment length in ms, a whole number of 30 fps frames "
-                             "(default 500)")
-    parser.add_argument("--max-sessions", type=int, default=64, metavar="N",
-                        help="sessions open at once (default 64)")
-    parser.add_argument("--max-text", type=int, default=2000, metavar="CHARS",
-                        help="characters in one text (default 2000)")
-    parser.add_argument("--workers", type=int, default=2, metavar="N",
-                        help="worker processes that make the streams (default 2)")
+    parser.add_argument(
+        "--rate",
+        type=int,
+        default=175,
+        metavar="WPM",
+        help="words per minute, 80..450 (default 175)",
+    )
+    parser.add_argument(
+        "--fragment",
+        type=int,
+        default=500,
+        metavar="MS",
+        help="segment length in ms, a whole number of 30 fps frames (default 500)",
+    )
+    parser.add_argument(
+        "--max-sessions",
+        type=int,
+        default=64,
+        metavar="N",
+        help="sessions open at once (default 64)",
+    )
+    parser.add_argument(
+        "--max-text",
+        type=int,
+        default=2000,
+        metavar="CHARS",
+        help="characters in one text (default 2000)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        metavar="N",
+        help="worker processes that make the streams (default 2)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -61,12 +89,16 @@ def run(args: argparse.Namespace) -> int:
         from mp4fba.server.idle import FPS
         from mp4fba.server.live import LiveSettings
     except ImportError as error:
-        raise Mp4fbaError(f"mp4fba serve needs the [serve] extra ({error.name} is missing): "
-                          "pip install 'mp4fba[serve]'") from None
+        raise Mp4fbaError(
+            f"mp4fba serve needs the [serve] extra ({error.name} is missing): "
+            "pip install 'mp4fba[serve]'"
+        ) from None
     frames = args.fragment * FPS / 1000
     if frames != int(frames) or not 1 <= frames <= 300:
-        raise Mp4fbaError(f"--fragment {args.fragment}: a segment must be 1..300 frames of "
-                          "30 fps (a multiple of 100/3 ms, e.g. 500 or 1000)")
+        raise Mp4fbaError(
+            f"--fragment {args.fragment}: a segment must be 1..300 frames of "
+            "30 fps (a multiple of 100/3 ms, e.g. 500 or 1000)"
+        )
     if not 0 <= args.port <= 65535:
         raise Mp4fbaError(f"--port {args.port} is not a TCP port")
     if args.max_sessions < 1 or args.max_text < 1 or not 1 <= args.workers <= 64:
@@ -75,21 +107,29 @@ def run(args: argparse.Namespace) -> int:
     if files is not None and not files.is_dir():
         raise Mp4fbaError(f"--files {files}: not a folder")
     live = LiveSettings(voice=args.voice, rate_wpm=args.rate, fragment_frames=int(frames))
-    config = ServerConfig(host=args.host, port=args.port, files=files, live=live,
-                          limits=ServerLimits(max_sessions=args.max_sessions,
-                                              max_text_chars=args.max_text,
-                                              processes=args.workers))
+    config = ServerConfig(
+        host=args.host,
+        port=args.port,
+        files=files,
+        live=live,
+        limits=ServerLimits(
+            max_sessions=args.max_sessions, max_text_chars=args.max_text, processes=args.workers
+        ),
+    )
     import asyncio
     import logging
 
-    logging.basicConfig(level=logging.INFO, format="mp4fba serve: %(message)s",
-                        stream=sys.stderr)
+    logging.basicConfig(level=logging.INFO, format="mp4fba serve: %(message)s", stream=sys.stderr)
     print("mp4fba serve: warming up the coders and the synthesizer ...", file=sys.stderr)
     warm_up(live)
 
     def ready(url: str) -> None:
-        print(f"mp4fba serve: listening on {url} (init segment {url}init.mp4, sessions "
-              f"{url.replace('http', 'ws', 1)}session)", file=sys.stderr, flush=True)
+        print(
+            f"mp4fba serve: listening on {url} (init segment {url}init.mp4, sessions "
+            f"{url.replace('http', 'ws', 1)}session)",
+            file=sys.stderr,
+            flush=True,
+        )
 
     asyncio.run(serve(config, ready))
     return 0

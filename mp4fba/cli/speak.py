@@ -37,30 +37,52 @@ example:
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `mp4fba speak`."""
 
-    parser = add_command(subparsers, "speak", "speak a text and animate a face in sync",
-                         DESCRIPTION)
+    parser = add_command(
+        subparsers, "speak", "speak a text and animate a face in sync", DESCRIPTION
+    )
     parser.add_argument("text", nargs="?", help="the text to speak (or use --text-file)")
     parser.add_argument("--text-file", metavar="F", help="read the text from a UTF-8 file")
     parser.add_argument("-o", "--output", metavar="OUT.fba", help="write the FBA stream")
     parser.add_argument("--wav", metavar="OUT.wav", help="write the speech as WAV")
     parser.add_argument("--ttsi", metavar="OUT.ttsi", help="write the TTSI stream")
     parser.add_argument("--fap", metavar="OUT.fap", help="write an ASCII .fap file")
-    parser.add_argument("--fps", type=float, default=30.0,
-                        help="frames per second (default 30); with -o, the nearest rate an FBA "
-                             "stream codes (29.97 = 30000/1001)")
+    parser.add_argument(
+        "--fps",
+        type=float,
+        default=30.0,
+        help="frames per second (default 30); with -o, the nearest rate an FBA "
+        "stream codes (29.97 = 30000/1001)",
+    )
     parser.add_argument("--voice", default=DEFAULT_VOICE, help="espeak-ng voice (default en)")
-    parser.add_argument("--rate", type=int, default=DEFAULT_RATE_WPM, metavar="WPM",
-                        help=f"words per minute, 80..450 (default {DEFAULT_RATE_WPM})")
-    parser.add_argument("--fap-quant", type=int, default=1, metavar="Q",
-                        help="fap_quant of the FBA stream, 0..31 (default 1)")
-    parser.add_argument("--mouth", choices=MOUTH_MODES, default="both",
-                        help="drive the mouth by visemes (FAP 1), by jaw and lip FAPs, or both "
-                             "(default)")
-    parser.add_argument("--policy", choices=("efficient", "reference"), default="efficient",
-                        help="FBA stream policy: efficient (default; visemes alone where that is "
-                             "cheaper, within half a step of every value, an I frame every 2 s, "
-                             "no plane start codes) or reference (the reference encoder's "
-                             "choices, a plane start code before every frame)")
+    parser.add_argument(
+        "--rate",
+        type=int,
+        default=DEFAULT_RATE_WPM,
+        metavar="WPM",
+        help=f"words per minute, 80..450 (default {DEFAULT_RATE_WPM})",
+    )
+    parser.add_argument(
+        "--fap-quant",
+        type=int,
+        default=1,
+        metavar="Q",
+        help="fap_quant of the FBA stream, 0..31 (default 1)",
+    )
+    parser.add_argument(
+        "--mouth",
+        choices=MOUTH_MODES,
+        default="both",
+        help="drive the mouth by visemes (FAP 1), by jaw and lip FAPs, or both (default)",
+    )
+    parser.add_argument(
+        "--policy",
+        choices=("efficient", "reference"),
+        default="efficient",
+        help="FBA stream policy: efficient (default; visemes alone where that is "
+        "cheaper, within half a step of every value, an I frame every 2 s, "
+        "no plane start codes) or reference (the reference encoder's "
+        "choices, a plane start code before every frame)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -73,8 +95,9 @@ def _text_of(args: argparse.Namespace) -> str:
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
-        raise Mp4fbaError("the text file is not UTF-8", file=args.text_file,
-                          byte=error.start) from None
+        raise Mp4fbaError(
+            "the text file is not UTF-8", file=args.text_file, byte=error.start
+        ) from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -85,16 +108,29 @@ def run(args: argparse.Namespace) -> int:
     text = _text_of(args)
     update, close = progress_bar("char", "speaking")
     try:
-        speech, track = speak(text, output=args.output, wav=args.wav, ttsi=args.ttsi, fap=args.fap,
-                       fps=args.fps, voice=args.voice, rate_wpm=args.rate,
-                       fap_quant=args.fap_quant, mouth=args.mouth, progress=update,
-                       policy=args.policy)
+        speech, track = speak(
+            text,
+            output=args.output,
+            wav=args.wav,
+            ttsi=args.ttsi,
+            fap=args.fap,
+            fps=args.fps,
+            voice=args.voice,
+            rate_wpm=args.rate,
+            fap_quant=args.fap_quant,
+            mouth=args.mouth,
+            progress=update,
+            policy=args.policy,
+        )
     finally:
         close()
     report = report_stream(args.output, args.fap, args.wav, args.ttsi)
-    print(f"spoke {len(speech.words)} words in {speech.duration:.2f} s: {len(speech.phonemes)} "
-          f"phonemes, {len(speech.bookmarks)} bookmarks, {len(speech.sentences)} sentences, "
-          f"{track.n_frames} frames at {track.fps:.6g} fps", file=report)
+    print(
+        f"spoke {len(speech.words)} words in {speech.duration:.2f} s: {len(speech.phonemes)} "
+        f"phonemes, {len(speech.bookmarks)} bookmarks, {len(speech.sentences)} sentences, "
+        f"{track.n_frames} frames at {track.fps:.6g} fps",
+        file=report,
+    )
     for path in (args.output, args.fap, args.wav, args.ttsi):
         if path:
             print(f"wrote {path}", file=report)
@@ -108,9 +144,19 @@ def demo_step(examples: Path, out: Path, policy: str = "efficient") -> list[str]
 
     text = (examples / "speech.txt").read_text(encoding="utf-8")
     names = {kind: out / f"speech.{kind}" for kind in ("wav", "ttsi", "fap", "fba")}
-    speech, _track = speak(text, output=str(names["fba"]), wav=str(names["wav"]),
-                           ttsi=str(names["ttsi"]), fap=str(names["fap"]), policy=policy)
-    lines = [(f"spoke {len(speech.words)} words, {speech.duration:.2f} s, "
-              f"{len(speech.bookmarks)} bookmarks, {policy} policy")]
+    speech, _track = speak(
+        text,
+        output=str(names["fba"]),
+        wav=str(names["wav"]),
+        ttsi=str(names["ttsi"]),
+        fap=str(names["fap"]),
+        policy=policy,
+    )
+    lines = [
+        (
+            f"spoke {len(speech.words)} words, {speech.duration:.2f} s, "
+            f"{len(speech.bookmarks)} bookmarks, {policy} policy"
+        )
+    ]
     lines += [f"wrote {path}" for path in names.values()]
     return lines

@@ -56,7 +56,6 @@ class BodyPoser:
         return points
 
 
-
 def table_displacement(table: BodyDefTable, bap_values: np.ndarray) -> np.ndarray:
     """The displacements (len(vertex_ids), 3) a BodyDefTable gives for one BAP frame: its keys'
     displacements weighted by ``key_weights``."""

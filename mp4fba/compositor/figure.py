@@ -208,8 +208,12 @@ class Figure:
             touching = np.unique(np.concatenate([self._touching[id(fdm)] for fdm in tables]))
             # the touched triangles over their own vertices only, and where the moved ones are
             used, local = np.unique(mesh.triangles[touching], return_inverse=True)
-            self._moving[key] = (vertices, used, local.reshape(-1, 3),
-                                 np.searchsorted(used, vertices))
+            self._moving[key] = (
+                vertices,
+                used,
+                local.reshape(-1, 3),
+                np.searchsorted(used, vertices),
+            )
         vertices, used, tris, moved = self._moving[key]
         if len(vertices) > len(points) * 9 // 10:
             return vertex_normals(points, mesh.triangles)

@@ -77,7 +77,10 @@ def load_mp4(path: str | Path, bap_steps: str = "std") -> Presentation:
     has_faps, has_baps = animated_parts(presentation)
     if scene is not None:
         models_from_scene(
-            root, presentation, want_face=has_faps or bool(tts_tracks), want_body=has_baps,
+            root,
+            presentation,
+            want_face=has_faps or bool(tts_tracks),
+            want_body=has_baps,
             base=Path(path).parent,
         )
     else:

@@ -132,8 +132,10 @@ class Player:
         if start < 0 or (duration is not None and duration <= 0):
             raise Mp4fbaError("--start must be 0 or more and --duration more than 0")
         if start > 0 and start >= self.presentation.duration:
-            raise Mp4fbaError(f"--start {start:g} s is past the end: the presentation lasts "
-                              f"{self.presentation.duration:.3f} s")
+            raise Mp4fbaError(
+                f"--start {start:g} s is past the end: the presentation lasts "
+                f"{self.presentation.duration:.3f} s"
+            )
         return start + np.arange(frame_count(max(length, 1.0 / self.fps), self.fps)) / self.fps
 
     def frames(
@@ -159,8 +161,11 @@ def check_video_name(output: str | os.PathLike[str] | None) -> None:
         return
     suffix = Path(output).suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
-        raise Mp4fbaError(f"the video is written as MP4 (H.264 + AAC); name it .mp4, not "
-                          f"{suffix or 'without an extension'}", file=str(output))
+        raise Mp4fbaError(
+            f"the video is written as MP4 (H.264 + AAC); name it .mp4, not "
+            f"{suffix or 'without an extension'}",
+            file=str(output),
+        )
 
 
 def render_to_files(
@@ -249,15 +254,19 @@ def render_to_files(
     return result
 
 
-def check_render_outputs(output: str | os.PathLike[str] | None,
-                         frames_dir: str | os.PathLike[str] | None,
-                         gif: str | os.PathLike[str] | None,
-                         sheet: str | os.PathLike[str] | None,
-                         inputs: Iterable[str | os.PathLike[str] | None] = ()) -> None:
+def check_render_outputs(
+    output: str | os.PathLike[str] | None,
+    frames_dir: str | os.PathLike[str] | None,
+    gif: str | os.PathLike[str] | None,
+    sheet: str | os.PathLike[str] | None,
+    inputs: Iterable[str | os.PathLike[str] | None] = (),
+) -> None:
     """Refuse, before the first frame, outputs that could not all be written."""
     if output is not None and is_stdout(output):
-        raise Mp4fbaError("ffmpeg makes the video in a file: give a file name, not standard "
-                          "output", file=os.fspath(output))
+        raise Mp4fbaError(
+            "ffmpeg makes the video in a file: give a file name, not standard output",
+            file=os.fspath(output),
+        )
     first_png = Path(frames_dir) / "frame_00000.png" if frames_dir is not None else None
     check_outputs((output, first_png, gif, sheet), inputs)
 
@@ -293,8 +302,9 @@ def render_file(
     elif scene or fba or wav or text or ttsi:
         if sum(x is not None for x in (wav, ttsi, text)) > 1:
             raise Mp4fbaError("give one sound: --wav, --ttsi or --text")
-        presentation = load_parts(scene=scene, fba=fba, wav=wav, text=text, ttsi=ttsi,
-                                  bap_steps=bap_steps)
+        presentation = load_parts(
+            scene=scene, fba=fba, wav=wav, text=text, ttsi=ttsi, bap_steps=bap_steps
+        )
     else:
         raise Mp4fbaError("give an MP4 file to render (or --scene/--fba/--wav/--ttsi/--text)")
     return render_to_files(

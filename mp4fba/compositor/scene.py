@@ -115,13 +115,23 @@ def _collect_graph(
             )
             transform_names[id(node)] = name
             _collect_graph(
-                list(node.get("children")), name, meshes, transforms, shape_names, transform_names,
+                list(node.get("children")),
+                name,
+                meshes,
+                transforms,
+                shape_names,
+                transform_names,
                 seams,
             )
         elif node.name in ("Group", "OrderedGroup"):
             _collect_graph(
-                list(node.get("children")), parent, meshes, transforms, shape_names,
-                transform_names, seams,
+                list(node.get("children")),
+                parent,
+                meshes,
+                transforms,
+                shape_names,
+                transform_names,
+                seams,
             )
 
 
@@ -151,7 +161,12 @@ def face_model_from_node(
     transform_names: dict[int, str] = {}
     seams: dict[str, np.ndarray] = {}
     _collect_graph(
-        list(fdp.get("faceSceneGraph")), "", meshes, transforms, shape_names, transform_names,
+        list(fdp.get("faceSceneGraph")),
+        "",
+        meshes,
+        transforms,
+        shape_names,
+        transform_names,
         seams,
     )
     if not meshes:
@@ -238,9 +253,7 @@ def body_model_from_node(
     transforms: list[Transform] = []
     shape_names: dict[int, str] = {}
     seams: dict[str, np.ndarray] = {}
-    _collect_graph(
-        list(bdp.get("bodySceneGraph")), "", meshes, transforms, shape_names, {}, seams
-    )
+    _collect_graph(list(bdp.get("bodySceneGraph")), "", meshes, transforms, shape_names, {}, seams)
     segments = [Segment(m.parent, m) for m in meshes if m.parent in SKELETON]
     notes = []
     if len(segments) < len(meshes):

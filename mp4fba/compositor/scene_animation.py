@@ -13,8 +13,10 @@ from mp4fba.errors import Mp4fbaError
 def animated_parts(presentation: Presentation) -> tuple[bool, bool]:
     """Whether the presentation's animation has a face part and a body part."""
     track = presentation.track
-    return (track is not None and track.face is not None,
-            track is not None and track.body is not None)
+    return (
+        track is not None and track.face is not None,
+        track is not None and track.body is not None,
+    )
 
 
 def animate_from_scene(doc: object, root: object, presentation: Presentation) -> str:

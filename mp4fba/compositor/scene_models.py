@@ -14,7 +14,11 @@ from mp4fba.errors import Mp4fbaError
 
 
 def models_from_scene(
-    root: object, presentation: Presentation, *, want_face: bool, want_body: bool,
+    root: object,
+    presentation: Presentation,
+    *,
+    want_face: bool,
+    want_body: bool,
     base: Path | None = None,
 ) -> None:
     """Fill the presentation's face/body (and FIT) from a scene root node; textures are read

@@ -39,11 +39,18 @@ def closed_tube_triangles(n_rings: int, around: int, *, first_reversed: bool) ->
     fan the other way."""
     ring = np.arange(around) + 1
     following = (np.arange(around) + 1) % around + 1
-    first = np.stack([np.zeros(around, int), *((following, ring) if first_reversed
-                                                else (ring, following))], -1)
+    first = np.stack(
+        [np.zeros(around, int), *((following, ring) if first_reversed else (ring, following))], -1
+    )
     last_start = 1 + (n_rings - 1) * around
-    last = np.stack([np.full(around, 1 + n_rings * around), last_start + np.arange(around),
-                     last_start + (np.arange(around) + 1) % around], -1)
+    last = np.stack(
+        [
+            np.full(around, 1 + n_rings * around),
+            last_start + np.arange(around),
+            last_start + (np.arange(around) + 1) % around,
+        ],
+        -1,
+    )
     return np.concatenate([first, grid_triangles(n_rings, around, True) + 1, last])
 
 
@@ -179,8 +186,13 @@ def loft(
     return points, tris
 
 
-def solid_mesh(name: str, points: np.ndarray, tris: np.ndarray,
-               color: Sequence[float] | np.ndarray, parent: str) -> Mesh:
+def solid_mesh(
+    name: str,
+    points: np.ndarray,
+    tris: np.ndarray,
+    color: Sequence[float] | np.ndarray,
+    parent: str,
+) -> Mesh:
     """A mesh of one colour (every vertex the same RGB), attached to `parent`."""
     colors = np.tile(np.asarray(color, np.float32), (len(points), 1))
     return Mesh(name, points, tris, colors, parent)

@@ -137,8 +137,11 @@ def smooth_weights(body: BodyModel, skeleton: Skeleton, slots: dict[str, int]) -
     n = int(offsets[-1])
     vertex_slot = np.repeat(own, sizes)
     return _top_influences(
-        n, vertex_slot, np.concatenate(rows or [np.zeros(0, int)]),
-        np.concatenate(cols or [np.zeros(0, int)]), np.concatenate(values or [np.zeros(0)]),
+        n,
+        vertex_slot,
+        np.concatenate(rows or [np.zeros(0, int)]),
+        np.concatenate(cols or [np.zeros(0, int)]),
+        np.concatenate(values or [np.zeros(0)]),
     )
 
 

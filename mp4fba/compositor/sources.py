@@ -29,9 +29,22 @@ from mp4fba.compositor.streams import (
     speech_track,
 )
 
-__all__ = ["Presentation", "Speech", "decode_fba", "first_root", "load_mp4", "load_parts",
-           "models_from_scene", "object_descriptor_streams", "read_wav", "scene_root_from_xmt",
-           "scene_track", "speech_from_text", "speech_from_ttsi", "speech_from_ttsi_file"]
+__all__ = [
+    "Presentation",
+    "Speech",
+    "decode_fba",
+    "first_root",
+    "load_mp4",
+    "load_parts",
+    "models_from_scene",
+    "object_descriptor_streams",
+    "read_wav",
+    "scene_root_from_xmt",
+    "scene_track",
+    "speech_from_text",
+    "speech_from_ttsi",
+    "speech_from_ttsi_file",
+]
 
 
 def load_parts(
@@ -49,8 +62,9 @@ def load_parts(
 
     presentation = Presentation()
     if fba is not None:
-        presentation.track, presentation.times = decode_fba(read_input(fba), str(fba),
-                                                            bap_steps=bap_steps)
+        presentation.track, presentation.times = decode_fba(
+            read_input(fba), str(fba), bap_steps=bap_steps
+        )
     if wav is not None:
         presentation.speech = read_wav(wav)
     elif ttsi is not None:
@@ -73,8 +87,9 @@ def load_parts(
         animate_from_scene(doc, root, presentation)
     has_faps, has_baps = animated_parts(presentation)
     if scene is not None:
-        models_from_scene(root, presentation, want_face=has_faps, want_body=has_baps,
-                          base=Path(scene).parent)
+        models_from_scene(
+            root, presentation, want_face=has_faps, want_body=has_baps, base=Path(scene).parent
+        )
     else:
         default_models(presentation, has_faps or presentation.speech is not None, has_baps)
     if presentation.speech is None:

@@ -72,8 +72,9 @@ def sounding_length(samples: np.ndarray) -> int:
     return int(nonzero[-1]) + 1 if len(nonzero) else 0
 
 
-def place(times: Sequence[float], pieces: Sequence[np.ndarray], sounding: Sequence[int],
-          rate: int) -> list[int]:
+def place(
+    times: Sequence[float], pieces: Sequence[np.ndarray], sounding: Sequence[int], rate: int
+) -> list[int]:
     """First sample of each piece: its time, or after the previous piece's sounding part."""
     starts: list[int] = []
     free_from = 0
@@ -89,12 +90,18 @@ def mix(pieces: Sequence[np.ndarray], starts: Sequence[int], total: int) -> np.n
     end = max([total, *(s + len(p) for s, p in zip(starts, pieces, strict=True))])
     track = np.zeros(end, np.int32)
     for start, piece in zip(starts, pieces, strict=True):
-        track[start:start + len(piece)] += piece
+        track[start : start + len(piece)] += piece
     return np.clip(track, -32768, 32767).astype(np.int16)
 
 
-def lay_out(sentences: Sequence[tuple[float, TtsSentence]], *, language: str | None,
-            sample_rate: int, end_ms: float | None = None, name: str = "") -> TimedSpeech:
+def lay_out(
+    sentences: Sequence[tuple[float, TtsSentence]],
+    *,
+    language: str | None,
+    sample_rate: int,
+    end_ms: float | None = None,
+    name: str = "",
+) -> TimedSpeech:
     """Speak each (time in ms, TTS_Sentence) at its time; `end_ms` is the stream's own end."""
     voice = voice_for(language)
     spoken: list[espeak.Speech | None] = []
@@ -105,8 +112,9 @@ def lay_out(sentences: Sequence[tuple[float, TtsSentence]], *, language: str | N
             spoken.append(None)
             continue
         try:
-            speech = espeak.synthesize(sentence.text, voice=voice,
-                                       rate_wpm=rate_wpm_for(sentence.speech_rate))
+            speech = espeak.synthesize(
+                sentence.text, voice=voice, rate_wpm=rate_wpm_for(sentence.speech_rate)
+            )
         except Mp4fbaError as error:
             raise error.located(file=name, path=f"TTS_Sentence {index + 1}") from None
         spoken.append(speech)
@@ -116,20 +124,30 @@ def lay_out(sentences: Sequence[tuple[float, TtsSentence]], *, language: str | N
             pieces.append(np.zeros(round((sentence.silence_duration or 0) * rate / 1000), np.int16))
         else:
             pieces.append(np.asarray(said.samples, np.int16))
-    sounding = [len(p) if s is None else sounding_length(p) for p, s in zip(pieces, spoken,
-                                                                             strict=True)]
+    sounding = [
+        len(p) if s is None else sounding_length(p) for p, s in zip(pieces, spoken, strict=True)
+    ]
     times = [time / 1000.0 for time, _sentence in sentences]
     starts = place(times, pieces, sounding, rate)
     total = round(end_ms * rate / 1000) if end_ms is not None and np.isfinite(end_ms) else 0
     samples = mix(pieces, starts, total)
-    placed = [Placed(i, times[i], starts[i] / rate, (starts[i] + len(pieces[i])) / rate,
-                     spoken[i] is None) for i in range(len(pieces))]
+    placed = [
+        Placed(
+            i, times[i], starts[i] / rate, (starts[i] + len(pieces[i])) / rate, spoken[i] is None
+        )
+        for i in range(len(pieces))
+    ]
     merged = merge_timing(spoken, starts, samples, rate, voice)
     return TimedSpeech(samples, rate, merged, placed, _notes(sentences, placed))
 
 
-def merge_timing(spoken: Sequence[espeak.Speech | None], starts: Sequence[int],
-                 samples: np.ndarray, rate: int, voice: str) -> espeak.Speech:
+def merge_timing(
+    spoken: Sequence[espeak.Speech | None],
+    starts: Sequence[int],
+    samples: np.ndarray,
+    rate: int,
+    voice: str,
+) -> espeak.Speech:
     """One espeak Speech for the whole stream: each sentence's phonemes, words, bookmarks and
     text moved to where it plays (texts joined in stream order)."""
     texts: list[str] = []
@@ -148,44 +166,69 @@ def merge_timing(spoken: Sequence[espeak.Speech | None], starts: Sequence[int],
         shift = start / rate
         parsed = speech.text
         phonemes += [dataclasses.replace(p, start=p.start + shift) for p in speech.phonemes]
-        words += [espeak.Word(w.start + shift, w.position + text_at, w.length)
-                  for w in speech.words]
+        words += [
+            espeak.Word(w.start + shift, w.position + text_at, w.length) for w in speech.words
+        ]
         moved = {id(b): _moved(b, text_at, spoken_at) for b in parsed.bookmarks}
         bookmarks += [moved[id(b)] for b in parsed.bookmarks]
-        marks += [espeak.TimedBookmark(moved.get(id(m.bookmark), m.bookmark), m.time + shift,
-                                       m.heard) for m in speech.bookmarks]
+        marks += [
+            espeak.TimedBookmark(moved.get(id(m.bookmark), m.bookmark), m.time + shift, m.heard)
+            for m in speech.bookmarks
+        ]
         spans += [(a + text_at, b + text_at) for a, b in parsed.spans]
         offsets += [o + text_at for o in parsed.spoken_offsets]
-        timed += [espeak.TimedSentence(Sentence(s.sentence.start + text_at,
-                                                s.sentence.end + text_at, s.sentence.text),
-                                       s.time + shift) for s in speech.sentences]
+        timed += [
+            espeak.TimedSentence(
+                Sentence(s.sentence.start + text_at, s.sentence.end + text_at, s.sentence.text),
+                s.time + shift,
+            )
+            for s in speech.sentences
+        ]
         texts.append(parsed.text)
         spoken_texts.append(parsed.spoken)
         text_at += len(parsed.text)
         spoken_at += len(parsed.spoken)
-    parsed_all = ParsedText("".join(texts), "".join(spoken_texts), tuple(bookmarks),
-                            tuple(spans), tuple(offsets))
+    parsed_all = ParsedText(
+        "".join(texts), "".join(spoken_texts), tuple(bookmarks), tuple(spans), tuple(offsets)
+    )
     rate_wpm = next((s.rate_wpm for s in spoken if s is not None), espeak.DEFAULT_RATE_WPM)
-    return espeak.Speech(parsed_all, samples, rate, phonemes, words, marks, timed, voice,
-                         rate_wpm)
+    return espeak.Speech(parsed_all, samples, rate, phonemes, words, marks, timed, voice, rate_wpm)
 
 
 def _moved(bookmark: Bookmark, text_at: int, spoken_at: int) -> Bookmark:
-    return dataclasses.replace(bookmark, position=bookmark.position + text_at,
-                               spoken_position=bookmark.spoken_position + spoken_at)
+    return dataclasses.replace(
+        bookmark,
+        position=bookmark.position + text_at,
+        spoken_position=bookmark.spoken_position + spoken_at,
+    )
 
 
 def _notes(sentences: Sequence[tuple[float, TtsSentence]], placed: Sequence[Placed]) -> list[str]:
     notes = []
     for item in placed:
         if item.start > item.asked + 0.0005:
-            notes.append(f"TTS_Sentence {item.index + 1} (time {item.asked:.3f} s) starts at "
-                         f"{item.start:.3f} s, when the sentence before it has ended")
-    unused = sorted({field for _time, s in sentences for field, value in
-                     (("Gender", s.gender), ("Age", s.age), ("prosody", s.prosody),
-                      ("Video", s.video), ("lip shapes", s.lip_shapes)) if value is not None})
+            notes.append(
+                f"TTS_Sentence {item.index + 1} (time {item.asked:.3f} s) starts at "
+                f"{item.start:.3f} s, when the sentence before it has ended"
+            )
+    unused = sorted(
+        {
+            field
+            for _time, s in sentences
+            for field, value in (
+                ("Gender", s.gender),
+                ("Age", s.age),
+                ("prosody", s.prosody),
+                ("Video", s.video),
+                ("lip shapes", s.lip_shapes),
+            )
+            if value is not None
+        }
+    )
     if unused:
-        notes.append(f"the TTS_Sentences' {', '.join(unused)} fields are not used: espeak-ng "
-                     "speaks with the language's voice and its own prosody (only Speech_Rate "
-                     "is used)")
+        notes.append(
+            f"the TTS_Sentences' {', '.join(unused)} fields are not used: espeak-ng "
+            "speaks with the language's voice and its own prosody (only Speech_Rate "
+            "is used)"
+        )
     return notes

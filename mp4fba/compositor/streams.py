@@ -13,8 +13,9 @@ from mp4fba.compositor.presentation import Presentation, Speech
 from mp4fba.errors import Mp4fbaError
 
 
-def decode_fba(data: bytes, name: str, first_time: float = 0.0,
-               bap_steps: str = "std") -> tuple[Track, np.ndarray]:
+def decode_fba(
+    data: bytes, name: str, first_time: float = 0.0, bap_steps: str = "std"
+) -> tuple[Track, np.ndarray]:
     """Decode an FBA stream (BAPs with the `bap_steps` table): its track and each frame's time
     in seconds."""
     from mp4fba.fba.decoder import decode

@@ -73,8 +73,10 @@ def default_texture_coordinates(points: np.ndarray) -> np.ndarray:
     order = np.argsort(-size, kind="stable")
     longest = max(float(size[order[0]]), 1e-12)
     return np.stack(
-        [(points[:, order[0]] - low[order[0]]) / longest,
-         (points[:, order[1]] - low[order[1]]) / longest],
+        [
+            (points[:, order[0]] - low[order[0]]) / longest,
+            (points[:, order[1]] - low[order[1]]) / longest,
+        ],
         axis=1,
     )
 
@@ -135,14 +137,18 @@ def textured_mesh(mesh: Mesh, geometry: Any, appearance: Any) -> tuple[Mesh, np.
     source, tex, triangles = split_seams(len(mesh.points), corners, tex_corners)
     uv = np.where((tex >= 0)[:, None], tex_points[np.maximum(tex, 0)], 0.0)
     split = source if len(source) > len(mesh.points) else None
-    textured = _with_texture(
-        mesh, mesh.points[source], triangles, mesh.colors[source], uv, texture
-    )
+    textured = _with_texture(mesh, mesh.points[source], triangles, mesh.colors[source], uv, texture)
     return textured, split
 
 
-def _with_texture(mesh: Mesh, points: np.ndarray, triangles: np.ndarray, colors: np.ndarray,
-                  uv: np.ndarray, texture: Texture) -> Mesh:
+def _with_texture(
+    mesh: Mesh,
+    points: np.ndarray,
+    triangles: np.ndarray,
+    colors: np.ndarray,
+    uv: np.ndarray,
+    texture: Texture,
+) -> Mesh:
     return Mesh(mesh.name, points, triangles, colors, mesh.parent, uv, texture)
 
 
@@ -179,8 +185,9 @@ def texture_coordinate_fields(mesh: Mesh) -> dict[str, Any]:
     if mesh.texture is None or mesh.uv is None:
         return {}
     rounded = np.round(mesh.uv, 5).astype(np.float32)
-    return {"texCoord": make_node("TextureCoordinate",
-                                  point=[(float(s), float(t)) for s, t in rounded])}
+    return {
+        "texCoord": make_node("TextureCoordinate", point=[(float(s), float(t)) for s, t in rounded])
+    }
 
 
 def texture_fields(mesh: Mesh) -> dict[str, Any]:
@@ -188,8 +195,11 @@ def texture_fields(mesh: Mesh) -> dict[str, Any]:
     if mesh.texture is None:
         return {}
     texture = mesh.texture
-    return {"texture": make_node("ImageTexture", url=[texture.url], repeatS=texture.repeat_s,
-                                 repeatT=texture.repeat_t)}
+    return {
+        "texture": make_node(
+            "ImageTexture", url=[texture.url], repeatS=texture.repeat_s, repeatT=texture.repeat_t
+        )
+    }
 
 
 # ---------------------------------------------------------------- FDP textureCoord
@@ -230,8 +240,7 @@ def map_fdp_texture(
     skin = skin_mesh(face)
     points = skin.points * np.array([1.0, 1.0, 0.0]) if ortho else skin.points
     uv = warp(points)[:, :2]
-    textured = Mesh(skin.name, skin.points, skin.triangles, skin.colors, skin.parent, uv,
-                    texture)
+    textured = Mesh(skin.name, skin.points, skin.triangles, skin.colors, skin.parent, uv, texture)
     face.meshes[face.meshes.index(skin)] = textured
     return textured
 
@@ -260,7 +269,10 @@ def _first_image_texture(items: Iterable[Any], defs: dict[str, Any]) -> Texture 
 
 
 def texture_calibrated_face(
-    face: FaceModel, face_node: Any, defs: dict[str, Any], names: Sequence[str],
+    face: FaceModel,
+    face_node: Any,
+    defs: dict[str, Any],
+    names: Sequence[str],
     notes: list[str],
 ) -> None:
     """Texture a calibrated face as its FDP says: textureCoord gives the feature points'
@@ -273,16 +285,22 @@ def texture_calibrated_face(
     points = np.array(coords.get("point"), np.float64).reshape(-1, 2)
     texture = _first_image_texture(fdp.get("faceSceneGraph"), defs)
     if texture is None:
-        notes.append("the FDP has texture coordinates but no ImageTexture in its "
-                     "faceSceneGraph: the face is drawn without a texture")
+        notes.append(
+            "the FDP has texture coordinates but no ImageTexture in its "
+            "faceSceneGraph: the face is drawn without a texture"
+        )
         return
     if len(points) < 4:
-        notes.append(f"the FDP gives {len(points)} feature point texture coordinates, too few "
-                     "to texture the face (4 or more are needed)")
+        notes.append(
+            f"the FDP gives {len(points)} feature point texture coordinates, too few "
+            "to texture the face (4 or more are needed)"
+        )
         return
     if len(points) < len(names):
-        notes.append(f"the FDP gives texture coordinates for {len(points)} of {len(names)} "
-                     "feature points: the texture follows those")
+        notes.append(
+            f"the FDP gives texture coordinates for {len(points)} of {len(names)} "
+            "feature points: the texture follows those"
+        )
     coordinates = dict(zip(names, points))
     map_fdp_texture(face, coordinates, texture, bool(fdp.get("useOrthoTexture")))
 
@@ -369,8 +387,9 @@ def surface(meshes: Sequence[Mesh], offsets: np.ndarray) -> Surface | None:
     keys: list[int] = []
     textures: list[Texture | None] = [None]
     for k, mesh in enumerate(meshes):
-        texture = mesh.texture if mesh.texture is not None and mesh.texture.image is not None \
-            else None
+        texture = (
+            mesh.texture if mesh.texture is not None and mesh.texture.image is not None else None
+        )
         if texture is not None and mesh.uv is not None:
             uv[offsets[k] : offsets[k + 1]] = mesh.uv
             colors[offsets[k] : offsets[k + 1]] = 1.0

@@ -176,8 +176,13 @@ class _Buffer:
     def zeros_vec3(self, count: int) -> int:
         """A VEC3 float accessor of `count` zeros (no buffer view: glTF fills it with zeros)."""
         self.gltf.accessors.append(
-            gl.Accessor(componentType=_FLOAT, count=int(count), type="VEC3",
-                        min=[0.0, 0.0, 0.0], max=[0.0, 0.0, 0.0])
+            gl.Accessor(
+                componentType=_FLOAT,
+                count=int(count),
+                type="VEC3",
+                min=[0.0, 0.0, 0.0],
+                max=[0.0, 0.0, 0.0],
+            )
         )
         return len(self.gltf.accessors) - 1
 
@@ -287,18 +292,27 @@ def _textured_material(b: _Builder, texture: Texture) -> int:
     png = BytesIO()
     Image.fromarray(texture.image).save(png, format="PNG")
     gltf = b.gltf
-    gltf.images.append(gl.Image(bufferView=b.buffer.view(png.getvalue()), mimeType="image/png",
-                                name=texture.url))
+    gltf.images.append(
+        gl.Image(bufferView=b.buffer.view(png.getvalue()), mimeType="image/png", name=texture.url)
+    )
     wrap = {True: _REPEAT, False: _CLAMP_TO_EDGE}
-    gltf.samplers.append(gl.Sampler(magFilter=_LINEAR, minFilter=_LINEAR_MIPMAP_LINEAR,
-                                    wrapS=wrap[texture.repeat_s], wrapT=wrap[texture.repeat_t]))
+    gltf.samplers.append(
+        gl.Sampler(
+            magFilter=_LINEAR,
+            minFilter=_LINEAR_MIPMAP_LINEAR,
+            wrapS=wrap[texture.repeat_s],
+            wrapT=wrap[texture.repeat_t],
+        )
+    )
     gltf.textures.append(gl.Texture(sampler=len(gltf.samplers) - 1, source=len(gltf.images) - 1))
     gltf.materials.append(
         gl.Material(
             name=texture.url,
             pbrMetallicRoughness=gl.PbrMetallicRoughness(
                 baseColorTexture=gl.TextureInfo(index=len(gltf.textures) - 1),
-                baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0, roughnessFactor=0.7,
+                baseColorFactor=[1.0, 1.0, 1.0, 1.0],
+                metallicFactor=0.0,
+                roughnessFactor=0.7,
             ),
         )
     )
@@ -438,14 +452,18 @@ def _add_body(b: _Builder, body: BodyModel, normals: list[np.ndarray]) -> tuple[
         primitive.targets = _body_targets(b, body, segments, count)
         primitives.append(primitive)
         first += len(segments)
-    names = [f"body{t}.{k}" for t, table in enumerate(body.tables)
-             for k in range(len(table.combinations))]
+    names = [
+        f"body{t}.{k}"
+        for t, table in enumerate(body.tables)
+        for k in range(len(table.combinations))
+    ]
     b.gltf.meshes.append(
         gl.Mesh(
             name="Body",
             primitives=primitives,
             weights=[float(w) for w in body_weights(body, np.zeros((1, NUM_BAPS)))[0]]
-            if names else None,
+            if names
+            else None,
             extras={"targetNames": names} if names else {},
         )
     )
@@ -483,8 +501,13 @@ def _body_targets(
             if local is None:
                 targets.append(gl.Attributes(POSITION=b.buffer.zeros_vec3(count)))
                 continue
-            targets.append(gl.Attributes(POSITION=b.buffer.sparse_vec3(
-                count, vertices + sizes[local], table.displacements[key][last])))
+            targets.append(
+                gl.Attributes(
+                    POSITION=b.buffer.sparse_vec3(
+                        count, vertices + sizes[local], table.displacements[key][last]
+                    )
+                )
+            )
     return targets
 
 
@@ -493,8 +516,11 @@ def body_weights(body: BodyModel, baps: np.ndarray) -> np.ndarray:
     key weights (``compositor.body.key_weights``), table after table."""
     rows = []
     for values in np.asarray(baps, np.float64).reshape(-1, NUM_BAPS):
-        rows.append(np.concatenate([key_weights(t, values) for t in body.tables])
-                    if body.tables else np.zeros(0))
+        rows.append(
+            np.concatenate([key_weights(t, values) for t in body.tables])
+            if body.tables
+            else np.zeros(0)
+        )
     return np.array(rows).reshape(len(rows), -1)
 
 
@@ -695,13 +721,15 @@ def _body_table_map(b: _Builder, body: BodyModel) -> list[dict[str, Any]]:
     first = 0
     for table in body.tables:
         keys = len(table.combinations)
-        tables.append({
-            "node": b.body_node,
-            "mesh": table.mesh,
-            "baps": [int(v) for v in table.bap_ids],
-            "keys": [[float(v) for v in row] for row in table.combinations],
-            "targets": list(range(first, first + keys)),
-        })
+        tables.append(
+            {
+                "node": b.body_node,
+                "mesh": table.mesh,
+                "baps": [int(v) for v in table.bap_ids],
+                "keys": [[float(v) for v in row] for row in table.combinations],
+                "targets": list(range(first, first + keys)),
+            }
+        )
         first += keys
     return tables
 

@@ -129,8 +129,7 @@ def load_avatar(path: str | Path, anim: str | Path | None = None) -> Presentatio
                     file=str(file),
                 )
             presentation.track, presentation.times = own
-        models_from_scene(root, presentation, want_face=False, want_body=False,
-                          base=file.parent)
+        models_from_scene(root, presentation, want_face=False, want_body=False, base=file.parent)
     if given is not None:
         presentation.track, presentation.times = given
     if anim == STREAM and presentation.track is None:
@@ -147,11 +146,15 @@ def _add_moved_parts(presentation: Presentation) -> None:
     from mp4fba.compositor.avatar import default_body, default_face
     from mp4fba.compositor.figure import has_head
 
-    if presentation.face is None and presentation.body is not None and \
-            not has_head(presentation.body):
+    if (
+        presentation.face is None
+        and presentation.body is not None
+        and not has_head(presentation.body)
+    ):
         presentation.face = default_face()
-        presentation.notes.append("the body has no head of its own: the compositor's default "
-                                  "face is exported on it")
+        presentation.notes.append(
+            "the body has no head of its own: the compositor's default face is exported on it"
+        )
     track = presentation.track
     if track is None:
         return

@@ -37,6 +37,7 @@ def encode(track: Track, settings: EncoderSettings | None = None) -> bytes:
         return encode_efficient(track, settings).data
     return encode_reference(track, settings)
 
+
 __all__ = [
     "AccessUnit",
     "DecodedStream",
@@ -94,14 +95,20 @@ def access_units(data: bytes) -> list[AccessUnit]:
     starts = []
     for info in frames:
         if info.start_code_offset is None:
-            raise Mp4fbaError(f"plane {info.index} has no plane start code while others have: the "
-                              "stream cannot be cut into access units", bit=info.bit_offset)
+            raise Mp4fbaError(
+                f"plane {info.index} has no plane start code while others have: the "
+                "stream cannot be cut into access units",
+                bit=info.bit_offset,
+            )
         starts.append(info.start_code_offset // 8)
     starts[0] = 0
     bounds = starts + [end_byte]
-    return [AccessUnit(bounds[i], bounds[i + 1] - bounds[i], info.index, info.is_intra, info.pts_ms,
-                       info.pts)
-            for i, info in enumerate(frames)]
+    return [
+        AccessUnit(
+            bounds[i], bounds[i + 1] - bounds[i], info.index, info.is_intra, info.pts_ms, info.pts
+        )
+        for i, info in enumerate(frames)
+    ]
 
 
 def stream_header(data: bytes) -> StreamHeader:
@@ -113,9 +120,15 @@ def stream_header(data: bytes) -> StreamHeader:
     rate = FrameRate(last.frame_rate, last.seconds, last.frequency_offset)  # as last sent
     frame = rate.frame_duration if rate.sixteenths else 1 / Fraction(DEFAULT_FRAME_RATE)
     duration = last.pts + (last.skip + 1) * frame
-    return StreamHeader(fps=fps, paramset=first.paramset, frame_rate=first.frame_rate,
-                        seconds=first.seconds, frequency_offset=first.frequency_offset,
-                        frames=len(decoded.frames),
-                        duration_ms=float(duration * 1000),
-                        has_plane_start_codes=decoded.has_plane_start_codes,
-                        end_code_byte=decoded.end_bit // 8, duration=duration)
+    return StreamHeader(
+        fps=fps,
+        paramset=first.paramset,
+        frame_rate=first.frame_rate,
+        seconds=first.seconds,
+        frequency_offset=first.frequency_offset,
+        frames=len(decoded.frames),
+        duration_ms=float(duration * 1000),
+        has_plane_start_codes=decoded.has_plane_start_codes,
+        end_code_byte=decoded.end_bit // 8,
+        duration=duration,
+    )

@@ -117,8 +117,9 @@ class AdaptiveModel:
         return [1] * self.n if self.freq is None else list(self.freq)
 
 
-def encode_segment(sink: BitWriter, symbols: list[int], models: list[AdaptiveModel | int],
-                   adapt: bool) -> None:
+def encode_segment(
+    sink: BitWriter, symbols: list[int], models: list[AdaptiveModel | int], adapt: bool
+) -> None:
     """Code one segment (decoder_reset .. flush): symbols[i] with models[i], then the flush.
 
     A model given as an int n is a fresh uniform model of n symbols (an I-frame model, which
@@ -152,7 +153,8 @@ def encode_segment(sink: BitWriter, symbols: list[int], models: list[AdaptiveMod
                 # first bit, then `pending` opposite bits, then the other k-1 bits
                 rest = k - 1
                 value = (((first << pending) | (0 if first else (1 << pending) - 1)) << rest) | (
-                    (low >> (16 - k)) & ((1 << rest) - 1))
+                    (low >> (16 - k)) & ((1 << rest) - 1)
+                )
                 count = 1 + pending + rest
                 pending = 0
             else:
@@ -193,8 +195,14 @@ def _put_bits(write: Callable[[int, int], None], value: int, count: int, zerorun
     return zerorun
 
 
-def decode_segment(data: bytes, nbits: int, start: int, models: list[AdaptiveModel | int],
-                   adapt: bool, costs: list[float] | None = None) -> tuple[list[int], int]:
+def decode_segment(
+    data: bytes,
+    nbits: int,
+    start: int,
+    models: list[AdaptiveModel | int],
+    adapt: bool,
+    costs: list[float] | None = None,
+) -> tuple[list[int], int]:
     """Decode one segment starting at bit `start`: one symbol per model; returns (symbols, end).
 
     `data` must be followed by at least 16 zero bytes of padding (`nbits` is the real length).
@@ -221,8 +229,11 @@ def decode_segment(data: bytes, nbits: int, start: int, models: list[AdaptiveMod
     limit = nbits + LOOKAHEAD + 1
     for model in models:
         if pos > limit:
-            raise Mp4fbaError("the stream ends inside an arithmetic-coded segment", bit=nbits,
-                              rule="14496-2 FBA segment")
+            raise Mp4fbaError(
+                "the stream ends inside an arithmetic-coded segment",
+                bit=nbits,
+                rule="14496-2 FBA segment",
+            )
         length = high - low + 1
         if isinstance(model, int):
             total = model
@@ -276,8 +287,9 @@ def decode_segment(data: bytes, nbits: int, start: int, models: list[AdaptiveMod
             if zerorun + shift <= STUFFING_RUN:
                 # mp4fba.bits.read_bits_at, inlined: this is the coder's innermost loop
                 byte = pos >> 3
-                bits = (from_bytes(data[byte:byte + 5], "big") >> (40 - (pos & 7) - shift)) & (
-                    (1 << shift) - 1)
+                bits = (from_bytes(data[byte : byte + 5], "big") >> (40 - (pos & 7) - shift)) & (
+                    (1 << shift) - 1
+                )
                 pos += shift
                 zerorun = zerorun + shift if bits == 0 else (bits & -bits).bit_length() - 1
             else:
@@ -292,18 +304,29 @@ def decode_segment(data: bytes, nbits: int, start: int, models: list[AdaptiveMod
     for index, raw, ok in stuffed:
         if index < coded:
             if not ok:
-                raise Mp4fbaError("a '0' follows 22 zeros of arithmetic-coded bits, where a "
-                                  "stuffed '1' must be", bit=raw,
-                                  rule="14496-2 FBA marker bit stuffing")
+                raise Mp4fbaError(
+                    "a '0' follows 22 zeros of arithmetic-coded bits, where a stuffed '1' must be",
+                    bit=raw,
+                    rule="14496-2 FBA marker bit stuffing",
+                )
             end += 1
     if end > nbits:
-        raise Mp4fbaError("the stream ends inside an arithmetic-coded segment", bit=nbits,
-                          rule="14496-2 FBA segment")
+        raise Mp4fbaError(
+            "the stream ends inside an arithmetic-coded segment",
+            bit=nbits,
+            rule="14496-2 FBA segment",
+        )
     return symbols, end
 
 
-def _read_bits(data: bytes, pos: int, count: int, zerorun: int, read_count: int,
-               stuffed: list[tuple[int, int, bool]]) -> tuple[int, int, int]:
+def _read_bits(
+    data: bytes,
+    pos: int,
+    count: int,
+    zerorun: int,
+    read_count: int,
+    stuffed: list[tuple[int, int, bool]],
+) -> tuple[int, int, int]:
     """Read `count` coded bits one by one through the stuffing filter (the slow path)."""
     value = 0
     for i in range(count):
@@ -319,6 +342,7 @@ def _read_bits(data: bytes, pos: int, count: int, zerorun: int, read_count: int,
 
 
 # -- the models of one part of a frame: one interface, two back ends -------------------------
+
 
 def _compiled_kernels() -> ModuleType | None:
     """The compiled kernels (the _sac extension), or None where it was not built or
@@ -339,8 +363,10 @@ USE_KERNELS = _KERNELS is not None
 def kernels() -> ModuleType:
     """The compiled kernels; an error where they are not there."""
     if _KERNELS is None:
-        raise RuntimeError("the compiled arithmetic coder (mp4fba.fba._sac) is not built: "
-                           "reinstall with a C compiler, or use the pure-Python coder")
+        raise RuntimeError(
+            "the compiled arithmetic coder (mp4fba.fba._sac) is not built: "
+            "reinstall with a C compiler, or use the pure-Python coder"
+        )
     return _KERNELS
 
 
@@ -354,8 +380,9 @@ class PartModels:
     kernels run; else the pure-Python coder. Both give the same bits.
     """
 
-    def __init__(self, segments: list[list[int]], gaps: list[int], adaptive: bool,
-                 fast: bool | None = None) -> None:
+    def __init__(
+        self, segments: list[list[int]], gaps: list[int], adaptive: bool, fast: bool | None = None
+    ) -> None:
         self.segments = [list(seg) for seg in segments]
         self.gaps = list(gaps)
         self.adaptive = adaptive
@@ -373,14 +400,17 @@ class PartModels:
 
     def _python_models(self) -> list[list[Any]]:
         if self._models is None:
-            self._models = [[AdaptiveModel(n) for n in seg] if self.adaptive else list(seg)
-                            for seg in self.segments]
+            self._models = [
+                [AdaptiveModel(n) for n in seg] if self.adaptive else list(seg)
+                for seg in self.segments
+            ]
         return self._models
 
     def _kernel_state(self) -> array[int]:
         if self._state is None:
-            self._state = kernels().new_state([n for seg in self.segments for n in seg],
-                                              self.adaptive)
+            self._state = kernels().new_state(
+                [n for seg in self.segments for n in seg], self.adaptive
+            )
         return self._state
 
     def _kernel_out(self) -> array[int]:
@@ -390,14 +420,20 @@ class PartModels:
 
     def _kernel_failed(self, out: array[int]) -> Mp4fbaError:
         if out[-2] == 2:
-            return Mp4fbaError("a '0' follows 22 zeros of arithmetic-coded bits, where a "
-                               "stuffed '1' must be", bit=int(out[-1]),
-                               rule="14496-2 FBA marker bit stuffing")
-        return Mp4fbaError("the stream ends inside an arithmetic-coded segment",
-                           bit=int(out[-1]), rule="14496-2 FBA segment")
+            return Mp4fbaError(
+                "a '0' follows 22 zeros of arithmetic-coded bits, where a stuffed '1' must be",
+                bit=int(out[-1]),
+                rule="14496-2 FBA marker bit stuffing",
+            )
+        return Mp4fbaError(
+            "the stream ends inside an arithmetic-coded segment",
+            bit=int(out[-1]),
+            rule="14496-2 FBA segment",
+        )
 
-    def decode(self, data: bytes, nbits: int, start: int,
-               costs: list[list[float]] | None = None) -> tuple[list[Any], list[int], int]:
+    def decode(
+        self, data: bytes, nbits: int, start: int, costs: list[list[float]] | None = None
+    ) -> tuple[list[Any], list[int], int]:
         """Decode the part at bit `start`: (symbols of each segment, the fixed bits, end bit).
 
         `data` must be followed by at least 16 zero bytes (`nbits` is the real length)."""
@@ -405,19 +441,35 @@ class PartModels:
             return self._decode_python(data, nbits, start, costs)
         out = self._kernel_out()
         lengths = array("d", bytes(8 * self.size)) if costs is not None else None
-        end = kernels().decode_part(data, nbits, start, self._kernel_state(), self.adaptive,
-                                    self._seg_ends, self._gaps, out, lengths)
+        end = kernels().decode_part(
+            data,
+            nbits,
+            start,
+            self._kernel_state(),
+            self.adaptive,
+            self._seg_ends,
+            self._gaps,
+            out,
+            lengths,
+        )
         if end < 0:
             raise self._kernel_failed(out)
         if costs is not None and lengths is not None:
             costs.extend(lengths[part].tolist() for part in self._slices)
         symbols = [out[part] for part in self._slices]
-        fixed = out[self.size:self.size + self._n_fixed].tolist() if self._n_fixed else []
+        fixed = out[self.size : self.size + self._n_fixed].tolist() if self._n_fixed else []
         return symbols, fixed, int(end)
 
-    def decode_levels(self, data: bytes, nbits: int, start: int, offsets: array[int],
-                      steps: array[int], recon: array[int], accumulate: bool,
-                      ) -> tuple[list[Any], list[int], int]:
+    def decode_levels(
+        self,
+        data: bytes,
+        nbits: int,
+        start: int,
+        offsets: array[int],
+        steps: array[int],
+        recon: array[int],
+        accumulate: bool,
+    ) -> tuple[list[Any], list[int], int]:
         """Decode the part and reconstruct its last segment (the low-level parameters) into
         `recon` in place: recon[i] = (recon[i] if accumulate else 0) + (symbol - offsets[i]) *
         steps[i]. Returns (symbols of the other segments, the fixed bits, end bit)."""
@@ -426,17 +478,29 @@ class PartModels:
             apply_levels(recon, symbols[-1] if symbols else (), offsets, steps, accumulate)
             return symbols[:-1], fixed, end
         out = self._kernel_out()
-        end = kernels().decode_levels(data, nbits, start, self._kernel_state(), self.adaptive,
-                                      self._seg_ends, self._gaps, out, offsets, steps, recon,
-                                      accumulate)
+        end = kernels().decode_levels(
+            data,
+            nbits,
+            start,
+            self._kernel_state(),
+            self.adaptive,
+            self._seg_ends,
+            self._gaps,
+            out,
+            offsets,
+            steps,
+            recon,
+            accumulate,
+        )
         if end < 0:
             raise self._kernel_failed(out)
         symbols = [out[part] for part in self._slices[:-1]]
-        fixed = out[self.size:self.size + self._n_fixed].tolist() if self._n_fixed else []
+        fixed = out[self.size : self.size + self._n_fixed].tolist() if self._n_fixed else []
         return symbols, fixed, int(end)
 
-    def _decode_python(self, raw: bytes, nbits: int, start: int,
-                       costs: list[list[float]] | None) -> tuple[list[Any], list[int], int]:
+    def _decode_python(
+        self, raw: bytes, nbits: int, start: int, costs: list[list[float]] | None
+    ) -> tuple[list[Any], list[int], int]:
         pos = start
         symbols: list[Any] = []
         fixed: list[int] = []
@@ -447,8 +511,9 @@ class PartModels:
                 costs.append(seg_costs)
             symbols.append(syms)
             if pos + gap > nbits:
-                raise Mp4fbaError("the stream ends inside a plane", bit=nbits,
-                                  rule="14496-2 FBA syntax")
+                raise Mp4fbaError(
+                    "the stream ends inside a plane", bit=nbits, rule="14496-2 FBA syntax"
+                )
             for _ in range(gap):
                 fixed.append(bit_at(raw, pos))
                 pos += 1
@@ -466,18 +531,33 @@ class PartModels:
             return
         import numpy as np  # the encoder's arrays; decoding needs no numpy
 
-        flat = (np.concatenate(symbols).astype(np.int64, copy=False) if len(symbols) > 1
-                else np.asarray(symbols[0], np.int64)) if symbols else np.zeros(0, np.int64)
+        flat = (
+            (
+                np.concatenate(symbols).astype(np.int64, copy=False)
+                if len(symbols) > 1
+                else np.asarray(symbols[0], np.int64)
+            )
+            if symbols
+            else np.zeros(0, np.int64)
+        )
         out = np.empty(34 * self.size + 8 * len(self.segments) + len(fixed) + 64, np.uint8)
-        n = kernels().encode_part(flat, self._kernel_state(), self.adaptive, self._seg_ends,
-                                  np.asarray(fixed, np.int64), self._gaps, out)
+        n = kernels().encode_part(
+            flat,
+            self._kernel_state(),
+            self.adaptive,
+            self._seg_ends,
+            np.asarray(fixed, np.int64),
+            self._gaps,
+            out,
+        )
         # not bitgrammar.pack_bits: `out` is already a uint8 array, a bytes round trip costs ~2 us
         packed = np.packbits(out[:n]).tobytes()
         sink.write(int.from_bytes(packed, "big") >> (-n & 7), n)
 
 
-def apply_levels(recon: array[int], symbols: Any, offsets: array[int], steps: array[int],
-                 accumulate: bool) -> None:
+def apply_levels(
+    recon: array[int], symbols: Any, offsets: array[int], steps: array[int], accumulate: bool
+) -> None:
     """The reconstruction of a segment of low-level parameters, in place (the pure-Python
     twin of the compiled decode_levels): recon[i] = (recon[i] if accumulate else 0) +
     (symbols[i] - offsets[i]) * steps[i]."""

@@ -36,8 +36,12 @@ def decoded_problems(decoded: DecodedStream, name: str) -> list[Mp4fbaError]:
     if face is not None:
         # blend/intensity: 0..Lv x fap_quant, the values the reference models can reconstruct
         # (64 at fap_quant 4: the nearest level to 63); a P-frame sum may still leave that range
-        blend_top = np.array([blend_levels(f.fap_quant) * max(f.fap_quant, 1)
-                              if f.fap_quant >= 0 else 63 for f in decoded.frames])
+        blend_top = np.array(
+            [
+                blend_levels(f.fap_quant) * max(f.fap_quant, 1) if f.fap_quant >= 0 else 63
+                for f in decoded.frames
+            ]
+        )
         fields = [
             (face.viseme[:, 0], face.mask[:, 0], VISEME_SELECT_MAX, "viseme_select1"),
             (face.viseme[:, 1], face.mask[:, 0], VISEME_SELECT_MAX, "viseme_select2"),
@@ -51,15 +55,25 @@ def decoded_problems(decoded: DecodedStream, name: str) -> list[Mp4fbaError]:
             tops = np.broadcast_to(np.asarray(top), values.shape)
             for k in np.nonzero(sent & ((values < 0) | (values > tops)))[0]:
                 frame = decoded.frames[int(k)]
-                problems.append(Mp4fbaError(
-                    f"frame {frame.number}: {field} decodes to {int(values[k])}, outside "
-                    f"0..{int(tops[k])}",
-                    file=name, bit=frame.bit_offset, rule=RULE_VALUES))
+                problems.append(
+                    Mp4fbaError(
+                        f"frame {frame.number}: {field} decodes to {int(values[k])}, outside "
+                        f"0..{int(tops[k])}",
+                        file=name,
+                        bit=frame.bit_offset,
+                        rule=RULE_VALUES,
+                    )
+                )
     problems += whole_byte_stuffing_warnings(decoded, name)
     if decoded.trailing_bytes:
-        problems.append(Mp4fbaError(f"{decoded.trailing_bytes} bytes follow the end code "
-                                    "0x000001B1", file=name, bit=decoded.end_bit + 32,
-                                    rule="14496-2 FBA object end"))
+        problems.append(
+            Mp4fbaError(
+                f"{decoded.trailing_bytes} bytes follow the end code 0x000001B1",
+                file=name,
+                bit=decoded.end_bit + 32,
+                rule="14496-2 FBA object end",
+            )
+        )
     return problems
 
 
@@ -72,19 +86,27 @@ def whole_byte_stuffing_warnings(decoded: DecodedStream, name: str) -> list[Mp4f
     with "Marker bit stuffing error" (docs/decisions.md).
     """
     frames = decoded.frames
-    places = [frame for previous, frame in itertools.pairwise(frames)
-              if frame.start_code_offset is not None
-              and (previous.bit_offset + previous.bit_length) % 8 == 0
-              and frame.start_code_offset - (previous.bit_offset + previous.bit_length)
-              == STUFFING_BYTE_BITS]
+    places = [
+        frame
+        for previous, frame in itertools.pairwise(frames)
+        if frame.start_code_offset is not None
+        and (previous.bit_offset + previous.bit_length) % 8 == 0
+        and frame.start_code_offset - (previous.bit_offset + previous.bit_length)
+        == STUFFING_BYTE_BITS
+    ]
     if not places:
         return []
     first = places[0]
     assert first.start_code_offset is not None
     more = f" ({len(places)} such planes, this the first)" if len(places) > 1 else ""
-    return [Mp4fbaWarning(
-        f"frame {first.number}: the plane before its start code ends on a byte boundary, so "
-        f"the stuffing is a whole byte 0x7F{more}; this conforms to 14496-2, but decoders of "
-        "the reference software's lineage (visage, fbaref) do not skip that byte and stop here "
-        "(code such a stream without --start-codes for them)",
-        file=name, bit=first.start_code_offset - STUFFING_BYTE_BITS, rule=RULE_INTEROP)]
+    return [
+        Mp4fbaWarning(
+            f"frame {first.number}: the plane before its start code ends on a byte boundary, so "
+            f"the stuffing is a whole byte 0x7F{more}; this conforms to 14496-2, but decoders of "
+            "the reference software's lineage (visage, fbaref) do not skip that byte and stop here "
+            "(code such a stream without --start-codes for them)",
+            file=name,
+            bit=first.start_code_offset - STUFFING_BYTE_BITS,
+            rule=RULE_INTEROP,
+        )
+    ]

@@ -21,11 +21,12 @@ def decimate(track: Track, fps: float) -> Track:
     if not (math.isfinite(fps) and fps > 0):
         raise Mp4fbaError(f"--fps must be a positive number of frames/s, not {fps}")
     if fps > track.fps + 1e-9:
-        raise Mp4fbaError(f"--fps {fps:g} is above the input's {track.fps:g} frames/s: "
-                          "decimation only lowers the frame rate")
+        raise Mp4fbaError(
+            f"--fps {fps:g} is above the input's {track.fps:g} frames/s: "
+            "decimation only lowers the frame rate"
+        )
     n = max(1, math.floor((track.n_frames - 1) * fps / track.fps + 1e-9) + 1)
-    rows = np.minimum(np.rint(np.arange(n) * track.fps / fps).astype(np.int64),
-                      track.n_frames - 1)
+    rows = np.minimum(np.rint(np.arange(n) * track.fps / fps).astype(np.int64), track.n_frames - 1)
     return _rows(track, rows, fps)
 
 
@@ -43,7 +44,8 @@ def interpolate_to(track: Track, fps: float, n_frames: int) -> Track:
         both = source.mask[below] & source.mask[above]
         mixed = (1 - w) * source.values[below] + w * source.values[above]
         part.values[:] = np.where(both, np.rint(mixed), source.values[below]).astype(
-            part.values.dtype)
+            part.values.dtype
+        )
     return out
 
 
@@ -51,8 +53,12 @@ def _rows(track: Track, rows: np.ndarray, fps: float) -> Track:
     face = body = None
     if track.face is not None:
         f = track.face
-        face = FaceTrack(f.mask[rows].copy(), f.values[rows].copy(), f.viseme[rows].copy(),
-                         f.expression[rows].copy())
+        face = FaceTrack(
+            f.mask[rows].copy(),
+            f.values[rows].copy(),
+            f.viseme[rows].copy(),
+            f.expression[rows].copy(),
+        )
     if track.body is not None:
         body = BodyTrack(track.body.mask[rows].copy(), track.body.values[rows].copy())
     return Track(fps, face=face, body=body, name=track.name)

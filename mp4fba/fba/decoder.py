@@ -19,8 +19,7 @@ from construct import ConstructError
 from mp4fba.bitgrammar import expand_bits
 from mp4fba.bits import bit_at, read_bits_at
 from mp4fba.errors import Mp4fbaError
-from mp4fba.fba import layout as L
-from mp4fba.fba import syntax as S
+from mp4fba.fba import layout, syntax
 from mp4fba.fba.arith import PartModels, apply_levels
 from mp4fba.fba.rate import FrameRate
 from mp4fba.params import BAP_GROUPS, FAP_GROUPS, NUM_BAPS, NUM_FAPS
@@ -30,18 +29,21 @@ if TYPE_CHECKING:
 
 DEFAULT_FRAME_RATE = 30.0  # used when no I frame has sent a frame rate (V-DEC; decisions.md)
 PADDING = bytes(16)  # zero bits the arithmetic decoder may look ahead into
-KNOWN_CODES = frozenset((S.END_CODE, *S.PLANE_START_CODES, *S.OBJECT_START_CODES))
+KNOWN_CODES = frozenset((syntax.END_CODE, *syntax.PLANE_START_CODES, *syntax.OBJECT_START_CODES))
 PARSE_WINDOW = 1024  # bytes bit-expanded for a header grammar at first (grown when too short)
 COMPILE_AFTER = 8  # a header grammar is compiled (7 to 30 ms) once used this many times
-_GRAMMARS = {"plane_header_parser": S.fba_object_plane_header,
-             "fap_intra_parser": S.fap_intra_header, "bap_intra_parser": S.bap_intra_header}
+_GRAMMARS = {
+    "plane_header_parser": syntax.fba_object_plane_header,
+    "fap_intra_parser": syntax.fap_intra_header,
+    "bap_intra_parser": syntax.bap_intra_header,
+}
 _GRAMMAR_USES = dict.fromkeys(_GRAMMARS, 0)
 
 
 def _grammar(name: str) -> Any:
     """A header grammar: as written for its first uses, compiled (syntax.py) after that."""
     uses = _GRAMMAR_USES[name] = _GRAMMAR_USES[name] + 1
-    return getattr(S, name) if uses > COMPILE_AFTER else _GRAMMARS[name]
+    return getattr(syntax, name) if uses > COMPILE_AFTER else _GRAMMARS[name]
 
 
 @dataclass
@@ -147,7 +149,8 @@ def _build_track(decoded: DecodedStream) -> Track:
             if coded:
                 values = np.frombuffer(b"".join(rows.values[i] for i in frames), np.int64)
                 part.values[np.ix_(index, np.array(coded, np.int64) - 1)] = values.reshape(
-                    len(frames), len(coded))
+                    len(frames), len(coded)
+                )
         if isinstance(part, FaceTrack):
             extras = rows.extras
             part.viseme[:] = np.array([vis for vis, _ in extras], np.int64).reshape(n, 4)
@@ -155,8 +158,13 @@ def _build_track(decoded: DecodedStream) -> Track:
             face = part
         else:
             body = part
-    return Track(fps=decoded.fps, face=face, body=body, name=decoded.name,
-                 frame_numbers=np.array([f.number for f in decoded.frames], np.int64))
+    return Track(
+        fps=decoded.fps,
+        face=face,
+        body=body,
+        name=decoded.name,
+        frame_numbers=np.array([f.number for f in decoded.frames], np.int64),
+    )
 
 
 @dataclass
@@ -183,8 +191,9 @@ class _Part:
     seen: bool = False  # some plane carried this part
 
 
-def decode(data: bytes, *, bap_steps: str = "std", name: str = "",
-           group_bits: bool = False) -> DecodedStream:
+def decode(
+    data: bytes, *, bap_steps: str = "std", name: str = "", group_bits: bool = False
+) -> DecodedStream:
     """Decode a whole FBA stream (bytes) into a Track and per-frame FrameInfo.
 
     `bap_steps` is the BAP step table ("std" or "visage"): the stream does not say which one
@@ -192,7 +201,7 @@ def decode(data: bytes, *, bap_steps: str = "std", name: str = "",
     among parameter groups by the ideal code length of their symbols. Bad input raises
     Mp4fbaError with the bit offset.
     """
-    decoder = _Decoder(data, L.check_bap_table(bap_steps), name)
+    decoder = _Decoder(data, layout.check_bap_table(bap_steps), name)
     decoder.group_bits = {} if group_bits else None
     return decoder.run()
 
@@ -203,12 +212,20 @@ class _Decoder:
         self.nbits = len(data) * 8
         self.table = table
         self.name = name
-        self.face = _Part(ranges={"i_max": list(L.DEFAULT_FAP_I_RANGE),
-                                  "i_min": list(L.DEFAULT_FAP_I_RANGE),
-                                  "p_max": list(L.DEFAULT_FAP_P_RANGE),
-                                  "p_min": list(L.DEFAULT_FAP_P_RANGE)})
-        self.body = _Part(ranges={k: [L.DEFAULT_BAP_RANGE] * (NUM_BAPS + 1)
-                                  for k in ("i_max", "i_min", "p_max", "p_min")})
+        self.face = _Part(
+            ranges={
+                "i_max": list(layout.DEFAULT_FAP_I_RANGE),
+                "i_min": list(layout.DEFAULT_FAP_I_RANGE),
+                "p_max": list(layout.DEFAULT_FAP_P_RANGE),
+                "p_min": list(layout.DEFAULT_FAP_P_RANGE),
+            }
+        )
+        self.body = _Part(
+            ranges={
+                k: [layout.DEFAULT_BAP_RANGE] * (NUM_BAPS + 1)
+                for k in ("i_max", "i_min", "p_max", "p_min")
+            }
+        )
         self.frame_rate = (0, 0, 0)
         self.rate_sent = False
         self.first_rate: float | None = None  # the first frame rate sent: the track's fps
@@ -229,12 +246,12 @@ class _Decoder:
     # -- bits -------------------------------------------------------------------------------
     def bit(self, pos: int) -> int:
         if pos >= self.nbits:
-            raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits, rule=S.RULE)
+            raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits, rule=syntax.RULE)
         return bit_at(self.data, pos)
 
     def bits_at(self, pos: int, n: int) -> int:
         if pos + n > self.nbits:
-            raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits, rule=S.RULE)
+            raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits, rule=syntax.RULE)
         return read_bits_at(self.data, pos, n)
 
     def parse(self, grammar: Any, pos: int, **context: Any) -> tuple[Any, int]:
@@ -256,17 +273,21 @@ class _Decoder:
                 if last < len(self.data):
                     size *= 8
                     continue
-                raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits,
-                                  rule=S.RULE) from None
+                raise Mp4fbaError(
+                    "the stream ends inside a plane", bit=self.nbits, rule=syntax.RULE
+                ) from None
             except Mp4fbaError as error:
                 # a marker bit read from the zero padding past the end: the stream was cut there
                 if error.bit is not None and error.bit >= self.nbits:
-                    raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits,
-                                      rule=S.RULE) from None
+                    raise Mp4fbaError(
+                        "the stream ends inside a plane", bit=self.nbits, rule=syntax.RULE
+                    ) from None
                 raise
             end = base + stream.tell()
             if end > self.nbits:
-                raise Mp4fbaError("the stream ends inside a plane", bit=self.nbits, rule=S.RULE)
+                raise Mp4fbaError(
+                    "the stream ends inside a plane", bit=self.nbits, rule=syntax.RULE
+                )
             return value, end
 
     def aligned_code(self, pos: int) -> tuple[int | None, int]:
@@ -279,15 +300,20 @@ class _Decoder:
         aligned = (pos + 7) & ~7
         if aligned == pos:
             aligned = pos + 8  # already aligned: the stuffing is a whole byte 0x7F
-            if pos + 32 <= self.nbits and int.from_bytes(self.data[pos >> 3:(pos >> 3) + 4],
-                                                          "big") in KNOWN_CODES:
-                raise Mp4fbaError("a start code follows without next_start_code() stuffing "
-                                  "(a byte 0x7F must come first when the stream is byte-aligned)",
-                                  bit=pos, rule="14496-2 next_start_code")
+            if (
+                pos + 32 <= self.nbits
+                and int.from_bytes(self.data[pos >> 3 : (pos >> 3) + 4], "big") in KNOWN_CODES
+            ):
+                raise Mp4fbaError(
+                    "a start code follows without next_start_code() stuffing "
+                    "(a byte 0x7F must come first when the stream is byte-aligned)",
+                    bit=pos,
+                    rule="14496-2 next_start_code",
+                )
         if aligned + 32 > self.nbits:
             return None, pos
         byte = aligned >> 3
-        word = int.from_bytes(self.data[byte:byte + 4], "big")
+        word = int.from_bytes(self.data[byte : byte + 4], "big")
         if word not in KNOWN_CODES:
             return None, pos
         n = aligned - pos
@@ -297,42 +323,59 @@ class _Decoder:
             self.suspect = Mp4fbaError(
                 f"the {n} bits before the start code 0x{word:08X} at bit {aligned} are "
                 f"{stuffing:0{n}b}, which is neither next_start_code() stuffing (a '0' then '1's "
-                "up to the byte boundary) nor a plane", bit=pos, rule="14496-2 next_start_code")
+                "up to the byte boundary) nor a plane",
+                bit=pos,
+                rule="14496-2 next_start_code",
+            )
             return None, pos
         return word, aligned + 32
 
     # -- stream -----------------------------------------------------------------------------
     def run(self) -> DecodedStream:
         if self.nbits < 32:
-            raise Mp4fbaError("the stream is shorter than its 32-bit start code", bit=self.nbits,
-                              rule=S.RULE)
+            raise Mp4fbaError(
+                "the stream is shorter than its 32-bit start code", bit=self.nbits, rule=syntax.RULE
+            )
         first = int.from_bytes(self.data[:4], "big")
-        if first not in S.OBJECT_START_CODES:
-            raise Mp4fbaError(f"the stream starts with 0x{first:08X}, not with the "
-                              "fba_object_start_code 0x000001BA", bit=0, rule=S.RULE)
+        if first not in syntax.OBJECT_START_CODES:
+            raise Mp4fbaError(
+                f"the stream starts with 0x{first:08X}, not with the "
+                "fba_object_start_code 0x000001BA",
+                bit=0,
+                rule=syntax.RULE,
+            )
         pos = 32
         frames: list[FrameInfo] = []
         has_start_codes = False
         while True:
             start_code_at = None
             if pos >= self.nbits:
-                raise Mp4fbaError("the stream ends without the end code 0x000001B1", bit=self.nbits,
-                                  rule=S.RULE)
+                raise Mp4fbaError(
+                    "the stream ends without the end code 0x000001B1",
+                    bit=self.nbits,
+                    rule=syntax.RULE,
+                )
             code, after = self.aligned_code(pos)
             if code is not None:
-                if code == S.END_CODE:
+                if code == syntax.END_CODE:
                     end_bit = after - 32
                     break
-                if code in S.PLANE_START_CODES:
+                if code in syntax.PLANE_START_CODES:
                     start_code_at = after - 32
                     has_start_codes = True
                     pos = after
-                elif code in S.OBJECT_START_CODES:
-                    raise Mp4fbaError("a second fba_object_start_code inside the stream",
-                                      bit=after - 32, rule=S.RULE)
+                elif code in syntax.OBJECT_START_CODES:
+                    raise Mp4fbaError(
+                        "a second fba_object_start_code inside the stream",
+                        bit=after - 32,
+                        rule=syntax.RULE,
+                    )
                 else:
-                    raise Mp4fbaError(f"unexpected start code 0x{code:08X} between planes",
-                                      bit=after - 32, rule=S.RULE)
+                    raise Mp4fbaError(
+                        f"unexpected start code 0x{code:08X} between planes",
+                        bit=after - 32,
+                        rule=syntax.RULE,
+                    )
             if self.suspect is not None:
                 suspect, self.suspect = self.suspect, None
                 try:
@@ -345,13 +388,20 @@ class _Decoder:
             frames.append(info)
             pos = info.bit_offset + info.bit_length
         if not frames:
-            raise Mp4fbaError("the stream holds no fba_object_plane", bit=32, rule=S.RULE)
+            raise Mp4fbaError("the stream holds no fba_object_plane", bit=32, rule=syntax.RULE)
         trailing = len(self.data) - len(PADDING) - (end_bit + 32) // 8
         stats = {"group_bits": self.group_bits} if self.group_bits is not None else {}
-        return DecodedStream(frames, end_bit, trailing, has_start_codes, stats,
-                             fps=self.true_fps(), name=self.name,
-                             face_rows=self.face.rows if self.face.seen else None,
-                             body_rows=self.body.rows if self.body.seen else None)
+        return DecodedStream(
+            frames,
+            end_bit,
+            trailing,
+            has_start_codes,
+            stats,
+            fps=self.true_fps(),
+            name=self.name,
+            face_rows=self.face.rows if self.face.seen else None,
+            body_rows=self.body.rows if self.body.seen else None,
+        )
 
     def true_fps(self) -> float:
         return self.first_rate if self.first_rate is not None else DEFAULT_FRAME_RATE
@@ -380,11 +430,23 @@ class _Decoder:
                     if nibble != 15:
                         break
         if paramset == 0:
-            raise Mp4fbaError("fba_paramset_mask is 0: the plane carries neither FAPs nor BAPs",
-                              bit=pos + 1, rule=S.RULE)
+            raise Mp4fbaError(
+                "fba_paramset_mask is 0: the plane carries neither FAPs nor BAPs",
+                bit=pos + 1,
+                rule=syntax.RULE,
+            )
         time_code = self.temporal(temporal, pos) if intra else None
-        info = FrameInfo(index=index, number=self.number, is_intra=intra, paramset=paramset,
-                         pts_ms=0.0, ref_pts=0, bit_offset=pos, skip=skip, time_code=time_code)
+        info = FrameInfo(
+            index=index,
+            number=self.number,
+            is_intra=intra,
+            paramset=paramset,
+            pts_ms=0.0,
+            ref_pts=0,
+            bit_offset=pos,
+            skip=skip,
+            time_code=time_code,
+        )
         self.timestamps(info, paramset)
         self.number += 1 + skip
         header_bits = p - pos
@@ -413,8 +475,11 @@ class _Decoder:
             self.frame_rate = (fr.frame_rate, fr.seconds, fr.frequency_offset)
             fields = FrameRate(fr.frame_rate, fr.seconds, fr.frequency_offset)
             if not fields.sixteenths:
-                raise Mp4fbaError("frame_rate and seconds are both 0: a frame rate of 0",
-                                  bit=pos + 4, rule=S.RULE)
+                raise Mp4fbaError(
+                    "frame_rate and seconds are both 0: a frame rate of 0",
+                    bit=pos + 4,
+                    rule=syntax.RULE,
+                )
             rate = fields.fps
             self._reanchor(self.clock(), fields.frame_duration)
             if self.first_rate is None:
@@ -425,9 +490,12 @@ class _Decoder:
         if temporal.is_time_code:
             tc = temporal.time_code
             if tc.time_code_minutes > 59 or tc.time_code_seconds > 59 or tc.time_code_hours > 23:
-                raise Mp4fbaError(f"time code {tc.time_code_hours}:{tc.time_code_minutes}:"
-                                  f"{tc.time_code_seconds} is not a time of day", bit=pos,
-                                  rule=S.RULE)
+                raise Mp4fbaError(
+                    f"time code {tc.time_code_hours}:{tc.time_code_minutes}:"
+                    f"{tc.time_code_seconds} is not a time of day",
+                    bit=pos,
+                    rule=syntax.RULE,
+                )
             return (tc.time_code_hours, tc.time_code_minutes, tc.time_code_seconds)
         return None
 
@@ -475,19 +543,21 @@ class _Decoder:
             if head.coding_type == 1:
                 raise _dct_error(p - 1)
             mask = _mask(head, FAP_GROUPS, "fap", (1, 2))
-            lists, p = self.parse(S.fap_range_lists, p, mask=mask, flags=head.flags)
+            lists, p = self.parse(syntax.fap_range_lists, p, mask=mask, flags=head.flags)
             self.take_ranges(part, lists)
             part.quant = head.fap_quant
             part.mask = mask
-            coded = tuple(n for n in L.LOW_LEVEL_FAPS if mask[n - 1])
+            coded = tuple(n for n in layout.LOW_LEVEL_FAPS if mask[n - 1])
             part.viseme = [0, 0, 0] if mask[0] else None
             part.expression = [0, 0, 0, 0] if mask[1] else None
-            self.setup_models(part, coded, L.fap_scaler(part.quant),
-                              L.fap_step_list(part.quant), "FAP")
+            self.setup_models(
+                part, coded, layout.fap_scaler(part.quant), layout.fap_step_list(part.quant), "FAP"
+            )
             extra = p - start
         elif part.mask is None:
-            raise Mp4fbaError("a P plane carries FAPs before any I plane has sent them", bit=p,
-                              rule=S.RULE)
+            raise Mp4fbaError(
+                "a P plane carries FAPs before any I plane has sent them", bit=p, rule=syntax.RULE
+            )
         p = self.part_data(part, p, intra)
         return p, extra
 
@@ -499,27 +569,30 @@ class _Decoder:
                 for number, value in values.items():
                     ranges[number] = value
 
-    def setup_models(self, part: _Part, coded: tuple[int, ...], scaler: int, steps: list[int],
-                     kind: str) -> None:
+    def setup_models(
+        self, part: _Part, coded: tuple[int, ...], scaler: int, steps: list[int], kind: str
+    ) -> None:
         """Models of an I frame and the P frames after it: viseme, expression, then low-level."""
         part.coded = coded
         part.rows.epochs.append((part.mask or b"", coded))
         if self.group_bits is not None:
-            group_of = L.FAP_GROUP_OF if kind == "FAP" else L.BAP_GROUP_OF
+            group_of = layout.FAP_GROUP_OF if kind == "FAP" else layout.BAP_GROUP_OF
             part.labels = [f"{kind} group {group_of[n]}" for n in coded]
         r = part.ranges
-        i_max = [L.range_limit(r["i_max"][n], scaler) for n in coded]
-        i_min = [L.range_limit(r["i_min"][n], scaler) for n in coded]
-        p_max = [L.range_limit(r["p_max"][n], scaler) for n in coded]
-        p_min = [L.range_limit(r["p_min"][n], scaler) for n in coded]
+        i_max = [layout.range_limit(r["i_max"][n], scaler) for n in coded]
+        i_min = [layout.range_limit(r["i_min"][n], scaler) for n in coded]
+        p_max = [layout.range_limit(r["p_max"][n], scaler) for n in coded]
+        p_min = [layout.range_limit(r["p_min"][n], scaler) for n in coded]
         i_segments: list[list[int]] = []
         p_segments: list[list[int]] = []
         gaps: list[int] = []
         part.segment_labels = []
         if kind == "FAP":
             q = part.quant
-            for present, models, gap in ((part.viseme is not None, L.viseme_models(q), 1),
-                                         (part.expression is not None, L.expression_models(q), 2)):
+            for present, models, gap in (
+                (part.viseme is not None, layout.viseme_models(q), 1),
+                (part.expression is not None, layout.expression_models(q), 2),
+            ):
                 if present:
                     i_segments.append(list(models.i_sizes))
                     p_segments.append(list(models.p_sizes))
@@ -551,8 +624,9 @@ class _Decoder:
             apply_levels(part.recon, segments[-1], offsets, part.steps, not intra)
             segments = segments[:-1]
         else:
-            segments, fixed, p = models.decode_levels(self.data, self.nbits, p, offsets,
-                                                      part.steps, part.recon, not intra)
+            segments, fixed, p = models.decode_levels(
+                self.data, self.nbits, p, offsets, part.steps, part.recon, not intra
+            )
         if part.viseme is None and part.expression is None:
             return p
         q = part.quant
@@ -565,10 +639,13 @@ class _Decoder:
             if intra:
                 part.viseme = [int(sym[0]), int(sym[1]), int(sym[2]) * mult]
             else:
-                o = L.viseme_models(q).p_offsets
+                o = layout.viseme_models(q).p_offsets
                 v = part.viseme
-                part.viseme = [v[0] + int(sym[0]) - o[0], v[1] + int(sym[1]) - o[1],
-                               v[2] + (int(sym[2]) - o[2]) * mult]
+                part.viseme = [
+                    v[0] + int(sym[0]) - o[0],
+                    v[1] + int(sym[1]) - o[1],
+                    v[2] + (int(sym[2]) - o[2]) * mult,
+                ]
             part.fixed_viseme = fixed[g]
             g += 1
         if part.expression is not None:
@@ -576,10 +653,14 @@ class _Decoder:
             if intra:
                 part.expression = [int(sym[0]), int(sym[1]) * mult, int(sym[2]), int(sym[3]) * mult]
             else:
-                o = L.expression_models(q).p_offsets
+                o = layout.expression_models(q).p_offsets
                 e = part.expression
-                part.expression = [e[0] + int(sym[0]) - o[0], e[1] + (int(sym[1]) - o[1]) * mult,
-                                   e[2] + int(sym[2]) - o[2], e[3] + (int(sym[3]) - o[3]) * mult]
+                part.expression = [
+                    e[0] + int(sym[0]) - o[0],
+                    e[1] + (int(sym[1]) - o[1]) * mult,
+                    e[2] + int(sym[2]) - o[2],
+                    e[3] + (int(sym[3]) - o[3]) * mult,
+                ]
             part.fixed_expression = (fixed[g], fixed[g + 1])
         return p
 
@@ -614,17 +695,23 @@ class _Decoder:
             if head.coding_type == 1:
                 raise _dct_error(p - 1)
             mask = _mask(head, BAP_GROUPS, "bap", (1,))
-            lists, p = self.parse(S.bap_range_lists, p, mask=mask, flags=head.flags)
+            lists, p = self.parse(syntax.bap_range_lists, p, mask=mask, flags=head.flags)
             self.take_ranges(part, lists)
             part.quant = head.bap_quant
             part.mask = mask
-            coded = tuple(n for n in L.BAP_CODING_ORDER if mask[n - 1])
-            self.setup_models(part, coded, L.bap_scaler(part.quant),
-                              L.bap_step_list(part.quant, self.table), "BAP")
+            coded = tuple(n for n in layout.BAP_CODING_ORDER if mask[n - 1])
+            self.setup_models(
+                part,
+                coded,
+                layout.bap_scaler(part.quant),
+                layout.bap_step_list(part.quant, self.table),
+                "BAP",
+            )
             extra = p - start
         elif part.mask is None:
-            raise Mp4fbaError("a P plane carries BAPs before any I plane has sent them", bit=p,
-                              rule=S.RULE)
+            raise Mp4fbaError(
+                "a P plane carries BAPs before any I plane has sent them", bit=p, rule=syntax.RULE
+            )
         return self.part_data(part, p, intra), extra
 
     # -- output rows ------------------------------------------------------------------------
@@ -642,15 +729,19 @@ class _Decoder:
         face = self.face
         if paramset & 1:
             vis = face.viseme + [face.fixed_viseme] if face.viseme is not None else [0] * 4
-            expr = (face.expression + list(face.fixed_expression)
-                    if face.expression is not None else [0] * 6)
+            expr = (
+                face.expression + list(face.fixed_expression)
+                if face.expression is not None
+                else [0] * 6
+            )
             face.rows.extras.append((vis, expr))
         else:
             face.rows.extras.append(([0] * 4, [0] * 6))
 
 
-def _mask(head: Any, groups: tuple[tuple[int, ...], ...], kind: str,
-          partial_types: tuple[int, ...]) -> bytes:
+def _mask(
+    head: Any, groups: tuple[tuple[int, ...], ...], kind: str, partial_types: tuple[int, ...]
+) -> bytes:
     """The parameter mask (0/1 per number - 1) of an I-frame part header's group masks."""
     mask = bytearray(NUM_FAPS if kind == "fap" else NUM_BAPS)
     for g, group in enumerate(groups):
@@ -667,10 +758,13 @@ def _mask(head: Any, groups: tuple[tuple[int, ...], ...], kind: str,
 
 
 def _dct_error(bit: int) -> Mp4fbaError:
-    return Mp4fbaError("coding_type is 1 (DCT segments): the syntax of the DCT mode of 14496-2 is "
-                       "not available to this implementation, so the stream cannot be decoded; "
-                       "only predictive (arithmetic-coded) mode is supported", bit=bit,
-                       rule="14496-2 FBA coding_type")
+    return Mp4fbaError(
+        "coding_type is 1 (DCT segments): the syntax of the DCT mode of 14496-2 is "
+        "not available to this implementation, so the stream cannot be decoded; "
+        "only predictive (arithmetic-coded) mode is supported",
+        bit=bit,
+        rule="14496-2 FBA coding_type",
+    )
 
 
 def _c_int(x: float) -> int:

@@ -32,7 +32,8 @@ def format_dec_txt(decoded: DecodedStream, stream_name: str) -> str:
             f"FRAME {info.number} intra={int(info.is_intra)} set={info.paramset} "
             f"pts={info.ref_pts} fap_quant={info.fap_quant} bap_quant={info.bap_quant} "
             f"frame_rate={info.frame_rate} seconds={info.seconds} "
-            f"freq_offset={info.frequency_offset} skip={info.skip}\n")
+            f"freq_offset={info.frequency_offset} skip={info.skip}\n"
+        )
         if info.paramset & 1 and face:
             lines += face[i]
         if info.paramset & 2 and body:
@@ -62,16 +63,19 @@ def _part_lines(rows: _Rows | None, kind: str, numbers: list[int]) -> list[tuple
                 values = array("q")
                 values.frombytes(rows.values[i])
                 vis, expr = rows.extras[i]
-                fields = [numbers[i], *(vis if mask[0] else ()), *(expr if mask[1] else ()),
-                          *values.tolist()]
+                fields = [
+                    numbers[i],
+                    *(vis if mask[0] else ()),
+                    *(expr if mask[1] else ()),
+                    *values.tolist(),
+                ]
                 out[i] = (mask_line, "FAP " + int_text(fields) + "\n")
             continue
         # BAPs in ascending number: the coding-order columns sorted by BAP number
         order = sorted(range(len(coded)), key=coded.__getitem__)
         flat = array("q")
         flat.frombytes(b"".join(rows.values[i] for i in frames))
-        text = ordered_lines([numbers[i] for i in frames], flat, len(coded), order,
-                             prefix="BAP ")
+        text = ordered_lines([numbers[i] for i in frames], flat, len(coded), order, prefix="BAP ")
         for i, line in zip(frames, text.splitlines(keepends=True)):
             out[i] = (mask_line, line)
     return out

@@ -26,8 +26,7 @@ import numpy as np
 
 from mp4fba.animation import BodyTrack, FaceTrack, Track
 from mp4fba.errors import Mp4fbaError
-from mp4fba.fba import layout as L
-from mp4fba.fba import syntax as S
+from mp4fba.fba import layout, syntax
 from mp4fba.fba.encoder import EncoderSettings, _Encoder, _fits, _PartPlan
 from mp4fba.fba.fill import (
     INNER_OUTER,
@@ -42,8 +41,11 @@ from mp4fba.params import BAP_PRED_SCALE, NUM_BAPS, NUM_FAPS, bap_steps
 
 # order in which FAPs are tried for leaving out: outer lips (the decoder follows the inner lips),
 # then the second FAP of each left/right pair, then every other one (quiet stretches)
-_DROP_ORDER = ([outer for _, outer in INNER_OUTER] + [right for _, right in LEFT_RIGHT]
-               + list(L.LOW_LEVEL_FAPS))
+_DROP_ORDER = (
+    [outer for _, outer in INNER_OUTER]
+    + [right for _, right in LEFT_RIGHT]
+    + list(layout.LOW_LEVEL_FAPS)
+)
 
 
 @dataclass
@@ -69,7 +71,7 @@ def bound_of(settings: EncoderSettings) -> tuple[float, float]:
 
 def fap_bounds(e: float) -> np.ndarray:
     """Per FAP (index = number - 1), the bound in units: floor(e x QP)."""
-    return np.floor(e * L.FAP_QP + 1e-9).astype(np.int64)
+    return np.floor(e * layout.FAP_QP + 1e-9).astype(np.int64)
 
 
 def bap_bounds(e: float, table: str) -> np.ndarray:
@@ -77,22 +79,32 @@ def bap_bounds(e: float, table: str) -> np.ndarray:
     return np.floor(e * bap_steps(table) + 1e-9).astype(np.int64)
 
 
-def quant_candidates(bounds: np.ndarray, steps_at: Any, used: np.ndarray,
-                     holds: Any) -> list[int]:
+def quant_candidates(bounds: np.ndarray, steps_at: Any, used: np.ndarray, holds: Any) -> list[int]:
     """Quantisers whose nearest level keeps every used parameter within its bound and whose
     widest range holds every value, coarsest first (the coarsest, 3/4, 1/2 and 1/3 of it)."""
-    ok = [q for q in range(1, 32)
-          if np.all((steps_at(q)[used] // 2) <= bounds[used]) and holds(q)]
+    ok = [q for q in range(1, 32) if np.all((steps_at(q)[used] // 2) <= bounds[used]) and holds(q)]
     if not ok:
         return [0]
     top = max(ok)
-    picks = sorted({top, max(1, math.ceil(top * 3 / 4)), max(1, math.ceil(top / 2)),
-                    max(1, math.ceil(top / 3))}, reverse=True)
+    picks = sorted(
+        {
+            top,
+            max(1, math.ceil(top * 3 / 4)),
+            max(1, math.ceil(top / 2)),
+            max(1, math.ceil(top / 3)),
+        },
+        reverse=True,
+    )
     return [q for q in picks if q in ok]
 
 
-def encode_efficient(track: Track, settings: EncoderSettings, *, fit: bool = False,
-                     exact_fap_quant: int | None = None) -> EfficientResult:
+def encode_efficient(
+    track: Track,
+    settings: EncoderSettings,
+    *,
+    fit: bool = False,
+    exact_fap_quant: int | None = None,
+) -> EfficientResult:
     """Code `track` with the efficient policy (settings.fap_quant/bap_quant set the default
     bound; settings.max_error overrides it). With `fit`, FAPs that copy another one are left to
     FIT rules (`EfficientResult.fit_rules`), which the decoder must be given with the stream.
@@ -103,53 +115,81 @@ def encode_efficient(track: Track, settings: EncoderSettings, *, fit: bool = Fal
         raise Mp4fbaError(f"the error bound must be a number of steps >= 0, not {e_fap}")
     targets = Targets.of(track, fit)
     targets.exact_high_level = exact_fap_quant is not None
-    fq_list: list[int | None] = [None]
-    bq_list: list[int | None] = [None]
+    fap_quants: list[int | None] = [None]
+    bap_quants: list[int | None] = [None]
     if track.face is not None:
         # FAP 1/2 blend and intensity have step fap_quant: one more "parameter" of QP 1
         fb = np.append(fap_bounds(e_fap), math.floor(e_fap + 1e-9))
-        used = np.asarray(np.append(targets.face_shown.any(axis=0),
-                                    bool(targets.has_viseme.any() or targets.has_expression.any())))
-        qp = np.append(L.FAP_QP, 1)
+        used = np.asarray(
+            np.append(
+                targets.face_shown.any(axis=0),
+                bool(targets.has_viseme.any() or targets.has_expression.any()),
+            )
+        )
+        qp = np.append(layout.FAP_QP, 1)
         need = np.abs(targets.face_values).max(axis=0, initial=0)
-        fq_list = list(quant_candidates(
-            fb, lambda q: qp * q, used, lambda q: _fits(need, L.FAP_QP * q, L.fap_scaler(q))))
+        fap_quants = list(
+            quant_candidates(
+                fb,
+                lambda q: qp * q,
+                used,
+                lambda q: _fits(need, layout.FAP_QP * q, layout.fap_scaler(q)),
+            )
+        )
         if exact_fap_quant is not None:
-            fq_list = [exact_fap_quant]
+            fap_quants = [exact_fap_quant]
     if track.body is not None:
         bb = bap_bounds(e_bap, settings.bap_steps)
         table = bap_steps(settings.bap_steps)
         used_b = np.asarray(targets.body_shown.any(axis=0))
         need_b = np.abs(targets.body_values).max(axis=0, initial=0)
-        bq_list = list(quant_candidates(
-            bb, lambda q: table * BAP_PRED_SCALE[q], used_b,
-            lambda q: _fits(need_b, table * BAP_PRED_SCALE[q], L.bap_scaler(q))))
+        bap_quants = list(
+            quant_candidates(
+                bb,
+                lambda q: table * BAP_PRED_SCALE[q],
+                used_b,
+                lambda q: _fits(need_b, table * BAP_PRED_SCALE[q], layout.bap_scaler(q)),
+            )
+        )
     best: tuple[bytes, int | None, int | None] | None = None
-    fq0 = fq_list[0]
-    for bq in bq_list:  # coordinate-wise: BAP quant at the coarsest FAP one, then FAP quants
-        data = _encode_at(track, targets, settings, fq0, bq, e_fap, e_bap)
+    first_fap_quant = fap_quants[0]
+    for (
+        bap_quant
+    ) in bap_quants:  # coordinate-wise: BAP quant at the coarsest FAP one, then FAP quants
+        data = _encode_at(track, targets, settings, first_fap_quant, bap_quant, e_fap, e_bap)
         if best is None or len(data) < len(best[0]):
-            best = (data, fq0, bq)
+            best = (data, first_fap_quant, bap_quant)
     assert best is not None
-    for fq in fq_list[1:]:
-        data = _encode_at(track, targets, settings, fq, best[2], e_fap, e_bap)
+    for fap_quant in fap_quants[1:]:
+        data = _encode_at(track, targets, settings, fap_quant, best[2], e_fap, e_bap)
         if len(data) < len(best[0]):
-            best = (data, fq, best[2])
-    data, fq, bq = best
+            best = (data, fap_quant, best[2])
+    data, fap_quant, bap_quant = best
     # I frames by cost: each candidate alone first, then the best ones together while they pay
-    trials = sorted((len(_encode_at(track, targets, settings, fq, bq, e_fap, e_bap, extra=f)), f)
-                    for f in quiet_starts(targets, e_fap, e_bap, settings.bap_steps, track.fps))
+    trials = sorted(
+        (len(_encode_at(track, targets, settings, fap_quant, bap_quant, e_fap, e_bap, extra=f)), f)
+        for f in quiet_starts(targets, e_fap, e_bap, settings.bap_steps, track.fps)
+    )
     for size, frame in trials:
         if size >= len(data):
             break
-        trial = _encode_at(track, targets, settings, fq, bq, e_fap, e_bap, extra=frame)
+        trial = _encode_at(
+            track, targets, settings, fap_quant, bap_quant, e_fap, e_bap, extra=frame
+        )
         if len(trial) < len(data):  # the shrunk mask pays for its I frame
             data = trial
             settings = replace(settings, extra_intra=(*settings.extra_intra, frame))
     achieved, intra = check_stream(data, targets, settings.bap_steps, e_fap, e_bap)
-    return EfficientResult(data, fq, bq, max(e_fap, e_bap) if track.body is not None else e_fap,
-                           achieved, intra, len(data) * 8 / track.duration / 1000,
-                           fit_rules=targets.fit_rules)
+    return EfficientResult(
+        data,
+        fap_quant,
+        bap_quant,
+        max(e_fap, e_bap) if track.body is not None else e_fap,
+        achieved,
+        intra,
+        len(data) * 8 / track.duration / 1000,
+        fit_rules=targets.fit_rules,
+    )
 
 
 @dataclass
@@ -171,8 +211,14 @@ class Targets:
         """Per frame, whether anything the input shows differs from the frame before."""
         n = len(self.face_values)
         out = np.zeros(n, bool)
-        for array in (self.face_values, self.face_shown, self.viseme, self.expression,
-                      self.body_values, self.body_shown):
+        for array in (
+            self.face_values,
+            self.face_shown,
+            self.viseme,
+            self.expression,
+            self.body_values,
+            self.body_shown,
+        ):
             out[1:] |= np.any(array[1:] != array[:-1], axis=1)
         return out
 
@@ -212,8 +258,12 @@ def copy_rules(values: np.ndarray, shown: np.ndarray) -> tuple[FitRule, ...]:
     for members in groups.values():
         parent = members[0]
         for child in members[1:]:
-            if parent in (LR_PARTNER[child], IO_PARTNER[child],
-                          LR_PARTNER[IO_PARTNER[child]], IO_PARTNER[LR_PARTNER[child]]):
+            if parent in (
+                LR_PARTNER[child],
+                IO_PARTNER[child],
+                LR_PARTNER[IO_PARTNER[child]],
+                IO_PARTNER[LR_PARTNER[child]],
+            ):
                 continue
             rules.append((child + 1, (parent + 1,), 1.0))
     return tuple(rules)
@@ -235,8 +285,9 @@ def held_body(body: BodyTrack) -> tuple[np.ndarray, np.ndarray]:
 
 
 # -- the tube -----------------------------------------------------------------------------------
-def tube_path(lo: list[float], hi: list[float], x: list[float], step: int,
-              current: float | None) -> list[float]:
+def tube_path(
+    lo: list[float], hi: list[float], x: list[float], step: int, current: float | None
+) -> list[float]:
     """Reconstructions (multiples of `step`) inside [lo, hi] at every frame with fewest changes.
 
     `current` is the value held from the frame before (None at an I frame). A value is kept while
@@ -281,16 +332,28 @@ def _has_grid_point(lo: np.ndarray, hi: np.ndarray, step: int) -> bool:
 
 
 # -- one stream at given quantisers -------------------------------------------------------------
-def _encode_at(track: Track, targets: Targets, settings: EncoderSettings, fq: int | None,
-               bq: int | None, e_fap: float, e_bap: float, extra: int | None = None) -> bytes:
+def _encode_at(
+    track: Track,
+    targets: Targets,
+    settings: EncoderSettings,
+    fap_quant: int | None,
+    bap_quant: int | None,
+    e_fap: float,
+    e_bap: float,
+    extra: int | None = None,
+) -> bytes:
     n = track.n_frames
     intra = periodic_intra(targets.changes(), settings.intra_period)
     intra[list(settings.extra_intra)] = True
     if extra is not None:
         intra[extra] = True
-    coded_settings = replace(settings, policy="reference", ranges="tight",
-                             fap_quant=fq if fq is not None else settings.fap_quant,
-                             bap_quant=bq if bq is not None else settings.bap_quant)
+    coded_settings = replace(
+        settings,
+        policy="reference",
+        ranges="tight",
+        fap_quant=fap_quant if fap_quant is not None else settings.fap_quant,
+        bap_quant=bap_quant if bap_quant is not None else settings.bap_quant,
+    )
     for _attempt in range(n + 1):
         try:
             return _build(track, targets, coded_settings, intra, e_fap, e_bap)
@@ -319,7 +382,7 @@ def periodic_intra(changes: np.ndarray, period: int) -> np.ndarray:
         return intra
     last = 0
     while last + period < n:
-        window = np.nonzero(changes[last + 1:last + period + 1])[0]
+        window = np.nonzero(changes[last + 1 : last + period + 1])[0]
         last = last + 1 + int(window[-1]) if len(window) else last + period
         intra[last] = True
     return intra
@@ -330,25 +393,29 @@ MAX_EXTRA_INTRA_TRIALS = 6
 Fills = tuple[FitRule, ...] | None
 
 
-def quiet_starts(targets: Targets, e_fap: float, e_bap: float, table: str,
-                 fps: float) -> list[int]:
+def quiet_starts(targets: Targets, e_fap: float, e_bap: float, table: str, fps: float) -> list[int]:
     """Frames just after a parameter that moved comes to rest near 0 for at least a second: where
     an I frame with a smaller mask may pay for itself (longest rests first). The frame of rest
     before it is still sent, so that what a decoder holds is the rest value."""
     runs: list[tuple[int, int]] = []
-    for x, shown, bounds in ((targets.face_values, targets.face_shown, fap_bounds(e_fap)),
-                             (targets.body_values, targets.body_shown, bap_bounds(e_bap, table))):
+    for x, shown, bounds in (
+        (targets.face_values, targets.face_shown, fap_bounds(e_fap)),
+        (targets.body_values, targets.body_shown, bap_bounds(e_bap, table)),
+    ):
         near = ~shown | (np.abs(x) <= bounds)
         for column in np.nonzero(shown.any(axis=0) & near.any(axis=0) & ~near.all(axis=0))[0]:
             flags = near[:, column]
             edges = np.flatnonzero(np.diff(flags.astype(np.int8)) == 1) + 1
             for start in edges:
-                stop = start + int(np.argmin(flags[start:])) if not flags[start:].all() \
-                    else len(flags)
+                stop = (
+                    start + int(np.argmin(flags[start:])) if not flags[start:].all() else len(flags)
+                )
                 if stop - start >= fps:  # from the second frame of rest: what it holds is 0
                     runs.append((int(stop - start), int(start) + 1))
-    starts = sorted({start for _, start in sorted(runs, reverse=True)},
-                    key=lambda s: -max(length for length, st in runs if st == s))
+    starts = sorted(
+        {start for _, start in sorted(runs, reverse=True)},
+        key=lambda s: -max(length for length, st in runs if st == s),
+    )
     return starts[:MAX_EXTRA_INTRA_TRIALS]
 
 
@@ -366,8 +433,14 @@ class _NeedIntra(Exception):
         self.frame = frame
 
 
-def _build(track: Track, targets: Targets, settings: EncoderSettings, intra: np.ndarray,
-           e_fap: float, e_bap: float) -> bytes:
+def _build(
+    track: Track,
+    targets: Targets,
+    settings: EncoderSettings,
+    intra: np.ndarray,
+    e_fap: float,
+    e_bap: float,
+) -> bytes:
     try:
         return _build_plans(track, targets, settings, intra, e_fap, e_bap)
     except _NoRange as error:
@@ -375,32 +448,50 @@ def _build(track: Track, targets: Targets, settings: EncoderSettings, intra: np.
         raise AssertionError("no_range_error raises") from None
 
 
-def _build_plans(track: Track, targets: Targets, settings: EncoderSettings, intra: np.ndarray,
-                 e_fap: float, e_bap: float) -> bytes:
+def _build_plans(
+    track: Track,
+    targets: Targets,
+    settings: EncoderSettings,
+    intra: np.ndarray,
+    e_fap: float,
+    e_bap: float,
+) -> bytes:
     n = track.n_frames
     starts = np.nonzero(intra)[0].tolist() + [n]
     plans: dict[str, _PartPlan] = {}
     face_out = body_out = None
     sub = None
     if track.face is not None:
-        fq = settings.fap_quant
-        face_out, plans["FAP"], sub = _plan_face(track.face, targets, fq, fap_bounds(e_fap),
-                                                 starts, e_fap)
+        fap_quant = settings.fap_quant
+        face_out, plans["FAP"], sub = _plan_face(
+            track.face, targets, fap_quant, fap_bounds(e_fap), starts, e_fap
+        )
     if track.body is not None:
-        bq = settings.bap_quant
-        steps = L.bap_step_array(bq, settings.bap_steps)
+        bap_quant = settings.bap_quant
+        steps = layout.bap_step_array(bap_quant, settings.bap_steps)
         (bmask, bvalues), plans["BAP"] = _plan_part(
-            "BAP", targets.body_values, targets.body_shown,
-            bap_bounds(e_bap, settings.bap_steps), steps, L.bap_scaler(bq), L.BAP_CODING_ORDER,
-            starts, fills=None)
+            "BAP",
+            targets.body_values,
+            targets.body_shown,
+            bap_bounds(e_bap, settings.bap_steps),
+            steps,
+            layout.bap_scaler(bap_quant),
+            layout.BAP_CODING_ORDER,
+            starts,
+            fills=None,
+        )
         body_out = BodyTrack(bmask, bvalues)
     coded = Track(track.fps, face=face_out, body=body_out, name=track.name)
     encoder = _Encoder(coded, settings)
     tight: dict[str, dict[int, Any]] = {}
     if "FAP" in plans:
-        tight["FAP"] = encoder.choose_ranges(intra, plans["FAP"], L.fap_scaler(settings.fap_quant))
+        tight["FAP"] = encoder.choose_ranges(
+            intra, plans["FAP"], layout.fap_scaler(settings.fap_quant)
+        )
     if "BAP" in plans:
-        tight["BAP"] = encoder.choose_ranges(intra, plans["BAP"], L.bap_scaler(settings.bap_quant))
+        tight["BAP"] = encoder.choose_ranges(
+            intra, plans["BAP"], layout.bap_scaler(settings.bap_quant)
+        )
     skipped = unchanged_frames(intra, plans, sub, face_out, settings.fap_quant)
     best: bytes | None = None
     # tight lists; the defaults for the I lists (an I symbol is coded once: a larger model
@@ -421,10 +512,10 @@ def default_lists(kind: str) -> tuple[np.ndarray, ...]:
     """The range values (i_max, i_min, p_max, p_min) a decoder has before any is sent
     (decisions.md: FAP table limits rounded up to 60, BAPs 31)."""
     if kind == "FAP":
-        i_range = np.array(L.DEFAULT_FAP_I_RANGE, np.int64)
-        p_range = np.array(L.DEFAULT_FAP_P_RANGE, np.int64)
+        i_range = np.array(layout.DEFAULT_FAP_I_RANGE, np.int64)
+        p_range = np.array(layout.DEFAULT_FAP_P_RANGE, np.int64)
         return (i_range, i_range.copy(), p_range, p_range.copy())
-    full = np.full(NUM_BAPS + 1, L.DEFAULT_BAP_RANGE, np.int64)
+    full = np.full(NUM_BAPS + 1, layout.DEFAULT_BAP_RANGE, np.int64)
     return (full, full, full, full)
 
 
@@ -432,13 +523,17 @@ def defaults_where_they_hold(ranges: Any, kind: str, lists: tuple[int, ...]) -> 
     """The four lists with each one of `lists` (0..3: i_max, i_min, p_max, p_min) that the
     defaults hold (every value <= its default) replaced by the defaults: larger models, but
     no list to send."""
-    return tuple({n: int(default[n]) for n in values}
-                 if j in lists and all(v <= default[n] for n, v in values.items()) else values
-                 for j, (values, default) in enumerate(zip(ranges, default_lists(kind))))
+    return tuple(
+        {n: int(default[n]) for n in values}
+        if j in lists and all(v <= default[n] for n, v in values.items())
+        else values
+        for j, (values, default) in enumerate(zip(ranges, default_lists(kind)))
+    )
 
 
-def lists_to_send(ranges: dict[int, Any],
-                  kind: str = "FAP") -> dict[int, tuple[bool, bool, bool, bool]]:
+def lists_to_send(
+    ranges: dict[int, Any], kind: str = "FAP"
+) -> dict[int, tuple[bool, bool, bool, bool]]:
     """Per I frame, which FAP range lists it must send. A list goes unsent (its is_*_new_* flag
     0) when each of its values is the default and the decoder still holds the default for it:
     a decoder that starts at this frame has the defaults (refstreams §1.5), one that went on
@@ -458,29 +553,38 @@ def lists_to_send(ranges: dict[int, Any],
     return out
 
 
-def unchanged_frames(intra: np.ndarray, plans: dict[str, _PartPlan], sub: Any,
-                     face: FaceTrack | None, fap_quant: int) -> np.ndarray:
+def unchanged_frames(
+    intra: np.ndarray, plans: dict[str, _PartPlan], sub: Any, face: FaceTrack | None, fap_quant: int
+) -> np.ndarray:
     """P frames that would change nothing: every level 0, no viseme/expression change and the
     same fixed bits. The stream skips them (skip_frames); the decoder holds what it shows."""
     same = ~intra.copy()
     for plan in plans.values():
         same &= np.array([not np.any(levels) for levels in plan.levels], bool)
     if face is not None and sub is not None:
-        vo = L.viseme_models(fap_quant).p_offsets
-        eo = L.expression_models(fap_quant).p_offsets
+        vo = layout.viseme_models(fap_quant).p_offsets
+        eo = layout.expression_models(fap_quant).p_offsets
         for k in np.nonzero(same)[0]:
             vis, exp = sub[k]
-            same[k] = ((vis is None or list(vis) == list(vo))
-                       and (exp is None or list(exp) == list(eo)))
+            same[k] = (vis is None or list(vis) == list(vo)) and (
+                exp is None or list(exp) == list(eo)
+            )
         same[1:] &= face.viseme[1:, 3] & 1 == face.viseme[:-1, 3] & 1
         same[1:] &= np.all(face.expression[1:, 4:] & 1 == face.expression[:-1, 4:] & 1, axis=1)
     same[0] = False
     return same
 
 
-def _segment_mask(x: np.ndarray, shown: np.ndarray, bounds: np.ndarray, steps: np.ndarray,
-                  held: np.ndarray, was_sent: np.ndarray, fills: Fills,
-                  order: list[int]) -> np.ndarray:
+def _segment_mask(
+    x: np.ndarray,
+    shown: np.ndarray,
+    bounds: np.ndarray,
+    steps: np.ndarray,
+    held: np.ndarray,
+    was_sent: np.ndarray,
+    fills: Fills,
+    order: list[int],
+) -> np.ndarray:
     """Parameters one segment must send: all it shows, less what the decoder gives back."""
     width = x.shape[1]
     lo, hi = x - bounds, x + bounds  # x: the target, 0 where nothing is shown
@@ -512,8 +616,14 @@ def _sources(sent: np.ndarray, fills: Fills) -> np.ndarray:
     return np.where(sent, np.arange(len(sent)), -1)
 
 
-def _feasible(sent: np.ndarray, lo: np.ndarray, hi: np.ndarray, steps: np.ndarray,
-              quiet: np.ndarray, fills: Fills) -> bool:
+def _feasible(
+    sent: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    steps: np.ndarray,
+    quiet: np.ndarray,
+    fills: Fills,
+) -> bool:
     source = _sources(sent, fills)
     if np.any((source < 0) & ~quiet):
         return False
@@ -526,12 +636,20 @@ def _feasible(sent: np.ndarray, lo: np.ndarray, hi: np.ndarray, steps: np.ndarra
     return True
 
 
-def _plan_part(kind: str, x: np.ndarray, shown: np.ndarray, bounds: np.ndarray,
-               steps: np.ndarray, scaler: int, coding_order: tuple[int, ...], starts: list[int],
-               fills: Fills) -> tuple[Any, _PartPlan]:
+def _plan_part(
+    kind: str,
+    x: np.ndarray,
+    shown: np.ndarray,
+    bounds: np.ndarray,
+    steps: np.ndarray,
+    scaler: int,
+    coding_order: tuple[int, ...],
+    starts: list[int],
+    fills: Fills,
+) -> tuple[Any, _PartPlan]:
     """Masks per segment and levels per frame of the low-level FAPs or the BAPs."""
     n, width = x.shape
-    cap = int(L.range_limit(S.RANGE_MAX, scaler))
+    cap = int(layout.range_limit(syntax.RANGE_MAX, scaler))
     mask = np.zeros((n, width), bool)
     values = np.zeros((n, width), np.int64)
     plan = _PartPlan([], [], {})
@@ -553,8 +671,7 @@ def _plan_part(kind: str, x: np.ndarray, shown: np.ndarray, bounds: np.ndarray,
             try:
                 path = tube_path(lo.tolist(), hi.tolist(), xs[:, p].tolist(), int(steps[p]), None)
             except _Infeasible as bad:  # after _feasible only a value beyond the widest range
-                raise _NoRange(kind, int(p) + 1, a + bad.frame,
-                               int(xs[bad.frame, p])) from None
+                raise _NoRange(kind, int(p) + 1, a + bad.frame, int(xs[bad.frame, p])) from None
             recon[:, p] = path
         levels_all = np.rint(recon / steps).astype(np.int64)
         diffs = np.diff(levels_all, axis=0)
@@ -577,26 +694,41 @@ def _plan_part(kind: str, x: np.ndarray, shown: np.ndarray, bounds: np.ndarray,
     return (mask, values), plan
 
 
-def _plan_face(face: FaceTrack, targets: Targets, fq: int, bounds: np.ndarray,
-               starts: list[int], e: float) -> tuple[FaceTrack, _PartPlan, Any]:
+def _plan_face(
+    face: FaceTrack,
+    targets: Targets,
+    fap_quant: int,
+    bounds: np.ndarray,
+    starts: list[int],
+    e: float,
+) -> tuple[FaceTrack, _PartPlan, Any]:
     """The face part: low-level FAPs along tubes, FAP 1/2 with blend/intensity along tubes."""
     n = face.n_frames
     x = targets.face_values.copy()
     shown = targets.face_shown.copy()
     x[:, :2] = 0
     shown[:, :2] = False
-    (mask, values), plan = _plan_part("FAP", x, shown, bounds, L.fap_step_array(fq),
-                                      L.fap_scaler(fq), L.LOW_LEVEL_FAPS, starts,
-                                      fills=targets.fit_rules)
+    (mask, values), plan = _plan_part(
+        "FAP",
+        x,
+        shown,
+        bounds,
+        layout.fap_step_array(fap_quant),
+        layout.fap_scaler(fap_quant),
+        layout.LOW_LEVEL_FAPS,
+        starts,
+        fills=targets.fit_rules,
+    )
     out = FaceTrack(mask, values, np.zeros((n, 4), np.int64), np.zeros((n, 6), np.int64))
-    mult = fq or 1
-    lv = L.blend_levels(fq)
+    mult = fap_quant or 1
+    lv = layout.blend_levels(fap_quant)
     exact = targets.exact_high_level
     vb = 0 if exact else math.floor(e + 1e-9)
     visemes = targets.viseme if exact else oriented_visemes(targets.viseme)
     for column, has, held, quantised in (
-            (0, targets.has_viseme, visemes, (False, False, True)),
-            (1, targets.has_expression, targets.expression, (False, True, False, True))):
+        (0, targets.has_viseme, visemes, (False, False, True)),
+        (1, targets.has_expression, targets.expression, (False, True, False, True)),
+    ):
         for a, b in itertools.pairwise(starts):
             if not has[a:b].any():
                 continue
@@ -614,7 +746,7 @@ def _plan_face(face: FaceTrack, targets: Targets, fq: int, bounds: np.ndarray,
                 hi = np.minimum(xs + vb, float(lv * mult))
                 path = tube_path(lo.tolist(), hi.tolist(), xs.tolist(), mult, None)
                 fields[a:b, j] = np.rint(path).astype(np.int64)
-    encoder = _Encoder(Track(30.0, face=out), EncoderSettings(fap_quant=fq))
+    encoder = _Encoder(Track(30.0, face=out), EncoderSettings(fap_quant=fap_quant))
     intra = np.zeros(n, bool)
     intra[starts[:-1]] = True
     sub = encoder.plan_sub_values(intra)
@@ -639,8 +771,9 @@ def oriented_visemes(viseme: np.ndarray) -> np.ndarray:
 
 
 # -- checking -----------------------------------------------------------------------------------
-def check_stream(data: bytes, targets: Targets, table: str, e_fap: float,
-                 e_bap: float) -> tuple[float, int]:
+def check_stream(
+    data: bytes, targets: Targets, table: str, e_fap: float, e_bap: float
+) -> tuple[float, int]:
     """Decode a stream and check every shown value against the bound; returns the largest error
     in steps at quant 1 and the number of I frames."""
     from mp4fba.fba.decoder import decode
@@ -651,20 +784,24 @@ def check_stream(data: bytes, targets: Targets, table: str, e_fap: float,
     track = held_track(decoded)
     if track.face is not None:
         values, shown = after_fill(track.face, targets.fit_rules)
-        err = np.abs(np.where(targets.face_shown, targets.face_values, 0)
-                     - np.where(shown, values, 0))
+        err = np.abs(
+            np.where(targets.face_shown, targets.face_values, 0) - np.where(shown, values, 0)
+        )
         if np.any(err > fap_bounds(e_fap)):
             frame, fap_index = np.argwhere(err > fap_bounds(e_fap))[0]
-            raise AssertionError(f"efficient policy: FAP {fap_index + 1} off by "
-                                 f"{err[frame, fap_index]} in frame {frame}")
-        worst = max(worst, float((err / L.FAP_QP).max(initial=0.0)))
+            raise AssertionError(
+                f"efficient policy: FAP {fap_index + 1} off by "
+                f"{err[frame, fap_index]} in frame {frame}"
+            )
+        worst = max(worst, float((err / layout.FAP_QP).max(initial=0.0)))
     if track.body is not None:
         values, shown = held_body(track.body)
         err = np.abs(np.where(targets.body_shown, targets.body_values, 0) - values)
         bounds = bap_bounds(e_bap, table)
         if np.any(err > bounds):
             frame, index = np.argwhere(err > bounds)[0]
-            raise AssertionError(f"efficient policy: BAP {index + 1} off by {err[frame, index]} "
-                                 f"in frame {frame}")
+            raise AssertionError(
+                f"efficient policy: BAP {index + 1} off by {err[frame, index]} in frame {frame}"
+            )
         worst = max(worst, float((err / bap_steps(table)).max(initial=0.0)))
     return worst, sum(f.is_intra for f in decoded.frames)

@@ -16,9 +16,14 @@ from mp4fba.outputs import check_outputs, write_outputs
 PathLike = str | os.PathLike[str]
 
 
-def decode_to_files(path: PathLike, *, fap: PathLike | None = None, bap: PathLike | None = None,
-                    dec_txt: PathLike | None = None,
-                    bap_steps: str = "std") -> tuple[DecodedStream, list[PathLike]]:
+def decode_to_files(
+    path: PathLike,
+    *,
+    fap: PathLike | None = None,
+    bap: PathLike | None = None,
+    dec_txt: PathLike | None = None,
+    bap_steps: str = "std",
+) -> tuple[DecodedStream, list[PathLike]]:
     """Decode the stream in `path` and write the files asked for (nothing unless the whole
     stream decodes); returns the decoded stream and the paths written."""
     name = os.fspath(path)
@@ -30,16 +35,18 @@ def decode_to_files(path: PathLike, *, fap: PathLike | None = None, bap: PathLik
     files: list[tuple[PathLike, bytes | str]] = []
     if fap is not None:
         if decoded.face_rows is None:
-            raise Mp4fbaError("the stream carries no FAPs, so there is no .fap file to write",
-                              file=name)
+            raise Mp4fbaError(
+                "the stream carries no FAPs, so there is no .fap file to write", file=name
+            )
         from mp4fba.fba.skips import held_track  # numpy: only for the files that need it
         from mp4fba.formats.fapfile import format_fap
 
         files.append((fap, format_fap(held_track(decoded))))  # one line per frame
     if bap is not None:
         if decoded.body_rows is None:
-            raise Mp4fbaError("the stream carries no BAPs, so there is no .bap file to write",
-                              file=name)
+            raise Mp4fbaError(
+                "the stream carries no BAPs, so there is no .bap file to write", file=name
+            )
         from mp4fba.fba.skips import held_track
         from mp4fba.formats.bapfile import format_bap
 

@@ -21,12 +21,42 @@ from mp4fba.animation import FaceTrack
 from mp4fba.params import NUM_FAPS
 
 LEFT_RIGHT = [
-    (6, 7), (8, 9), (10, 11), (12, 13), (19, 20), (21, 22), (23, 24), (25, 26), (27, 28),
-    (29, 30), (31, 32), (33, 34), (35, 36), (37, 38), (39, 40), (41, 42), (53, 54), (55, 56),
-    (57, 58), (59, 60), (61, 62), (65, 66), (67, 68),
+    (6, 7),
+    (8, 9),
+    (10, 11),
+    (12, 13),
+    (19, 20),
+    (21, 22),
+    (23, 24),
+    (25, 26),
+    (27, 28),
+    (29, 30),
+    (31, 32),
+    (33, 34),
+    (35, 36),
+    (37, 38),
+    (39, 40),
+    (41, 42),
+    (53, 54),
+    (55, 56),
+    (57, 58),
+    (59, 60),
+    (61, 62),
+    (65, 66),
+    (67, 68),
 ]
-INNER_OUTER = [(4, 51), (5, 52), (6, 53), (7, 54), (8, 55), (9, 56), (10, 57), (11, 58),
-               (12, 59), (13, 60)]
+INNER_OUTER = [
+    (4, 51),
+    (5, 52),
+    (6, 53),
+    (7, 54),
+    (8, 55),
+    (9, 56),
+    (10, 57),
+    (11, 58),
+    (12, 59),
+    (13, 60),
+]
 
 
 def _partner_index(pairs: list[tuple[int, int]]) -> np.ndarray:
@@ -42,8 +72,9 @@ IO_PARTNER = _partner_index(INNER_OUTER)
 FitRule = tuple[int, tuple[int, ...], float]
 
 
-def apply_fit_rules(values: np.ndarray, known: np.ndarray,
-                    rules: Sequence[FitRule]) -> tuple[np.ndarray, np.ndarray]:
+def apply_fit_rules(
+    values: np.ndarray, known: np.ndarray, rules: Sequence[FitRule]
+) -> tuple[np.ndarray, np.ndarray]:
     """Fill unknown FAPs from known ones by FIT rules, in order; (..., 68) arrays, new copies."""
     values = np.asarray(values, np.float64).copy()
     known = np.asarray(known, bool).copy()
@@ -51,7 +82,8 @@ def apply_fit_rules(values: np.ndarray, known: np.ndarray,
         columns = [p - 1 for p in parents]
         take = ~known[..., child - 1] & np.all(known[..., columns], axis=-1)
         values[..., child - 1] = np.where(
-            take, coefficient * values[..., columns].sum(axis=-1), values[..., child - 1])
+            take, coefficient * values[..., columns].sum(axis=-1), values[..., child - 1]
+        )
         known[..., child - 1] |= take
     return values, known
 

@@ -63,7 +63,8 @@ def fit_document(rules: Sequence[FitRule]) -> str:
         "   </Scene>\n"
         "  </Replace>\n"
         " </Body>\n"
-        "</XMT-A>\n")
+        "</XMT-A>\n"
+    )
 
 
 def read_fit_rules(path: str | Path) -> tuple[FitRule, ...]:
@@ -99,8 +100,9 @@ def _rules_of(fit: object) -> tuple[FitRule, ...]:
     return rules_from_fields(list(get("FAPs")), list(get("Graph")), list(get("numeratorCoefs")))
 
 
-def rules_from_fields(faps: Sequence[int], graph: Sequence[int],
-                      coefs: Sequence[float]) -> tuple[FitRule, ...]:
+def rules_from_fields(
+    faps: Sequence[int], graph: Sequence[int], coefs: Sequence[float]
+) -> tuple[FitRule, ...]:
     """FIT rules from a FIT node's FAPs, Graph (parent, child) pairs and numeratorCoefs."""
     parents: dict[int, list[int]] = {}
     for k in range(0, len(graph) - 1, 2):

@@ -127,16 +127,21 @@ def viseme_models(fap_quant: int) -> SubModels:
     """viseme_select1, viseme_select2, viseme_blend."""
     lv = blend_levels(fap_quant)
     s = VISEME_SELECT_MAX
-    return SubModels((s + 1, s + 1, lv + 1), (2 * s + 1, 2 * s + 1, 2 * lv + 1), (s, s, lv),
-                     (False, False, True))
+    return SubModels(
+        (s + 1, s + 1, lv + 1), (2 * s + 1, 2 * s + 1, 2 * lv + 1), (s, s, lv), (False, False, True)
+    )
 
 
 def expression_models(fap_quant: int) -> SubModels:
     """expression_select1, expression_intensity1, expression_select2, expression_intensity2."""
     lv = blend_levels(fap_quant)
     s = EXPRESSION_SELECT_MAX
-    return SubModels((s + 1, lv + 1, s + 1, lv + 1), (2 * s + 1, 2 * lv + 1, 2 * s + 1, 2 * lv + 1),
-                     (s, lv, s, lv), (False, True, False, True))
+    return SubModels(
+        (s + 1, lv + 1, s + 1, lv + 1),
+        (2 * s + 1, 2 * lv + 1, 2 * s + 1, 2 * lv + 1),
+        (s, lv, s, lv),
+        (False, True, False, True),
+    )
 
 
 def check_bap_table(table: str) -> str:

@@ -95,8 +95,10 @@ def sixteenths_rate(fps: float) -> FrameRate:
     if sixteenths > 16 * 255 + 15:
         raise Mp4fbaError(f"{fps} frames/s does not fit the 8-bit frame_rate field (at most 255)")
     if sixteenths == 0:
-        raise Mp4fbaError(f"{fps} frames/s codes as frame_rate 0 and seconds 0, a rate of 0: "
-                          "give a frame rate of at least 1/16 frame/s")
+        raise Mp4fbaError(
+            f"{fps} frames/s codes as frame_rate 0 and seconds 0, a rate of 0: "
+            "give a frame rate of at least 1/16 frame/s"
+        )
     return FrameRate(sixteenths // 16, sixteenths % 16, 0)
 
 
@@ -118,8 +120,10 @@ def media_timescale(times: Iterable[Fraction]) -> int:
             return scale
     scale = math.lcm(needed, 1000)
     if scale > MAX_TIMESCALE:
-        raise Mp4fbaError(f"the stream's frame rates need a timescale of {scale} ticks per "
-                          "second, more than an MP4 track holds (32 bits)")
+        raise Mp4fbaError(
+            f"the stream's frame rates need a timescale of {scale} ticks per "
+            "second, more than an MP4 track holds (32 bits)"
+        )
     return scale
 
 

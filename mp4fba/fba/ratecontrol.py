@@ -19,7 +19,7 @@ from mp4fba.fba.encoder import EncoderSettings
 from mp4fba.params import BAP_PRED_SCALE
 
 TOLERANCE = 0.10
-LOOSEST = 2.0 ** 17  # steps at quant 1: beyond every value a 5-bit range holds
+LOOSEST = 2.0**17  # steps at quant 1: beyond every value a 5-bit range holds
 SEARCH_STEPS = 18
 
 
@@ -43,8 +43,9 @@ def finest(track: Track, settings: EncoderSettings, fit: bool = False) -> Effici
     return _at(track, settings, LOOSEST, fit)
 
 
-def encode_at_rate(track: Track, settings: EncoderSettings, kbps: float, *,
-                   fit: bool = False) -> EfficientResult:
+def encode_at_rate(
+    track: Track, settings: EncoderSettings, kbps: float, *, fit: bool = False
+) -> EfficientResult:
     """The efficient stream within 10 % of `kbps` kbit/s (the closest one the search finds)."""
     if not (kbps > 0 and math.isfinite(kbps)):
         raise Mp4fbaError(f"the target bit rate must be a positive number of kbit/s, not {kbps}")
@@ -54,12 +55,14 @@ def encode_at_rate(track: Track, settings: EncoderSettings, kbps: float, *,
         raise Mp4fbaError(
             f"{kbps:g} kbit/s is below the lowest rate this input reaches with I frames every "
             f"{settings.intra_period or 'never'} frames: the closest reachable setting is "
-            f"--kbps {loosest.kbit_s:.3f} (every value allowed to stay put)")
+            f"--kbps {loosest.kbit_s:.3f} (every value allowed to stay put)"
+        )
     if kbps > lossless.kbit_s * (1 + TOLERANCE):
         raise Mp4fbaError(
             f"{kbps:g} kbit/s is more than this input needs at the finest error bound a 5-bit "
             f"range allows: the closest reachable setting is --kbps {lossless.kbit_s:.3f} "
-            f"(--max-error {lossless.max_error:g})")
+            f"(--max-error {lossless.max_error:g})"
+        )
     best = min((lossless, loosest), key=lambda r: abs(r.kbit_s - kbps))
     lo = math.log2(lossless.max_error) if lossless.max_error > 0 else -4.0
     hi = math.log2(LOOSEST)  # log2 of the bound; the rate falls as it grows
@@ -67,7 +70,7 @@ def encode_at_rate(track: Track, settings: EncoderSettings, kbps: float, *,
         if abs(best.kbit_s - kbps) <= TOLERANCE * kbps / 4:
             break
         mid = (lo + hi) / 2
-        result = _at(track, settings, 2.0 ** mid, fit)
+        result = _at(track, settings, 2.0**mid, fit)
         if abs(result.kbit_s - kbps) < abs(best.kbit_s - kbps):
             best = result
         if result.kbit_s > kbps:
@@ -77,5 +80,6 @@ def encode_at_rate(track: Track, settings: EncoderSettings, kbps: float, *,
     if abs(best.kbit_s - kbps) > TOLERANCE * kbps:
         raise Mp4fbaError(
             f"no error bound lands this input within 10 % of {kbps:g} kbit/s: the closest "
-            f"reachable setting is --kbps {best.kbit_s:.3f} (--max-error {best.max_error:.4g})")
+            f"reachable setting is --kbps {best.kbit_s:.3f} (--max-error {best.max_error:.4g})"
+        )
     return best

@@ -12,8 +12,9 @@ from mp4fba.params import BAP_GROUP_NAMES, bap, fap
 def info_report(data: bytes, name: str, **options: Any) -> dict[str, Any]:
     """What the stream holds, as a JSON-ready dict (decodes it with `bap_steps`)."""
     try:
-        decoded = decode(data, bap_steps=options.get("bap_steps", "std"), name=name,
-                         group_bits=True)
+        decoded = decode(
+            data, bap_steps=options.get("bap_steps", "std"), name=name, group_bits=True
+        )
     except Mp4fbaError as error:
         raise error.located(file=name) from None
     frames = decoded.frames
@@ -26,8 +27,12 @@ def info_report(data: bytes, name: str, **options: Any) -> dict[str, Any]:
         return round(bits / seconds / 1000, 4)
 
     total_bits = len(data) * 8
-    groups = {label: bits for label, bits in sorted(decoded.stats["group_bits"].items(),
-                                                    key=lambda item: _group_key(item[0]))}
+    groups = {
+        label: bits
+        for label, bits in sorted(
+            decoded.stats["group_bits"].items(), key=lambda item: _group_key(item[0])
+        )
+    }
     parts = {
         "total": total_bits,
         "start and end codes, stuffing": total_bits - sum(f.bit_length for f in frames),
@@ -43,8 +48,11 @@ def info_report(data: bytes, name: str, **options: Any) -> dict[str, Any]:
         "frames": n,
         "frame_numbers_with_skips": int(frames[-1].number + frames[-1].skip + 1),
         "fps": fps,
-        "frame_rate_fields": {"frame_rate": frames[0].frame_rate, "seconds": frames[0].seconds,
-                              "frequency_offset": frames[0].frequency_offset},
+        "frame_rate_fields": {
+            "frame_rate": frames[0].frame_rate,
+            "seconds": frames[0].seconds,
+            "frequency_offset": frames[0].frequency_offset,
+        },
         "duration_s": round(seconds, 6),
         "intra_frames": sum(f.is_intra for f in frames),
         "predicted_frames": sum(not f.is_intra for f in frames),
@@ -56,8 +64,9 @@ def info_report(data: bytes, name: str, **options: Any) -> dict[str, Any]:
         "kbit_s": rate(total_bits),
         "kbit_s_at_30fps": round(total_bits / n * 30 / 1000, 4),
         "bits": parts,
-        "groups": {label: {"bits": round(bits, 1), "kbit_s": rate(bits)}
-                   for label, bits in groups.items()},
+        "groups": {
+            label: {"bits": round(bits, 1), "kbit_s": rate(bits)} for label, bits in groups.items()
+        },
         "active_faps": _active(decoded.active_counts("FAP"), fap),
         "active_baps": _active(decoded.active_counts("BAP"), bap),
         "trailing_bytes": decoded.trailing_bytes,
@@ -74,21 +83,28 @@ def _group_key(label: str) -> tuple[int, int]:
 
 def _active(counts: list[int], lookup: Any) -> list[dict[str, Any]]:
     """The parameters sent in some frame: number, name and the frames that send it."""
-    return [{"number": i + 1, "name": lookup(i + 1).name, "frames": count}
-            for i, count in enumerate(counts) if count]
+    return [
+        {"number": i + 1, "name": lookup(i + 1).name, "frames": count}
+        for i, count in enumerate(counts)
+        if count
+    ]
 
 
 def format_report(report: dict[str, Any]) -> str:
     """The report as text for a person."""
     lines = [
         f"{report['file']}: {report['kind']}",
-        (f"  {report['bytes']} bytes, {report['frames']} frames at {report['fps']:g} fps "
-         f"(frame_rate {report['frame_rate_fields']['frame_rate']}, seconds "
-         f"{report['frame_rate_fields']['seconds']}, frequency_offset "
-         f"{report['frame_rate_fields']['frequency_offset']}), {report['duration_s']:g} s"),
-        (f"  {report['intra_frames']} I and {report['predicted_frames']} P frames; paramset "
-         f"{', '.join(map(str, report['paramset']))}; fap_quant {report['fap_quant'] or '-'}; "
-         f"bap_quant {report['bap_quant'] or '-'} (BAP steps: {report['bap_steps']})"),
+        (
+            f"  {report['bytes']} bytes, {report['frames']} frames at {report['fps']:g} fps "
+            f"(frame_rate {report['frame_rate_fields']['frame_rate']}, seconds "
+            f"{report['frame_rate_fields']['seconds']}, frequency_offset "
+            f"{report['frame_rate_fields']['frequency_offset']}), {report['duration_s']:g} s"
+        ),
+        (
+            f"  {report['intra_frames']} I and {report['predicted_frames']} P frames; paramset "
+            f"{', '.join(map(str, report['paramset']))}; fap_quant {report['fap_quant'] or '-'}; "
+            f"bap_quant {report['bap_quant'] or '-'} (BAP steps: {report['bap_steps']})"
+        ),
         f"  plane start codes: {'yes' if report['plane_start_codes'] else 'no (bit-contiguous)'}",
         f"  {report['kbit_s']:g} kbit/s ({report['kbit_s_at_30fps']:g} kbit/s at 30 fps)",
         "  bits:",

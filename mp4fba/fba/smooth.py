@@ -15,8 +15,9 @@ from mp4fba.animation import BodyTrack, FaceTrack, Track
 from mp4fba.errors import Mp4fbaError
 
 
-def _smooth_columns(values: np.ndarray, mask: np.ndarray, window: int,
-                    first_column: int) -> np.ndarray:
+def _smooth_columns(
+    values: np.ndarray, mask: np.ndarray, window: int, first_column: int
+) -> np.ndarray:
     out = values.copy()
     half = window // 2
     kernel = np.full(window, 1.0 / window)
@@ -37,13 +38,18 @@ def smoothed(track: Track, window: int) -> Track:
     face = body = None
     if track.face is not None:
         f = track.face
-        face = FaceTrack(f.mask.copy(), _smooth_columns(f.values, f.mask, window, 2),
-                         f.viseme.copy(), f.expression.copy())
+        face = FaceTrack(
+            f.mask.copy(),
+            _smooth_columns(f.values, f.mask, window, 2),
+            f.viseme.copy(),
+            f.expression.copy(),
+        )
     if track.body is not None:
         b = track.body
         body = BodyTrack(b.mask.copy(), _smooth_columns(b.values, b.mask, window, 0))
-    return Track(track.fps, face=face, body=body, name=track.name,
-                 frame_numbers=track.frame_numbers)
+    return Track(
+        track.fps, face=face, body=body, name=track.name, frame_numbers=track.frame_numbers
+    )
 
 
 def smoothing_change(track: Track, smooth: Track) -> int:

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from mp4fba.animation import FaceTrack, Track
-from mp4fba.fba import layout as L
+from mp4fba.fba import layout
 from mp4fba.fba.efficient import (
     EfficientResult,
     default_intra_period,
@@ -76,24 +76,31 @@ def mouth_tube(face: FaceTrack, fap_quant: int, e: float) -> np.ndarray:
     the input's (see the module text), one mix held as long as it fits, the one nearest the
     input over its run. The viseme_def bits are the input's."""
     mult = fap_quant or 1
-    grid = np.arange(L.blend_levels(fap_quant) + 1) * mult
-    states = np.array([(a, b, g) for a in range(L.VISEME_SELECT_MAX + 1)
-                       for b in range(L.VISEME_SELECT_MAX + 1) for g in grid
-                       if a != b or g == grid[-1]], np.int64)
+    grid = np.arange(layout.blend_levels(fap_quant) + 1) * mult
+    states = np.array(
+        [
+            (a, b, g)
+            for a in range(layout.VISEME_SELECT_MAX + 1)
+            for b in range(layout.VISEME_SELECT_MAX + 1)
+            for g in grid
+            if a != b or g == grid[-1]
+        ],
+        np.int64,
+    )
     poses = VISEME_POSES.astype(np.float64)
     columns = np.nonzero(np.abs(poses).max(axis=0))[0]
     shown = np.rint(viseme_mouth(states))[:, columns]
     target = np.rint(viseme_mouth(face.viseme))[:, columns]
     span = np.abs(poses[face.viseme[:, 0]] - poses[face.viseme[:, 1]])[:, columns]
     bound = np.maximum(fap_bounds(e)[columns], np.floor(math.floor(e + 1e-9) / BLEND_MAX * span))
-    scale = L.FAP_QP[columns].astype(np.float64)
+    scale = layout.FAP_QP[columns].astype(np.float64)
     n = len(target)
     fits = np.zeros((n, len(states)), bool)
     cost = np.zeros((n, len(states)))
     for a in range(0, n, _CHUNK):
-        diff = np.abs(shown[None, :, :] - target[a:a + _CHUNK, None, :])
-        fits[a:a + _CHUNK] = np.all(diff <= bound[a:a + _CHUNK, None, :], axis=2)
-        cost[a:a + _CHUNK] = ((diff / scale) ** 2).sum(axis=2)
+        diff = np.abs(shown[None, :, :] - target[a : a + _CHUNK, None, :])
+        fits[a : a + _CHUNK] = np.all(diff <= bound[a : a + _CHUNK, None, :], axis=2)
+        cost[a : a + _CHUNK] = ((diff / scale) ** 2).sum(axis=2)
     weights = viseme_weights(states)
     for k, v in input_peaks(face.viseme):  # at the input's peak of viseme v, v leads
         leads = weights[:, v] >= weights.max(axis=1) - 1e-9
@@ -124,16 +131,21 @@ def cheapest_path(states: np.ndarray, fits: np.ndarray, cost: np.ndarray) -> np.
     """Per frame, the state (index) among those that fit, with the fewest estimated bits over
     the whole track (Viterbi: keeping a state costs nothing, a change costs a plane)."""
     n = len(fits)
-    choices = [np.nonzero(row)[0] if row.any() else np.array([int(np.argmin(c))])
-               for row, c in zip(fits, cost)]
+    choices = [
+        np.nonzero(row)[0] if row.any() else np.array([int(np.argmin(c))])
+        for row, c in zip(fits, cost)
+    ]
     prev = choices[0]
     total = cost[0, prev] * _ERROR_WEIGHT
     back: list[np.ndarray] = []
     for k in range(1, n):
         cur = choices[k]
         a, b = states[prev][:, None, :], states[cur][None, :, :]
-        step = (_SELECT_BITS * (a[..., 0] != b[..., 0]) + _SELECT_BITS * (a[..., 1] != b[..., 1])
-                + _BLEND_BITS * (a[..., 2] != b[..., 2]))
+        step = (
+            _SELECT_BITS * (a[..., 0] != b[..., 0])
+            + _SELECT_BITS * (a[..., 1] != b[..., 1])
+            + _BLEND_BITS * (a[..., 2] != b[..., 2])
+        )
         step = np.where(prev[:, None] == cur[None, :], 0.0, step + _PLANE_BITS)
         paths = total[:, None] + step
         arg = np.argmin(paths, axis=0)
@@ -152,7 +164,7 @@ def cheapest_path(states: np.ndarray, fits: np.ndarray, cost: np.ndarray) -> np.
 def viseme_weights(viseme: np.ndarray) -> np.ndarray:
     """(n, 15) weight of each viseme in each frame's mix."""
     n = len(viseme)
-    weights = np.zeros((n, L.VISEME_SELECT_MAX + 1))
+    weights = np.zeros((n, layout.VISEME_SELECT_MAX + 1))
     rows = np.arange(n)
     blend = np.clip(viseme[:, 2], 0, BLEND_MAX) / BLEND_MAX
     np.add.at(weights, (rows, viseme[:, 0]), blend)
@@ -165,9 +177,12 @@ def input_peaks(viseme: np.ndarray) -> list[tuple[int, int]]:
     w = viseme_weights(viseme)
     n = len(viseme)
     dominant = np.argmax(w, axis=1)
-    return [(k, int(dominant[k])) for k in range(n)
-            if (k == 0 or w[k, dominant[k]] > w[k - 1, dominant[k]])
-            and (k + 1 == n or w[k, dominant[k]] >= w[k + 1, dominant[k]])]
+    return [
+        (k, int(dominant[k]))
+        for k in range(n)
+        if (k == 0 or w[k, dominant[k]] > w[k - 1, dominant[k]])
+        and (k + 1 == n or w[k, dominant[k]] >= w[k + 1, dominant[k]])
+    ]
 
 
 def late_peaks(original: np.ndarray, coded: np.ndarray) -> list[tuple[int, int]]:
@@ -206,9 +221,13 @@ def tube_quants(track: Track, e: float) -> list[int]:
     used = np.asarray(face.mask.any(axis=0))
     used[:2] = False
     bounds = fap_bounds(e)
-    ok = [q for q in range(1, 32)
-          if q // 2 <= math.floor(e + 1e-9) and L.blend_levels(q) + 1 <= MOUTH_TUBE_MAX_LEVELS
-          and np.all(L.FAP_QP[used] * q // 2 <= bounds[used])]
+    ok = [
+        q
+        for q in range(1, 32)
+        if q // 2 <= math.floor(e + 1e-9)
+        and layout.blend_levels(q) + 1 <= MOUTH_TUBE_MAX_LEVELS
+        and np.all(layout.FAP_QP[used] * q // 2 <= bounds[used])
+    ]
     if not ok:
         return []
     # 4 to 6 blend levels did best on the benchmark's text (rd_bench); try three such grids
@@ -238,11 +257,16 @@ def encode_speech_track(track: Track, settings: EncoderSettings) -> EfficientRes
     return best
 
 
-def encode_speech(track: Track, *, fap_quant: int = 1, frequency_offset: int = 0,
-                  max_error: float | None = None) -> bytes:
+def encode_speech(
+    track: Track, *, fap_quant: int = 1, frequency_offset: int = 0, max_error: float | None = None
+) -> bytes:
     """`mp4fba speak`'s efficient stream: I frames every 2 s, no plane start codes."""
-    settings = EncoderSettings(fap_quant=fap_quant, policy="efficient", max_error=max_error,
-                               intra_period=default_intra_period(track.fps),
-                               frequency_offset=frequency_offset)
+    settings = EncoderSettings(
+        fap_quant=fap_quant,
+        policy="efficient",
+        max_error=max_error,
+        intra_period=default_intra_period(track.fps),
+        frequency_offset=frequency_offset,
+    )
     settings.validate()
     return encode_speech_track(track, settings).data

@@ -42,8 +42,9 @@ class MarkerBit(Construct):  # type: ignore[misc]
         offset = stream.tell()
         bit = stream_read(stream, 1, path)
         if bit != b"\x01":
-            raise Mp4fbaError("marker_bit is '0'; it must be '1'",
-                              bit=context_base(context) + offset, rule=RULE)
+            raise Mp4fbaError(
+                "marker_bit is '0'; it must be '1'", bit=context_base(context) + offset, rule=RULE
+            )
         return 1
 
     def _build(self, obj: Any, stream: io.BytesIO, context: Any, path: str) -> int:
@@ -62,8 +63,11 @@ class BapMaskType(Construct):  # type: ignore[misc]
         raw = stream_read(stream, 2, path)
         value = int(raw[0] * 2 + raw[1])
         if value == 2:
-            raise Mp4fbaError("bap_mask_type is 2, which is not allowed (0, 1 or 3 only)",
-                              bit=context_base(context) + offset, rule=RULE)
+            raise Mp4fbaError(
+                "bap_mask_type is 2, which is not allowed (0, 1 or 3 only)",
+                bit=context_base(context) + offset,
+                rule=RULE,
+            )
         return value
 
     def _build(self, obj: int, stream: io.BytesIO, context: Any, path: str) -> int:
@@ -116,18 +120,28 @@ class RangeList(Construct):  # type: ignore[misc]
         bits = stream_read(stream, size, path)
         for at in markers:
             if bits[at] != 1:
-                raise Mp4fbaError("marker_bit before a range value is '0'; it must be '1'",
-                                  bit=context_base(context) + offset + at, rule=RULE)
-        return {number: (bits[at] << 4 | bits[at + 1] << 3 | bits[at + 2] << 2
-                         | bits[at + 3] << 1 | bits[at + 4])
-                for number, at in zip(numbers, starts)}
+                raise Mp4fbaError(
+                    "marker_bit before a range value is '0'; it must be '1'",
+                    bit=context_base(context) + offset + at,
+                    rule=RULE,
+                )
+        return {
+            number: (
+                bits[at] << 4
+                | bits[at + 1] << 3
+                | bits[at + 2] << 2
+                | bits[at + 3] << 1
+                | bits[at + 4]
+            )
+            for number, at in zip(numbers, starts)
+        }
 
     def _build(self, obj: dict[int, int], stream: io.BytesIO, context: Any, path: str) -> Any:
         size, _markers, starts, numbers = self.layout(lookup(context, "mask"))
         bits = bytearray(b"\x01" * size)
         for number, at in zip(numbers, starts):
             value = int(obj[number])
-            bits[at:at + 5] = bytes((value >> (4 - i)) & 1 for i in range(5))
+            bits[at : at + 5] = bytes((value >> (4 - i)) & 1 for i in range(5))
         stream_write(stream, bytes(bits), size, path)
         return obj
 
@@ -179,8 +193,7 @@ fba_object_plane_header = Struct(
     "fba_paramset_mask" / BitsInteger(2),
     "temporal" / If(this.is_intra == 1, temporal_header),
     "skip_frames" / Bit,
-    "number_of_frames_to_skip" / If(this.skip_frames == 1,
-                                    RepeatUntil(obj_ != 15, BitsInteger(4))),
+    "number_of_frames_to_skip" / If(this.skip_frames == 1, RepeatUntil(obj_ != 15, BitsInteger(4))),
 )
 
 
@@ -188,8 +201,8 @@ def _fap_group(size: int) -> Struct:
     return Struct(
         "marker_bit" / MarkerBit(),
         "fap_mask_type" / BitsInteger(2),
-        "fap_group_mask" / If((this.fap_mask_type == 1) | (this.fap_mask_type == 2),
-                              BitsInteger(size)),
+        "fap_group_mask"
+        / If((this.fap_mask_type == 1) | (this.fap_mask_type == 2), BitsInteger(size)),
     )
 
 
@@ -221,8 +234,12 @@ bap_intra_header = Struct(
 
 
 def _range_lists(groups: Sequence[Sequence[int]]) -> Struct:
-    return Struct(*[name[3:] / If(lambda ctx, n=name: lookup(ctx, "flags")[n], RangeList(groups))
-                    for name in RANGE_LISTS])
+    return Struct(
+        *[
+            name[3:] / If(lambda ctx, n=name: lookup(ctx, "flags")[n], RangeList(groups))
+            for name in RANGE_LISTS
+        ]
+    )
 
 
 fap_range_lists = _range_lists(FAP_RANGE_GROUPS)
@@ -230,8 +247,11 @@ bap_range_lists = _range_lists(BAP_GROUPS)
 
 # Compiled parsers of the grammars every frame needs (about 4x faster, STYLE.md), compiled when
 # first used (7 to 30 ms each): a face stream never needs the BAP one, a body stream the FAP one.
-_COMPILED_PARSERS = {"plane_header_parser": fba_object_plane_header,
-                     "fap_intra_parser": fap_intra_header, "bap_intra_parser": bap_intra_header}
+_COMPILED_PARSERS = {
+    "plane_header_parser": fba_object_plane_header,
+    "fap_intra_parser": fap_intra_header,
+    "bap_intra_parser": bap_intra_header,
+}
 
 
 def __getattr__(name: str) -> Any:

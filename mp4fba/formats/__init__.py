@@ -38,8 +38,9 @@ def animation_kind(path: str | os.PathLike[str], text: str | None = None) -> str
         return "fap"
     if len(lines) == 2 and len(lines[1]) in (186, 296):
         return "bap"
-    raise Mp4fbaError("cannot tell whether this is a .fap or a .bap file: name it .fap or .bap",
-                      file=str(path))
+    raise Mp4fbaError(
+        "cannot tell whether this is a .fap or a .bap file: name it .fap or .bap", file=str(path)
+    )
 
 
 def parse_animation(path: str | os.PathLike[str], *, bap_units: str = "rad1e5") -> ParsedFile:
@@ -56,7 +57,18 @@ def read_animation(path: str | os.PathLike[str], *, bap_units: str = "rad1e5") -
 
 
 __all__ = [
-    "ANIMATION_KINDS", "BAP_UNITS", "ParsedFile", "animation_kind", "format_bap", "format_fap",
-    "parse_animation", "parse_bap", "parse_fap", "read_animation", "read_bap", "read_fap",
-    "write_bap", "write_fap",
+    "ANIMATION_KINDS",
+    "BAP_UNITS",
+    "ParsedFile",
+    "animation_kind",
+    "format_bap",
+    "format_fap",
+    "parse_animation",
+    "parse_bap",
+    "parse_fap",
+    "read_animation",
+    "read_bap",
+    "read_fap",
+    "write_bap",
+    "write_fap",
 ]

@@ -66,8 +66,9 @@ class Source:
     display: str
     warnings: list[Mp4fbaError] = field(default_factory=list)
 
-    def error(self, message: str, line: int | None = None,
-              column: int | None = None) -> Mp4fbaError:
+    def error(
+        self, message: str, line: int | None = None, column: int | None = None
+    ) -> Mp4fbaError:
         """An error at `line` (1-based) and `column` of this input."""
         return Mp4fbaError(message, file=self.display, line=line, column=column)
 
@@ -81,8 +82,10 @@ def _decode(data: bytes, source_name: str) -> tuple[str, list[Mp4fbaError]]:
         return data.decode("utf-8-sig"), []
     except UnicodeDecodeError as error:
         warning = Mp4fbaError(
-            f"the file is not UTF-8 (byte {error.start}); read as Latin-1", file=source_name,
-            byte=error.start)
+            f"the file is not UTF-8 (byte {error.start}); read as Latin-1",
+            file=source_name,
+            byte=error.start,
+        )
         return data.decode("latin-1"), [warning]
 
 
@@ -93,7 +96,8 @@ def load_source(path_or_text: PathOrText, name: str | None, default_name: str) -
         text, warnings = _decode(path_or_text, display)
         return Source(text, display, warnings)
     if isinstance(path_or_text, str) and (
-            not path_or_text.strip() or "\n" in path_or_text or "\r" in path_or_text):
+        not path_or_text.strip() or "\n" in path_or_text or "\r" in path_or_text
+    ):
         return Source(path_or_text, name or default_name)
     if not isinstance(path_or_text, (str, os.PathLike)):
         raise Mp4fbaError(f"cannot read an animation from a {type(path_or_text).__name__}")
@@ -102,8 +106,11 @@ def load_source(path_or_text: PathOrText, name: str | None, default_name: str) -
     try:
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
-            raise Mp4fbaError(f"the file is {size} bytes, more than the {MAX_FILE_BYTES} an "
-                              "animation file may have", file=display)
+            raise Mp4fbaError(
+                f"the file is {size} bytes, more than the {MAX_FILE_BYTES} an "
+                "animation file may have",
+                file=display,
+            )
         data = path.read_bytes()
     except OSError as error:
         reason = error.strerror or error
@@ -146,39 +153,70 @@ def parse_header(source: Source, line_no: int, line: str, what: str) -> Header:
     """The header line, with fps and the frame count taken from its last two tokens."""
     matches = list(_TOKEN.finditer(line))
     if len(matches) < 3:
-        raise source.error(f"the {what} header must be 'version name fps nframes', but this line "
-                           f"has {len(matches)} token(s)", line_no, 1)
+        raise source.error(
+            f"the {what} header must be 'version name fps nframes', but this line "
+            f"has {len(matches)} token(s)",
+            line_no,
+            1,
+        )
     version, fps_token, count_token = matches[0].group(), matches[-2].group(), matches[-1].group()
     if _number(version) is None:
-        raise source.error(f"the {what} header starts with the version number (e.g. 2.1), "
-                           f"not {version!r}", line_no, 1)
+        raise source.error(
+            f"the {what} header starts with the version number (e.g. 2.1), not {version!r}",
+            line_no,
+            1,
+        )
     fps = _number(fps_token)
     if fps is None or not math.isfinite(fps) or fps <= 0:
-        raise source.error(f"the second-to-last header token is the frame rate, a positive "
-                           f"number, not {fps_token!r}", line_no, matches[-2].start() + 1)
+        raise source.error(
+            f"the second-to-last header token is the frame rate, a positive "
+            f"number, not {fps_token!r}",
+            line_no,
+            matches[-2].start() + 1,
+        )
     frame_count = _integer(count_token, FRAME_NUMBER_LIMIT)
     if frame_count is None or frame_count < 0:
-        raise source.error(f"the last header token is the number of frames, a non-negative "
-                           f"integer, not {count_token!r}", line_no, matches[-1].start() + 1)
-    name = line[matches[0].end():matches[-2].start()].strip()
+        raise source.error(
+            f"the last header token is the number of frames, a non-negative "
+            f"integer, not {count_token!r}",
+            line_no,
+            matches[-1].start() + 1,
+        )
+    name = line[matches[0].end() : matches[-2].start()].strip()
     return Header(version, name, fps, frame_count, line_no)
 
 
-def parse_mask(source: Source, line_no: int, line: str, tokens: list[str], lengths: tuple[int, ...],
-               what: str, first_length: int | None = None) -> np.ndarray:
+def parse_mask(
+    source: Source,
+    line_no: int,
+    line: str,
+    tokens: list[str],
+    lengths: tuple[int, ...],
+    what: str,
+    first_length: int | None = None,
+) -> np.ndarray:
     """A mask line of 0/1 tokens whose count is one of `lengths`, and `first_length` (the
     first mask line's count) when given: all mask lines of a file have one length."""
     if len(tokens) not in lengths:
         expected = " or ".join(map(str, lengths))
-        raise source.error(f"a {what} mask line has {expected} values (0 or 1), this one has "
-                           f"{len(tokens)}", line_no, 1)
+        raise source.error(
+            f"a {what} mask line has {expected} values (0 or 1), this one has {len(tokens)}",
+            line_no,
+            1,
+        )
     if not _MASK_TOKENS.issuperset(tokens):
         index = next(i for i, token in enumerate(tokens) if token not in _MASK_TOKENS)
-        raise source.error(f"{what} mask value {index + 1} must be 0 or 1, not {tokens[index]!r}",
-                           line_no, column_of(line, index))
+        raise source.error(
+            f"{what} mask value {index + 1} must be 0 or 1, not {tokens[index]!r}",
+            line_no,
+            column_of(line, index),
+        )
     if first_length is not None and len(tokens) != first_length:
-        raise source.error(f"this {what} mask line has {len(tokens)} values, the first one had "
-                           f"{first_length}", line_no, 1)
+        raise source.error(
+            f"this {what} mask line has {len(tokens)} values, the first one had {first_length}",
+            line_no,
+            1,
+        )
     return np.array([token == "1" for token in tokens], dtype=bool)
 
 
@@ -194,31 +232,47 @@ def round_half_away(value: float) -> int:
 def _value(source: Source, line_no: int, line: str, index: int, token: str) -> int:
     number = _number(token)
     if number is None:
-        raise source.error(f"value {index} of the data line must be a number, not {token!r}",
-                           line_no, column_of(line, index))
+        raise source.error(
+            f"value {index} of the data line must be a number, not {token!r}",
+            line_no,
+            column_of(line, index),
+        )
     if not abs(number) <= VALUE_LIMIT + 0.5:
-        raise source.error(f"value {index} of the data line ({token}) is outside the range "
-                           f"±{VALUE_LIMIT}", line_no, column_of(line, index))
+        raise source.error(
+            f"value {index} of the data line ({token}) is outside the range ±{VALUE_LIMIT}",
+            line_no,
+            column_of(line, index),
+        )
     result = round_half_away(number)
     if abs(result) > VALUE_LIMIT:
-        raise source.error(f"value {index} of the data line ({token}) is outside the range "
-                           f"±{VALUE_LIMIT}", line_no, column_of(line, index))
+        raise source.error(
+            f"value {index} of the data line ({token}) is outside the range ±{VALUE_LIMIT}",
+            line_no,
+            column_of(line, index),
+        )
     return result
 
 
-def parse_data(source: Source, line_no: int, line: str, tokens: list[str], expected: int,
-               expectation: str) -> tuple[int, list[int]]:
+def parse_data(
+    source: Source, line_no: int, line: str, tokens: list[str], expected: int, expectation: str
+) -> tuple[int, list[int]]:
     """The frame number and the `expected` values of a data line."""
     frame_token = tokens[0]
     frame_number = _integer(frame_token, FRAME_NUMBER_LIMIT)
     if frame_number is None:
-        raise source.error(f"a data line starts with the frame number, an integer, not "
-                           f"{frame_token!r}", line_no, column_of(line, 0))
+        raise source.error(
+            f"a data line starts with the frame number, an integer, not {frame_token!r}",
+            line_no,
+            column_of(line, 0),
+        )
     found = len(tokens) - 1
     if found != expected:
-        raise source.error(f"the data line has {found} value(s) after the frame number, but the "
-                           f"mask line above asks for {expected} ({expectation})", line_no,
-                           column_of(line, min(len(tokens), expected + 1)))
+        raise source.error(
+            f"the data line has {found} value(s) after the frame number, but the "
+            f"mask line above asks for {expected} ({expectation})",
+            line_no,
+            column_of(line, min(len(tokens), expected + 1)),
+        )
     values: list[int] | None = None
     if line.isascii() and "_" not in line:
         try:
@@ -228,36 +282,47 @@ def parse_data(source: Source, line_no: int, line: str, tokens: list[str], expec
         if values is not None and values and max(map(abs, values)) > VALUE_LIMIT:
             values = None
     if values is None:
-        values = [_value(source, line_no, line, index, token)
-                  for index, token in enumerate(tokens[1:], start=1)]
+        values = [
+            _value(source, line_no, line, index, token)
+            for index, token in enumerate(tokens[1:], start=1)
+        ]
     return frame_number, values
 
 
-def check_version(source: Source, header: Header, known: tuple[str, ...], what: str,
-                  consequence: str) -> None:
+def check_version(
+    source: Source, header: Header, known: tuple[str, ...], what: str, consequence: str
+) -> None:
     """Warn when the header's version is none of `known`; `consequence` says how it is read."""
     if header.version not in known:
-        source.warn(f"{what} file version {header.version} is none of {', '.join(known)}; "
-                    f"{consequence}", header.line)
+        source.warn(
+            f"{what} file version {header.version} is none of {', '.join(known)}; {consequence}",
+            header.line,
+        )
 
 
 def frame_pairs(source: Source, what: str) -> tuple[Header, list[tuple[int, str, int, str]]]:
     """The header and (mask line no., mask line, data line no., data line) for every frame."""
     lines = list(kept_lines(source.text))
     if not lines:
-        raise source.error(f"the {what} file is empty: it needs a header line "
-                           "'version name fps nframes'")
+        raise source.error(
+            f"the {what} file is empty: it needs a header line 'version name fps nframes'"
+        )
     header = parse_header(source, lines[0][0], lines[0][1], what)
     body = lines[1:]
     if len(body) % 2:
         line_no, _ = body[-1]
-        raise source.error(f"the file ends after a mask line: the data line of frame "
-                           f"{len(body) // 2} is missing", line_no)
-    pairs = [(body[k][0], body[k][1], body[k + 1][0], body[k + 1][1])
-             for k in range(0, len(body), 2)]
+        raise source.error(
+            f"the file ends after a mask line: the data line of frame {len(body) // 2} is missing",
+            line_no,
+        )
+    pairs = [
+        (body[k][0], body[k][1], body[k + 1][0], body[k + 1][1]) for k in range(0, len(body), 2)
+    ]
     if header.frame_count != len(pairs):
-        source.warn(f"the header announces {header.frame_count} frames, the file holds "
-                    f"{len(pairs)}", header.line)
+        source.warn(
+            f"the header announces {header.frame_count} frames, the file holds {len(pairs)}",
+            header.line,
+        )
     return header, pairs
 
 
@@ -271,9 +336,12 @@ def warn_frame_gaps(source: Source, frame_numbers: np.ndarray, data_lines: list[
     if not jumps.size:
         return
     first = int(jumps[0])
-    source.warn(f"the frame numbers go from {frame_numbers[first]} to {frame_numbers[first + 1]}"
-                f"{f' ({jumps.size} such places)' if jumps.size > 1 else ''}; frames are played "
-                "one per frame period in file order, whatever their numbers", data_lines[first + 1])
+    source.warn(
+        f"the frame numbers go from {frame_numbers[first]} to {frame_numbers[first + 1]}"
+        f"{f' ({jumps.size} such places)' if jumps.size > 1 else ''}; frames are played "
+        "one per frame period in file order, whatever their numbers",
+        data_lines[first + 1],
+    )
 
 
 def format_number(value: float) -> str:
@@ -285,8 +353,9 @@ def format_number(value: float) -> str:
 def header_line(version: str, name: str, fps: float, n_frames: int) -> str:
     """The header line; refuses a name that would break the line."""
     if any(ch in name for ch in "\n\r"):
-        raise Mp4fbaError(f"the track name {name!r} contains a line break, which the "
-                          "header line cannot hold")
+        raise Mp4fbaError(
+            f"the track name {name!r} contains a line break, which the header line cannot hold"
+        )
     parts = [version, name.strip(), format_number(fps), str(n_frames)]
     return " ".join(part for part in parts if part)
 
@@ -296,16 +365,24 @@ def check_writable(values: np.ndarray, what: str) -> None:
     outside = (values > VALUE_LIMIT) | (values < -VALUE_LIMIT)
     if outside.any():
         frame, column = np.argwhere(outside)[0]
-        raise Mp4fbaError(f"{what} {column + 1} has the value {values[frame, column]} in frame "
-                          f"{frame}, outside the range ±{VALUE_LIMIT} that .fap/.bap files hold")
+        raise Mp4fbaError(
+            f"{what} {column + 1} has the value {values[frame, column]} in frame "
+            f"{frame}, outside the range ±{VALUE_LIMIT} that .fap/.bap files hold"
+        )
 
 
 def int_lines(rows: np.ndarray, before: str = "", prefix: str = "") -> str:
     """One line per row of an integer array (at least one column): `before` (e.g. a mask line
     and its line feed), `prefix`, the row's numbers separated by single spaces, a line feed."""
     block = np.ascontiguousarray(rows, np.int64)
-    return ordered_lines(block[:, 0].copy(), block[:, 1:].ravel(), block.shape[1] - 1,
-                         list(range(block.shape[1] - 1)), before, prefix)
+    return ordered_lines(
+        block[:, 0].copy(),
+        block[:, 1:].ravel(),
+        block.shape[1] - 1,
+        list(range(block.shape[1] - 1)),
+        before,
+        prefix,
+    )
 
 
 def mask_runs(mask: np.ndarray) -> list[tuple[int, int]]:

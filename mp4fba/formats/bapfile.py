@@ -45,8 +45,10 @@ _ROTATION = np.array([info.unit == "1e-5 rad" for info in BAPS])
 
 def _check_units(units: str) -> None:
     if units not in BAP_UNITS:
-        raise Mp4fbaError(f"unknown BAP unit {units!r}: use rad1e5 (1e-5 rad, as written) or "
-                          "vreng_deg (VREng's degrees x 1e5/180)")
+        raise Mp4fbaError(
+            f"unknown BAP unit {units!r}: use rad1e5 (1e-5 rad, as written) or "
+            "vreng_deg (VREng's degrees x 1e5/180)"
+        )
 
 
 def vreng_degrees_to_rad1e5(values: np.ndarray) -> np.ndarray:
@@ -56,8 +58,9 @@ def vreng_degrees_to_rad1e5(values: np.ndarray) -> np.ndarray:
     return np.where(_ROTATION, converted, values)
 
 
-def parse_bap(path_or_text: PathOrText, *, units: str = "rad1e5",
-              name: str | None = None) -> ParsedFile:
+def parse_bap(
+    path_or_text: PathOrText, *, units: str = "rad1e5", name: str | None = None
+) -> ParsedFile:
     """Read a .bap file (path, bytes or text) into a track, with its version and warnings."""
     return bap_from_source(load_source(path_or_text, name, "<bap text>"), units)
 
@@ -73,13 +76,21 @@ def bap_from_source(source: Source, units: str = "rad1e5") -> ParsedFile:
     mask_length = 0
     for k, (mask_no, mask_line, data_no, data_line) in enumerate(pairs):
         tokens = mask_line.split()
-        mask = parse_mask(source, mask_no, mask_line, tokens, BAP_MASK_LENGTHS, "BAP",
-                          first_length=mask_length or None)
+        mask = parse_mask(
+            source,
+            mask_no,
+            mask_line,
+            tokens,
+            BAP_MASK_LENGTHS,
+            "BAP",
+            first_length=mask_length or None,
+        )
         mask_length = len(tokens)
         masked = np.flatnonzero(mask)
-        frame_numbers[k], values = parse_data(source, data_no, data_line, data_line.split(),
-                                              len(masked), "one per set BAP")
-        body.mask[k, :len(mask)] = mask
+        frame_numbers[k], values = parse_data(
+            source, data_no, data_line, data_line.split(), len(masked), "one per set BAP"
+        )
+        body.mask[k, : len(mask)] = mask
         body.values[k, masked] = values
     mask_length = mask_length or NUM_BAPS
     _check_dialect(source, header.version, header.line, mask_length, units)
@@ -90,18 +101,26 @@ def bap_from_source(source: Source, units: str = "rad1e5") -> ParsedFile:
     return ParsedFile(track, header.version, header.frame_count, mask_length, source.warnings)
 
 
-def _check_dialect(source: Source, version: str, line: int, mask_length: int,
-                   units: str) -> None:
+def _check_dialect(source: Source, version: str, line: int, mask_length: int, units: str) -> None:
     if units == "vreng_deg" and mask_length != NUM_PREDEFINED_BAPS:
-        raise source.error(f"VREng's degree unit belongs to 186-value masks; this file has "
-                           f"{mask_length}-value masks (visage's 3.2, in 1e-5 rad)", line)
+        raise source.error(
+            f"VREng's degree unit belongs to 186-value masks; this file has "
+            f"{mask_length}-value masks (visage's 3.2, in 1e-5 rad)",
+            line,
+        )
     if units == "vreng_deg" and version != "3.2":
-        source.warn(f"the file says version {version}, but its values are read as VREng's "
-                    "3.2 degrees as asked", line)
+        source.warn(
+            f"the file says version {version}, but its values are read as VREng's "
+            "3.2 degrees as asked",
+            line,
+        )
     if units == "rad1e5" and version == "3.2" and mask_length == NUM_PREDEFINED_BAPS:
-        source.warn("a 3.2 file with 186-value masks is VREng's dialect, whose values may be "
-                    "degrees x 1e5/180; they are read unchanged as 1e-5 rad (choose vreng_deg "
-                    "to convert them)", line)
+        source.warn(
+            "a 3.2 file with 186-value masks is VREng's dialect, whose values may be "
+            "degrees x 1e5/180; they are read unchanged as 1e-5 rad (choose vreng_deg "
+            "to convert them)",
+            line,
+        )
     if version == "3.1" and mask_length == NUM_BAPS:
         source.warn("a 3.1 file normally has 186-value masks; this one has 296", line)
 
@@ -124,8 +143,10 @@ def format_bap(track: Track, version: str = "3.2") -> str:
     width = WRITE_VERSIONS[version]
     extension = np.flatnonzero(body.mask[:, width:].any(axis=0))
     if extension.size:
-        raise Mp4fbaError(f"BAP {width + 1 + int(extension[0])} is set, and a version "
-                          f"{version} file only holds BAPs 1 to {width}: write version 3.2")
+        raise Mp4fbaError(
+            f"BAP {width + 1 + int(extension[0])} is set, and a version "
+            f"{version} file only holds BAPs 1 to {width}: write version 3.2"
+        )
     check_writable(np.where(body.mask, body.values, 0), "BAP")
     parts = [header_line(version, track.name, track.fps, body.n_frames) + "\n"]
     frame_numbers = frame_numbers_of(track)

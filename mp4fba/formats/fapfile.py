@@ -45,11 +45,19 @@ FAP_MASK_LENGTHS = (NUM_FAPS, NUM_FAPS + 1)  # 69 = Greta's surplus last slot
 
 
 def _greta_warning(viseme: bool, expression: bool, count: int) -> str:
-    fields = [name for present, name in ((viseme, "FAP 1 (viseme_select1)"),
-                                         (expression, "FAP 2 (expression_select1)")) if present]
+    fields = [
+        name
+        for present, name in (
+            (viseme, "FAP 1 (viseme_select1)"),
+            (expression, "FAP 2 (expression_select1)"),
+        )
+        if present
+    ]
     lines = "this data line gives" if count == 1 else f"{count} data lines (from here) give"
-    return (f"{lines} one value for {' and '.join(fields)}, as Greta writes it; the other "
-            f"fields of {'these FAPs' if len(fields) > 1 else 'that FAP'} are read as 0")
+    return (
+        f"{lines} one value for {' and '.join(fields)}, as Greta writes it; the other "
+        f"fields of {'these FAPs' if len(fields) > 1 else 'that FAP'} are read as 0"
+    )
 
 
 def _expectation(viseme: bool, expression: bool, low_level: int) -> str:
@@ -97,34 +105,44 @@ def fap_from_source(source: Source) -> ParsedFile:
     greta_lines: list[tuple[int, bool, bool]] = []
     for k, (mask_no, mask_line, data_no, data_line) in enumerate(pairs):
         tokens = mask_line.split()
-        full_mask = parse_mask(source, mask_no, mask_line, tokens, FAP_MASK_LENGTHS, "FAP",
-                               first_length=mask_length or None)
+        full_mask = parse_mask(
+            source,
+            mask_no,
+            mask_line,
+            tokens,
+            FAP_MASK_LENGTHS,
+            "FAP",
+            first_length=mask_length or None,
+        )
         mask_length = len(tokens)
         if len(tokens) > NUM_FAPS and full_mask[NUM_FAPS]:
             source.warn("the 69th mask value is 1; it is ignored (Greta's surplus slot)", mask_no)
         mask = full_mask[:NUM_FAPS]
         low_level = np.flatnonzero(mask[2:]) + 2
-        expected = (len(VISEME_FIELDS) * mask[0] + len(EXPRESSION_FIELDS) * mask[1]
-                    + len(low_level))
+        expected = len(VISEME_FIELDS) * mask[0] + len(EXPRESSION_FIELDS) * mask[1] + len(low_level)
         data_tokens = data_line.split()
         viseme, expression = bool(mask[0]), bool(mask[1])
         greta = _greta_count(viseme, expression, len(low_level))
         if greta != expected and len(data_tokens) - 1 == greta:
-            frame_numbers[k], short = parse_data(source, data_no, data_line, data_tokens, greta,
-                                                 "")
+            frame_numbers[k], short = parse_data(source, data_no, data_line, data_tokens, greta, "")
             values = _spread_greta_values(short, viseme, expression)
             greta_lines.append((data_no, viseme, expression))
         else:
             frame_numbers[k], values = parse_data(
-                source, data_no, data_line, data_tokens, int(expected),
-                _expectation(viseme, expression, len(low_level)))
+                source,
+                data_no,
+                data_line,
+                data_tokens,
+                int(expected),
+                _expectation(viseme, expression, len(low_level)),
+            )
         face.mask[k] = mask
         position = 0
         if mask[0]:
-            face.viseme[k] = values[:len(VISEME_FIELDS)]
+            face.viseme[k] = values[: len(VISEME_FIELDS)]
             position = len(VISEME_FIELDS)
         if mask[1]:
-            face.expression[k] = values[position:position + len(EXPRESSION_FIELDS)]
+            face.expression[k] = values[position : position + len(EXPRESSION_FIELDS)]
             position += len(EXPRESSION_FIELDS)
         face.values[k, low_level] = values[position:]
     if greta_lines:
@@ -133,8 +151,9 @@ def fap_from_source(source: Source) -> ParsedFile:
     data_lines = [data_no for _, _, data_no, _ in pairs]
     warn_frame_gaps(source, frame_numbers, data_lines)
     track = Track(fps=header.fps, face=face, name=header.name, frame_numbers=frame_numbers)
-    return ParsedFile(track, header.version, header.frame_count, mask_length or NUM_FAPS,
-                      source.warnings)
+    return ParsedFile(
+        track, header.version, header.frame_count, mask_length or NUM_FAPS, source.warnings
+    )
 
 
 def read_fap(path_or_text: PathOrText, *, name: str | None = None) -> Track:

@@ -49,8 +49,9 @@ HANIM_HEIGHT = 1.7504  # skull_tip height of the H-Anim default figure, metres
 MAX_BAP_VALUE = (1 << 31) - 1
 # The largest |value| of each BAP a stream can code (the widest range, with the larger step of
 # the two tables), in radians for the rotations: an angle is kept within it when a turn allows.
-CODABLE_LIMIT = (RANGE_MAX * RANGE_DELTA * np.max([bap_steps(t) for t in BAP_STEP_TABLES], axis=0)
-                 * ANGLE_UNIT)
+CODABLE_LIMIT = (
+    RANGE_MAX * RANGE_DELTA * np.max([bap_steps(t) for t in BAP_STEP_TABLES], axis=0) * ANGLE_UNIT
+)
 # Where a BVH End Site of a joint's last H-Anim joint lands on the H-Anim figure.
 END_SITE_TARGETS = {
     "skullbase": "skull_tip",

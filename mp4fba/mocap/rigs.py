@@ -69,10 +69,16 @@ def parse_rig_map(text: str, name: str = "") -> RigMap:
         targets = () if fields[1].strip() == "-" else tuple(fields[1].split())
         for target in targets:
             if target not in SKELETON:
-                tabless = "" if "\t" in line else (
-                    f"this line has no tab, so it reads as BVH joint {fields[0].strip()!r} "
-                    "driving what follows; a rig map line is '<bvh joint><TAB><H-Anim joints or "
-                    "->', and ")
+                tabless = (
+                    ""
+                    if "\t" in line
+                    else (
+                        f"this line has no tab, so it reads as BVH joint {fields[0].strip()!r} "
+                        "driving what follows; a rig map line is "
+                        "'<bvh joint><TAB><H-Anim joints or "
+                        "->', and "
+                    )
+                )
                 raise Mp4fbaError(
                     f"{tabless}{target!r} is not an H-Anim joint of the BAP skeleton",
                     file=name or None,
@@ -120,7 +126,8 @@ def load_rig(name: str, bvh: Bvh | None = None) -> RigMap:
 
 def _load_map_file(file_stem: str, rig_name: str) -> RigMap:
     text = (
-        resources.files("mp4fba.mocap").joinpath("rigs", f"{file_stem}.tsv")
+        resources.files("mp4fba.mocap")
+        .joinpath("rigs", f"{file_stem}.tsv")
         .read_text(encoding="utf-8")
     )
     rig = parse_rig_map(text, f"{file_stem}.tsv")

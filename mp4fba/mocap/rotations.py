@@ -150,8 +150,9 @@ def _frame(direction: np.ndarray, side: np.ndarray) -> np.ndarray:
     return np.stack([first, second, np.cross(first, second)], axis=1)
 
 
-def continuous_euler(angles: np.ndarray, used: tuple[bool, bool, bool] = (True, True, True)
-                     ) -> np.ndarray:
+def continuous_euler(
+    angles: np.ndarray, used: tuple[bool, bool, bool] = (True, True, True)
+) -> np.ndarray:
     """Euler angles (frames, 3) in radians, each frame's set chosen nearest the frame before.
 
     A rotation has two sets of three-axis angles, (a, b, c) and (a + pi, pi - b, c + pi), and
@@ -168,8 +169,10 @@ def continuous_euler(angles: np.ndarray, used: tuple[bool, bool, bool] = (True, 
         if previous is None:
             options = [[_wrapped(x) for x in option] for option in options]
         else:
-            options = [[_nearest(x, p) for x, p in zip(option, previous, strict=True)]
-                       for option in options]
+            options = [
+                [_nearest(x, p) for x, p in zip(option, previous, strict=True)]
+                for option in options
+            ]
         reference = previous if previous is not None else [0.0, 0.0, 0.0]
         best = min(options, key=lambda option: _branch_cost(option, reference, missing))
         chosen[k] = best
@@ -177,8 +180,9 @@ def continuous_euler(angles: np.ndarray, used: tuple[bool, bool, bool] = (True, 
     return chosen
 
 
-def _branch_cost(option: list[float], reference: list[float], missing: list[int]
-                 ) -> tuple[float, float]:
+def _branch_cost(
+    option: list[float], reference: list[float], missing: list[int]
+) -> tuple[float, float]:
     """Order of preference of an angle set: missing angles nearest zero, then the least move."""
     left_out = sum(_wrapped(option[i]) ** 2 for i in missing)
     moved = sum((x - p) ** 2 for x, p in zip(option, reference, strict=True))
@@ -215,7 +219,6 @@ def unwrap_within(angles: np.ndarray, limit: np.ndarray) -> np.ndarray:
 
 def _wrapped_array(angles: np.ndarray) -> np.ndarray:
     return np.asarray((angles + math.pi) % TURN - math.pi)
-
 
 
 def steady_near_gimbal(angles: np.ndarray, steps: np.ndarray, tolerance: float) -> np.ndarray:

@@ -77,11 +77,16 @@ def _read_livelink_csv(path: Path, bap_units: str, fps: float | None) -> Track:
 # input suffix -> reader(path, bap_units, fps) -> Track. A capture is resampled to `fps`;
 # .fap/.bap frames are kept and only coded at `fps`.
 READERS: dict[str, Callable[[Path, str, float | None], Track]] = {
-    ".fap": _read_fap, ".bap": _read_bap, ".bvh": _read_bvh, ".csv": _read_livelink_csv}
+    ".fap": _read_fap,
+    ".bap": _read_bap,
+    ".bvh": _read_bvh,
+    ".csv": _read_livelink_csv,
+}
 
 
-def read_animation_files(paths: Sequence[str | Path], *, bap_units: str = "rad1e5",
-                fps: float | None = None) -> Track:
+def read_animation_files(
+    paths: Sequence[str | Path], *, bap_units: str = "rad1e5", fps: float | None = None
+) -> Track:
     """One track from animation files, by suffix (.fap face, .bap body): at most one of each."""
     if not paths:
         raise Mp4fbaError("give a .fap file, a .bap file, or one of each")
@@ -90,8 +95,11 @@ def read_animation_files(paths: Sequence[str | Path], *, bap_units: str = "rad1e
         path = Path(raw)
         reader = READERS.get(path.suffix.lower())
         if reader is None:
-            raise Mp4fbaError(f"cannot read {path.suffix or 'a file without suffix'} as animation: "
-                              f"give {' or '.join(sorted(READERS))} files", file=str(path))
+            raise Mp4fbaError(
+                f"cannot read {path.suffix or 'a file without suffix'} as animation: "
+                f"give {' or '.join(sorted(READERS))} files",
+                file=str(path),
+            )
         track = reader(path, bap_units, fps)
         if track.face is not None:
             if face_track is not None:
@@ -103,11 +111,19 @@ def read_animation_files(paths: Sequence[str | Path], *, bap_units: str = "rad1e
             body_track = track
     first = face_track or body_track
     assert first is not None
-    if (face_track is not None and body_track is not None
-            and face_track.n_frames != body_track.n_frames):
-        raise Mp4fbaError(f"the .fap file has {face_track.n_frames} frames and the .bap file "
-                          f"{body_track.n_frames}: one stream needs the same number of frames")
-    return Track(fps=fps if fps is not None else first.fps,
-                 face=face_track.face if face_track is not None else None,
-                 body=body_track.body if body_track is not None else None,
-                 name=first.name, frame_numbers=first.frame_numbers)
+    if (
+        face_track is not None
+        and body_track is not None
+        and face_track.n_frames != body_track.n_frames
+    ):
+        raise Mp4fbaError(
+            f"the .fap file has {face_track.n_frames} frames and the .bap file "
+            f"{body_track.n_frames}: one stream needs the same number of frames"
+        )
+    return Track(
+        fps=fps if fps is not None else first.fps,
+        face=face_track.face if face_track is not None else None,
+        body=body_track.body if body_track is not None else None,
+        name=first.name,
+        frame_numbers=first.frame_numbers,
+    )

@@ -106,20 +106,39 @@ def _rows(file_name: str) -> list[dict[str, str]]:
 
 def _load_faps() -> tuple[FapInfo, ...]:
     return tuple(
-        FapInfo(number=int(r["number"]), name=r["name"], node_field=r["node_field"],
-                description=r["description"], group=int(r["group"]), unit=r["unit"],
-                bidirectional=r["bidirectional"] == "1", direction=r["direction"],
-                step=int(r["step"]), i_range=int(r["i_range"]), p_range=int(r["p_range"]),
-                fdp_subgroup=r["fdp_subgroup"])
-        for r in _rows("faps.tsv"))
+        FapInfo(
+            number=int(r["number"]),
+            name=r["name"],
+            node_field=r["node_field"],
+            description=r["description"],
+            group=int(r["group"]),
+            unit=r["unit"],
+            bidirectional=r["bidirectional"] == "1",
+            direction=r["direction"],
+            step=int(r["step"]),
+            i_range=int(r["i_range"]),
+            p_range=int(r["p_range"]),
+            fdp_subgroup=r["fdp_subgroup"],
+        )
+        for r in _rows("faps.tsv")
+    )
 
 
 def _load_baps() -> tuple[BapInfo, ...]:
     return tuple(
-        BapInfo(number=int(r["number"]), name=r["name"], node_field=r["node_field"],
-                description=r["description"], group=int(r["group"]), joint=r["joint"],
-                unit=r["unit"], step_std=int(r["step_std"]), step_visage=int(r["step_visage"]))
-        for r in _rows("baps.tsv"))
+        BapInfo(
+            number=int(r["number"]),
+            name=r["name"],
+            node_field=r["node_field"],
+            description=r["description"],
+            group=int(r["group"]),
+            joint=r["joint"],
+            unit=r["unit"],
+            step_std=int(r["step_std"]),
+            step_visage=int(r["step_visage"]),
+        )
+        for r in _rows("baps.tsv")
+    )
 
 
 def _fap_groups(faps: Sequence[FapInfo]) -> tuple[tuple[int, ...], ...]:
@@ -134,14 +153,17 @@ FAPS: tuple[FapInfo, ...] = _load_faps()
 BAPS: tuple[BapInfo, ...] = _load_baps()
 FAP_GROUPS: tuple[tuple[int, ...], ...] = _fap_groups(FAPS)
 BAP_GROUPS: tuple[tuple[int, ...], ...] = tuple(
-    tuple(int(b) for b in r["baps"].split()) for r in _rows("bap_groups.tsv"))
+    tuple(int(b) for b in r["baps"].split()) for r in _rows("bap_groups.tsv")
+)
 BAP_GROUP_NAMES: tuple[str, ...] = tuple(r["name"] for r in _rows("bap_groups.tsv"))
 BAP_PRED_SCALE: tuple[int, ...] = tuple(int(r["scale"]) for r in _rows("bap_pred_scale.tsv"))
 VISEMES: tuple[Viseme, ...] = tuple(
     Viseme(int(r["number"]), r["name"], tuple(r["phonemes"].split()), tuple(r["examples"].split()))
-    for r in _rows("visemes.tsv"))
+    for r in _rows("visemes.tsv")
+)
 EXPRESSIONS: tuple[Expression, ...] = tuple(
-    Expression(int(r["number"]), r["name"], r["description"]) for r in _rows("expressions.tsv"))
+    Expression(int(r["number"]), r["name"], r["description"]) for r in _rows("expressions.tsv")
+)
 
 _FAP_BY_NAME = {info.name: info for info in FAPS}
 _FAP_BY_NODE_FIELD = {info.node_field: info for info in FAPS}
@@ -182,8 +204,13 @@ def _named(table: Mapping[str, Info], name: str, missing: str) -> Info:
         raise Mp4fbaError(missing) from None
 
 
-def _parameter(key: int | str, what: str, numbered: Sequence[Info],
-               by_name: Mapping[str, Info], by_node_field: Mapping[str, Info]) -> Info:
+def _parameter(
+    key: int | str,
+    what: str,
+    numbered: Sequence[Info],
+    by_name: Mapping[str, Info],
+    by_node_field: Mapping[str, Info],
+) -> Info:
     """A FAP or BAP by number, by 14496-2 name, or else by BIFS node field name."""
     number = _number_key(key, what)
     if number is not None:
@@ -240,7 +267,8 @@ def bap_steps(table: str = "std") -> np.ndarray:
         return np.array(BAP_STEPS[table], np.int64)
     except (KeyError, TypeError):
         raise Mp4fbaError(
-            f"unknown BAP step table {table!r}: use one of {', '.join(BAP_STEP_TABLES)}") from None
+            f"unknown BAP step table {table!r}: use one of {', '.join(BAP_STEP_TABLES)}"
+        ) from None
 
 
 def bap_group_of(number: int) -> int:
@@ -289,8 +317,10 @@ def _point(points: Mapping[str, Sequence[float]], name: str, unit: str) -> np.nd
     import numpy as np
 
     if name not in points:
-        raise Mp4fbaError(f"feature point {name} is needed for the FAPU {unit.upper()}, "
-                          "and the face does not give it")
+        raise Mp4fbaError(
+            f"feature point {name} is needed for the FAPU {unit.upper()}, "
+            "and the face does not give it"
+        )
     try:
         coords = np.asarray(points[name], dtype=float)
     except (TypeError, ValueError):
@@ -312,16 +342,43 @@ def fapu_from_feature_points(points: Mapping[str, Sequence[float]]) -> Fapu:
             raise Mp4fbaError(f"feature points {first} and {second} have different dimensions")
         distance = float(math.dist(a, b))
         if distance == 0.0:
-            raise Mp4fbaError(f"feature points {first} and {second} coincide, so the FAPU "
-                              f"{unit.upper()} would be 0")
+            raise Mp4fbaError(
+                f"feature points {first} and {second} coincide, so the FAPU "
+                f"{unit.upper()} would be 0"
+            )
         units[unit] = distance / 1024.0
     return Fapu(**units)
 
 
 __all__ = [
-    "BAPS", "BAP_GROUPS", "BAP_GROUP_NAMES", "BAP_PRED_SCALE", "BAP_STEP_TABLES", "EXPRESSIONS",
-    "FAPS", "FAPU_POINTS", "FAP_GROUPS", "NUM_BAPS", "NUM_EXPRESSIONS", "NUM_FAPS",
-    "NUM_PREDEFINED_BAPS", "NUM_VISEMES", "VISEMES", "BapInfo", "Expression", "FapInfo", "Fapu",
-    "Viseme", "bap", "bap_by_name", "bap_by_node_field", "bap_group_of", "bap_steps", "fap",
-    "fap_by_name", "fap_by_node_field", "fap_steps", "fapu_from_feature_points",
+    "BAPS",
+    "BAP_GROUPS",
+    "BAP_GROUP_NAMES",
+    "BAP_PRED_SCALE",
+    "BAP_STEP_TABLES",
+    "EXPRESSIONS",
+    "FAPS",
+    "FAPU_POINTS",
+    "FAP_GROUPS",
+    "NUM_BAPS",
+    "NUM_EXPRESSIONS",
+    "NUM_FAPS",
+    "NUM_PREDEFINED_BAPS",
+    "NUM_VISEMES",
+    "VISEMES",
+    "BapInfo",
+    "Expression",
+    "FapInfo",
+    "Fapu",
+    "Viseme",
+    "bap",
+    "bap_by_name",
+    "bap_by_node_field",
+    "bap_group_of",
+    "bap_steps",
+    "fap",
+    "fap_by_name",
+    "fap_by_node_field",
+    "fap_steps",
+    "fapu_from_feature_points",
 ]

@@ -15,10 +15,31 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 DEFAULT_SPEC = HERE.parents[2] / "shared" / "spec"
 
-FAP_COLUMNS = ("number", "name", "node_field", "description", "group", "unit", "bidirectional",
-               "direction", "step", "i_range", "p_range", "fdp_subgroup")
-BAP_COLUMNS = ("number", "name", "node_field", "description", "group", "joint", "unit",
-               "step_std", "step_visage")
+FAP_COLUMNS = (
+    "number",
+    "name",
+    "node_field",
+    "description",
+    "group",
+    "unit",
+    "bidirectional",
+    "direction",
+    "step",
+    "i_range",
+    "p_range",
+    "fdp_subgroup",
+)
+BAP_COLUMNS = (
+    "number",
+    "name",
+    "node_field",
+    "description",
+    "group",
+    "joint",
+    "unit",
+    "step_std",
+    "step_visage",
+)
 # FAP 1/2 have no low-level range in fap_table.tsv; their I/P columns hold the blend/intensity
 # limit 63 (the select limits are the viseme/expression counts).
 HIGH_LEVEL_RANGE = 63
@@ -45,20 +66,26 @@ def fap_rows(spec: Path) -> list[dict[str, str]]:
     for row in _read_tsv(spec / "fap_table.tsv"):
         number = int(row["fap"])
         high_level = number <= 2
-        rows.append({
-            "number": str(number),
-            "name": row["name"].strip(),
-            "node_field": node_fields[number],
-            "description": row["description"].strip(),
-            "group": row["group"].strip(),
-            "unit": _blank_if_missing(row["units"]),
-            "bidirectional": "1" if row["uni_bi"].strip() == "B" else "0",
-            "direction": _blank_if_missing(row["pos_motion"]),
-            "step": row["quant_step_QP"].strip(),
-            "i_range": str(HIGH_LEVEL_RANGE) if high_level else row["I_range_default(+-)"].strip(),
-            "p_range": str(HIGH_LEVEL_RANGE) if high_level else row["P_range_default(+-)"].strip(),
-            "fdp_subgroup": _blank_if_missing(row["fdp_subgroup"]),
-        })
+        rows.append(
+            {
+                "number": str(number),
+                "name": row["name"].strip(),
+                "node_field": node_fields[number],
+                "description": row["description"].strip(),
+                "group": row["group"].strip(),
+                "unit": _blank_if_missing(row["units"]),
+                "bidirectional": "1" if row["uni_bi"].strip() == "B" else "0",
+                "direction": _blank_if_missing(row["pos_motion"]),
+                "step": row["quant_step_QP"].strip(),
+                "i_range": str(HIGH_LEVEL_RANGE)
+                if high_level
+                else row["I_range_default(+-)"].strip(),
+                "p_range": str(HIGH_LEVEL_RANGE)
+                if high_level
+                else row["P_range_default(+-)"].strip(),
+                "fdp_subgroup": _blank_if_missing(row["fdp_subgroup"]),
+            }
+        )
     return rows
 
 
@@ -81,17 +108,19 @@ def bap_rows(spec: Path) -> list[dict[str, str]]:
     rows = []
     for row in _read_tsv(spec / "bap_table.tsv"):
         number = int(row["bap"])
-        rows.append({
-            "number": str(number),
-            "name": _bap_name(row["name"]),
-            "node_field": node_fields[number],
-            "description": row["description"].strip(),
-            "group": row["group"].strip(),
-            "joint": _blank_if_missing(row["joint(H-Anim)"]),
-            "unit": _bap_unit(row["unit"]),
-            "step_std": row["quant_step_QP_std"].strip(),
-            "step_visage": row["quant_step_QP_visage_experimental"].strip(),
-        })
+        rows.append(
+            {
+                "number": str(number),
+                "name": _bap_name(row["name"]),
+                "node_field": node_fields[number],
+                "description": row["description"].strip(),
+                "group": row["group"].strip(),
+                "joint": _blank_if_missing(row["joint(H-Anim)"]),
+                "unit": _bap_unit(row["unit"]),
+                "step_std": row["quant_step_QP_std"].strip(),
+                "step_visage": row["quant_step_QP_visage_experimental"].strip(),
+            }
+        )
     return rows
 
 
@@ -105,8 +134,10 @@ def bap_group_rows(spec: Path) -> list[dict[str, str]]:
         names[group] = row["group_name(inferred)"].strip()
     # fba_stream.md §4.2 and refstreams/README.md §3.7: within a group the coding order is the
     # listed order, which is ascending BAP number in every group.
-    return [{"group": str(g), "name": names[g], "baps": " ".join(map(str, sorted(members[g])))}
-            for g in sorted(members)]
+    return [
+        {"group": str(g), "name": names[g], "baps": " ".join(map(str, sorted(members[g])))}
+        for g in sorted(members)
+    ]
 
 
 def _markdown_table_after(text: str, heading: str) -> list[list[str]]:
@@ -133,16 +164,24 @@ def _word_list(text: str) -> str:
 def viseme_rows(spec: Path) -> list[dict[str, str]]:
     """The 15 visemes of fba_stream.md §3 (phonemes and example words space-separated)."""
     text = (spec / "fba_stream.md").read_text(encoding="utf-8")
-    return [{"number": number, "name": name, "phonemes": _word_list(phonemes),
-             "examples": _word_list(examples)}
-            for number, name, phonemes, examples in _markdown_table_after(text, "Visemes (")]
+    return [
+        {
+            "number": number,
+            "name": name,
+            "phonemes": _word_list(phonemes),
+            "examples": _word_list(examples),
+        }
+        for number, name, phonemes, examples in _markdown_table_after(text, "Visemes (")
+    ]
 
 
 def expression_rows(spec: Path) -> list[dict[str, str]]:
     """The 7 expressions of fba_stream.md §3."""
     text = (spec / "fba_stream.md").read_text(encoding="utf-8")
-    return [{"number": number, "name": name, "description": "" if desc in {"—", "-"} else desc}
-            for number, name, desc in _markdown_table_after(text, "Expressions (")]
+    return [
+        {"number": number, "name": name, "description": "" if desc in {"—", "-"} else desc}
+        for number, name, desc in _markdown_table_after(text, "Expressions (")
+    ]
 
 
 def bap_pred_scale_rows(spec: Path) -> list[dict[str, str]]:

@@ -50,8 +50,12 @@ from mp4fba.server.work import NOW, DeadlinePool
 from mp4fba.server.workers import WorkerProcess, WorkerStopped
 
 LOG = logging.getLogger("mp4fba.serve")
-MEDIA_TYPES = {".mp4": "video/mp4", ".m4s": "video/iso.segment", ".m4a": "audio/mp4",
-               ".m4v": "video/mp4"}
+MEDIA_TYPES = {
+    ".mp4": "video/mp4",
+    ".m4s": "video/iso.segment",
+    ".m4a": "audio/mp4",
+    ".m4v": "video/mp4",
+}
 PROTOCOL = "mp4fba-live-1"
 STOP_TIMEOUT_S = 10.0  # a session asked to stop has this long to send its last segment
 IDLE_LEAD_S = 0.2  # at rest, the next segment is made when the stream is this far ahead
@@ -99,6 +103,7 @@ class ClientError(Exception):
 
 # --- files ------------------------------------------------------------------------------------
 
+
 def resolve_inside(root: Path, relative: str) -> Path | None:
     """The regular MP4 file `relative` names inside `root`, or None: never a path outside it
     (no '..', no absolute path, no symlink that leads out), never a hidden or other file."""
@@ -131,11 +136,17 @@ def list_files(root: Path, limit: int = 1000) -> list[str]:
 
 # --- one session ------------------------------------------------------------------------------
 
+
 class Session:
     """One WebSocket client: its stream, its queue of texts and its producer task."""
 
-    def __init__(self, number: int, ws: web.WebSocketResponse, server: LiveServer,
-                 transport: asyncio.Transport | None = None) -> None:
+    def __init__(
+        self,
+        number: int,
+        ws: web.WebSocketResponse,
+        server: LiveServer,
+        transport: asyncio.Transport | None = None,
+    ) -> None:
         self.id = f"s{number}"
         self.ws = ws
         self.transport = transport
@@ -143,7 +154,8 @@ class Session:
         self.worker = server.assign_worker()
         self.time_ms = 0.0  # the media time of the segments sent so far
         self.texts: asyncio.Queue[tuple[str, str]] = asyncio.Queue(
-            server.config.limits.max_queued_texts)
+            server.config.limits.max_queued_texts
+        )
         self.task: asyncio.Task[None] | None = None
         self.closing = False
         self.stop_reason = "bye"
@@ -156,8 +168,9 @@ class Session:
     async def send_json(self, message: dict[str, Any]) -> None:
         """One JSON text message (nothing when the socket is already closing)."""
         if not self.ws.closed:
-            await asyncio.wait_for(self.ws.send_str(json.dumps(message)),
-                                   self.server.config.limits.send_timeout_s)
+            await asyncio.wait_for(
+                self.ws.send_str(json.dumps(message)), self.server.config.limits.send_timeout_s
+            )
 
     async def send_error(self, code: str, message: str) -> None:
         """A JSON error that the client can show; the session goes on."""
@@ -168,11 +181,14 @@ class Session:
         if self.ws.closed:
             raise ConnectionResetError("the client has gone")
         try:
-            await asyncio.wait_for(self.ws.send_bytes(segment),
-                                   self.server.config.limits.send_timeout_s)
+            await asyncio.wait_for(
+                self.ws.send_bytes(segment), self.server.config.limits.send_timeout_s
+            )
         except TimeoutError:
-            raise ClientError("slow-reader", "the client took no segment for "
-                              f"{self.server.config.limits.send_timeout_s:g} s") from None
+            raise ClientError(
+                "slow-reader",
+                f"the client took no segment for {self.server.config.limits.send_timeout_s:g} s",
+            ) from None
         self.segments_sent += 1
 
     # the client's messages
@@ -184,8 +200,11 @@ class Session:
             raise ClientError("bad-message", "a 'say' message needs a 'text' string")
         limit = self.server.config.limits.max_text_chars
         if len(text) > limit:
-            raise ClientError("text-too-long", f"the text has {len(text)} characters; this "
-                              f"server takes at most {limit} in one message")
+            raise ClientError(
+                "text-too-long",
+                f"the text has {len(text)} characters; this "
+                f"server takes at most {limit} in one message",
+            )
         try:
             check_text(text)
         except Mp4fbaError as error:
@@ -207,8 +226,11 @@ class Session:
             try:
                 self.texts.put_nowait(entry)
             except asyncio.QueueFull:
-                raise ClientError("busy", f"{self.texts.maxsize} texts are already waiting; "
-                                  "send the next when one is done") from None
+                raise ClientError(
+                    "busy",
+                    f"{self.texts.maxsize} texts are already waiting; "
+                    "send the next when one is done",
+                ) from None
             self.wake.set()
             await self.send_json({"type": "queued", "id": entry[0]})
         elif kind == "bye":
@@ -273,8 +295,9 @@ class Session:
         first sentence's synthesis and the first segment now, the others when the stream
         needs them."""
         try:
-            start_ms, (segment, self.time_ms, over) = await self.make(NOW, stream_text,
-                                                                      self.id, text)
+            start_ms, (segment, self.time_ms, over) = await self.make(
+                NOW, stream_text, self.id, text
+            )
         except Mp4fbaError as error:
             await self.send_error("bad-text", str(error))
             return
@@ -294,8 +317,10 @@ class Session:
         client that does not even take the close frame is cut off."""
         self.closing = True
         try:
-            await asyncio.wait_for(self.ws.close(code=code, message=reason.encode()[:120]),
-                                   self.server.config.limits.send_timeout_s)
+            await asyncio.wait_for(
+                self.ws.close(code=code, message=reason.encode()[:120]),
+                self.server.config.limits.send_timeout_s,
+            )
         except Exception:
             if self.transport is not None:
                 self.transport.abort()
@@ -308,11 +333,12 @@ class LiveServer:
         self.config = config
         self.sessions: dict[str, Session] = {}
         limits = config.limits
-        self.threads = DeadlinePool(ThreadPoolExecutor(limits.workers,
-                                                       thread_name_prefix="mp4fba"),
-                                    limits.workers)
-        self.workers = [DeadlinePool(WorkerProcess(config.live), 1)
-                        for _ in range(limits.processes)]
+        self.threads = DeadlinePool(
+            ThreadPoolExecutor(limits.workers, thread_name_prefix="mp4fba"), limits.workers
+        )
+        self.workers = [
+            DeadlinePool(WorkerProcess(config.live), 1) for _ in range(limits.processes)
+        ]
         self._numbers = itertools.count(1)
         self.stopping = False
 
@@ -348,15 +374,17 @@ class LiveServer:
         """`function(*args)` in a thread, by `deadline` (loop time; NOW: at once)."""
         return await self.threads.run(deadline, function, *args)
 
-    async def in_worker(self, pool: DeadlinePool, deadline: float,
-                        function: Callable[..., T], *args: Any) -> T:
+    async def in_worker(
+        self, pool: DeadlinePool, deadline: float, function: Callable[..., T], *args: Any
+    ) -> T:
         """`function(*args)` in a worker process, by `deadline`; a worker that dies
         (espeak-ng crashed) fails its sessions only: new sessions get a new worker."""
         try:
             return await pool.run(deadline, function, *args)
         except WorkerStopped:
-            raise ClientError("internal", "the server's worker process stopped while making "
-                              "this session's stream") from None
+            raise ClientError(
+                "internal", "the server's worker process stopped while making this session's stream"
+            ) from None
 
     async def work(self, function: Callable[..., T], *args: Any) -> T:
         """`function(*args)` in a thread, at once."""
@@ -384,24 +412,34 @@ class LiveServer:
         if "text/html" in request.headers.get("Accept", ""):
             raise web.HTTPFound("/player/")
         live = self.config.live
-        return web.json_response({
-            "protocol": PROTOCOL, "init": "/init.mp4", "session": "/session",
-            "files": "/files/" if self.config.files is not None else None,
-            "fragment_ms": live.fragment_ms, "voice": live.voice,
-            "tracks": {"fba": 1, "ttsi": 2, "aac": 3},
-            "limits": {"max_sessions": self.config.limits.max_sessions,
-                       "max_text_chars": self.config.limits.max_text_chars}})
+        return web.json_response(
+            {
+                "protocol": PROTOCOL,
+                "init": "/init.mp4",
+                "session": "/session",
+                "files": "/files/" if self.config.files is not None else None,
+                "fragment_ms": live.fragment_ms,
+                "voice": live.voice,
+                "tracks": {"fba": 1, "ttsi": 2, "aac": 3},
+                "limits": {
+                    "max_sessions": self.config.limits.max_sessions,
+                    "max_text_chars": self.config.limits.max_text_chars,
+                },
+            }
+        )
 
     async def status(self, request: web.Request) -> web.Response:
         """How many sessions are open."""
-        return web.json_response({"sessions": len(self.sessions),
-                                  "max_sessions": self.config.limits.max_sessions})
+        return web.json_response(
+            {"sessions": len(self.sessions), "max_sessions": self.config.limits.max_sessions}
+        )
 
     async def init_segment(self, request: web.Request) -> web.Response:
         """The init segment of every live session."""
         data = await self.work(session_init_segment, self.config.live)
-        return web.Response(body=data, content_type="video/mp4",
-                            headers={"Cache-Control": "no-cache"})
+        return web.Response(
+            body=data, content_type="video/mp4", headers={"Cache-Control": "no-cache"}
+        )
 
     async def file_list(self, request: web.Request) -> web.Response:
         """The MP4 files of --files DIR."""
@@ -413,10 +451,12 @@ class LiveServer:
         assert self.config.files is not None
         target = resolve_inside(self.config.files, request.match_info["path"])
         if target is None:
-            return web.json_response({"error": "not-found", "message": "no such MP4 file here"},
-                                     status=404)
-        return web.FileResponse(target, headers={
-            "Content-Type": MEDIA_TYPES[target.suffix.lower()]})
+            return web.json_response(
+                {"error": "not-found", "message": "no such MP4 file here"}, status=404
+            )
+        return web.FileResponse(
+            target, headers={"Content-Type": MEDIA_TYPES[target.suffix.lower()]}
+        )
 
     # WebSocket
 
@@ -424,15 +464,23 @@ class LiveServer:
         """One live session."""
         limits = self.config.limits
         if self.stopping:
-            return web.json_response({"error": "stopping", "message": "the server is stopping"},
-                                     status=503)
+            return web.json_response(
+                {"error": "stopping", "message": "the server is stopping"}, status=503
+            )
         if len(self.sessions) >= limits.max_sessions:
             return web.json_response(
-                {"error": "too-many-sessions", "message": f"this server holds at most "
-                 f"{limits.max_sessions} sessions; try again later"}, status=503)
-        ws = web.WebSocketResponse(max_msg_size=limits.max_message_bytes,
-                                   heartbeat=limits.heartbeat_s,
-                                   protocols=(PROTOCOL,))
+                {
+                    "error": "too-many-sessions",
+                    "message": f"this server holds at most "
+                    f"{limits.max_sessions} sessions; try again later",
+                },
+                status=503,
+            )
+        ws = web.WebSocketResponse(
+            max_msg_size=limits.max_message_bytes,
+            heartbeat=limits.heartbeat_s,
+            protocols=(PROTOCOL,),
+        )
         await ws.prepare(request)
         session = Session(next(self._numbers), ws, self, request.transport)
         self.sessions[session.id] = session
@@ -442,17 +490,27 @@ class LiveServer:
         finally:
             self.sessions.pop(session.id, None)
             self.release_worker(session)
-            LOG.info("session %s closed after %d segments (%d open)", session.id,
-                     session.segments_sent, len(self.sessions))
+            LOG.info(
+                "session %s closed after %d segments (%d open)",
+                session.id,
+                session.segments_sent,
+                len(self.sessions),
+            )
         return ws
 
     async def run_session(self, session: Session) -> None:
         """Read the client's messages while the producer sends segments."""
         ws = session.ws
         live = self.config.live
-        await session.send_json({"type": "ready", "session": session.id, "init": "/init.mp4",
-                                 "fragment_ms": live.fragment_ms,
-                                 "tracks": {"fba": 1, "ttsi": 2, "aac": 3}})
+        await session.send_json(
+            {
+                "type": "ready",
+                "session": session.id,
+                "init": "/init.mp4",
+                "fragment_ms": live.fragment_ms,
+                "tracks": {"fba": 1, "ttsi": 2, "aac": 3},
+            }
+        )
         task = session.task = asyncio.create_task(self.guard(session))
         try:
             async for message in ws:
@@ -462,8 +520,9 @@ class LiveServer:
                     except ClientError as error:
                         await session.send_error(error.code, error.message)
                 elif message.type == WSMsgType.BINARY:
-                    await session.send_error("bad-message", "the server takes text (JSON) "
-                                             "messages only")
+                    await session.send_error(
+                        "bad-message", "the server takes text (JSON) messages only"
+                    )
                 elif message.type == WSMsgType.ERROR:
                     LOG.info("session %s: %s", session.id, ws.exception())
                     break
@@ -496,8 +555,7 @@ class LiveServer:
         except Exception as error:  # a server bug must not take the other sessions down
             LOG.error("session %s failed: %s: %s", session.id, type(error).__name__, error)
             with contextlib.suppress(Exception):
-                await session.send_error("internal", "the server could not go on with this "
-                                         "session")
+                await session.send_error("internal", "the server could not go on with this session")
             await session.close_now(WSCloseCode.INTERNAL_ERROR, "internal")
 
     async def close_sessions(self, app: web.Application) -> None:
@@ -535,16 +593,18 @@ def warm_up(settings: LiveSettings) -> None:
 async def run(config: ServerConfig, ready: Callable[[str], None] | None = None) -> None:
     """Serve until SIGINT or SIGTERM; sessions are closed cleanly first."""
     server = LiveServer(config)
-    runner = web.AppRunner(server.app(), access_log=None, handle_signals=False,
-                           shutdown_timeout=5.0)
+    runner = web.AppRunner(
+        server.app(), access_log=None, handle_signals=False, shutdown_timeout=5.0
+    )
     await runner.setup()
     site = web.TCPSite(runner, config.host, config.port)
     try:
         await site.start()
     except OSError as error:
         await runner.cleanup()
-        raise Mp4fbaError(f"cannot listen on {config.host}:{config.port}: "
-                          f"{error.strerror}") from None
+        raise Mp4fbaError(
+            f"cannot listen on {config.host}:{config.port}: {error.strerror}"
+        ) from None
     await server.start_workers()
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()

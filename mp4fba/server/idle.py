@@ -51,5 +51,4 @@ def with_idle_motion(face: FaceTrack, first_frame: int) -> FaceTrack:
 
 def idle_track(first_frame: int, count: int) -> Track:
     """`count` frames of the avatar at rest from session frame `first_frame`."""
-    return Track(fps=FPS, face=with_idle_motion(FaceTrack.empty(count), first_frame),
-                 name="idle")
+    return Track(fps=FPS, face=with_idle_motion(FaceTrack.empty(count), first_frame), name="idle")

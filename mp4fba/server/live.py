@@ -86,7 +86,7 @@ def _coded_planes(track: Track, fap_quant: int) -> tuple[bytes, bytes]:
     first = data.find(_PLANE_START)
     if not data.startswith(_OBJECT_START) or first < 0 or not data.endswith(_END):
         raise Mp4fbaError("the FBA encoder gave a stream of an unexpected layout")
-    return data[:first], data[first:-len(_END)]
+    return data[:first], data[first : -len(_END)]
 
 
 @lru_cache(maxsize=CYCLE_FRAMES * 2)
@@ -96,8 +96,12 @@ def _idle_planes(phase: int, count: int, fap_quant: int) -> tuple[bytes, bytes]:
 
 
 def _slice(face: FaceTrack, start: int, stop: int) -> FaceTrack:
-    return FaceTrack(face.mask[start:stop], face.values[start:stop], face.viseme[start:stop],
-                     face.expression[start:stop])
+    return FaceTrack(
+        face.mask[start:stop],
+        face.values[start:stop],
+        face.viseme[start:stop],
+        face.expression[start:stop],
+    )
 
 
 def tts_sequence(settings: LiveSettings) -> TtsSequence:
@@ -105,29 +109,50 @@ def tts_sequence(settings: LiveSettings) -> TtsSequence:
     from mp4fba.tts.ttsi import language_code
     from mp4fba.tts.ttsi_speech import voice_language
 
-    return TtsSequence(language_code=language_code(voice_language(settings.voice)),
-                       speech_rate_enable=True)
+    return TtsSequence(
+        language_code=language_code(voice_language(settings.voice)), speech_rate_enable=True
+    )
 
 
 def track_defaults(settings: LiveSettings) -> dict[int, TrackDefaults]:
     """The 'trex' of each track: what most segments have (a full FBA segment, an AAC unit),
     so that their 'traf's repeat nothing."""
     sync = frag.SYNC_SAMPLE_FLAGS
-    return {FBA_TRACK: TrackDefaults(settings.fragment_frames * FRAME_TICKS, 0, sync),
-            TTSI_TRACK: TrackDefaults(0, 0, sync),
-            AAC_TRACK: TrackDefaults(FRAME_SAMPLES, 0, sync)}
+    return {
+        FBA_TRACK: TrackDefaults(settings.fragment_frames * FRAME_TICKS, 0, sync),
+        TTSI_TRACK: TrackDefaults(0, 0, sync),
+        AAC_TRACK: TrackDefaults(FRAME_SAMPLES, 0, sync),
+    }
 
 
 @lru_cache(maxsize=8)
 def session_init_segment(settings: LiveSettings) -> bytes:
     """'ftyp' + 'moov' for the three tracks (the same for every session of a server)."""
     streams = [
-        ElementaryStream(StreamKind.FBA, fba_decoder_specific_info(), [], es_id=FBA_TRACK,
-                         timescale=TIMESCALE, name="mp4fba live FBA"),
-        ElementaryStream(StreamKind.TTSI, encode_sequence(tts_sequence(settings), SAMPLE_RATE), [],
-                         es_id=TTSI_TRACK, timescale=TIMESCALE, name="mp4fba live TTSI"),
-        ElementaryStream(StreamKind.AAC, AacEncoder(SAMPLE_RATE).config, [], es_id=AAC_TRACK,
-                         timescale=SAMPLE_RATE, name="mp4fba live speech (AAC)"),
+        ElementaryStream(
+            StreamKind.FBA,
+            fba_decoder_specific_info(),
+            [],
+            es_id=FBA_TRACK,
+            timescale=TIMESCALE,
+            name="mp4fba live FBA",
+        ),
+        ElementaryStream(
+            StreamKind.TTSI,
+            encode_sequence(tts_sequence(settings), SAMPLE_RATE),
+            [],
+            es_id=TTSI_TRACK,
+            timescale=TIMESCALE,
+            name="mp4fba live TTSI",
+        ),
+        ElementaryStream(
+            StreamKind.AAC,
+            AacEncoder(SAMPLE_RATE).config,
+            [],
+            es_id=AAC_TRACK,
+            timescale=SAMPLE_RATE,
+            name="mp4fba live speech (AAC)",
+        ),
     ]
     return init_segment(prepare_tracks(streams), defaults=track_defaults(settings))
 
@@ -153,8 +178,9 @@ def check_text(text: str) -> None:
         raise Mp4fbaError("the text has nothing to speak")
 
 
-def prepare_utterance(text: str, settings: LiveSettings,
-                      synthesizer: ResidentSynthesizer | None = None) -> Utterance:
+def prepare_utterance(
+    text: str, settings: LiveSettings, synthesizer: ResidentSynthesizer | None = None
+) -> Utterance:
     """Synthesize `text` (with `synthesizer`, or in a fresh espeak-ng process) and make its
     face track and TTSI sentences."""
     check_text(text)
@@ -167,7 +193,7 @@ def prepare_utterance(text: str, settings: LiveSettings,
     track = speech_to_track(speech, FPS)
     assert track.face is not None
     audio = np.zeros(track.n_frames * FRAME_AUDIO, np.int16)
-    audio[:min(len(audio), len(speech.samples))] = speech.samples[:len(audio)]
+    audio[: min(len(audio), len(speech.samples))] = speech.samples[: len(audio)]
     stream = ttsi_stream(speech)
     return Utterance(track.face, audio, [(round(ms), au) for ms, au in stream.sentences])
 
@@ -177,8 +203,11 @@ def speech_pieces(frames: int, fragment_frames: int) -> list[tuple[int, int]]:
     (FIRST_PIECE_FRAMES: sooner to the client), then one fragment each."""
     lead_in = min(fragment_frames, FIRST_PIECE_FRAMES)
     starts = [0, *range(lead_in, frames, fragment_frames)] if frames else []
-    return [(first, min(first + (lead_in if first == 0 else fragment_frames), frames))
-            for first in starts if first < frames]
+    return [
+        (first, min(first + (lead_in if first == 0 else fragment_frames), frames))
+        for first in starts
+        if first < frames
+    ]
 
 
 def piece_of(utterance: Utterance, first: int, stop: int) -> FaceTrack:
@@ -330,8 +359,16 @@ class LiveStream:
         out = []
         while self.tts_end < until:
             ticks = min(until - self.tts_end, MAX_SILENCE_MS * 30)
-            out.append(self._tts_sample(TtsSentence(sentence_id=self._next_id(), silence=True,
-                                                    silence_duration=round(ticks / 30)), ticks))
+            out.append(
+                self._tts_sample(
+                    TtsSentence(
+                        sentence_id=self._next_id(),
+                        silence=True,
+                        silence_duration=round(ticks / 30),
+                    ),
+                    ticks,
+                )
+            )
         return out
 
     def _next_id(self) -> int:
@@ -342,14 +379,27 @@ class LiveStream:
         self.tts_end += ticks
         return RunSample(encode_sentence(sentence, self._tts_config), ticks)
 
-    def _segment(self, fba: bytes, frames: int, audio: np.ndarray[Any, Any],
-                 tts: list[RunSample], tts_start: int, *, last: bool = False) -> bytes:
+    def _segment(
+        self,
+        fba: bytes,
+        frames: int,
+        audio: np.ndarray[Any, Any],
+        tts: list[RunSample],
+        tts_start: int,
+        *,
+        last: bool = False,
+    ) -> bytes:
         start = self.frame * FRAME_TICKS
         units = self.audio.encode(audio) + (self.audio.flush() if last else [])
-        runs = [TrackRun(FBA_TRACK, start, [RunSample(fba, frames * FRAME_TICKS)]),
-                TrackRun(TTSI_TRACK, tts_start, tts),
-                TrackRun(AAC_TRACK, units[0][0] if units else 0,
-                         [RunSample(data, FRAME_SAMPLES) for _pts, data in units])]
+        runs = [
+            TrackRun(FBA_TRACK, start, [RunSample(fba, frames * FRAME_TICKS)]),
+            TrackRun(TTSI_TRACK, tts_start, tts),
+            TrackRun(
+                AAC_TRACK,
+                units[0][0] if units else 0,
+                [RunSample(data, FRAME_SAMPLES) for _pts, data in units],
+            ),
+        ]
         self.sequence += 1
         self.frame += frames
         return build_fragment(self.sequence, runs, defaults=self._defaults)
@@ -369,8 +419,14 @@ class LiveStream:
         head, planes = _coded_planes(idle_track(self.frame, 1), self.settings.fap_quant)
         tts_start = self.tts_end
         tts = self._silence((self.frame + 1) * FRAME_TICKS)
-        return self._segment(self._fba_sample(head, planes) + _END, 1,
-                             np.zeros(FRAME_AUDIO, np.int16), tts, tts_start, last=True)
+        return self._segment(
+            self._fba_sample(head, planes) + _END,
+            1,
+            np.zeros(FRAME_AUDIO, np.int16),
+            tts,
+            tts_start,
+            last=True,
+        )
 
     def start_speech(self, utterance: Utterance) -> int:
         """Begin `utterance` at the current frame (returned); its segments follow with
@@ -380,14 +436,17 @@ class LiveStream:
         self._pending = [(begin * FRAME_TICKS + ms * 30, au) for ms, au in utterance.sentences]
         return begin
 
-    def speech_segment(self, utterance: Utterance, first: int, stop: int,
-                       coded: tuple[bytes, bytes]) -> bytes:
+    def speech_segment(
+        self, utterance: Utterance, first: int, stop: int, coded: tuple[bytes, bytes]
+    ) -> bytes:
         """The segment of frames `first`..`stop` of the utterance begun last, with its FBA
         piece `coded` (`code_face`); the pieces must come in order."""
         begin = self._speech_begin
         if self.frame != begin + first:
-            raise Mp4fbaError(f"speech piece at frame {first} out of order (the stream is at "
-                              f"frame {self.frame - begin} of the text)")
+            raise Mp4fbaError(
+                f"speech piece at frame {first} out of order (the stream is at "
+                f"frame {self.frame - begin} of the text)"
+            )
         pending = self._pending
         end_tick = (begin + stop) * FRAME_TICKS
         tts_start = self.tts_end
@@ -398,7 +457,7 @@ class LiveStream:
             until = pending[0][0] if pending else (begin + utterance.frames) * FRAME_TICKS
             tts.append(RunSample(au, max(1, until - max(at, self.tts_end))))
             self.tts_end = max(until, self.tts_end + 1)
-        audio = utterance.audio[first * FRAME_AUDIO:stop * FRAME_AUDIO]
+        audio = utterance.audio[first * FRAME_AUDIO : stop * FRAME_AUDIO]
         return self._segment(self._fba_sample(*coded), stop - first, audio, tts, tts_start)
 
     def speech_segments(self, utterance: Utterance) -> Iterator[bytes]:
@@ -406,6 +465,7 @@ class LiveStream:
         time."""
         begin = self.start_speech(utterance)
         for first, stop in speech_pieces(utterance.frames, self.settings.fragment_frames):
-            coded = code_face(piece_of(utterance, first, stop), begin + first,
-                              self.settings.fap_quant)
+            coded = code_face(
+                piece_of(utterance, first, stop), begin + first, self.settings.fap_quant
+            )
             yield self.speech_segment(utterance, first, stop, coded)

@@ -42,8 +42,13 @@ TABLES = {
     "highlevel.tsv": PACKAGE / "compositor" / "data" / "highlevel.tsv",
     "viseme_poses.tsv": PACKAGE / "tts" / "viseme_poses.tsv",
 }
-CONTENT_TYPES = {".js": "text/javascript", ".mjs": "text/javascript", ".html": "text/html",
-                 ".css": "text/css", ".tsv": "text/tab-separated-values"}
+CONTENT_TYPES = {
+    ".js": "text/javascript",
+    ".mjs": "text/javascript",
+    ".html": "text/html",
+    ".css": "text/css",
+    ".tsv": "text/tab-separated-values",
+}
 PAGE_FILE = re.compile(r"^[a-z0-9_]+\.(js|html|css)$")
 MAX_UPLOAD_BYTES = 256 << 20  # an MP4 posted for its avatar and camera
 CAMERAS = ("face", "upper", "full")
@@ -55,8 +60,9 @@ Work = Callable[..., Awaitable[Any]]
 class PlayerRoutes:
     """The routes above, for one server: its --files folder and its thread pool."""
 
-    def __init__(self, files: Path | None, work: Work,
-                 resolve: Callable[[Path, str], Path | None]) -> None:
+    def __init__(
+        self, files: Path | None, work: Work, resolve: Callable[[Path, str], Path | None]
+    ) -> None:
         self.files = files
         self.work = work
         self.resolve = resolve  # a path of --files DIR, never outside it (or None)
@@ -99,14 +105,18 @@ class PlayerRoutes:
             raise _not_found("the page uses three, mp4box and meshoptimizer only")
         root = (NODE_MODULES / package).resolve()
         if not root.is_dir():
-            raise _not_found(f"the npm package {package} is not installed: "
-                             "run `npm ci --prefix mp4fba/web`")
+            raise _not_found(
+                f"the npm package {package} is not installed: run `npm ci --prefix mp4fba/web`"
+            )
         relative = request.match_info["path"]
         if ".." in Path(relative).parts or relative.startswith("/"):
             raise _not_found("no such module")
         target = (root / relative).resolve()
-        if not target.is_relative_to(root) or not target.is_file() or \
-                target.suffix not in (".js", ".mjs"):
+        if (
+            not target.is_relative_to(root)
+            or not target.is_file()
+            or target.suffix not in (".js", ".mjs")
+        ):
             raise _not_found("no such module")
         return _file(target)
 
@@ -135,8 +145,9 @@ class PlayerRoutes:
             path.write_bytes(bytes(body))
             return await self._answer(path, size, camera, bytes(body))
 
-    async def _answer(self, path: Path | None, size: tuple[int, int], camera: str,
-                      content: bytes) -> web.Response:
+    async def _answer(
+        self, path: Path | None, size: tuple[int, int], camera: str, content: bytes
+    ) -> web.Response:
         key = hashlib.sha256(content + repr((size, camera)).encode()).hexdigest()[:32]
         try:
             eye, target, fov, glb = await self.work(avatar_and_camera, path, size, camera)
@@ -145,8 +156,12 @@ class PlayerRoutes:
         self.avatars[key] = glb
         while len(self.avatars) > CACHED_AVATARS:
             self.avatars.popitem(last=False)
-        return web.json_response({"camera": {"eye": eye, "target": target, "fovY": fov},
-                                  "avatar": f"/player/avatar/{key}.glb"})
+        return web.json_response(
+            {
+                "camera": {"eye": eye, "target": target, "fovY": fov},
+                "avatar": f"/player/avatar/{key}.glb",
+            }
+        )
 
     async def avatar(self, request: web.Request) -> web.Response:
         glb = self.avatars.get(request.match_info["key"])
@@ -155,8 +170,9 @@ class PlayerRoutes:
         return web.Response(body=glb, content_type="model/gltf-binary")
 
 
-def avatar_and_camera(path: Path | None, size: tuple[int, int], camera: str
-                      ) -> tuple[list[float], list[float], float, bytes]:
+def avatar_and_camera(
+    path: Path | None, size: tuple[int, int], camera: str
+) -> tuple[list[float], list[float], float, bytes]:
     """The avatar an MP4 shows (the compositor's default parts where it has none) as glTF, and
     the camera `mp4fba render` frames it with; without a path, the live server's face."""
     from mp4fba.compositor.avatar import default_face
@@ -197,16 +213,23 @@ def _named(folder: Path, name: str) -> web.StreamResponse:
 def _file(path: Path) -> web.StreamResponse:
     if not path.is_file():
         raise _not_found("no such file")
-    return web.FileResponse(path, headers={"Content-Type": CONTENT_TYPES.get(path.suffix,
-                                                                             "text/plain"),
-                                           "Cache-Control": "no-cache"})
+    return web.FileResponse(
+        path,
+        headers={
+            "Content-Type": CONTENT_TYPES.get(path.suffix, "text/plain"),
+            "Cache-Control": "no-cache",
+        },
+    )
 
 
 def _not_found(message: str) -> web.HTTPNotFound:
-    return web.HTTPNotFound(text=json.dumps({"error": "not-found", "message": message}),
-                            content_type="application/json")
+    return web.HTTPNotFound(
+        text=json.dumps({"error": "not-found", "message": message}), content_type="application/json"
+    )
 
 
 def _bad(message: str) -> web.HTTPBadRequest:
-    return web.HTTPBadRequest(text=json.dumps({"error": "bad-request", "message": message}),
-                              content_type="application/json")
+    return web.HTTPBadRequest(
+        text=json.dumps({"error": "bad-request", "message": message}),
+        content_type="application/json",
+    )

@@ -61,8 +61,9 @@ class WorkerProcess(Executor):
     def __init__(self, settings: LiveSettings) -> None:
         context = multiprocessing.get_context("spawn")
         self._connection, child = context.Pipe()
-        self.process = context.Process(target=_serve_jobs, args=(child, settings),
-                                       name="mp4fba-worker", daemon=True)
+        self.process = context.Process(
+            target=_serve_jobs, args=(child, settings), name="mp4fba-worker", daemon=True
+        )
         self.process.start()
         child.close()
         self.sessions = 0
@@ -71,8 +72,9 @@ class WorkerProcess(Executor):
         self._numbers = itertools.count(1)
         self._lock = threading.Lock()
         self._stopped = False
-        self._reader = threading.Thread(target=self._read_answers, name="mp4fba-worker-reader",
-                                        daemon=True)
+        self._reader = threading.Thread(
+            target=self._read_answers, name="mp4fba-worker-reader", daemon=True
+        )
         self._reader.start()
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:

@@ -41,8 +41,12 @@ def fba_decoder_specific_info(profile_and_level_indication: int = SIMPLE_FBA_L1)
     visual_object.write(0, 1)  # is_visual_object_identifier
     visual_object.write(VISUAL_OBJECT_TYPE_FBA, 4)
     visual_object.write(0b011, 3)  # next_start_code() stuffing
-    return (VISUAL_OBJECT_SEQUENCE_START_CODE + bytes([profile_and_level_indication])
-            + VISUAL_OBJECT_START_CODE + visual_object.getvalue())
+    return (
+        VISUAL_OBJECT_SEQUENCE_START_CODE
+        + bytes([profile_and_level_indication])
+        + VISUAL_OBJECT_START_CODE
+        + visual_object.getvalue()
+    )
 
 
 @dataclass
@@ -55,10 +59,16 @@ class FbaVisualConfig:
 
 def parse_fba_decoder_specific_info(data: bytes) -> FbaVisualConfig:
     """Read back the profile and visual_object_type of an FBA stream's DSI."""
-    if len(data) < 10 or data[:4] != VISUAL_OBJECT_SEQUENCE_START_CODE or \
-            data[5:9] != VISUAL_OBJECT_START_CODE:
-        raise Mp4fbaError("the DecoderSpecificInfo is not a 14496-2 visual object sequence "
-                          "header (000001B0 pl 000001B5 ...)", byte=0)
+    if (
+        len(data) < 10
+        or data[:4] != VISUAL_OBJECT_SEQUENCE_START_CODE
+        or data[5:9] != VISUAL_OBJECT_START_CODE
+    ):
+        raise Mp4fbaError(
+            "the DecoderSpecificInfo is not a 14496-2 visual object sequence "
+            "header (000001B0 pl 000001B5 ...)",
+            byte=0,
+        )
     header = BitReader(data, start_bit=9 * 8)
     if header.read_bool("is_visual_object_identifier"):
         if len(data) <= 10:
@@ -74,8 +84,9 @@ def tts_audio_specific_config(tts_sequence: dict[str, int | bool]) -> bytes:
         sequence = TtsSequence.from_syntax(tts_sequence)
     except KeyError as error:
         raise Mp4fbaError(f"cannot write the TTS_Sequence: {error}") from None
-    return encode_sequence(sequence, SAMPLING_FREQUENCIES[TTS_SAMPLING_FREQUENCY_INDEX],
-                           TTS_CHANNEL_CONFIGURATION)
+    return encode_sequence(
+        sequence, SAMPLING_FREQUENCIES[TTS_SAMPLING_FREQUENCY_INDEX], TTS_CHANNEL_CONFIGURATION
+    )
 
 
 def parse_audio_specific_config(data: bytes) -> dict[str, int | bool]:
@@ -85,13 +96,20 @@ def parse_audio_specific_config(data: bytes) -> dict[str, int | bool]:
     head = BitReader(data[:2].ljust(2, b"\0"))
     aot = head.read(5, "audioObjectType")
     if aot != AUDIO_OBJECT_TYPE_TTSI:
-        return dict(audioObjectType=aot, samplingFrequencyIndex=head.read(4),
-                    channelConfiguration=head.read(4))
+        return dict(
+            audioObjectType=aot,
+            samplingFrequencyIndex=head.read(4),
+            channelConfiguration=head.read(4),
+        )
     config = decode_config(data)
     frequency = config.sampling_frequency
     index = SAMPLING_FREQUENCIES.index(frequency) if frequency in SAMPLING_FREQUENCIES else 15
-    return dict(audioObjectType=aot, samplingFrequencyIndex=index,
-                channelConfiguration=config.channels, **config.sequence.syntax_fields())
+    return dict(
+        audioObjectType=aot,
+        samplingFrequencyIndex=index,
+        channelConfiguration=config.channels,
+        **config.sequence.syntax_fields(),
+    )
 
 
 def audio_object_type(data: bytes) -> int | None:

@@ -80,8 +80,12 @@ class Mp4File:
 def _need(parent: Box, path: str) -> Box:
     box = parent.find(path)
     if box is None:
-        raise Mp4fbaError(f"'{parent.name}' has no '{path}'", path=parent.path, byte=parent.offset,
-                          rule="ISO/IEC 14496-12 §8")
+        raise Mp4fbaError(
+            f"'{parent.name}' has no '{path}'",
+            path=parent.path,
+            byte=parent.offset,
+            rule="ISO/IEC 14496-12 §8",
+        )
     return box
 
 
@@ -105,30 +109,48 @@ def _read_track(trak: Box, movie_timescale: int, file_size: int) -> Mp4Track:
     stsd = _need(stbl, "stsd")
     timescale = int(mdhd.fields["timescale"])  # type: ignore[index]
     if timescale == 0:
-        raise Mp4fbaError("the media timescale is 0", path=mdhd.path, byte=mdhd.offset,
-                          rule="ISO/IEC 14496-12 §8.4.2")
+        raise Mp4fbaError(
+            "the media timescale is 0",
+            path=mdhd.path,
+            byte=mdhd.offset,
+            rule="ISO/IEC 14496-12 §8.4.2",
+        )
     entry = stsd.children[0] if stsd.children else None
     esds = None
     if entry is not None:  # a QuickTime sound description keeps it in 'wave'
         esds = entry.first("esds") or entry.find("wave/esds")
     esd = esds.fields["ES"] if esds is not None and esds.fields is not None else None
     if esds is not None and esd is not None and not isinstance(esd, od.ESDescriptor):
-        raise Mp4fbaError("the 'esds' box does not hold an ES_Descriptor", path=esds.path,
-                          byte=esds.offset, rule="ISO/IEC 14496-14 §3.1.2")
+        raise Mp4fbaError(
+            "the 'esds' box does not hold an ES_Descriptor",
+            path=esds.path,
+            byte=esds.offset,
+            rule="ISO/IEC 14496-14 §3.1.2",
+        )
     handler = hdlr.fields["handler_type"]  # type: ignore[index]
     references = {}
     tref = trak.first("tref")
     if tref is not None:
-        references = {c.name: [int(i) for i in c.fields["track_IDs"]]
-                      for c in tref.children if c.fields is not None}
+        references = {
+            c.name: [int(i) for i in c.fields["track_IDs"]]
+            for c in tref.children
+            if c.fields is not None
+        }
     name = bytes(hdlr.fields["name"]).split(b"\0")[0].decode("utf-8", "replace")  # type: ignore
     return Mp4Track(
-        track_id=int(tkhd.fields["track_ID"]), handler=handler,  # type: ignore[index]
-        kind=kind_of_es_descriptor(esd), sample_entry=entry.name if entry is not None else "",
-        timescale=timescale, es_descriptor=esd, references=references,
+        track_id=int(tkhd.fields["track_ID"]),
+        handler=handler,  # type: ignore[index]
+        kind=kind_of_es_descriptor(esd),
+        sample_entry=entry.name if entry is not None else "",
+        timescale=timescale,
+        es_descriptor=esd,
+        references=references,
         layout=read_sample_layout(stbl, file_size),
         start=_leading_empty_edit(trak, movie_timescale, timescale),
-        duration=int(mdhd.fields["duration"]), path=trak.path, name=name)  # type: ignore[index]
+        duration=int(mdhd.fields["duration"]),
+        path=trak.path,
+        name=name,
+    )  # type: ignore[index]
 
 
 def read_mp4(data: Any) -> Mp4File:
@@ -152,16 +174,20 @@ def read_mp4(data: Any) -> Mp4File:
         _add_fragments(result, moov)
     elif "moof" in top:
         moof = next(b for b in boxes if b.name == "moof")
-        raise Mp4fbaError("the file has movie fragments ('moof') but its 'moov' has no 'mvex' "
-                          "to say so", path=moof.path, byte=moof.offset,
-                          rule="ISO/IEC 14496-12 §8.8.1")
+        raise Mp4fbaError(
+            "the file has movie fragments ('moof') but its 'moov' has no 'mvex' to say so",
+            path=moof.path,
+            byte=moof.offset,
+            rule="ISO/IEC 14496-12 §8.8.1",
+        )
     return result
 
 
 def _add_fragments(mp4: Mp4File, moov: Box) -> None:
     """Append the samples of the movie fragments to the tracks (fragments.py)."""
-    layouts, mp4.fragments = extend_layouts({t.track_id: t.layout for t in mp4.tracks},
-                                            mp4.boxes, moov, len(mp4.data))
+    layouts, mp4.fragments = extend_layouts(
+        {t.track_id: t.layout for t in mp4.tracks}, mp4.boxes, moov, len(mp4.data)
+    )
     for track in mp4.tracks:
         track.layout = layouts[track.track_id]
         if len(track.layout.dts):
@@ -188,11 +214,18 @@ def streams(mp4: Mp4File) -> list[ElementaryStream]:
     out = []
     for track in mp4.tracks:
         last = track.layout.last_duration
-        out.append(ElementaryStream(
-            kind=track.kind, decoder_specific_info=track.decoder_specific_info,
-            samples=samples(mp4, track),
-            es_id=track.track_id, object_type=track.object_type, stream_type=track.stream_type,
-            timescale=track.timescale,
-            last_duration_ms=ms_of_ticks(last, track.timescale),
-            name=track.name, references=track.references))
+        out.append(
+            ElementaryStream(
+                kind=track.kind,
+                decoder_specific_info=track.decoder_specific_info,
+                samples=samples(mp4, track),
+                es_id=track.track_id,
+                object_type=track.object_type,
+                stream_type=track.stream_type,
+                timescale=track.timescale,
+                last_duration_ms=ms_of_ticks(last, track.timescale),
+                name=track.name,
+                references=track.references,
+            )
+        )
     return out

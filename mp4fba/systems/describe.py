@@ -12,8 +12,13 @@ def to_json(value: Any) -> Any:
     """Descriptors, numpy values and bytes as plain JSON values (bytes as hex)."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         out = {"descriptor": type(value).__name__}
-        out.update({f.name: to_json(getattr(value, f.name)) for f in dataclasses.fields(value)
-                    if f.name != "size_field_bytes" or getattr(value, f.name)})
+        out.update(
+            {
+                f.name: to_json(getattr(value, f.name))
+                for f in dataclasses.fields(value)
+                if f.name != "size_field_bytes" or getattr(value, f.name)
+            }
+        )
         return out
     if isinstance(value, (bytes, bytearray, memoryview)):
         return bytes(value).hex()

@@ -63,6 +63,7 @@ MAX_NESTING = 64  # descriptors nest a handful of levels deep; deeper input is r
 
 # --- the expandable size field (14496-1 §8.3.3) -----------------------------------------------
 
+
 def encode_size(size: int, width: int = 0) -> bytes:
     """The expandable size field for `size`, in `width` bytes (0: as few as possible)."""
     if not 0 <= size < 1 << 28:
@@ -84,26 +85,32 @@ ObjectDescriptorHeader = BitStruct(
     "reserved" / BitsInteger(5),  # 0b11111
 )
 InitialObjectDescriptorHeader = Struct(
-    "flags" / BitStruct(
+    "flags"
+    / BitStruct(
         "ObjectDescriptorID" / BitsInteger(10),
         "URL_Flag" / Flag,
         "includeInlineProfileLevelFlag" / Flag,
         "reserved" / BitsInteger(4),  # 0b1111
     ),
     "URLstring" / If(this.flags.URL_Flag, Prefixed(Int8ub, GreedyBytes)),
-    "profiles" / If(lambda ctx: not ctx.flags.URL_Flag, Struct(
-        "ODProfileLevelIndication" / Int8ub,
-        "sceneProfileLevelIndication" / Int8ub,
-        "audioProfileLevelIndication" / Int8ub,
-        "visualProfileLevelIndication" / Int8ub,
-        "graphicsProfileLevelIndication" / Int8ub,
-    )),
+    "profiles"
+    / If(
+        lambda ctx: not ctx.flags.URL_Flag,
+        Struct(
+            "ODProfileLevelIndication" / Int8ub,
+            "sceneProfileLevelIndication" / Int8ub,
+            "audioProfileLevelIndication" / Int8ub,
+            "visualProfileLevelIndication" / Int8ub,
+            "graphicsProfileLevelIndication" / Int8ub,
+        ),
+    ),
 )
 
 # 14496-1 §7.2.6.5 ES_Descriptor
 ESDescriptorHeader = Struct(
     "ES_ID" / Int16ub,
-    "flags" / BitStruct(
+    "flags"
+    / BitStruct(
         "streamDependenceFlag" / Flag,
         "URL_Flag" / Flag,
         "OCRstreamFlag" / Flag,
@@ -117,7 +124,8 @@ ESDescriptorHeader = Struct(
 # 14496-1 §7.2.6.6 DecoderConfigDescriptor
 DecoderConfigDescriptorHeader = Struct(
     "objectTypeIndication" / Int8ub,
-    "flags" / BitStruct(
+    "flags"
+    / BitStruct(
         "streamType" / BitsInteger(6),
         "upStream" / Flag,
         "reserved" / BitsInteger(1),  # 1
@@ -291,13 +299,20 @@ class InitialObjectDescriptor(_Sized):
 
 
 Descriptor: TypeAlias = (
-    RawDescriptor | DecoderSpecificInfo | SLConfigDescriptor | DecoderConfigDescriptor
-    | ESDescriptor | ESIDIncDescriptor | ESIDRefDescriptor | ObjectDescriptor
+    RawDescriptor
+    | DecoderSpecificInfo
+    | SLConfigDescriptor
+    | DecoderConfigDescriptor
+    | ESDescriptor
+    | ESIDIncDescriptor
+    | ESIDRefDescriptor
+    | ObjectDescriptor
     | InitialObjectDescriptor
 )
 
 
 # --- OD commands (14496-1 §7.2.5) -----------------------------------------------------------------
+
 
 @dataclass
 class ObjectDescriptorUpdate(_Sized):
@@ -340,12 +355,16 @@ class RawCommand(_Sized):
 
 
 ODCommand: TypeAlias = (
-    ObjectDescriptorUpdate | ObjectDescriptorRemove | ESDescriptorUpdate | ESDescriptorRemove
+    ObjectDescriptorUpdate
+    | ObjectDescriptorRemove
+    | ESDescriptorUpdate
+    | ESDescriptorRemove
     | RawCommand
 )
 
 
 # --- reading --------------------------------------------------------------------------------------
+
 
 def _fail(message: str, offset: int) -> Mp4fbaError:
     return Mp4fbaError(message, byte=offset, rule="ISO/IEC 14496-1 §7.2")
@@ -367,11 +386,15 @@ def read_header(data: bytes | memoryview, offset: int, end: int) -> tuple[int, i
         if not byte & 0x80:
             break
     else:
-        raise _fail(f"the size field of descriptor tag 0x{tag:02X} is longer than 4 bytes",
-                    offset + 1)
+        raise _fail(
+            f"the size field of descriptor tag 0x{tag:02X} is longer than 4 bytes", offset + 1
+        )
     if size > end - position:
-        raise _fail(f"descriptor tag 0x{tag:02X} claims {size} bytes but only {end - position} "
-                    "are left in its parent", offset)
+        raise _fail(
+            f"descriptor tag 0x{tag:02X} claims {size} bytes but only {end - position} "
+            "are left in its parent",
+            offset,
+        )
     width = position - offset - 1
     return tag, position, position + size, width
 
@@ -380,8 +403,9 @@ def _minimal(width: int, size: int) -> int:
     return 0 if width == len(encode_size(size)) else width
 
 
-def _parse_fixed(grammar: Struct, data: bytes | memoryview, start: int, end: int,
-                 what: str) -> tuple[Any, int]:
+def _parse_fixed(
+    grammar: Struct, data: bytes | memoryview, start: int, end: int, what: str
+) -> tuple[Any, int]:
     stream = io.BytesIO(bytes(data[start:end]))
     try:
         value = grammar.parse_stream(stream)
@@ -410,11 +434,13 @@ DescriptorReader: TypeAlias = Callable[[bytes | memoryview, int, int, int], Desc
 def _read_raw(tag: int) -> DescriptorReader:
     def read(data: bytes | memoryview, start: int, end: int, depth: int) -> RawDescriptor:
         return RawDescriptor(tag, bytes(data[start:end]))
+
     return read
 
 
-def _read_sl_config(data: bytes | memoryview, start: int, end: int,
-                    depth: int) -> SLConfigDescriptor:
+def _read_sl_config(
+    data: bytes | memoryview, start: int, end: int, depth: int
+) -> SLConfigDescriptor:
     if start >= end:
         raise _fail("an SLConfigDescriptor needs at least its predefined byte", start)
     slc = SLConfigDescriptor(predefined=data[start])
@@ -425,8 +451,9 @@ def _read_sl_config(data: bytes | memoryview, start: int, end: int,
             if name != "_io":
                 setattr(slc, SL_CUSTOM_FIELDS[name], value)
         if slc.duration_flag:
-            duration, position = _parse_fixed(SLConfigDuration, data, position, end,
-                                              "SLConfigDescriptor duration")
+            duration, position = _parse_fixed(
+                SLConfigDuration, data, position, end, "SLConfigDescriptor duration"
+            )
             slc.time_scale = duration.timeScale
             slc.access_unit_duration = duration.accessUnitDuration
             slc.composition_unit_duration = duration.compositionUnitDuration
@@ -435,7 +462,7 @@ def _read_sl_config(data: bytes | memoryview, start: int, end: int,
             count = (bits + 7) // 8
             if count > end - position:
                 raise _fail("the start time stamps of an SLConfigDescriptor are cut off", position)
-            stamps = BitReader(bytes(data[position:position + count]))
+            stamps = BitReader(bytes(data[position : position + count]))
             slc.start_decoding_time_stamp = stamps.read(slc.time_stamp_length)
             slc.start_composition_time_stamp = stamps.read(slc.time_stamp_length)
             position += count
@@ -483,15 +510,21 @@ def _split(items: list[Descriptor], *kinds: type) -> tuple[list[list[Any]], list
     return groups, []
 
 
-def _read_decoder_config(data: bytes | memoryview, start: int, end: int,
-                         depth: int) -> DecoderConfigDescriptor:
-    head, position = _parse_fixed(DecoderConfigDescriptorHeader, data, start, end,
-                                  "DecoderConfigDescriptor")
+def _read_decoder_config(
+    data: bytes | memoryview, start: int, end: int, depth: int
+) -> DecoderConfigDescriptor:
+    head, position = _parse_fixed(
+        DecoderConfigDescriptorHeader, data, start, end, "DecoderConfigDescriptor"
+    )
     dcd = DecoderConfigDescriptor(
-        object_type_indication=head.objectTypeIndication, stream_type=head.flags.streamType,
-        up_stream=head.flags.upStream, reserved=head.flags.reserved,
-        buffer_size_db=head.bufferSizeDB, max_bitrate=head.maxBitrate,
-        avg_bitrate=head.avgBitrate)
+        object_type_indication=head.objectTypeIndication,
+        stream_type=head.flags.streamType,
+        up_stream=head.flags.upStream,
+        reserved=head.flags.reserved,
+        buffer_size_db=head.bufferSizeDB,
+        max_bitrate=head.maxBitrate,
+        avg_bitrate=head.avgBitrate,
+    )
     children = _read_list(data, position, end, depth)
     if children and isinstance(first := children[0], DecoderSpecificInfo):
         dcd.decoder_specific_info = first
@@ -500,12 +533,15 @@ def _read_decoder_config(data: bytes | memoryview, start: int, end: int,
     return dcd
 
 
-def _read_es_descriptor(data: bytes | memoryview, start: int, end: int,
-                        depth: int) -> ESDescriptor:
+def _read_es_descriptor(data: bytes | memoryview, start: int, end: int, depth: int) -> ESDescriptor:
     head, position = _parse_fixed(ESDescriptorHeader, data, start, end, "ES_Descriptor")
-    esd = ESDescriptor(es_id=head.ES_ID, depends_on_es_id=head.dependsOn_ES_ID,
-                       url=head.URLstring, ocr_es_id=head.OCR_ES_ID,
-                       stream_priority=head.flags.streamPriority)
+    esd = ESDescriptor(
+        es_id=head.ES_ID,
+        depends_on_es_id=head.dependsOn_ES_ID,
+        url=head.URLstring,
+        ocr_es_id=head.OCR_ES_ID,
+        stream_priority=head.flags.streamPriority,
+    )
     children = _read_list(data, position, end, depth)
     if children and isinstance(first := children[0], DecoderConfigDescriptor):
         esd.decoder_config = first
@@ -517,30 +553,41 @@ def _read_es_descriptor(data: bytes | memoryview, start: int, end: int,
     return esd
 
 
-def _read_object_descriptor(data: bytes | memoryview, start: int, end: int, depth: int,
-                            tag: int = OBJECT_DESCRIPTOR_TAG) -> ObjectDescriptor:
+def _read_object_descriptor(
+    data: bytes | memoryview, start: int, end: int, depth: int, tag: int = OBJECT_DESCRIPTOR_TAG
+) -> ObjectDescriptor:
     head, position = _parse_fixed(ObjectDescriptorHeader, data, start, end, "ObjectDescriptor")
-    od = ObjectDescriptor(object_descriptor_id=head.ObjectDescriptorID, tag=tag,
-                          reserved=head.reserved)
+    od = ObjectDescriptor(
+        object_descriptor_id=head.ObjectDescriptorID, tag=tag, reserved=head.reserved
+    )
     if head.URL_Flag:
-        url, position = _parse_fixed(Prefixed(Int8ub, GreedyBytes), data, position, end,
-                                     "ObjectDescriptor URL")
+        url, position = _parse_fixed(
+            Prefixed(Int8ub, GreedyBytes), data, position, end, "ObjectDescriptor URL"
+        )
         od.url = url
     (od.es_descriptors, od.es_id_incs, od.es_id_refs), od.extra = _split(
-        _read_list(data, position, end, depth), ESDescriptor, ESIDIncDescriptor,
-        ESIDRefDescriptor)
+        _read_list(data, position, end, depth), ESDescriptor, ESIDIncDescriptor, ESIDRefDescriptor
+    )
     return od
 
 
-def _read_initial_object_descriptor(data: bytes | memoryview, start: int, end: int, depth: int,
-                                    tag: int = INITIAL_OBJECT_DESCRIPTOR_TAG
-                                    ) -> InitialObjectDescriptor:
-    head, position = _parse_fixed(InitialObjectDescriptorHeader, data, start, end,
-                                  "InitialObjectDescriptor")
+def _read_initial_object_descriptor(
+    data: bytes | memoryview,
+    start: int,
+    end: int,
+    depth: int,
+    tag: int = INITIAL_OBJECT_DESCRIPTOR_TAG,
+) -> InitialObjectDescriptor:
+    head, position = _parse_fixed(
+        InitialObjectDescriptorHeader, data, start, end, "InitialObjectDescriptor"
+    )
     iod = InitialObjectDescriptor(
-        object_descriptor_id=head.flags.ObjectDescriptorID, url=head.URLstring,
+        object_descriptor_id=head.flags.ObjectDescriptorID,
+        url=head.URLstring,
         include_inline_profile_level_flag=head.flags.includeInlineProfileLevelFlag,
-        tag=tag, reserved=head.flags.reserved)
+        tag=tag,
+        reserved=head.flags.reserved,
+    )
     if head.profiles is not None:
         iod.od_profile_level_indication = head.profiles.ODProfileLevelIndication
         iod.scene_profile_level_indication = head.profiles.sceneProfileLevelIndication
@@ -548,18 +595,18 @@ def _read_initial_object_descriptor(data: bytes | memoryview, start: int, end: i
         iod.visual_profile_level_indication = head.profiles.visualProfileLevelIndication
         iod.graphics_profile_level_indication = head.profiles.graphicsProfileLevelIndication
     (iod.es_descriptors, iod.es_id_incs, iod.es_id_refs), iod.extra = _split(
-        _read_list(data, position, end, depth), ESDescriptor, ESIDIncDescriptor,
-        ESIDRefDescriptor)
+        _read_list(data, position, end, depth), ESDescriptor, ESIDIncDescriptor, ESIDRefDescriptor
+    )
     return iod
 
 
-def _read_fixed(grammar: Struct, make: Callable[[Any], Descriptor],
-                what: str) -> DescriptorReader:
+def _read_fixed(grammar: Struct, make: Callable[[Any], Descriptor], what: str) -> DescriptorReader:
     def read(data: bytes | memoryview, start: int, end: int, depth: int) -> Descriptor:
         value, position = _parse_fixed(grammar, data, start, end, what)
         if position != end:
             raise _fail(f"{what} has {end - position} byte(s) more than its syntax", position)
         return make(value)
+
     return read
 
 
@@ -572,14 +619,16 @@ _READERS: dict[int, DescriptorReader] = {
     SL_CONFIG_DESCRIPTOR_TAG: _read_sl_config,
     ES_ID_INC_TAG: _read_fixed(ESIDInc, lambda v: ESIDIncDescriptor(v.Track_ID), "ES_ID_Inc"),
     ES_ID_REF_TAG: _read_fixed(ESIDRef, lambda v: ESIDRefDescriptor(v.ref_index), "ES_ID_Ref"),
-    MP4_IOD_TAG: lambda d, s, e, depth: _read_initial_object_descriptor(d, s, e, depth,
-                                                                        MP4_IOD_TAG),
+    MP4_IOD_TAG: lambda d, s, e, depth: _read_initial_object_descriptor(
+        d, s, e, depth, MP4_IOD_TAG
+    ),
     MP4_OD_TAG: lambda d, s, e, depth: _read_object_descriptor(d, s, e, depth, MP4_OD_TAG),
 }
 
 
-def read_descriptor(data: bytes | memoryview, offset: int = 0, end: int | None = None, *,
-                    depth: int = 0) -> tuple[Descriptor, int]:
+def read_descriptor(
+    data: bytes | memoryview, offset: int = 0, end: int | None = None, *, depth: int = 0
+) -> tuple[Descriptor, int]:
     """Read the descriptor at `offset` (not past `end`); returns it and the offset after it."""
     end = len(data) if end is None else end
     if depth > MAX_NESTING:
@@ -611,6 +660,7 @@ def parse_descriptors(data: bytes | memoryview) -> list[Descriptor]:
 
 # --- writing --------------------------------------------------------------------------------------
 
+
 def _wrap(tag: int, body: bytes, width: int) -> bytes:
     return bytes([tag]) + encode_size(len(body), width) + body
 
@@ -622,12 +672,17 @@ def _build_list(items: list[Any]) -> bytes:
 def _body_sl_config(slc: SLConfigDescriptor) -> bytes:
     out = bytes([slc.predefined])
     if slc.predefined == SL_PREDEFINED_CUSTOM:
-        out += SLConfigCustom.build({name: getattr(slc, attr)
-                                     for name, attr in SL_CUSTOM_FIELDS.items()})
+        out += SLConfigCustom.build(
+            {name: getattr(slc, attr) for name, attr in SL_CUSTOM_FIELDS.items()}
+        )
         if slc.duration_flag:
-            out += SLConfigDuration.build(dict(
-                timeScale=slc.time_scale, accessUnitDuration=slc.access_unit_duration,
-                compositionUnitDuration=slc.composition_unit_duration))
+            out += SLConfigDuration.build(
+                dict(
+                    timeScale=slc.time_scale,
+                    accessUnitDuration=slc.access_unit_duration,
+                    compositionUnitDuration=slc.composition_unit_duration,
+                )
+            )
         if not slc.use_time_stamps_flag:
             stamps = BitWriter()
             stamps.write(slc.start_decoding_time_stamp, slc.time_stamp_length)
@@ -637,22 +692,35 @@ def _body_sl_config(slc: SLConfigDescriptor) -> bytes:
 
 
 def _body_decoder_config(dcd: DecoderConfigDescriptor) -> bytes:
-    out: bytes = DecoderConfigDescriptorHeader.build(dict(
-        objectTypeIndication=dcd.object_type_indication,
-        flags=dict(streamType=dcd.stream_type, upStream=dcd.up_stream, reserved=dcd.reserved),
-        bufferSizeDB=dcd.buffer_size_db, maxBitrate=dcd.max_bitrate, avgBitrate=dcd.avg_bitrate))
+    out: bytes = DecoderConfigDescriptorHeader.build(
+        dict(
+            objectTypeIndication=dcd.object_type_indication,
+            flags=dict(streamType=dcd.stream_type, upStream=dcd.up_stream, reserved=dcd.reserved),
+            bufferSizeDB=dcd.buffer_size_db,
+            maxBitrate=dcd.max_bitrate,
+            avgBitrate=dcd.avg_bitrate,
+        )
+    )
     if dcd.decoder_specific_info is not None:
         out += build_descriptor(dcd.decoder_specific_info)
     return out + _build_list(dcd.extra)
 
 
 def _body_es_descriptor(esd: ESDescriptor) -> bytes:
-    out: bytes = ESDescriptorHeader.build(dict(
-        ES_ID=esd.es_id,
-        flags=dict(streamDependenceFlag=esd.depends_on_es_id is not None,
-                   URL_Flag=esd.url is not None, OCRstreamFlag=esd.ocr_es_id is not None,
-                   streamPriority=esd.stream_priority),
-        dependsOn_ES_ID=esd.depends_on_es_id, URLstring=esd.url, OCR_ES_ID=esd.ocr_es_id))
+    out: bytes = ESDescriptorHeader.build(
+        dict(
+            ES_ID=esd.es_id,
+            flags=dict(
+                streamDependenceFlag=esd.depends_on_es_id is not None,
+                URL_Flag=esd.url is not None,
+                OCRstreamFlag=esd.ocr_es_id is not None,
+                streamPriority=esd.stream_priority,
+            ),
+            dependsOn_ES_ID=esd.depends_on_es_id,
+            URLstring=esd.url,
+            OCR_ES_ID=esd.ocr_es_id,
+        )
+    )
     if esd.decoder_config is not None:
         out += build_descriptor(esd.decoder_config)
     if esd.sl_config is not None:
@@ -661,26 +729,42 @@ def _body_es_descriptor(esd: ESDescriptor) -> bytes:
 
 
 def _body_object_descriptor(od: ObjectDescriptor) -> bytes:
-    out: bytes = ObjectDescriptorHeader.build(dict(
-        ObjectDescriptorID=od.object_descriptor_id, URL_Flag=od.url is not None,
-        reserved=od.reserved))
+    out: bytes = ObjectDescriptorHeader.build(
+        dict(
+            ObjectDescriptorID=od.object_descriptor_id,
+            URL_Flag=od.url is not None,
+            reserved=od.reserved,
+        )
+    )
     if od.url is not None:
         out += Prefixed(Int8ub, GreedyBytes).build(od.url)
     return out + _build_list([*od.es_descriptors, *od.es_id_incs, *od.es_id_refs, *od.extra])
 
 
 def _body_initial_object_descriptor(iod: InitialObjectDescriptor) -> bytes:
-    profiles = None if iod.url is not None else dict(
-        ODProfileLevelIndication=iod.od_profile_level_indication,
-        sceneProfileLevelIndication=iod.scene_profile_level_indication,
-        audioProfileLevelIndication=iod.audio_profile_level_indication,
-        visualProfileLevelIndication=iod.visual_profile_level_indication,
-        graphicsProfileLevelIndication=iod.graphics_profile_level_indication)
-    out: bytes = InitialObjectDescriptorHeader.build(dict(
-        flags=dict(ObjectDescriptorID=iod.object_descriptor_id, URL_Flag=iod.url is not None,
-                   includeInlineProfileLevelFlag=iod.include_inline_profile_level_flag,
-                   reserved=iod.reserved),
-        URLstring=iod.url, profiles=profiles))
+    profiles = (
+        None
+        if iod.url is not None
+        else dict(
+            ODProfileLevelIndication=iod.od_profile_level_indication,
+            sceneProfileLevelIndication=iod.scene_profile_level_indication,
+            audioProfileLevelIndication=iod.audio_profile_level_indication,
+            visualProfileLevelIndication=iod.visual_profile_level_indication,
+            graphicsProfileLevelIndication=iod.graphics_profile_level_indication,
+        )
+    )
+    out: bytes = InitialObjectDescriptorHeader.build(
+        dict(
+            flags=dict(
+                ObjectDescriptorID=iod.object_descriptor_id,
+                URL_Flag=iod.url is not None,
+                includeInlineProfileLevelFlag=iod.include_inline_profile_level_flag,
+                reserved=iod.reserved,
+            ),
+            URLstring=iod.url,
+            profiles=profiles,
+        )
+    )
     return out + _build_list([*iod.es_descriptors, *iod.es_id_incs, *iod.es_id_refs, *iod.extra])
 
 
@@ -722,6 +806,7 @@ def build_descriptors(items: list[Descriptor]) -> bytes:
 
 # --- OD commands ----------------------------------------------------------------------------------
 
+
 def _read_command(data: bytes | memoryview, offset: int, end: int) -> tuple[ODCommand, int]:
     tag, start, stop, width = read_header(data, offset, end)
     command: ODCommand
@@ -729,19 +814,18 @@ def _read_command(data: bytes | memoryview, offset: int, end: int) -> tuple[ODCo
         command = ObjectDescriptorUpdate(_read_list(data, start, stop, 0))
     elif tag == OBJECT_DESCRIPTOR_REMOVE_TAG:
         od_ids = BitReader(bytes(data[start:stop]))
-        command = ObjectDescriptorRemove([od_ids.read(10)
-                                          for _ in range((stop - start) * 8 // 10)])
+        command = ObjectDescriptorRemove([od_ids.read(10) for _ in range((stop - start) * 8 // 10)])
     elif tag in (ES_DESCRIPTOR_UPDATE_TAG, ES_DESCRIPTOR_REMOVE_TAG):
         if stop - start < 2:
             raise _fail("an ES descriptor command needs its 16-bit objectDescriptorId field", start)
-        head = int.from_bytes(bytes(data[start:start + 2]), "big")
+        head = int.from_bytes(bytes(data[start : start + 2]), "big")
         od_id, reserved = head >> 6, head & 0x3F
         if tag == ES_DESCRIPTOR_UPDATE_TAG:
             command = ESDescriptorUpdate(od_id, _read_list(data, start + 2, stop, 0), reserved)
         else:
             if (stop - start) % 2:
                 raise _fail("an ES_DescriptorRemove holds an odd number of ES_ID bytes", start)
-            ids = [int.from_bytes(bytes(data[p:p + 2]), "big") for p in range(start + 2, stop, 2)]
+            ids = [int.from_bytes(bytes(data[p : p + 2]), "big") for p in range(start + 2, stop, 2)]
             command = ESDescriptorRemove(od_id, ids, reserved)
     else:
         command = RawCommand(tag, bytes(data[start:stop]))
@@ -776,7 +860,8 @@ def _command_body(command: ODCommand) -> tuple[int, bytes]:
     if isinstance(command, ESDescriptorRemove):
         head = (command.object_descriptor_id << 6 | command.reserved).to_bytes(2, "big")
         return ES_DESCRIPTOR_REMOVE_TAG, head + b"".join(
-            es_id.to_bytes(2, "big") for es_id in command.es_ids)
+            es_id.to_bytes(2, "big") for es_id in command.es_ids
+        )
     if isinstance(command, RawCommand):
         return command.tag, command.data
     raise TypeError(f"not an OD command: {command!r}")

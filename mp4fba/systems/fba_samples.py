@@ -113,10 +113,18 @@ def frame_samples(data: bytes, au_ms: float = DEFAULT_AU_MS, *, name: str = "") 
     bits = _bits(data)
     samples = []
     for first, end in _group(frames, au_ms):
-        planes = np.concatenate([bits[f.bit_offset:f.bit_offset + f.bit_length]
-                                 for f in frames[first:end]])  # start codes left out
-        samples.append(FramedSample(_aligned(planes), frames[first].pts_ms,
-                                    frames[first].is_intra, end - first, frames[first].pts))
+        planes = np.concatenate(
+            [bits[f.bit_offset : f.bit_offset + f.bit_length] for f in frames[first:end]]
+        )  # start codes left out
+        samples.append(
+            FramedSample(
+                _aligned(planes),
+                frames[first].pts_ms,
+                frames[first].is_intra,
+                end - first,
+                frames[first].pts,
+            )
+        )
     last = frames[-1]
     step = FrameRate(last.frame_rate, last.seconds, last.frequency_offset).frame_duration
     exact_duration = last.pts + (last.skip + 1) * step
@@ -124,9 +132,16 @@ def frame_samples(data: bytes, au_ms: float = DEFAULT_AU_MS, *, name: str = "") 
     payloads = [s.data for s in samples]
     rebuilt = stream_of_samples(payloads, start_codes=decoded.has_plane_start_codes).data
     plain = rebuilt if not decoded.has_plane_start_codes else stream_of_samples(payloads).data
-    return Framing(samples, [f.pts_ms for f in frames], duration, len(plain),
-                   decoded.has_plane_start_codes, rebuilt == data,
-                   [f.pts for f in frames], exact_duration)
+    return Framing(
+        samples,
+        [f.pts_ms for f in frames],
+        duration,
+        len(plain),
+        decoded.has_plane_start_codes,
+        rebuilt == data,
+        [f.pts for f in frames],
+        exact_duration,
+    )
 
 
 def is_tiled(samples: Sequence[bytes]) -> bool:
@@ -144,8 +159,12 @@ def payload_bits(sample: bytes, number: int = 1) -> int:
         raise Mp4fbaError(f"FBA sample {number} is empty", rule=RULE)
     last = sample[-1]
     if last == 0xFF:
-        raise Mp4fbaError(f"FBA sample {number} does not end with next_start_code() stuffing "
-                          "(its last byte is 0xFF: no '0' bit)", byte=len(sample) - 1, rule=RULE)
+        raise Mp4fbaError(
+            f"FBA sample {number} does not end with next_start_code() stuffing "
+            "(its last byte is 0xFF: no '0' bit)",
+            byte=len(sample) - 1,
+            rule=RULE,
+        )
     trailing_ones = 0
     while last & 1:
         trailing_ones += 1
@@ -171,8 +190,7 @@ def stream_of_samples(samples: Sequence[bytes], *, start_codes: bool = False) ->
     lengths = np.array([payload_bits(s, n) for n, s in enumerate(samples, 1)], np.int64)
     pieces = [head] + [_bits(s)[:length] for s, length in zip(samples, lengths)]
     planes = np.concatenate(pieces) if samples else head
-    starts = len(head) + np.concatenate([[0], np.cumsum(lengths)[:-1]]) if len(lengths) \
-        else lengths
+    starts = len(head) + np.concatenate([[0], np.cumsum(lengths)[:-1]]) if len(lengths) else lengths
     if start_codes and samples:
         planes = _with_plane_start_codes(planes)
     tail = np.concatenate([_stuffing(len(planes)), _bits(END_CODE)])
@@ -187,12 +205,12 @@ def _with_plane_start_codes(planes: np.ndarray[Any, Any]) -> np.ndarray[Any, Any
 
     closed = np.concatenate([planes, _stuffing(len(planes)), _bits(END_CODE)])
     frames = decode(np.packbits(closed).tobytes()).frames
-    pieces = [planes[:frames[0].bit_offset]]
+    pieces = [planes[: frames[0].bit_offset]]
     length = len(pieces[0])
     code = _bits(PLANE_START)
     for frame in frames:
         stuffing = _stuffing(length)
-        plane = planes[frame.bit_offset:frame.bit_offset + frame.bit_length]
+        plane = planes[frame.bit_offset : frame.bit_offset + frame.bit_length]
         pieces += [stuffing, code, plane]
         length += len(stuffing) + len(code) + len(plane)
     return np.concatenate(pieces)

@@ -36,20 +36,29 @@ def check_file(data: bytes, name: str, *, bap_steps: str = "std") -> list[Mp4fba
     """Every problem of one file (XMT-A scene, FBA stream, .ttsi, MP4), each placed in it."""
     kind = sniff_kind(data)
     if kind not in CHECKERS:
-        raise Mp4fbaError("not an XMT-A scene, an FBA stream, a .ttsi file or an MP4 file",
-                          file=name, byte=0)
+        raise Mp4fbaError(
+            "not an XMT-A scene, an FBA stream, a .ttsi file or an MP4 file", file=name, byte=0
+        )
     checker = importlib.import_module(CHECKERS[kind])
     problems: list[Mp4fbaError] = checker.check(data, name, bap_steps=bap_steps)
     return [problem.located(file=name) for problem in problems]
 
 
-def describe_file(data: bytes, name: str, *, bap_steps: str = "std",
-                  ) -> tuple[dict[str, Any], str]:
+def describe_file(
+    data: bytes,
+    name: str,
+    *,
+    bap_steps: str = "std",
+) -> tuple[dict[str, Any], str]:
     """What an FBA stream, a .ttsi file or an MP4 file holds: the report and its text."""
     kind = sniff_kind(data)
     if kind not in REPORTERS:
-        raise Mp4fbaError("this is not an FBA stream (starts with 000001BA), a .ttsi file or an "
-                          "MP4 file (a box such as ftyp first)", file=name, byte=0)
+        raise Mp4fbaError(
+            "this is not an FBA stream (starts with 000001BA), a .ttsi file or an "
+            "MP4 file (a box such as ftyp first)",
+            file=name,
+            byte=0,
+        )
     module = importlib.import_module(REPORTERS[kind])
     report: dict[str, Any] = module.info_report(data, name, bap_steps=bap_steps)
     return report, str(module.format_report(report))

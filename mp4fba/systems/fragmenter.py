@@ -36,12 +36,16 @@ from mp4fba.systems.stream import ElementaryStream, StreamKind
 from mp4fba.systems.tables import build_sample_table_boxes
 from mp4fba.systems.track_boxes import movie_box
 
-FRAGMENTED_FILE_TYPE = make("ftyp", {"major_brand": "isom", "minor_version": 1,
-                                     "compatible_brands": ["isom", "iso6", "mp41"]})
-SEGMENT_TYPE = make("styp", {"major_brand": "msdh", "minor_version": 0,
-                             "compatible_brands": ["msdh"]})
-INDEXED_SEGMENT_TYPE = make("styp", {"major_brand": "msdh", "minor_version": 0,
-                                     "compatible_brands": ["msdh", "msix"]})  # with a 'sidx'
+FRAGMENTED_FILE_TYPE = make(
+    "ftyp",
+    {"major_brand": "isom", "minor_version": 1, "compatible_brands": ["isom", "iso6", "mp41"]},
+)
+SEGMENT_TYPE = make(
+    "styp", {"major_brand": "msdh", "minor_version": 0, "compatible_brands": ["msdh"]}
+)
+INDEXED_SEGMENT_TYPE = make(
+    "styp", {"major_brand": "msdh", "minor_version": 0, "compatible_brands": ["msdh", "msix"]}
+)  # with a 'sidx'
 SAP_TYPE_1 = 1  # §8.16.3 / Annex I: a sync sample, presented in decoding order (an I plane)
 INIT_NAME = "init.mp4"
 SEGMENT_NAME = "seg-{:05d}.m4s"
@@ -80,6 +84,7 @@ class TrackRun:
 
 # --- one fragment ---------------------------------------------------------------------------------
 
+
 def _same(values: Sequence[object]) -> bool:
     return len(set(values)) == 1
 
@@ -97,8 +102,11 @@ def _traf(run: TrackRun, data_offset: int, trex: TrackDefaults) -> Box:
     syncs = [s.sync for s in samples]
     offsets = [s.composition_offset for s in samples]
     tfhd: dict[str, Any] = {"flags": frag.DEFAULT_BASE_IS_MOOF, "track_ID": run.track_id}
-    trun: dict[str, Any] = {"flags": frag.DATA_OFFSET, "sample_count": len(samples),
-                            "data_offset": data_offset}
+    trun: dict[str, Any] = {
+        "flags": frag.DATA_OFFSET,
+        "sample_count": len(samples),
+        "data_offset": data_offset,
+    }
     columns: list[tuple[str, list[int]]] = []
     if not _same(durations):
         trun["flags"] |= frag.SAMPLE_DURATION
@@ -133,23 +141,37 @@ def _traf(run: TrackRun, data_offset: int, trex: TrackDefaults) -> Box:
         assert records is not None
         records[name] = values
     trun["samples"] = records
-    return make("traf", children=[
-        make("tfhd", tfhd),
-        make("tfdt", {"version": 1 if run.decode_time > 0xFFFFFFFF else 0,
-                      "baseMediaDecodeTime": run.decode_time}),
-        make("trun", trun)])
+    return make(
+        "traf",
+        children=[
+            make("tfhd", tfhd),
+            make(
+                "tfdt",
+                {
+                    "version": 1 if run.decode_time > 0xFFFFFFFF else 0,
+                    "baseMediaDecodeTime": run.decode_time,
+                },
+            ),
+            make("trun", trun),
+        ],
+    )
 
 
 def _with_data_offset(traf: bytes, offset: int) -> bytes:
     """A built 'traf' (tfhd, tfdt, trun with DATA_OFFSET) with its trun's data_offset set."""
     tfhd_size = int.from_bytes(traf[8:12], "big")
-    tfdt_size = int.from_bytes(traf[8 + tfhd_size:12 + tfhd_size], "big")
+    tfdt_size = int.from_bytes(traf[8 + tfhd_size : 12 + tfhd_size], "big")
     at = 8 + tfhd_size + tfdt_size + 16  # trun: size, type, version/flags, sample_count
-    return traf[:at] + offset.to_bytes(4, "big", signed=True) + traf[at + 4:]
+    return traf[:at] + offset.to_bytes(4, "big", signed=True) + traf[at + 4 :]
 
 
-def build_fragment(sequence: int, runs: list[TrackRun], *, segment_type: bool = False,
-                   defaults: dict[int, TrackDefaults] | None = None) -> bytes:
+def build_fragment(
+    sequence: int,
+    runs: list[TrackRun],
+    *,
+    segment_type: bool = False,
+    defaults: dict[int, TrackDefaults] | None = None,
+) -> bytes:
     """One movie fragment: ['styp' +] 'moof' + 'mdat' holding `runs` (tracks with no samples
     are left out). Data offsets count from the 'moof' (default-base-is-moof); `defaults` are
     the 'trex' values of the init segment (track ID -> TrackDefaults)."""
@@ -175,6 +197,7 @@ def build_fragment(sequence: int, runs: list[TrackRun], *, segment_type: bool = 
 
 # --- the init segment -----------------------------------------------------------------------------
 
+
 @dataclass
 class FragmentedTracks:
     """Tracks ready to fragment: made, bound to the scene and timed by the muxer."""
@@ -187,11 +210,12 @@ class FragmentedTracks:
     @property
     def track_ids(self) -> list[int]:
         """The track of each input stream."""
-        return [t.track_id for t in self.tracks[:self.stream_count]]
+        return [t.track_id for t in self.tracks[: self.stream_count]]
 
 
-def prepare_tracks(streams: list[ElementaryStream],
-                   iod: od.InitialObjectDescriptor | None = None) -> FragmentedTracks:
+def prepare_tracks(
+    streams: list[ElementaryStream], iod: od.InitialObjectDescriptor | None = None
+) -> FragmentedTracks:
     """The muxer's tracks for `streams`, with absolute decoding times (no edit list)."""
     tracks, root, notes = timed_tracks(streams, iod)
     for track in tracks:
@@ -209,14 +233,26 @@ def _without_samples(moov: Box) -> None:
             box.fields["version"] = 0
         if box.name == "stbl":
             box.children = box.children[:1] + build_sample_table_boxes(
-                empty, empty, empty, np.zeros(0, bool), 0, empty, np.zeros(0, np.uint64),
-                large_offsets=False)
+                empty,
+                empty,
+                empty,
+                np.zeros(0, bool),
+                0,
+                empty,
+                np.zeros(0, np.uint64),
+                large_offsets=False,
+            )
+
     walk([moov], visit)
 
 
-def init_segment(prepared: FragmentedTracks, *, duration_ms: int | None = None,
-                 file_type: Box = FRAGMENTED_FILE_TYPE,
-                 defaults: dict[int, TrackDefaults] | None = None) -> bytes:
+def init_segment(
+    prepared: FragmentedTracks,
+    *,
+    duration_ms: int | None = None,
+    file_type: Box = FRAGMENTED_FILE_TYPE,
+    defaults: dict[int, TrackDefaults] | None = None,
+) -> bytes:
     """'ftyp' + 'moov' with empty sample tables and 'mvex' ('mehd' when the duration is
     known, one 'trex' per track, with `defaults` where given)."""
     defaults = defaults or {}
@@ -225,23 +261,38 @@ def init_segment(prepared: FragmentedTracks, *, duration_ms: int | None = None,
     _without_samples(moov)
     mvex = make("mvex")
     if duration_ms is not None:
-        mvex.children.append(make("mehd", {"version": 1 if duration_ms > 0xFFFFFFFF else 0,
-                                           "fragment_duration": duration_ms}))
+        mvex.children.append(
+            make(
+                "mehd",
+                {"version": 1 if duration_ms > 0xFFFFFFFF else 0, "fragment_duration": duration_ms},
+            )
+        )
     for track in tracks:
         trex = defaults.get(track.track_id, NO_DEFAULTS)
-        mvex.children.append(make("trex", {
-            "track_ID": track.track_id, "default_sample_duration": trex.duration,
-            "default_sample_size": trex.size, "default_sample_flags": trex.flags}))
+        mvex.children.append(
+            make(
+                "trex",
+                {
+                    "track_ID": track.track_id,
+                    "default_sample_duration": trex.duration,
+                    "default_sample_size": trex.size,
+                    "default_sample_flags": trex.flags,
+                },
+            )
+        )
     moov.children.append(mvex)
     return build_box(file_type) + build_box(moov)
 
 
 # --- a whole stream cut into fragments ------------------------------------------------------------
 
+
 def _leading(tracks: list[MuxTrack]) -> MuxTrack | None:
     with_samples = [t for t in tracks if t.samples]
-    return next((t for t in with_samples if t.stream.kind == StreamKind.FBA),
-                with_samples[0] if with_samples else None)
+    return next(
+        (t for t in with_samples if t.stream.kind == StreamKind.FBA),
+        with_samples[0] if with_samples else None,
+    )
 
 
 def _boundaries(leader: MuxTrack, fragment_ms: int) -> np.ndarray[Any, Any]:
@@ -256,8 +307,11 @@ def _boundaries(leader: MuxTrack, fragment_ms: int) -> np.ndarray[Any, Any]:
 
 
 def _durations(track: MuxTrack) -> np.ndarray[Any, Any]:
-    return np.append(np.diff(track.dts), track.last_duration).astype(np.int64) \
-        if len(track.dts) else np.zeros(0, np.int64)
+    return (
+        np.append(np.diff(track.dts), track.last_duration).astype(np.int64)
+        if len(track.dts)
+        else np.zeros(0, np.int64)
+    )
 
 
 def plan_fragments(prepared: FragmentedTracks, fragment_ms: int) -> list[list[TrackRun]]:
@@ -273,14 +327,27 @@ def plan_fragments(prepared: FragmentedTracks, fragment_ms: int) -> list[list[Tr
         if not track.samples:
             continue
         scale = track.stream.timescale
-        index = np.searchsorted(starts * scale, track.dts * leader.stream.timescale,
-                                side="right") - 1
+        index = (
+            np.searchsorted(starts * scale, track.dts * leader.stream.timescale, side="right") - 1
+        )
         durations = _durations(track)
         for number in np.unique(index).tolist():
             chosen = np.flatnonzero(index == number)
-            fragments[number].append(TrackRun(track.track_id, int(track.dts[chosen[0]]), [
-                RunSample(track.samples[i].data, int(durations[i]), track.samples[i].is_sync,
-                          int(track.cts[i] - track.dts[i])) for i in chosen.tolist()]))
+            fragments[number].append(
+                TrackRun(
+                    track.track_id,
+                    int(track.dts[chosen[0]]),
+                    [
+                        RunSample(
+                            track.samples[i].data,
+                            int(durations[i]),
+                            track.samples[i].is_sync,
+                            int(track.cts[i] - track.dts[i]),
+                        )
+                        for i in chosen.tolist()
+                    ],
+                )
+            )
     return [runs for runs in fragments if runs]
 
 
@@ -302,8 +369,10 @@ def fragment_defaults(fragments: list[list[TrackRun]]) -> dict[int, TrackDefault
             durations.setdefault(run.track_id, []).extend(s.duration for s in run.samples)
             rest = run.samples[1:] or run.samples
             flags.setdefault(run.track_id, []).extend(_sample_flags(s.sync) for s in rest)
-    return {track_id: TrackDefaults(_most_common(values), 0, _most_common(flags[track_id]))
-            for track_id, values in durations.items()}
+    return {
+        track_id: TrackDefaults(_most_common(values), 0, _most_common(flags[track_id]))
+        for track_id, values in durations.items()
+    }
 
 
 def _presentation_span(run: TrackRun) -> tuple[int, int]:
@@ -314,8 +383,9 @@ def _presentation_span(run: TrackRun) -> tuple[int, int]:
     return int(present.min()), int((present + durations).max())
 
 
-def _index_references(leader: MuxTrack, fragments: list[list[TrackRun]],
-                      sizes: list[int]) -> tuple[int, list[tuple[int, int, int]]]:
+def _index_references(
+    leader: MuxTrack, fragments: list[list[TrackRun]], sizes: list[int]
+) -> tuple[int, list[tuple[int, int, int]]]:
     """The earliest presentation time of the leading track and, per fragment, its 'sidx'
     reference: (reference_type 0 | size, subsegment_duration, starts_with_SAP | SAP_type)."""
     spans: list[tuple[int, int] | None] = []
@@ -334,27 +404,41 @@ def _index_references(leader: MuxTrack, fragments: list[list[TrackRun]],
     references = []
     for number, (size, start, sync) in enumerate(zip(sizes, starts, firsts)):
         if size >= 1 << 31:
-            raise Mp4fbaError(f"fragment {number + 1} is {size} bytes, more than a 'sidx' "
-                              "reference can hold (2 GiB)")
+            raise Mp4fbaError(
+                f"fragment {number + 1} is {size} bytes, more than a 'sidx' "
+                "reference can hold (2 GiB)"
+            )
         after = starts[number + 1] if number + 1 < len(starts) else end
         references.append((size, after - start, (1 << 31 | SAP_TYPE_1 << 28) if sync else 0))
     return starts[0], references
 
 
-def segment_index(leader: MuxTrack, earliest: int, references: list[tuple[int, int, int]],
-                  first_offset: int = 0) -> bytes:
+def segment_index(
+    leader: MuxTrack, earliest: int, references: list[tuple[int, int, int]], first_offset: int = 0
+) -> bytes:
     """A 'sidx' box for `leader` with `references` (`_index_references`)."""
-    records = np.array(references, dtype=[("reference", ">u4"), ("subsegment_duration", ">u4"),
-                                          ("sap", ">u4")])
-    return build_box(make("sidx", {
-        "version": 1 if max(earliest, first_offset) > 0xFFFFFFFF else 0,
-        "reference_ID": leader.track_id, "timescale": leader.stream.timescale,
-        "earliest_presentation_time": earliest, "first_offset": first_offset,
-        "reference_count": len(references), "references": records}))
+    records = np.array(
+        references, dtype=[("reference", ">u4"), ("subsegment_duration", ">u4"), ("sap", ">u4")]
+    )
+    return build_box(
+        make(
+            "sidx",
+            {
+                "version": 1 if max(earliest, first_offset) > 0xFFFFFFFF else 0,
+                "reference_ID": leader.track_id,
+                "timescale": leader.stream.timescale,
+                "earliest_presentation_time": earliest,
+                "first_offset": first_offset,
+                "reference_count": len(references),
+                "references": records,
+            },
+        )
+    )
 
 
-def _random_access(prepared: FragmentedTracks, fragments: list[list[TrackRun]],
-                   moof_offsets: list[int]) -> bytes:
+def _random_access(
+    prepared: FragmentedTracks, fragments: list[list[TrackRun]], moof_offsets: list[int]
+) -> bytes:
     """'mfra': for each track, the fragments that begin with one of its sync samples."""
     tfras = []
     for track in prepared.tracks:
@@ -362,11 +446,27 @@ def _random_access(prepared: FragmentedTracks, fragments: list[list[TrackRun]],
         for runs, offset in zip(fragments, moof_offsets):
             for number, run in enumerate(runs, 1):
                 if run.track_id == track.track_id and run.samples[0].sync:
-                    entries.append({"time": run.decode_time, "moof_offset": offset,
-                                    "traf_number": number, "trun_number": 1,
-                                    "sample_number": 1})
-        tfras.append(make("tfra", {"version": 1, "track_ID": track.track_id, "lengths": 0,
-                                   "number_of_entry": len(entries), "entries": entries}))
+                    entries.append(
+                        {
+                            "time": run.decode_time,
+                            "moof_offset": offset,
+                            "traf_number": number,
+                            "trun_number": 1,
+                            "sample_number": 1,
+                        }
+                    )
+        tfras.append(
+            make(
+                "tfra",
+                {
+                    "version": 1,
+                    "track_ID": track.track_id,
+                    "lengths": 0,
+                    "number_of_entry": len(entries),
+                    "entries": entries,
+                },
+            )
+        )
     body = b"".join(build_box(box) for box in tfras)
     mfro_size = 16
     mfra_size = 8 + len(body) + mfro_size
@@ -375,14 +475,22 @@ def _random_access(prepared: FragmentedTracks, fragments: list[list[TrackRun]],
 
 
 def _duration_ms(prepared: FragmentedTracks) -> int:
-    ends = [(int(t.dts[-1]) + t.last_duration) * 1000 // t.stream.timescale
-            for t in prepared.tracks if len(t.dts)]
+    ends = [
+        (int(t.dts[-1]) + t.last_duration) * 1000 // t.stream.timescale
+        for t in prepared.tracks
+        if len(t.dts)
+    ]
     return max(ends, default=0)
 
 
-def write_fragmented(streams: list[ElementaryStream], handle: IO[bytes], *, fragment_ms: int,
-                     iod: od.InitialObjectDescriptor | None = None,
-                     progress: Callable[[int], object] | None = None) -> MuxResult:
+def write_fragmented(
+    streams: list[ElementaryStream],
+    handle: IO[bytes],
+    *,
+    fragment_ms: int,
+    iod: od.InitialObjectDescriptor | None = None,
+    progress: Callable[[int], object] | None = None,
+) -> MuxResult:
     """One fragmented MP4 file: init segment, a 'sidx' over the fragments, the fragments,
     then 'mfra'."""
     prepared = prepare_tracks(streams, iod)
@@ -396,8 +504,9 @@ def write_fragmented(streams: list[ElementaryStream], handle: IO[bytes], *, frag
             progress(sum(len(run.samples) for run in runs))
     leader = _leading(prepared.tracks)
     if leader is not None and pieces:
-        head += segment_index(leader, *_index_references(leader, fragments,
-                                                         [len(p) for p in pieces]))
+        head += segment_index(
+            leader, *_index_references(leader, fragments, [len(p) for p in pieces])
+        )
     handle.write(head)
     size, offsets = len(head), []
     for data in pieces:
@@ -410,18 +519,29 @@ def write_fragmented(streams: list[ElementaryStream], handle: IO[bytes], *, frag
     return MuxResult(prepared.track_ids, notes, size + len(tail))
 
 
-def mux_fragmented(streams: list[ElementaryStream], out_path: str | os.PathLike[str], *,
-                   fragment_ms: int, iod: od.InitialObjectDescriptor | None = None,
-                   progress: Callable[[int], object] | None = None) -> MuxResult:
+def mux_fragmented(
+    streams: list[ElementaryStream],
+    out_path: str | os.PathLike[str],
+    *,
+    fragment_ms: int,
+    iod: od.InitialObjectDescriptor | None = None,
+    progress: Callable[[int], object] | None = None,
+) -> MuxResult:
     """`write_fragmented` into the file `out_path` (written atomically)."""
     with atomic_output(Path(out_path), "wb") as handle:
-        return write_fragmented(streams, handle, fragment_ms=fragment_ms, iod=iod,
-                                progress=progress)
+        return write_fragmented(
+            streams, handle, fragment_ms=fragment_ms, iod=iod, progress=progress
+        )
 
 
-def write_segments(streams: list[ElementaryStream], out_dir: str | os.PathLike[str], *,
-                   fragment_ms: int, iod: od.InitialObjectDescriptor | None = None,
-                   progress: Callable[[int], object] | None = None) -> tuple[MuxResult, list[Path]]:
+def write_segments(
+    streams: list[ElementaryStream],
+    out_dir: str | os.PathLike[str],
+    *,
+    fragment_ms: int,
+    iod: od.InitialObjectDescriptor | None = None,
+    progress: Callable[[int], object] | None = None,
+) -> tuple[MuxResult, list[Path]]:
     """CMAF-style segments in `out_dir`: init.mp4 ('ftyp' + 'moov'), then seg-00001.m4s ...
     ('styp' + 'sidx' + 'moof' + 'mdat', the 'sidx' with the segment's one subsegment).
     Everything is made before the first file is written."""
@@ -429,8 +549,12 @@ def write_segments(streams: list[ElementaryStream], out_dir: str | os.PathLike[s
     fragments = plan_fragments(prepared, fragment_ms)
     folder = Path(out_dir)
     defaults = fragment_defaults(fragments)
-    files = [(folder / INIT_NAME, init_segment(prepared, duration_ms=_duration_ms(prepared),
-                                               defaults=defaults))]
+    files = [
+        (
+            folder / INIT_NAME,
+            init_segment(prepared, duration_ms=_duration_ms(prepared), defaults=defaults),
+        )
+    ]
     pieces = []
     for sequence, runs in enumerate(fragments, 1):
         pieces.append(build_fragment(sequence, runs, defaults=defaults))
@@ -440,11 +564,16 @@ def write_segments(streams: list[ElementaryStream], out_dir: str | os.PathLike[s
     if leader is not None and pieces:
         _earliest, references = _index_references(leader, fragments, [len(p) for p in pieces])
         starts = np.cumsum([0] + [duration for _size, duration, _sap in references])
-        for sequence, (data, reference, start) in enumerate(zip(pieces, references,
-                                                                starts.tolist()), 1):
+        for sequence, (data, reference, start) in enumerate(
+            zip(pieces, references, starts.tolist()), 1
+        ):
             index = segment_index(leader, int(start) + _earliest, [reference])
-            files.append((folder / SEGMENT_NAME.format(sequence),
-                          build_box(INDEXED_SEGMENT_TYPE) + index + data))
+            files.append(
+                (
+                    folder / SEGMENT_NAME.format(sequence),
+                    build_box(INDEXED_SEGMENT_TYPE) + index + data,
+                )
+            )
     if folder.exists() and not folder.is_dir():
         raise Mp4fbaError(f"--segments {folder}: this is a file, not a folder")
     try:
@@ -452,8 +581,10 @@ def write_segments(streams: list[ElementaryStream], out_dir: str | os.PathLike[s
         for path, data in files:
             write_bytes_atomic(path, data)
     except OSError as error:
-        raise Mp4fbaError(f"cannot write the segments: {error.strerror}",
-                          file=str(folder)) from None
+        raise Mp4fbaError(
+            f"cannot write the segments: {error.strerror}", file=str(folder)
+        ) from None
     notes = prepared.notes + [f"{len(fragments)} media segments of about {fragment_ms} ms"]
-    return MuxResult(prepared.track_ids, notes, sum(len(d) for _p, d in files)), \
-        [path for path, _data in files]
+    return MuxResult(prepared.track_ids, notes, sum(len(d) for _p, d in files)), [
+        path for path, _data in files
+    ]

@@ -63,7 +63,8 @@ def trex_defaults(moov: Box) -> dict[int, dict[str, int]]:
         if trex.fields is not None:
             found[int(trex.fields["track_ID"])] = {
                 key: int(trex.fields[f"default_sample_{key}"])
-                for key in ("duration", "size", "flags")}
+                for key in ("duration", "size", "flags")
+            }
     return found
 
 
@@ -78,8 +79,9 @@ def _column(records: Any, name: str, count: int, default: int) -> np.ndarray[Any
     return np.full(count, default, np.int64)
 
 
-def _read_trun(trun: Box, tfhd: Any, trex: dict[str, int], data_start: int, time: int,
-               file_size: int) -> tuple[np.ndarray[Any, Any], ...]:
+def _read_trun(
+    trun: Box, tfhd: Any, trex: dict[str, int], data_start: int, time: int, file_size: int
+) -> tuple[np.ndarray[Any, Any], ...]:
     fields = trun.fields
     assert fields is not None
     count = int(fields["sample_count"])
@@ -91,21 +93,30 @@ def _read_trun(trun: Box, tfhd: Any, trex: dict[str, int], data_start: int, time
     flags = _column(records, "sample_flags", count, _default(tfhd, trex, "flags"))
     if count and fields["first_sample_flags"] is not None:
         flags[0] = int(fields["first_sample_flags"])
-    offsets = data_start + np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64) \
-        if count else np.zeros(0, np.int64)
+    offsets = (
+        data_start + np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64)
+        if count
+        else np.zeros(0, np.int64)
+    )
     if count and (offsets[0] < 0 or int(offsets[-1] + sizes[-1]) > file_size):
-        raise _problem(f"the samples of this 'trun' lie at bytes {int(offsets[0])}.."
-                       f"{int(offsets[-1] + sizes[-1])}, outside the file ({file_size} bytes)",
-                       trun)
-    dts = time + np.concatenate(([0], np.cumsum(durations)[:-1])).astype(np.int64) \
-        if count else np.zeros(0, np.int64)
+        raise _problem(
+            f"the samples of this 'trun' lie at bytes {int(offsets[0])}.."
+            f"{int(offsets[-1] + sizes[-1])}, outside the file ({file_size} bytes)",
+            trun,
+        )
+    dts = (
+        time + np.concatenate(([0], np.cumsum(durations)[:-1])).astype(np.int64)
+        if count
+        else np.zeros(0, np.int64)
+    )
     cts = dts + _column(records, "sample_composition_time_offset", count, 0)
     sync = (flags & frag.NON_SYNC_BIT) == 0
     return offsets, sizes, dts, cts, sync, durations
 
 
-def _read_traf(traf: Box, moof: Box, base: int, trex: dict[str, int], samples: _Samples,
-               file_size: int) -> int:
+def _read_traf(
+    traf: Box, moof: Box, base: int, trex: dict[str, int], samples: _Samples, file_size: int
+) -> int:
     """Append the samples of `traf` to `samples`; returns where its data ends."""
     tfhd = traf.first("tfhd")
     assert tfhd is not None and tfhd.fields is not None
@@ -115,16 +126,20 @@ def _read_traf(traf: Box, moof: Box, base: int, trex: dict[str, int], samples: _
     elif fields["flags"] & frag.DEFAULT_BASE_IS_MOOF:
         base = moof.offset
     tfdt = traf.first("tfdt")
-    time = int(tfdt.fields["baseMediaDecodeTime"]) if tfdt is not None and tfdt.fields \
-        else samples.end
+    time = (
+        int(tfdt.fields["baseMediaDecodeTime"]) if tfdt is not None and tfdt.fields else samples.end
+    )
     position = base
     for trun in traf.all("trun"):
         offset = trun.fields["data_offset"] if trun.fields is not None else None
         start = base + int(offset) if offset is not None else position
-        offsets, sizes, dts, cts, sync, durations = _read_trun(trun, fields, trex, start, time,
-                                                               file_size)
-        for target, values in zip((samples.offsets, samples.sizes, samples.dts, samples.cts,
-                                   samples.sync), (offsets, sizes, dts, cts, sync)):
+        offsets, sizes, dts, cts, sync, durations = _read_trun(
+            trun, fields, trex, start, time, file_size
+        )
+        for target, values in zip(
+            (samples.offsets, samples.sizes, samples.dts, samples.cts, samples.sync),
+            (offsets, sizes, dts, cts, sync),
+        ):
             target.append(values)
         samples.runs += 1
         if len(durations):
@@ -150,23 +165,32 @@ def _fragment_boxes(moof: Box) -> tuple[int, list[tuple[Box, int]]]:
     return int(mfhd.fields["sequence_number"]), trafs
 
 
-def extend_layouts(layouts: dict[int, SampleLayout], boxes: list[Box], moov: Box,
-                   file_size: int) -> tuple[dict[int, SampleLayout], list[TrackFragment]]:
+def extend_layouts(
+    layouts: dict[int, SampleLayout], boxes: list[Box], moov: Box, file_size: int
+) -> tuple[dict[int, SampleLayout], list[TrackFragment]]:
     """The layouts with the samples of every 'moof' in `boxes` appended, and the fragments."""
     defaults = trex_defaults(moov)
-    found = {track_id: _Samples([layout.offsets.astype(np.int64)], [layout.sizes.astype(np.int64)],
-                                [layout.dts], [layout.cts], [layout.sync],
-                                int(layout.dts[-1]) + layout.last_duration if len(layout.dts)
-                                else 0, layout.last_duration)
-             for track_id, layout in layouts.items()}
+    found = {
+        track_id: _Samples(
+            [layout.offsets.astype(np.int64)],
+            [layout.sizes.astype(np.int64)],
+            [layout.dts],
+            [layout.cts],
+            [layout.sync],
+            int(layout.dts[-1]) + layout.last_duration if len(layout.dts) else 0,
+            layout.last_duration,
+        )
+        for track_id, layout in layouts.items()
+    }
     fragments: list[TrackFragment] = []
     for moof in (b for b in boxes if b.name == "moof"):
         sequence, trafs = _fragment_boxes(moof)
         base = moof.offset
         for traf, track_id in trafs:
             if track_id not in found or track_id not in defaults:
-                raise _problem(f"a 'traf' for track {track_id}, which has no 'trak' and 'trex'",
-                               traf)
+                raise _problem(
+                    f"a 'traf' for track {track_id}, which has no 'trak' and 'trex'", traf
+                )
             samples = found[track_id]
             runs_before = len(samples.sync)
             expected = samples.end if any(len(s) for s in samples.sync) else None
@@ -174,11 +198,20 @@ def extend_layouts(layouts: dict[int, SampleLayout], boxes: list[Box], moov: Box
             added = [s for s in samples.sync[runs_before:] if len(s)]
             count = sum(len(s) for s in added)
             tfdt = traf.first("tfdt")
-            fragments.append(TrackFragment(
-                sequence, moof, traf, track_id,
-                int(tfdt.fields["baseMediaDecodeTime"]) if tfdt is not None and tfdt.fields
-                else None, expected, count,
-                bool(added[0][0]) if added else None))
+            fragments.append(
+                TrackFragment(
+                    sequence,
+                    moof,
+                    traf,
+                    track_id,
+                    int(tfdt.fields["baseMediaDecodeTime"])
+                    if tfdt is not None and tfdt.fields
+                    else None,
+                    expected,
+                    count,
+                    bool(added[0][0]) if added else None,
+                )
+            )
     out = {}
     for track_id, layout in layouts.items():
         samples = found[track_id]
@@ -188,7 +221,9 @@ def extend_layouts(layouts: dict[int, SampleLayout], boxes: list[Box], moov: Box
             np.concatenate(samples.dts).astype(np.int64),
             np.concatenate(samples.cts).astype(np.int64),
             np.concatenate(samples.sync).astype(bool),
-            layout.chunk_count + samples.runs, samples.last_duration)
+            layout.chunk_count + samples.runs,
+            samples.last_duration,
+        )
     return out, fragments
 
 
@@ -196,12 +231,15 @@ def extend_layouts(layouts: dict[int, SampleLayout], boxes: list[Box], moov: Box
 
 RULE_SEQUENCE = "ISO/IEC 14496-12 §8.8.5 (sequence_number increases fragment by fragment)"
 RULE_DECODE_TIME = "ISO/IEC 14496-12 §8.8.12 (tfdt is the sum of the durations before it)"
-RULE_DECODABLE = ("ISO/IEC 14496-12 §8.8 with CMAF's rule that a fragment starts with a sync "
-                  "sample (for FBA, an I plane)")
+RULE_DECODABLE = (
+    "ISO/IEC 14496-12 §8.8 with CMAF's rule that a fragment starts with a sync "
+    "sample (for FBA, an I plane)"
+)
 
 
-def fragment_problems(fragments: list[TrackFragment], kinds: dict[int, StreamKind]
-                      ) -> list[Mp4fbaError]:
+def fragment_problems(
+    fragments: list[TrackFragment], kinds: dict[int, StreamKind]
+) -> list[Mp4fbaError]:
     """Sequence numbers that do not increase, 'tfdt's that leave a gap or overlap, and FBA
     track fragments that do not begin with a sync sample (so cannot be decoded on their own)."""
     problems = []
@@ -210,30 +248,51 @@ def fragment_problems(fragments: list[TrackFragment], kinds: dict[int, StreamKin
         moof = fragment.moof
         if fragment.traf is moof.first("traf"):  # once per 'moof'
             if previous is not None and fragment.sequence_number <= previous:
-                problems.append(Mp4fbaError(
-                    f"fragment sequence_number {fragment.sequence_number} does not follow "
-                    f"{previous}", path=moof.path, byte=moof.offset, rule=RULE_SEQUENCE))
+                problems.append(
+                    Mp4fbaError(
+                        f"fragment sequence_number {fragment.sequence_number} does not follow "
+                        f"{previous}",
+                        path=moof.path,
+                        byte=moof.offset,
+                        rule=RULE_SEQUENCE,
+                    )
+                )
             previous = fragment.sequence_number
         traf = fragment.traf
-        if fragment.expected_time is not None and fragment.decode_time is not None and \
-                fragment.decode_time != fragment.expected_time:
+        if (
+            fragment.expected_time is not None
+            and fragment.decode_time is not None
+            and fragment.decode_time != fragment.expected_time
+        ):
             gap = "a gap" if fragment.decode_time > fragment.expected_time else "an overlap"
-            problems.append(Mp4fbaError(
-                f"track {fragment.track_id}: 'tfdt' says {fragment.decode_time} ticks but the "
-                f"samples before end at {fragment.expected_time}: {gap} in decoding time",
-                path=traf.path, byte=traf.offset, rule=RULE_DECODE_TIME))
+            problems.append(
+                Mp4fbaError(
+                    f"track {fragment.track_id}: 'tfdt' says {fragment.decode_time} ticks but the "
+                    f"samples before end at {fragment.expected_time}: {gap} in decoding time",
+                    path=traf.path,
+                    byte=traf.offset,
+                    rule=RULE_DECODE_TIME,
+                )
+            )
         if kinds.get(fragment.track_id) == StreamKind.FBA and fragment.first_sync is False:
-            problems.append(Mp4fbaError(
-                f"track {fragment.track_id}: fragment {fragment.sequence_number} begins with a "
-                "sample that is not a sync sample, so it cannot be decoded on its own",
-                path=traf.path, byte=traf.offset, rule=RULE_DECODABLE))
+            problems.append(
+                Mp4fbaError(
+                    f"track {fragment.track_id}: fragment {fragment.sequence_number} begins with a "
+                    "sample that is not a sync sample, so it cannot be decoded on its own",
+                    path=traf.path,
+                    byte=traf.offset,
+                    rule=RULE_DECODABLE,
+                )
+            )
     return problems
 
 
 # --- the segment index ---------------------------------------------------------------------------
 
-RULE_INDEX = ("ISO/IEC 14496-12 §8.16.3 (a 'sidx' reference is one subsegment: where its "
-              "'moof' starts, its size, its earliest presentation time and duration, its SAP)")
+RULE_INDEX = (
+    "ISO/IEC 14496-12 §8.16.3 (a 'sidx' reference is one subsegment: where its "
+    "'moof' starts, its size, its earliest presentation time and duration, its SAP)"
+)
 
 
 @dataclass
@@ -244,16 +303,22 @@ class IndexedTrack:
     layout: SampleLayout
 
 
-def _subsegment_times(track: IndexedTrack, start: int,
-                      stop: int) -> tuple[int | None, bool | None, int | None]:
+def _subsegment_times(
+    track: IndexedTrack, start: int, stop: int
+) -> tuple[int | None, bool | None, int | None]:
     """(earliest presentation time, first sample in decoding order is sync, the earliest
     presentation time of the samples stored after `stop`, or the track's end) in media ticks."""
     layout = track.layout
     offsets = layout.offsets.astype(np.int64)
     inside = (offsets >= start) & (offsets < stop)
     later = offsets >= stop
-    following = int(layout.cts[later].min()) if later.any() else \
-        int(layout.cts.max()) + layout.last_duration if len(layout.cts) else None
+    following = (
+        int(layout.cts[later].min())
+        if later.any()
+        else int(layout.cts.max()) + layout.last_duration
+        if len(layout.cts)
+        else None
+    )
     if not inside.any():
         return None, None, following
     first = int(np.flatnonzero(inside)[np.argmin(layout.dts[inside])])
@@ -264,13 +329,27 @@ def _in_index_ticks(ticks: int, media: int, index: int) -> float:
     return ticks * index / media
 
 
-def _check_reference(sidx: Box, number: int, position: int, size: int, declared: tuple[int, int],
-                     sap: int, track: IndexedTrack, index_scale: int,
-                     tops: dict[int, Box], ends: set[int]) -> list[Mp4fbaError]:
+def _check_reference(
+    sidx: Box,
+    number: int,
+    position: int,
+    size: int,
+    declared: tuple[int, int],
+    sap: int,
+    track: IndexedTrack,
+    index_scale: int,
+    tops: dict[int, Box],
+    ends: set[int],
+) -> list[Mp4fbaError]:
     """The problems of reference `number` of `sidx` (a media reference: reference_type 0)."""
+
     def problem(message: str) -> Mp4fbaError:
-        return Mp4fbaError(f"'sidx' reference {number}: {message}", path=sidx.path,
-                           byte=sidx.offset, rule=RULE_INDEX)
+        return Mp4fbaError(
+            f"'sidx' reference {number}: {message}",
+            path=sidx.path,
+            byte=sidx.offset,
+            rule=RULE_INDEX,
+        )
 
     target = tops.get(position)
     if target is None or target.name != "moof":
@@ -283,23 +362,33 @@ def _check_reference(sidx: Box, number: int, position: int, size: int, declared:
     problems = []
     expected = _in_index_ticks(earliest, track.timescale, index_scale)
     if abs(declared[0] - expected) >= 1:
-        problems.append(problem(f"its earliest presentation time is {declared[0]} ticks by the "
-                                f"'sidx' but {expected:g} by the samples"))
+        problems.append(
+            problem(
+                f"its earliest presentation time is {declared[0]} ticks by the "
+                f"'sidx' but {expected:g} by the samples"
+            )
+        )
     if following is not None:
         length = _in_index_ticks(following - earliest, track.timescale, index_scale)
         if abs(declared[1] - length) >= 1:
-            problems.append(problem(f"subsegment_duration is {declared[1]} ticks but the "
-                                    f"samples last {length:g}"))
+            problems.append(
+                problem(
+                    f"subsegment_duration is {declared[1]} ticks but the samples last {length:g}"
+                )
+            )
     starts_with_sap = bool(sap >> 31)
     if starts_with_sap != sync:
-        problems.append(problem(f"starts_with_SAP is {int(starts_with_sap)} but the "
-                                f"subsegment's first sample is {'' if sync else 'not '}a sync "
-                                "sample"))
+        problems.append(
+            problem(
+                f"starts_with_SAP is {int(starts_with_sap)} but the "
+                f"subsegment's first sample is {'' if sync else 'not '}a sync "
+                "sample"
+            )
+        )
     return problems
 
 
-def segment_index_problems(boxes: list[Box],
-                           tracks: dict[int, IndexedTrack]) -> list[Mp4fbaError]:
+def segment_index_problems(boxes: list[Box], tracks: dict[int, IndexedTrack]) -> list[Mp4fbaError]:
     """Every top-level 'sidx' checked against the file: each media reference starts at a
     'moof', spans whole boxes, and its times and SAP flag are those of the indexed track's
     samples in it (a reference to another 'sidx' must land on one)."""
@@ -313,10 +402,17 @@ def segment_index_problems(boxes: list[Box],
         track = tracks.get(int(fields["reference_ID"]))
         scale = int(fields["timescale"])
         if track is None or scale == 0 or track.timescale == 0:
-            problems.append(Mp4fbaError(
-                f"the 'sidx' indexes track {fields['reference_ID']}, which the file does not "
-                "have" if track is None else "the 'sidx' or the track it indexes has timescale "
-                "0", path=sidx.path, byte=sidx.offset, rule=RULE_INDEX))
+            problems.append(
+                Mp4fbaError(
+                    f"the 'sidx' indexes track {fields['reference_ID']}, which the file does not "
+                    "have"
+                    if track is None
+                    else "the 'sidx' or the track it indexes has timescale 0",
+                    path=sidx.path,
+                    byte=sidx.offset,
+                    rule=RULE_INDEX,
+                )
+            )
             continue
         position = sidx.offset + sidx.size + int(fields["first_offset"])
         time = int(fields["earliest_presentation_time"])
@@ -325,12 +421,19 @@ def segment_index_problems(boxes: list[Box],
             size = reference & 0x7FFFFFFF
             if reference >> 31:
                 if getattr(tops.get(position), "name", None) != "sidx":
-                    problems.append(Mp4fbaError(
-                        f"'sidx' reference {number} points at byte {position}, where no 'sidx' "
-                        "starts", path=sidx.path, byte=sidx.offset, rule=RULE_INDEX))
+                    problems.append(
+                        Mp4fbaError(
+                            f"'sidx' reference {number} points at byte {position}, where no 'sidx' "
+                            "starts",
+                            path=sidx.path,
+                            byte=sidx.offset,
+                            rule=RULE_INDEX,
+                        )
+                    )
             else:
-                problems += _check_reference(sidx, number, position, size, (time, duration),
-                                             sap, track, scale, tops, ends)
+                problems += _check_reference(
+                    sidx, number, position, size, (time, duration), sap, track, scale, tops, ends
+                )
             position += size
             time += duration
     return problems

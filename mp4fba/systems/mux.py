@@ -68,7 +68,8 @@ class MuxResult:
                 f"FBA track {cost.track_id}: {cost.sample_bytes} bytes of samples + "
                 f"{cost.table_bytes} bytes of 'trak' (sample tables and headers) = "
                 f"{total * rate:.3f} kbit/s, {100 * cost.overhead:+.1f} % over the elementary "
-                f"stream ({cost.stream_bytes} bytes, {cost.stream_bytes * rate:.3f} kbit/s)")
+                f"stream ({cost.stream_bytes} bytes, {cost.stream_bytes * rate:.3f} kbit/s)"
+            )
         return lines
 
 
@@ -99,16 +100,24 @@ def _layout(tracks: list[MuxTrack], interleave_ms: int) -> list[tuple[int, MuxTr
     return [(int(start), tracks[position], index) for start, position, index in order]
 
 
-def timed_tracks(streams: list[ElementaryStream], iod: od.InitialObjectDescriptor | None
-                 ) -> tuple[list[MuxTrack], od.InitialObjectDescriptor, list[str]]:
+def timed_tracks(
+    streams: list[ElementaryStream], iod: od.InitialObjectDescriptor | None
+) -> tuple[list[MuxTrack], od.InitialObjectDescriptor, list[str]]:
     """One checked track per stream, bound to the scene and timed; the root IOD; the notes.
     (Shared with the fragmented writer, systems/fragmenter.py.)"""
     notes: list[str] = []
     tracks = []
     for index, stream in enumerate(streams):
         kind = check_stream(stream, index)
-        tracks.append(MuxTrack(stream, kind, stream.es_id or 0, list(stream.samples),
-                             references={k: list(v) for k, v in stream.references.items()}))
+        tracks.append(
+            MuxTrack(
+                stream,
+                kind,
+                stream.es_id or 0,
+                list(stream.samples),
+                references={k: list(v) for k, v in stream.references.items()},
+            )
+        )
     if len({t.track_id for t in tracks if t.track_id}) != len([t for t in tracks if t.track_id]):
         raise Mp4fbaError("two streams were given the same ES_ID")
     root = bind_scene(tracks, iod, notes)
@@ -117,10 +126,16 @@ def timed_tracks(streams: list[ElementaryStream], iod: od.InitialObjectDescripto
     return tracks, root, notes
 
 
-def write_mp4(streams: list[ElementaryStream], handle: IO[bytes], *, interleave_ms: int = 500,
-              iod: od.InitialObjectDescriptor | None = None, moov_first: bool = True,
-              progress: Callable[[int], object] | None = None,
-              compact_sizes: bool = True) -> MuxResult:
+def write_mp4(
+    streams: list[ElementaryStream],
+    handle: IO[bytes],
+    *,
+    interleave_ms: int = 500,
+    iod: od.InitialObjectDescriptor | None = None,
+    moov_first: bool = True,
+    progress: Callable[[int], object] | None = None,
+    compact_sizes: bool = True,
+) -> MuxResult:
     """Write the MP4 file holding `streams` to `handle`; returns track IDs and notes.
 
     `compact_sizes=False` writes 'stsz' even where 'stz2' would be smaller (readers such as
@@ -143,7 +158,7 @@ def write_mp4(streams: list[ElementaryStream], handle: IO[bytes], *, interleave_
         for _start, track, index in order:
             first, count = track.chunks[index]
             track.chunk_offsets[index] = position
-            position += sum(len(s.data) for s in track.samples[first:first + count])
+            position += sum(len(s.data) for s in track.samples[first : first + count])
 
     large_offsets = False
     if moov_first:
@@ -160,7 +175,7 @@ def write_mp4(streams: list[ElementaryStream], handle: IO[bytes], *, interleave_
         handle.write(ftyp + mdat_head)
     for _start, track, index in order:
         first, count = track.chunks[index]
-        chunk = b"".join(s.data for s in track.samples[first:first + count])
+        chunk = b"".join(s.data for s in track.samples[first : first + count])
         handle.write(chunk)
         if progress is not None:
             progress(count)
@@ -169,8 +184,12 @@ def write_mp4(streams: list[ElementaryStream], handle: IO[bytes], *, interleave_
         moov = build_box(movie_box(tracks, root, large_offsets))
         handle.write(moov)
     size += len(moov)
-    return MuxResult([t.track_id for t in tracks[:len(streams)]], notes, size,
-                     [_cost(t, large_offsets) for t in tracks])
+    return MuxResult(
+        [t.track_id for t in tracks[: len(streams)]],
+        notes,
+        size,
+        [_cost(t, large_offsets) for t in tracks],
+    )
 
 
 def _cost(track: MuxTrack, large_offsets: bool) -> TrackCost:
@@ -178,18 +197,37 @@ def _cost(track: MuxTrack, large_offsets: bool) -> TrackCost:
     data = [s.data for s in track.samples]
     scale = track.stream.timescale
     seconds = (int(track.dts[-1]) + track.last_duration) / scale if len(track.dts) else 0.0
-    return TrackCost(track.track_id, track.stream.kind, sum(len(d) for d in data), table,
-                     seconds, track.kind.stream_bytes(data))
+    return TrackCost(
+        track.track_id,
+        track.stream.kind,
+        sum(len(d) for d in data),
+        table,
+        seconds,
+        track.kind.stream_bytes(data),
+    )
 
 
-def mux(streams: list[ElementaryStream], out_path: str | os.PathLike[str], *,
-        interleave_ms: int = 500, iod: od.InitialObjectDescriptor | None = None,
-        moov_first: bool = True, progress: Callable[[int], object] | None = None,
-        compact_sizes: bool = True) -> MuxResult:
+def mux(
+    streams: list[ElementaryStream],
+    out_path: str | os.PathLike[str],
+    *,
+    interleave_ms: int = 500,
+    iod: od.InitialObjectDescriptor | None = None,
+    moov_first: bool = True,
+    progress: Callable[[int], object] | None = None,
+    compact_sizes: bool = True,
+) -> MuxResult:
     """Mux `streams` into the MP4 file `out_path` (written atomically)."""
     with atomic_output(Path(out_path), "wb") as handle:
-        return write_mp4(streams, handle, interleave_ms=interleave_ms, iod=iod,
-                         moov_first=moov_first, progress=progress, compact_sizes=compact_sizes)
+        return write_mp4(
+            streams,
+            handle,
+            interleave_ms=interleave_ms,
+            iod=iod,
+            moov_first=moov_first,
+            progress=progress,
+            compact_sizes=compact_sizes,
+        )
 
 
 def mux_bytes(streams: Iterable[ElementaryStream], **options: Any) -> tuple[bytes, MuxResult]:

@@ -53,18 +53,24 @@ def check_stream(stream: ElementaryStream, index: int) -> Kind:
     """The registered kind of stream `index`, after checking its timescale, sizes and times."""
     kind = find(stream.kind)
     if kind is None:
-        raise Mp4fbaError(f"stream {index + 1}: kind {stream.kind!r} is not one of "
-                          f"{', '.join(k.kind for k in REGISTERED)}")
+        raise Mp4fbaError(
+            f"stream {index + 1}: kind {stream.kind!r} is not one of "
+            f"{', '.join(k.kind for k in REGISTERED)}"
+        )
     if not 1 <= stream.timescale <= 0xFFFFFFFF:
         raise Mp4fbaError(f"stream {index + 1}: timescale {stream.timescale} is out of range")
     previous = None
     for number, sample in enumerate(stream.samples, 1):
         if len(sample.data) > MAX_SAMPLE_BYTES:
-            raise Mp4fbaError(f"stream {index + 1}, access unit {number}: {len(sample.data)} "
-                              "bytes is more than an access unit may have here")
+            raise Mp4fbaError(
+                f"stream {index + 1}, access unit {number}: {len(sample.data)} "
+                "bytes is more than an access unit may have here"
+            )
         if sample.dts_ms < 0 or (previous is not None and sample.dts_ms < previous):
-            raise Mp4fbaError(f"stream {index + 1}, access unit {number}: decoding time "
-                              f"{sample.dts_ms} ms is negative or before the previous one")
+            raise Mp4fbaError(
+                f"stream {index + 1}, access unit {number}: decoding time "
+                f"{sample.dts_ms} ms is negative or before the previous one"
+            )
         previous = sample.dts_ms
     return kind
 
@@ -73,10 +79,16 @@ def time_track(track: MuxTrack) -> None:
     """The track's decoding and composition times in media ticks from its first sample, the
     first sample's time (an empty edit) and the last sample's duration."""
     stream, scale = track.stream, track.stream.timescale
-    dts = np.array([ticks_of_ms(s.dts_ms, scale, "a decoding time") for s in track.samples],
-                   np.int64)
-    cts = np.array([ticks_of_ms(s.cts_ms, scale, "a composition time")  # type: ignore[arg-type]
-                    for s in track.samples], np.int64)
+    dts = np.array(
+        [ticks_of_ms(s.dts_ms, scale, "a decoding time") for s in track.samples], np.int64
+    )
+    cts = np.array(
+        [
+            ticks_of_ms(s.cts_ms, scale, "a composition time")  # type: ignore[arg-type]
+            for s in track.samples
+        ],
+        np.int64,
+    )
     track.start = int(dts[0]) if len(dts) else 0
     track.dts, track.cts = dts - track.start, cts - track.start
     if stream.last_duration_ms is not None:

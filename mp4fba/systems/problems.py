@@ -25,14 +25,25 @@ class StreamProblem(Mp4fbaError):
     """A problem inside a track's stream: the track, the sample (numbered from 1 as in 'stss')
     and the bit inside that sample; `bit`/`byte` are the same place counted in the file."""
 
-    def __init__(self, message: str, *, track_id: int, sample: int, sample_bit: int,
-                 file_bit: int, trak_path: str, rule: str | None = None) -> None:
+    def __init__(
+        self,
+        message: str,
+        *,
+        track_id: int,
+        sample: int,
+        sample_bit: int,
+        file_bit: int,
+        trak_path: str,
+        rule: str | None = None,
+    ) -> None:
         self.track_id = track_id
         self.sample = sample
         self.sample_bit = sample_bit
         self.box_path = trak_path
-        path = (f"{trak_path} (track {track_id}) sample {sample} at sample bit {sample_bit} "
-                f"(sample byte {sample_bit // 8}, bit {sample_bit % 8}); in the file")
+        path = (
+            f"{trak_path} (track {track_id}) sample {sample} at sample bit {sample_bit} "
+            f"(sample byte {sample_bit // 8}, bit {sample_bit % 8}); in the file"
+        )
         super().__init__(message, byte=file_bit // 8, bit=file_bit, path=path, rule=rule)
 
 
@@ -49,10 +60,15 @@ class TrackSamples:
 
     def at(self, number: int, sample_bit: int, message: str, rule: str | None) -> StreamProblem:
         """A problem at bit `sample_bit` of sample `number` (from 1)."""
-        return StreamProblem(message, track_id=self.track.track_id, sample=number,
-                             sample_bit=sample_bit,
-                             file_bit=8 * self.offsets[number - 1] + sample_bit,
-                             trak_path=self.trak.path, rule=rule)
+        return StreamProblem(
+            message,
+            track_id=self.track.track_id,
+            sample=number,
+            sample_bit=sample_bit,
+            file_bit=8 * self.offsets[number - 1] + sample_bit,
+            trak_path=self.trak.path,
+            rule=rule,
+        )
 
     def in_track(self, message: str, rule: str | None) -> Mp4fbaError:
         """A problem of the track as a whole (no sample to point at)."""
@@ -64,9 +80,14 @@ def samples_of(mp4: Any, track: Any, trak: Box) -> TrackSamples:
     layout = track.layout
     offsets = [int(o) for o in layout.offsets.tolist()]
     sizes = [int(s) for s in layout.sizes.tolist()]
-    return TrackSamples(track, trak, [bytes(mp4.data[o:o + n]) for o, n in zip(offsets, sizes)],
-                        offsets, [bool(s) for s in layout.sync.tolist()],
-                        [track.start + int(t) for t in layout.cts.tolist()])
+    return TrackSamples(
+        track,
+        trak,
+        [bytes(mp4.data[o : o + n]) for o, n in zip(offsets, sizes)],
+        offsets,
+        [bool(s) for s in layout.sync.tolist()],
+        [track.start + int(t) for t in layout.cts.tolist()],
+    )
 
 
 def bit_of(error: Mp4fbaError) -> int | None:

@@ -35,8 +35,13 @@ class SceneStreams:
     document: SceneDocument | None = None
 
 
-def scene_streams(path: str | Path, *, gpac_v1: bool = False, use_names: bool | None = None,
-                  fit_rules: Sequence[FitRule] = ()) -> SceneStreams:
+def scene_streams(
+    path: str | Path,
+    *,
+    gpac_v1: bool = False,
+    use_names: bool | None = None,
+    fit_rules: Sequence[FitRule] = (),
+) -> SceneStreams:
     """Read an XMT-A file and code its BIFS stream: config, timed AUs, OD AUs (`bifs.scene`
     commands) and the IOD, whose scene ES now carries the coded OTI and BIFSConfig. With
     `fit_rules`, every Face of the scene gets a FIT node holding them first."""
@@ -46,11 +51,16 @@ def scene_streams(path: str | Path, *, gpac_v1: bool = False, use_names: bool | 
 
         if not put_fit_into_scene(doc, fit_rules):
             raise Mp4fbaError("the scene has no Face node to hold the FIT", file=str(path))
-    coded = encode_scene(doc, version=gpac_version(doc) if gpac_v1 else None,
-                         use_names=use_names)
+    coded = encode_scene(doc, version=gpac_version(doc) if gpac_v1 else None, use_names=use_names)
     iod = iod_with_config(doc.iod, coded) if doc.iod is not None else None
-    return SceneStreams(coded.object_type_indication, coded.config, coded.access_units,
-                        coded.od_access_units, iod, doc)
+    return SceneStreams(
+        coded.object_type_indication,
+        coded.config,
+        coded.access_units,
+        coded.od_access_units,
+        iod,
+        doc,
+    )
 
 
 def iod_with_config(iod: Descriptor, coded: EncodedScene) -> Descriptor:
@@ -65,8 +75,9 @@ def iod_with_config(iod: Descriptor, coded: EncodedScene) -> Descriptor:
         if holder is None:
             holder = Descriptor("decSpecificInfo")
             dcd.children.append(holder)
-        holder.children = [c for c in holder.children
-                           if c.element not in ("BIFSConfig", "BIFSv2Config")]
+        holder.children = [
+            c for c in holder.children if c.element not in ("BIFSConfig", "BIFSv2Config")
+        ]
         holder.children.insert(0, config_descriptor(coded.bifs_config))
     return copy
 
@@ -76,8 +87,10 @@ def od_units_bytes(doc: SceneDocument, units: list[AccessUnit]) -> list[tuple[fl
     names = xmt_od.Names()
     if doc.iod is not None:
         xmt_od.initial_object_descriptor(doc.iod, names)
-    return [(unit.time, descriptors.build_od_commands(xmt_od.od_commands(unit.commands, names)))
-            for unit in units]
+    return [
+        (unit.time, descriptors.build_od_commands(xmt_od.od_commands(unit.commands, names)))
+        for unit in units
+    ]
 
 
 def read_bifs_file(path: str | Path) -> BifsFile:
@@ -95,11 +108,15 @@ def bifs_file_of(coded: EncodedScene, doc: SceneDocument | None = None) -> BifsF
 def decoded_document(content: BifsFile) -> SceneDocument:
     """The scene of a `.bifs` file: its BIFS AUs decoded, and its OD AUs as XMT-A OD commands
     (`stream="od"`), OD before BIFS at equal times."""
-    doc = decode_scene(content.config, content.access_units,
-                       object_type_indication=content.object_type_indication)
-    od_units = [AccessUnit(float(time), xmt_od.xmt_od_commands(data, unit=index), "od")
-                for index, (time, data) in enumerate(content.od_access_units, start=1)]
+    doc = decode_scene(
+        content.config, content.access_units, object_type_indication=content.object_type_indication
+    )
+    od_units = [
+        AccessUnit(float(time), xmt_od.xmt_od_commands(data, unit=index), "od")
+        for index, (time, data) in enumerate(content.od_access_units, start=1)
+    ]
     order = {"od": 0, "bifs": 1}
-    doc.access_units = sorted([*od_units, *doc.access_units],
-                              key=lambda au: (au.time, order[au.stream]))
+    doc.access_units = sorted(
+        [*od_units, *doc.access_units], key=lambda au: (au.time, order[au.stream])
+    )
     return doc

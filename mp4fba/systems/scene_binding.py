@@ -44,8 +44,12 @@ def _stream_type_of(esd: od.ESDescriptor) -> int | None:
     return esd.decoder_config.stream_type if esd.decoder_config is not None else None
 
 
-def _assign_track_ids(tracks: list[MuxTrack], iod: od.InitialObjectDescriptor | None,
-                      declared: list[od.ESDescriptor], notes: list[str]) -> None:
+def _assign_track_ids(
+    tracks: list[MuxTrack],
+    iod: od.InitialObjectDescriptor | None,
+    declared: list[od.ESDescriptor],
+    notes: list[str],
+) -> None:
     taken = {t.track_id for t in tracks if t.track_id}
     claimed: set[int] = set()
     sources: list[od.ESDescriptor] = list(iod.es_descriptors) if iod else []
@@ -54,17 +58,26 @@ def _assign_track_ids(tracks: list[MuxTrack], iod: od.InitialObjectDescriptor | 
             continue
         pool = sources if track.kind.in_scene_description else declared + sources
         for esd in pool:
-            if _stream_type_of(esd) == track.kind.stream_type and esd.es_id not in claimed \
-                    and esd.es_id not in taken and esd.es_id:
+            if (
+                _stream_type_of(esd) == track.kind.stream_type
+                and esd.es_id not in claimed
+                and esd.es_id not in taken
+                and esd.es_id
+            ):
                 track.track_id = esd.es_id
                 track.scene_esd = esd
                 claimed.add(esd.es_id)
                 taken.add(esd.es_id)
                 if track.kind.scene_media:
-                    dropped = " (its URL dropped: the stream is now inside the file)" \
-                        if esd.url is not None else ""
-                    notes.append(f"{track.kind.label} stream bound to ES_ID {esd.es_id} declared "
-                                 f"by the scene{dropped}")
+                    dropped = (
+                        " (its URL dropped: the stream is now inside the file)"
+                        if esd.url is not None
+                        else ""
+                    )
+                    notes.append(
+                        f"{track.kind.label} stream bound to ES_ID {esd.es_id} declared "
+                        f"by the scene{dropped}"
+                    )
                 break
     next_id = 1
     for track in tracks:
@@ -78,8 +91,9 @@ def _assign_track_ids(tracks: list[MuxTrack], iod: od.InitialObjectDescriptor | 
             raise Mp4fbaError(f"ES_ID {track.track_id} is not a 16-bit ES_ID of 1 or more")
 
 
-def _to_mp4_od(item: Any, mpod: list[int], tracks_by_id: dict[int, MuxTrack],
-               notes: list[str]) -> Any:
+def _to_mp4_od(
+    item: Any, mpod: list[int], tracks_by_id: dict[int, MuxTrack], notes: list[str]
+) -> Any:
     """An OD (or IOD) with ES_Descriptors -> the MP4 form with ES_ID_Refs into `mpod`."""
     if not isinstance(item, (od.ObjectDescriptor, od.InitialObjectDescriptor)):
         return item
@@ -87,35 +101,42 @@ def _to_mp4_od(item: Any, mpod: list[int], tracks_by_id: dict[int, MuxTrack],
     result.es_id_refs = list(item.es_id_refs)
     for esd in item.es_descriptors:
         if esd.es_id not in tracks_by_id:
-            notes.append(f"OD {item.object_descriptor_id}: ES_ID {esd.es_id} has no track in "
-                         "the file; its ES_Descriptor is dropped (as GPAC does)")
+            notes.append(
+                f"OD {item.object_descriptor_id}: ES_ID {esd.es_id} has no track in "
+                "the file; its ES_Descriptor is dropped (as GPAC does)"
+            )
             continue
         if esd.es_id not in mpod:
             mpod.append(esd.es_id)
         result.es_id_refs.append(od.ESIDRefDescriptor(mpod.index(esd.es_id) + 1))
     result.es_descriptors = []
-    if item.es_descriptors or item.tag in (od.OBJECT_DESCRIPTOR_TAG,
-                                           od.INITIAL_OBJECT_DESCRIPTOR_TAG):
+    if item.es_descriptors or item.tag in (
+        od.OBJECT_DESCRIPTOR_TAG,
+        od.INITIAL_OBJECT_DESCRIPTOR_TAG,
+    ):
         result.tag = od.MP4_OD_TAG if isinstance(item, od.ObjectDescriptor) else od.MP4_IOD_TAG
     return result
 
 
-def _rewrite_commands(au: list[od.ODCommand], mpod: list[int],
-                      tracks_by_id: dict[int, MuxTrack],
-                      notes: list[str]) -> list[od.ODCommand]:
+def _rewrite_commands(
+    au: list[od.ODCommand], mpod: list[int], tracks_by_id: dict[int, MuxTrack], notes: list[str]
+) -> list[od.ODCommand]:
     out: list[od.ODCommand] = []
     for command in au:
         if isinstance(command, od.ObjectDescriptorUpdate):
             command = od.ObjectDescriptorUpdate(
                 [_to_mp4_od(i, mpod, tracks_by_id, notes) for i in command.object_descriptors],
-                size_field_bytes=command.size_field_bytes)
+                size_field_bytes=command.size_field_bytes,
+            )
         elif isinstance(command, od.ESDescriptorUpdate):
             refs: list[od.Descriptor] = []
             for item in command.es_descriptors:
                 if isinstance(item, od.ESDescriptor):
                     if item.es_id not in tracks_by_id:
-                        notes.append(f"ES_DescriptorUpdate of OD {command.object_descriptor_id}: "
-                                     f"ES_ID {item.es_id} has no track; dropped")
+                        notes.append(
+                            f"ES_DescriptorUpdate of OD {command.object_descriptor_id}: "
+                            f"ES_ID {item.es_id} has no track; dropped"
+                        )
                         continue
                     if item.es_id not in mpod:
                         mpod.append(item.es_id)
@@ -127,8 +148,9 @@ def _rewrite_commands(au: list[od.ODCommand], mpod: list[int],
     return out
 
 
-def bind_scene(tracks: list[MuxTrack], iod: od.InitialObjectDescriptor | None,
-               notes: list[str]) -> od.InitialObjectDescriptor:
+def bind_scene(
+    tracks: list[MuxTrack], iod: od.InitialObjectDescriptor | None, notes: list[str]
+) -> od.InitialObjectDescriptor:
     """Give each track its ES_ID, rewrite the OD stream for MP4, add what the scene lacks
     (notes say so); returns the root IOD for 'iods'."""
     od_tracks = [t for t in tracks if t.kind is OD]
@@ -145,8 +167,9 @@ def bind_scene(tracks: list[MuxTrack], iod: od.InitialObjectDescriptor | None,
             if not _declared_esds([au]):
                 continue  # nothing to rewrite: the bytes stay exactly as given
             rewritten = _rewrite_commands(au, mpod, tracks_by_id, notes)
-            track.samples[number] = Sample(od.build_od_commands(rewritten), sample.dts_ms,
-                                           sample.cts_ms, sample.is_sync)
+            track.samples[number] = Sample(
+                od.build_od_commands(rewritten), sample.dts_ms, sample.cts_ms, sample.is_sync
+            )
         if not mpod:
             del track.references["mpod"]
 
@@ -158,12 +181,21 @@ def bind_scene(tracks: list[MuxTrack], iod: od.InitialObjectDescriptor | None,
     return _root_descriptor(tracks, iod, has_scene, notes)
 
 
-def _add_object_descriptors(tracks: list[MuxTrack], od_tracks: list[MuxTrack],
-                            commands: list[list[list[od.ODCommand]]], unbound: list[MuxTrack],
-                            notes: list[str]) -> None:
-    used = {getattr(item, "object_descriptor_id", 0) for c in commands for au in c
-            for command in au if isinstance(command, od.ObjectDescriptorUpdate)
-            for item in command.object_descriptors}
+def _add_object_descriptors(
+    tracks: list[MuxTrack],
+    od_tracks: list[MuxTrack],
+    commands: list[list[list[od.ODCommand]]],
+    unbound: list[MuxTrack],
+    notes: list[str],
+) -> None:
+    used = {
+        getattr(item, "object_descriptor_id", 0)
+        for c in commands
+        for au in c
+        for command in au
+        if isinstance(command, od.ObjectDescriptorUpdate)
+        for item in command.object_descriptors
+    }
     if not od_tracks:
         stream = ElementaryStream(StreamKind.OD, b"", [], name="OD stream added by mp4fba mux")
         track = MuxTrack(stream, OD, 0, [])
@@ -181,10 +213,15 @@ def _add_object_descriptors(tracks: list[MuxTrack], od_tracks: list[MuxTrack],
             next_od += 1
         used.add(next_od)
         mpod.append(track.track_id)
-        added.append(od.ObjectDescriptor(next_od, es_id_refs=[od.ESIDRefDescriptor(len(mpod))],
-                                         tag=od.MP4_OD_TAG))
-        notes.append(f"the scene declares no {track.kind.label} ES: added OD {next_od} for "
-                     f"track {track.track_id} (ES_ID {track.track_id})")
+        added.append(
+            od.ObjectDescriptor(
+                next_od, es_id_refs=[od.ESIDRefDescriptor(len(mpod))], tag=od.MP4_OD_TAG
+            )
+        )
+        notes.append(
+            f"the scene declares no {track.kind.label} ES: added OD {next_od} for "
+            f"track {track.track_id} (ES_ID {track.track_id})"
+        )
     update = od.build_od_commands([od.ObjectDescriptorUpdate(added)])
     if target.samples and target.samples[0].dts_ms == 0:
         first = target.samples[0]
@@ -193,8 +230,12 @@ def _add_object_descriptors(tracks: list[MuxTrack], od_tracks: list[MuxTrack],
         target.samples.insert(0, Sample(update, 0, 0, True))
 
 
-def _root_descriptor(tracks: list[MuxTrack], iod: od.InitialObjectDescriptor | None,
-                     has_scene: bool, notes: list[str]) -> od.InitialObjectDescriptor:
+def _root_descriptor(
+    tracks: list[MuxTrack],
+    iod: od.InitialObjectDescriptor | None,
+    has_scene: bool,
+    notes: list[str],
+) -> od.InitialObjectDescriptor:
     if iod is None:
         # every profile-level indication 0xFF ("no capability required", 14496-1 §7.2.6.4)
         # but those the kinds present set

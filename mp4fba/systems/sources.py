@@ -27,21 +27,39 @@ from mp4fba.systems.mux import mux
 from mp4fba.systems.stream import ElementaryStream
 
 # the readers of each kind's file, kept importable from here
-__all__ = ["SceneInput", "extract", "fba_stream", "fba_stream_of", "mux_files", "pick_timescale",
-           "scene_input", "track_summary", "tts_stream", "tts_stream_of", "write_streams"]
+__all__ = [
+    "SceneInput",
+    "extract",
+    "fba_stream",
+    "fba_stream_of",
+    "mux_files",
+    "pick_timescale",
+    "scene_input",
+    "track_summary",
+    "tts_stream",
+    "tts_stream_of",
+    "write_streams",
+]
 
 
 # --- files into one MP4 ----------------------------------------------------------------------
 
-def mux_files(output: str | os.PathLike[str], *, scene: str | os.PathLike[str] | None = None,
-              fba: str | os.PathLike[str] | None = None,
-              tts: str | os.PathLike[str] | None = None, interleave_ms: int = 500,
-              moov_first: bool = True,
-              progress: Callable[[int, int], object] | None = None,
-              fragment_ms: int | None = None, segments: str | os.PathLike[str] | None = None,
-              audio: str | os.PathLike[str] | None = None,
-              au_ms: float = DEFAULT_AU_MS,
-              fit: str | os.PathLike[str] | None = None) -> tuple[list[str], int]:
+
+def mux_files(
+    output: str | os.PathLike[str],
+    *,
+    scene: str | os.PathLike[str] | None = None,
+    fba: str | os.PathLike[str] | None = None,
+    tts: str | os.PathLike[str] | None = None,
+    interleave_ms: int = 500,
+    moov_first: bool = True,
+    progress: Callable[[int, int], object] | None = None,
+    fragment_ms: int | None = None,
+    segments: str | os.PathLike[str] | None = None,
+    audio: str | os.PathLike[str] | None = None,
+    au_ms: float = DEFAULT_AU_MS,
+    fit: str | os.PathLike[str] | None = None,
+) -> tuple[list[str], int]:
     """Mux a scene (.xmt or .bifs), an .fba, a .ttsi file and the speech as WAV (an AAC track)
     into `output`, fragmented every `fragment_ms` when given, or as CMAF-style segments into
     the folder `segments`; returns the notes (with the FBA track's overhead) and the bytes
@@ -62,8 +80,9 @@ def mux_files(output: str | os.PathLike[str], *, scene: str | os.PathLike[str] |
         if scene is None:
             raise Mp4fbaError("--fit puts a FIT into the scene: give the scene with --scene")
         rules = read_fit_rules(Path(fit))
-        notes.append(f"the scene's Face holds the FIT of {fit} ({len(rules)} FAPs computed "
-                     "from others)")
+        notes.append(
+            f"the scene's Face holds the FIT of {fit} ({len(rules)} FAPs computed from others)"
+        )
     if scene is not None:
         found = scene_input(scene, rules)
         streams.append(found.bifs)
@@ -90,33 +109,43 @@ def mux_files(output: str | os.PathLike[str], *, scene: str | os.PathLike[str] |
     if segments is not None:
         from mp4fba.systems import fragmenter
 
-        result, _paths = fragmenter.write_segments(streams, segments,
-                                                   fragment_ms=fragment_ms or 2000, iod=iod,
-                                                   progress=count)
+        result, _paths = fragmenter.write_segments(
+            streams, segments, fragment_ms=fragment_ms or 2000, iod=iod, progress=count
+        )
     elif fragment_ms is not None:
         from mp4fba.systems import fragmenter
 
-        result = fragmenter.mux_fragmented(streams, output, fragment_ms=fragment_ms, iod=iod,
-                                           progress=count)
+        result = fragmenter.mux_fragmented(
+            streams, output, fragment_ms=fragment_ms, iod=iod, progress=count
+        )
     else:
-        result = mux(streams, output, interleave_ms=interleave_ms, iod=iod,
-                     moov_first=moov_first, progress=count)
+        result = mux(
+            streams,
+            output,
+            interleave_ms=interleave_ms,
+            iod=iod,
+            moov_first=moov_first,
+            progress=count,
+        )
         return notes + result.notes + result.overhead_lines(), result.size
     return notes + result.notes, result.size
 
 
 # --- writing streams back out ---------------------------------------------------------------------
 
-def extract(mp4: demux.Mp4File, out_dir: str | os.PathLike[str], *,
-            start_codes: bool = False) -> list[Path]:
+
+def extract(
+    mp4: demux.Mp4File, out_dir: str | os.PathLike[str], *, start_codes: bool = False
+) -> list[Path]:
     """Write each track's stream into `out_dir` (.fba, .ttsi, .bifs) and `tracks.json`;
     returns the paths. `.fba` files come in the plain layout, with `start_codes` in the
     `--start-codes` layout."""
     return write_streams(mp4, demux.streams(mp4), Path(out_dir), start_codes=start_codes)
 
 
-def write_streams(mp4: Any, streams: list[ElementaryStream], out_dir: Path, *,
-                  start_codes: bool = False) -> list[Path]:
+def write_streams(
+    mp4: Any, streams: list[ElementaryStream], out_dir: Path, *, start_codes: bool = False
+) -> list[Path]:
     """Rebuild `.fba`, `.ttsi` and `.bifs` files of a demuxed MP4 in `out_dir`, plus
     `tracks.json` (descriptors and sample times of every track), all of them or none; returns
     the paths written.
@@ -129,8 +158,11 @@ def write_streams(mp4: Any, streams: list[ElementaryStream], out_dir: Path, *,
     for track, stream in demuxed:
         target: Path | None = None
         kind = kinds.find(track.kind)
-        content = kind.stream_file(mp4, track, stream, demuxed, start_codes=start_codes) \
-            if kind is not None and kind.file_suffix else None
+        content = (
+            kind.stream_file(mp4, track, stream, demuxed, start_codes=start_codes)
+            if kind is not None and kind.file_suffix
+            else None
+        )
         if kind is not None and content is not None:
             target = out_dir / f"track{track.track_id}{kind.file_suffix}"
             files.append((target, content))
@@ -144,12 +176,19 @@ def track_summary(track: Any, stream: ElementaryStream, target: Path | None) -> 
     """A track as JSON: identity, descriptors and every sample's time, size and sync flag."""
     esd = track.es_descriptor
     return {
-        "track_id": track.track_id, "kind": track.kind, "handler": track.handler,
-        "sample_entry": track.sample_entry, "timescale": track.timescale,
-        "object_type_indication": track.object_type, "stream_type": track.stream_type,
+        "track_id": track.track_id,
+        "kind": track.kind,
+        "handler": track.handler,
+        "sample_entry": track.sample_entry,
+        "timescale": track.timescale,
+        "object_type_indication": track.object_type,
+        "stream_type": track.stream_type,
         "decoder_specific_info_hex": track.decoder_specific_info.hex(),
         "es_descriptor_hex": od.build_descriptor(esd).hex() if esd is not None else None,
-        "references": track.references, "file": target.name if target else None,
-        "samples": [{"dts_ms": s.dts_ms, "cts_ms": s.cts_ms, "size": len(s.data),
-                     "sync": s.is_sync} for s in stream.samples],
+        "references": track.references,
+        "file": target.name if target else None,
+        "samples": [
+            {"dts_ms": s.dts_ms, "cts_ms": s.cts_ms, "size": len(s.data), "sync": s.is_sync}
+            for s in stream.samples
+        ],
     }

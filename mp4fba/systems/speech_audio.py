@@ -59,7 +59,8 @@ class AacEncoder:
 
     def _frame(self, samples: np.ndarray[Any, Any]) -> Any:
         frame = self._av.AudioFrame.from_ndarray(
-            (samples.astype(np.float32) / 32768.0)[None, :], format="fltp", layout="mono")
+            (samples.astype(np.float32) / 32768.0)[None, :], format="fltp", layout="mono"
+        )
         frame.sample_rate = self.sample_rate
         frame.pts = self._fed
         self._fed += len(samples)
@@ -75,7 +76,7 @@ class AacEncoder:
         self._pending = data[whole:]
         out: list[tuple[int, bytes]] = []
         for start in range(0, whole, FRAME_SAMPLES):
-            out += self._units(self._codec.encode(self._frame(data[start:start + FRAME_SAMPLES])))
+            out += self._units(self._codec.encode(self._frame(data[start : start + FRAME_SAMPLES])))
         return out
 
     def flush(self) -> list[tuple[int, bytes]]:
@@ -83,7 +84,7 @@ class AacEncoder:
         out: list[tuple[int, bytes]] = []
         if len(self._pending):
             padded = np.zeros(FRAME_SAMPLES, np.int16)
-            padded[:len(self._pending)] = self._pending
+            padded[: len(self._pending)] = self._pending
             self._pending = np.zeros(0, np.int16)
             out += self._units(self._codec.encode(self._frame(padded)))
         return out + self._units(self._codec.encode(None))
@@ -98,14 +99,24 @@ def aac_samples(units: list[tuple[int, bytes]], sample_rate: int) -> list[Sample
     return out
 
 
-def aac_stream(pcm: np.ndarray[Any, Any], sample_rate: int, *, bitrate: int = DEFAULT_BITRATE,
-               name: str = "mp4fba speech (AAC)") -> ElementaryStream:
+def aac_stream(
+    pcm: np.ndarray[Any, Any],
+    sample_rate: int,
+    *,
+    bitrate: int = DEFAULT_BITRATE,
+    name: str = "mp4fba speech (AAC)",
+) -> ElementaryStream:
     """The audio `pcm` (int16 mono) as an AAC track starting at 0."""
     encoder = AacEncoder(sample_rate, bitrate)
     units = encoder.encode(pcm) + encoder.flush()
-    return ElementaryStream(StreamKind.AAC, encoder.config, aac_samples(units, sample_rate),
-                            timescale=sample_rate,
-                            last_duration_ms=FRAME_SAMPLES * 1000 / sample_rate, name=name)
+    return ElementaryStream(
+        StreamKind.AAC,
+        encoder.config,
+        aac_samples(units, sample_rate),
+        timescale=sample_rate,
+        last_duration_ms=FRAME_SAMPLES * 1000 / sample_rate,
+        name=name,
+    )
 
 
 def read_wav(path: str | Path) -> tuple[np.ndarray[Any, Any], int]:
@@ -113,12 +124,15 @@ def read_wav(path: str | Path) -> tuple[np.ndarray[Any, Any], int]:
     try:
         data = Path(path).read_bytes()
         if len(data) > MAX_WAV_BYTES:
-            raise Mp4fbaError(f"the WAV file is larger than {MAX_WAV_BYTES >> 20} MiB",
-                              file=str(path))
+            raise Mp4fbaError(
+                f"the WAV file is larger than {MAX_WAV_BYTES >> 20} MiB", file=str(path)
+            )
         with wave.open(io.BytesIO(data)) as handle:
             if handle.getsampwidth() != 2 or handle.getnchannels() != 1:
-                raise Mp4fbaError("the speech WAV must be 16-bit mono (as `mp4fba speak --wav` "
-                                  "writes it)", file=str(path))
+                raise Mp4fbaError(
+                    "the speech WAV must be 16-bit mono (as `mp4fba speak --wav` writes it)",
+                    file=str(path),
+                )
             rate = handle.getframerate()
             pcm = np.frombuffer(handle.readframes(handle.getnframes()), "<i2").astype(np.int16)
     except OSError as error:

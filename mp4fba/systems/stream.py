@@ -68,11 +68,19 @@ def track_samples(mp4: Any, track: Any) -> list[Sample]:
     ms, sync flag."""
     layout = track.layout
     out = []
-    for offset, size, dts, cts, sync in zip(layout.offsets.tolist(), layout.sizes.tolist(),
-                                            layout.dts.tolist(), layout.cts.tolist(),
-                                            layout.sync.tolist()):
-        out.append(Sample(bytes(mp4.data[offset:offset + size]),
-                          ms_of_ticks(track.start + dts, track.timescale),
-                          ms_of_ticks(track.start + cts, track.timescale),
-                          bool(sync)))
+    for offset, size, dts, cts, sync in zip(
+        layout.offsets.tolist(),
+        layout.sizes.tolist(),
+        layout.dts.tolist(),
+        layout.cts.tolist(),
+        layout.sync.tolist(),
+    ):
+        out.append(
+            Sample(
+                bytes(mp4.data[offset : offset + size]),
+                ms_of_ticks(track.start + dts, track.timescale),
+                ms_of_ticks(track.start + cts, track.timescale),
+                bool(sync),
+            )
+        )
     return out

@@ -40,16 +40,24 @@ def _runs(values: np.ndarray[Any, Any]) -> tuple[np.ndarray[Any, Any], np.ndarra
     return counts, values[starts]
 
 
-def build_sample_table_boxes(dts: np.ndarray[Any, Any], cts: np.ndarray[Any, Any],
-                             sizes: np.ndarray[Any, Any], sync: np.ndarray[Any, Any],
-                             last_duration: int, chunk_first: np.ndarray[Any, Any],
-                             chunk_offsets: np.ndarray[Any, Any], *, large_offsets: bool,
-                             compact_sizes: bool = True) -> list[Box]:
+def build_sample_table_boxes(
+    dts: np.ndarray[Any, Any],
+    cts: np.ndarray[Any, Any],
+    sizes: np.ndarray[Any, Any],
+    sync: np.ndarray[Any, Any],
+    last_duration: int,
+    chunk_first: np.ndarray[Any, Any],
+    chunk_offsets: np.ndarray[Any, Any],
+    *,
+    large_offsets: bool,
+    compact_sizes: bool = True,
+) -> list[Box]:
     """stts, ctts (if any cts != dts), stss (if any sample is not sync), stsc, stz2 (when
     `compact_sizes` and the sizes fit 16 bits) or stsz, stco/co64."""
     count = len(dts)
-    deltas = np.append(np.diff(dts), last_duration).astype(np.int64) if count else \
-        np.zeros(0, np.int64)
+    deltas = (
+        np.append(np.diff(dts), last_duration).astype(np.int64) if count else np.zeros(0, np.int64)
+    )
     if np.any(deltas < 0) or np.any(deltas > U32_MAX):
         raise Mp4fbaError("decoding times must not decrease, nor jump by 2^32 ticks or more")
     run_counts, run_deltas = _runs(deltas)
@@ -60,28 +68,45 @@ def build_sample_table_boxes(dts: np.ndarray[Any, Any], cts: np.ndarray[Any, Any
     if np.any(offsets != 0):
         signed = bool(np.any(offsets < 0))
         run_counts, run_offsets = _runs(offsets)
-        entries = np.zeros(len(run_counts), [("sample_count", ">u4"),
-                                             ("sample_offset", ">i4" if signed else ">u4")])
+        entries = np.zeros(
+            len(run_counts),
+            [("sample_count", ">u4"), ("sample_offset", ">i4" if signed else ">u4")],
+        )
         entries["sample_count"], entries["sample_offset"] = run_counts, run_offsets
-        boxes.append(make("ctts", {"version": 1 if signed else 0, "entry_count": len(entries),
-                                   "entries": entries}))
+        boxes.append(
+            make(
+                "ctts",
+                {"version": 1 if signed else 0, "entry_count": len(entries), "entries": entries},
+            )
+        )
     if not np.all(sync):
         numbers = (np.flatnonzero(sync) + 1).astype(">u4")
         boxes.append(make("stss", {"entry_count": len(numbers), "sample_number": numbers}))
     per_chunk = np.diff(np.append(chunk_first, count)).astype(np.int64)
-    starts = np.flatnonzero(np.concatenate(([True], per_chunk[1:] != per_chunk[:-1]))) \
-        if len(per_chunk) else np.zeros(0, np.int64)
-    stsc = np.zeros(len(starts), [("first_chunk", ">u4"), ("samples_per_chunk", ">u4"),
-                                  ("sample_description_index", ">u4")])
+    starts = (
+        np.flatnonzero(np.concatenate(([True], per_chunk[1:] != per_chunk[:-1])))
+        if len(per_chunk)
+        else np.zeros(0, np.int64)
+    )
+    stsc = np.zeros(
+        len(starts),
+        [("first_chunk", ">u4"), ("samples_per_chunk", ">u4"), ("sample_description_index", ">u4")],
+    )
     stsc["first_chunk"] = starts + 1
     stsc["samples_per_chunk"] = per_chunk[starts] if len(starts) else []
     stsc["sample_description_index"] = 1
     boxes.append(make("stsc", {"entry_count": len(stsc), "entries": stsc}))
     boxes.append(_sample_sizes(np.asarray(sizes, np.int64), compact_sizes))
     kind = "co64" if large_offsets else "stco"
-    boxes.append(make(kind, {"entry_count": len(chunk_offsets),
-                             "chunk_offset": np.asarray(chunk_offsets,
-                                                        ">u8" if large_offsets else ">u4")}))
+    boxes.append(
+        make(
+            kind,
+            {
+                "entry_count": len(chunk_offsets),
+                "chunk_offset": np.asarray(chunk_offsets, ">u8" if large_offsets else ">u4"),
+            },
+        )
+    )
     return boxes
 
 
@@ -91,10 +116,18 @@ def _sample_sizes(sizes: np.ndarray[Any, Any], compact: bool) -> Box:
     largest = int(sizes.max()) if len(sizes) else 0
     if compact and len(sizes) and largest < 1 << 16:
         field_size = 8 if largest < 1 << 8 else 16
-        return make("stz2", {"field_size": field_size, "sample_count": len(sizes),
-                             "entry_size": sizes.astype(">u1" if field_size == 8 else ">u2")})
-    return make("stsz", {"sample_size": 0, "sample_count": len(sizes),
-                         "entry_size": np.asarray(sizes, ">u4")})
+        return make(
+            "stz2",
+            {
+                "field_size": field_size,
+                "sample_count": len(sizes),
+                "entry_size": sizes.astype(">u1" if field_size == 8 else ">u2"),
+            },
+        )
+    return make(
+        "stsz",
+        {"sample_size": 0, "sample_count": len(sizes), "entry_size": np.asarray(sizes, ">u4")},
+    )
 
 
 def _compact_sizes(stz2: Box) -> np.ndarray[Any, Any]:
@@ -106,14 +139,18 @@ def _compact_sizes(stz2: Box) -> np.ndarray[Any, Any]:
     if fields["field_size"] != 4:
         return packed
     nibbles = np.stack([packed >> np.uint64(4), packed & np.uint64(15)], axis=1).reshape(-1)
-    return nibbles[:int(fields["sample_count"])]
+    return nibbles[: int(fields["sample_count"])]
 
 
 def _need(stbl: Box, name: str) -> Box:
     box = stbl.first(name)
     if box is None or box.fields is None:
-        raise Mp4fbaError(f"the sample table has no '{name}' box", path=stbl.path,
-                          byte=stbl.offset, rule="ISO/IEC 14496-12 §8.5.1")
+        raise Mp4fbaError(
+            f"the sample table has no '{name}' box",
+            path=stbl.path,
+            byte=stbl.offset,
+            rule="ISO/IEC 14496-12 §8.5.1",
+        )
     return box
 
 
@@ -133,8 +170,11 @@ def read_sample_layout(stbl: Box, file_size: int) -> SampleLayout:
         sizes = _compact_sizes(stsz)
     elif fields["sample_size"]:
         if count * int(fields["sample_size"]) > file_size:
-            raise _disagree(stsz, f"{count} samples of {fields['sample_size']} bytes cannot fit "
-                                  f"in a file of {file_size} bytes")
+            raise _disagree(
+                stsz,
+                f"{count} samples of {fields['sample_size']} bytes cannot fit "
+                f"in a file of {file_size} bytes",
+            )
         sizes = np.full(count, int(fields["sample_size"]), np.uint64)
     else:
         sizes = np.asarray(fields["entry_size"], np.uint64)
@@ -144,10 +184,14 @@ def read_sample_layout(stbl: Box, file_size: int) -> SampleLayout:
     total = int(np.asarray(entries["sample_count"], np.uint64).sum()) if len(entries) else 0
     if total != count:
         raise _disagree(stts, f"'stts' counts {total} samples but 'stsz' has {count}")
-    deltas = np.repeat(np.asarray(entries["sample_delta"], np.int64),
-                       np.asarray(entries["sample_count"], np.int64))
-    dts = np.concatenate(([0], np.cumsum(deltas)[:-1])).astype(np.int64) if count else \
-        np.zeros(0, np.int64)
+    deltas = np.repeat(
+        np.asarray(entries["sample_delta"], np.int64), np.asarray(entries["sample_count"], np.int64)
+    )
+    dts = (
+        np.concatenate(([0], np.cumsum(deltas)[:-1])).astype(np.int64)
+        if count
+        else np.zeros(0, np.int64)
+    )
     last_duration = int(deltas[-1]) if count else 0
 
     cts = dts.copy()
@@ -157,34 +201,41 @@ def read_sample_layout(stbl: Box, file_size: int) -> SampleLayout:
         total = int(np.asarray(entries["sample_count"], np.uint64).sum()) if len(entries) else 0
         if total != count:
             raise _disagree(ctts, f"'ctts' counts {total} samples but 'stsz' has {count}")
-        cts = dts + np.repeat(np.asarray(entries["sample_offset"], np.int64),
-                              np.asarray(entries["sample_count"], np.int64))
+        cts = dts + np.repeat(
+            np.asarray(entries["sample_offset"], np.int64),
+            np.asarray(entries["sample_count"], np.int64),
+        )
 
     sync = np.ones(count, bool)
     stss = stbl.first("stss")
     if stss is not None and stss.fields is not None:
         numbers = np.asarray(stss.fields["sample_number"], np.int64)
         if len(numbers) and (numbers.min() < 1 or numbers.max() > count):
-            raise _disagree(stss, f"'stss' names sample {int(numbers.max())} of a track with "
-                                  f"{count} samples")
+            raise _disagree(
+                stss, f"'stss' names sample {int(numbers.max())} of a track with {count} samples"
+            )
         sync[:] = False
         sync[numbers - 1] = True
 
     offsets = _chunk_layout(stbl, sizes, count, file_size)
-    return SampleLayout(offsets, sizes, dts, cts, sync, len(_chunk_offsets(stbl)[1]),
-                        last_duration)
+    return SampleLayout(offsets, sizes, dts, cts, sync, len(_chunk_offsets(stbl)[1]), last_duration)
 
 
 def _chunk_offsets(stbl: Box) -> tuple[Box, np.ndarray[Any, Any]]:
     box = stbl.first("stco") or stbl.first("co64")
     if box is None or box.fields is None:
-        raise Mp4fbaError("the sample table has neither 'stco' nor 'co64'", path=stbl.path,
-                          byte=stbl.offset, rule="ISO/IEC 14496-12 §8.7.5")
+        raise Mp4fbaError(
+            "the sample table has neither 'stco' nor 'co64'",
+            path=stbl.path,
+            byte=stbl.offset,
+            rule="ISO/IEC 14496-12 §8.7.5",
+        )
     return box, np.asarray(box.fields["chunk_offset"], np.uint64)
 
 
-def _chunk_layout(stbl: Box, sizes: np.ndarray[Any, Any], count: int,
-                  file_size: int) -> np.ndarray[Any, Any]:
+def _chunk_layout(
+    stbl: Box, sizes: np.ndarray[Any, Any], count: int, file_size: int
+) -> np.ndarray[Any, Any]:
     stco, chunk_offsets = _chunk_offsets(stbl)
     stsc = _need(stbl, "stsc")
     entries = stsc.fields["entries"]  # type: ignore[index]
@@ -196,24 +247,35 @@ def _chunk_layout(stbl: Box, sizes: np.ndarray[Any, Any], count: int,
             raise _disagree(stsc, f"'stsc' is empty but the track has {count} samples")
         return np.zeros(0, np.uint64)
     if first[0] != 1 or np.any(np.diff(first) <= 0) or first[-1] > chunks:
-        raise _disagree(stsc, "'stsc' first_chunk values must start at 1, increase, and name "
-                              f"chunks that 'stco' has ({chunks})")
+        raise _disagree(
+            stsc,
+            "'stsc' first_chunk values must start at 1, increase, and name "
+            f"chunks that 'stco' has ({chunks})",
+        )
     runs = np.diff(np.append(first, chunks + 1))
     if int((runs * per).sum()) != count:
-        raise _disagree(stsc, f"'stsc' puts {int((runs * per).sum())} samples in the chunks but "
-                              f"'stsz' has {count}")
+        raise _disagree(
+            stsc,
+            f"'stsc' puts {int((runs * per).sum())} samples in the chunks but 'stsz' has {count}",
+        )
     per_chunk = np.repeat(per, runs)
     chunk_of_sample = np.repeat(np.arange(chunks), per_chunk)
-    before = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.uint64) if count else \
-        np.zeros(0, np.uint64)
+    before = (
+        np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.uint64)
+        if count
+        else np.zeros(0, np.uint64)
+    )
     first_sample = np.concatenate(([0], np.cumsum(per_chunk)[:-1])).astype(np.int64)
-    base = before[np.minimum(first_sample[chunk_of_sample], max(count - 1, 0))] if count else \
-        before
+    base = before[np.minimum(first_sample[chunk_of_sample], max(count - 1, 0))] if count else before
     offsets: np.ndarray = chunk_offsets[chunk_of_sample] + (before - base)
     ends = offsets + sizes
     if count and int(ends.max()) > file_size:
         bad = int(np.argmax(ends > file_size))
-        raise Mp4fbaError(f"sample {bad + 1} lies at bytes {int(offsets[bad])}..{int(ends[bad])}, "
-                          f"past the end of the file ({file_size} bytes)", path=stco.path,
-                          byte=stco.offset, rule=RULE)
+        raise Mp4fbaError(
+            f"sample {bad + 1} lies at bytes {int(offsets[bad])}..{int(ends[bad])}, "
+            f"past the end of the file ({file_size} bytes)",
+            path=stco.path,
+            byte=stco.offset,
+            rule=RULE,
+        )
     return offsets

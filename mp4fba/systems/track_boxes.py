@@ -31,25 +31,35 @@ def _esds(track: MuxTrack) -> Box:
     buffer_size, max_bitrate, avg_bitrate = _bitrates(track)
     stream = track.stream
     config = od.DecoderConfigDescriptor(
-        object_type_indication=stream.object_type if stream.object_type is not None
+        object_type_indication=stream.object_type
+        if stream.object_type is not None
         else track.kind.object_type,
-        stream_type=stream.stream_type if stream.stream_type is not None
+        stream_type=stream.stream_type
+        if stream.stream_type is not None
         else track.kind.stream_type,
-        buffer_size_db=min(buffer_size, 0xFFFFFF), max_bitrate=min(max_bitrate, 0xFFFFFFFF),
+        buffer_size_db=min(buffer_size, 0xFFFFFF),
+        max_bitrate=min(max_bitrate, 0xFFFFFFFF),
         avg_bitrate=min(avg_bitrate, 0xFFFFFFFF),
         decoder_specific_info=od.DecoderSpecificInfo(stream.decoder_specific_info)
-        if stream.decoder_specific_info else None)
+        if stream.decoder_specific_info
+        else None,
+    )
     scene = track.scene_esd
     # GPAC writes ES_ID 0 and no OCR_ES_ID in esds: the track ID names the stream (§4.7).
-    esd = od.ESDescriptor(es_id=0, stream_priority=scene.stream_priority if scene else 0,
-                          decoder_config=config, sl_config=od.SLConfigDescriptor(predefined=2),
-                          extra=list(scene.extra) if scene else [])
+    esd = od.ESDescriptor(
+        es_id=0,
+        stream_priority=scene.stream_priority if scene else 0,
+        decoder_config=config,
+        sl_config=od.SLConfigDescriptor(predefined=2),
+        extra=list(scene.extra) if scene else [],
+    )
     return make("esds", {"ES": esd})
 
 
 def _sample_entry(track: MuxTrack) -> Box:
-    return make(track.kind.sample_entry, track.kind.sample_entry_fields(track.stream),
-                [_esds(track)])
+    return make(
+        track.kind.sample_entry, track.kind.sample_entry_fields(track.stream), [_esds(track)]
+    )
 
 
 def _presentation_size(track: MuxTrack) -> dict[str, int]:
@@ -80,58 +90,111 @@ def track_box(track: MuxTrack, movie_duration: int, large_offsets: bool) -> Box:
     sizes = np.array([len(s.data) for s in track.samples], np.int64)
     sync = np.array([s.is_sync for s in track.samples], bool)
     stbl.children += build_sample_table_boxes(
-        track.dts, track.cts, sizes, sync, track.last_duration,
+        track.dts,
+        track.cts,
+        sizes,
+        sync,
+        track.last_duration,
         np.array([c[0] for c in track.chunks], np.int64),
-        np.array(track.chunk_offsets, np.uint64), large_offsets=large_offsets,
-        compact_sizes=track.compact_sizes)
+        np.array(track.chunk_offsets, np.uint64),
+        large_offsets=large_offsets,
+        compact_sizes=track.compact_sizes,
+    )
     label = stream.name or f"mp4fba {track.kind.label}"
-    mdia = make("mdia", children=[
-        make("mdhd", {"version": 1 if media_duration > 0xFFFFFFFF else 0, "timescale": scale,
-                      "duration": media_duration}),
-        make("hdlr", {"handler_type": track.kind.handler,
-                      "name": label.encode("utf-8") + b"\0"}),
-        make("minf", children=[
-            _media_header(track),
-            make("dinf", children=[make("dref", {"entry_count": 1},
-                                        [make("url ", {"flags": 1})])]),
-            stbl]),
-    ])
+    mdia = make(
+        "mdia",
+        children=[
+            make(
+                "mdhd",
+                {
+                    "version": 1 if media_duration > 0xFFFFFFFF else 0,
+                    "timescale": scale,
+                    "duration": media_duration,
+                },
+            ),
+            make(
+                "hdlr", {"handler_type": track.kind.handler, "name": label.encode("utf-8") + b"\0"}
+            ),
+            make(
+                "minf",
+                children=[
+                    _media_header(track),
+                    make(
+                        "dinf",
+                        children=[make("dref", {"entry_count": 1}, [make("url ", {"flags": 1})])],
+                    ),
+                    stbl,
+                ],
+            ),
+        ],
+    )
     start_movie = track.start * MOVIE_TIMESCALE // scale
     track_duration = duration_in_movie(track)
-    children = [make("tkhd", {
-        "version": 1 if track_duration > 0xFFFFFFFF else 0, "flags": 0x3,
-        "track_ID": track.track_id, "duration": track_duration,
-        "volume": 0x0100 if track.kind.handler == "soun" else 0,
-        **_presentation_size(track)})]
+    children = [
+        make(
+            "tkhd",
+            {
+                "version": 1 if track_duration > 0xFFFFFFFF else 0,
+                "flags": 0x3,
+                "track_ID": track.track_id,
+                "duration": track_duration,
+                "volume": 0x0100 if track.kind.handler == "soun" else 0,
+                **_presentation_size(track),
+            },
+        )
+    ]
     if track.start:
         if start_movie * scale != track.start * MOVIE_TIMESCALE:
-            raise Mp4fbaError(f"track {track.track_id}: its first decoding time is not a whole "
-                              "number of milliseconds")
-        entries = np.zeros(2, [("segment_duration", ">u4"), ("media_time", ">i4"),
-                               ("media_rate_integer", ">i2"), ("media_rate_fraction", ">i2")])
+            raise Mp4fbaError(
+                f"track {track.track_id}: its first decoding time is not a whole "
+                "number of milliseconds"
+            )
+        entries = np.zeros(
+            2,
+            [
+                ("segment_duration", ">u4"),
+                ("media_time", ">i4"),
+                ("media_rate_integer", ">i2"),
+                ("media_rate_fraction", ">i2"),
+            ],
+        )
         entries[0] = (start_movie, -1, 1, 0)  # an empty edit: the track starts later
         entries[1] = (track_duration - start_movie, 0, 1, 0)
-        children.append(make("edts", children=[make("elst", {"entry_count": 2,
-                                                             "entries": entries})]))
+        children.append(
+            make("edts", children=[make("elst", {"entry_count": 2, "entries": entries})])
+        )
     references = {**track.stream.references, **track.references}
     if references:
-        children.append(make("tref", children=[
-            make(kind, {"track_IDs": ids}) for kind, ids in references.items()]))
+        children.append(
+            make(
+                "tref",
+                children=[make(kind, {"track_IDs": ids}) for kind, ids in references.items()],
+            )
+        )
     children.append(mdia)
     return make("trak", children=children)
 
 
-def movie_box(tracks: list[MuxTrack], root: od.InitialObjectDescriptor,
-               large_offsets: bool) -> Box:
+def movie_box(tracks: list[MuxTrack], root: od.InitialObjectDescriptor, large_offsets: bool) -> Box:
     duration = max((duration_in_movie(t) for t in tracks), default=0)
-    return make("moov", children=[
-        make("mvhd", {"version": 1 if duration > 0xFFFFFFFF else 0, "timescale": MOVIE_TIMESCALE,
-                      "duration": duration,
-                      "next_track_ID": max(t.track_id for t in tracks) + 1 if tracks else 1}),
-        make("iods", {"OD": root}),
-        *[track_box(t, duration, large_offsets) for t in tracks],
-    ])
+    return make(
+        "moov",
+        children=[
+            make(
+                "mvhd",
+                {
+                    "version": 1 if duration > 0xFFFFFFFF else 0,
+                    "timescale": MOVIE_TIMESCALE,
+                    "duration": duration,
+                    "next_track_ID": max(t.track_id for t in tracks) + 1 if tracks else 1,
+                },
+            ),
+            make("iods", {"OD": root}),
+            *[track_box(t, duration, large_offsets) for t in tracks],
+        ],
+    )
 
 
-FILE_TYPE = make("ftyp", {"major_brand": "isom", "minor_version": 1,
-                          "compatible_brands": ["isom", "mp41"]})
+FILE_TYPE = make(
+    "ftyp", {"major_brand": "isom", "minor_version": 1, "compatible_brands": ["isom", "mp41"]}
+)

@@ -17,16 +17,28 @@ from bifs.scene import Descriptor
 from mp4fba.errors import Mp4fbaError
 from mp4fba.systems import descriptors as od
 
-OTI_NAMES = {"mpeg4systems1": 0x01, "mpeg4systems2": 0x02, "mpeg4visual": 0x20,
-             "mpeg4audio": 0x40}
-STREAM_TYPE_NAMES = {"objectdescriptor": 0x01, "clockreference": 0x02, "scenedescription": 0x03,
-                     "visual": 0x04, "audio": 0x05, "mpeg7": 0x06, "ipmp": 0x07, "oci": 0x08,
-                     "mpegj": 0x09, "interaction": 0x0A, "text": 0x0D}
+OTI_NAMES = {"mpeg4systems1": 0x01, "mpeg4systems2": 0x02, "mpeg4visual": 0x20, "mpeg4audio": 0x40}
+STREAM_TYPE_NAMES = {
+    "objectdescriptor": 0x01,
+    "clockreference": 0x02,
+    "scenedescription": 0x03,
+    "visual": 0x04,
+    "audio": 0x05,
+    "mpeg7": 0x06,
+    "ipmp": 0x07,
+    "oci": 0x08,
+    "mpegj": 0x09,
+    "interaction": 0x0A,
+    "text": 0x0D,
+}
 # the custom SLConfigDescriptor fields as XMT-A attributes (the standard's names): the flags and
 # the numbers, from the descriptor model's one map
 SL_FLAGS = {name: field for name, field in od.SL_CUSTOM_FIELDS.items() if name.endswith("Flag")}
-SL_NUMBERS = {name: field for name, field in od.SL_CUSTOM_FIELDS.items()
-              if not name.endswith("Flag") and name != "reserved"}
+SL_NUMBERS = {
+    name: field
+    for name, field in od.SL_CUSTOM_FIELDS.items()
+    if not name.endswith("Flag") and name != "reserved"
+}
 
 
 class Element(Protocol):
@@ -70,12 +82,16 @@ class Names:
 
 
 def _error(element: Element, message: str) -> Mp4fbaError:
-    return Mp4fbaError(f"<{element.element}>: {message}", line=element.line,
-                       rule="XMT-A object descriptors (ISO/IEC 14496-11 / GPAC odf_parse.c)")
+    return Mp4fbaError(
+        f"<{element.element}>: {message}",
+        line=element.line,
+        rule="XMT-A object descriptors (ISO/IEC 14496-11 / GPAC odf_parse.c)",
+    )
 
 
-def _int(element: Element, name: str, default: int | None = None, *,
-         names: dict[str, int] | None = None) -> int | None:
+def _int(
+    element: Element, name: str, default: int | None = None, *, names: dict[str, int] | None = None
+) -> int | None:
     text = element.attributes.get(name)
     if text is None:
         return default
@@ -121,8 +137,9 @@ def decoder_config(element: Element) -> od.DecoderConfigDescriptor:
     dsi = None
     holder = _child(element, "decSpecificInfo")
     if holder is not None:
-        generic = _child(holder, "DecoderSpecificInfo") or _child(holder,
-                                                                 "DecoderSpecificInfoString")
+        generic = _child(holder, "DecoderSpecificInfo") or _child(
+            holder, "DecoderSpecificInfoString"
+        )
         if generic is not None:
             dsi = od.DecoderSpecificInfo(_data_url(generic))
     return od.DecoderConfigDescriptor(
@@ -132,7 +149,8 @@ def decoder_config(element: Element) -> od.DecoderConfigDescriptor:
         buffer_size_db=_int(element, "bufferSizeDB", 0) or 0,
         max_bitrate=_int(element, "maxBitRate", 0) or 0,
         avg_bitrate=_int(element, "avgBitRate", 0) or 0,
-        decoder_specific_info=dsi)
+        decoder_specific_info=dsi,
+    )
 
 
 def sl_config(element: Element) -> od.SLConfigDescriptor:
@@ -172,7 +190,8 @@ def es_descriptor(element: Element, names: Names) -> od.ESDescriptor:
         ocr_es_id=names.lookup("es", element.attributes.get("OCR_ES_ID")),
         stream_priority=_int(element, "streamPriority", 0) or 0,
         decoder_config=decoder_config(dcd) if dcd is not None else None,
-        sl_config=sl_config(slc) if slc is not None else od.SLConfigDescriptor())
+        sl_config=sl_config(slc) if slc is not None else od.SLConfigDescriptor(),
+    )
 
 
 def _es_list(element: Element, names: Names) -> list[od.ESDescriptor]:
@@ -191,27 +210,41 @@ def object_descriptor(element: Element, names: Names) -> od.ObjectDescriptor:
     if url is None and url_child is not None:
         url = _url(url_child, "URLstring", "URLString")
     return od.ObjectDescriptor(
-        object_descriptor_id=names.number("od", element.attributes.get("objectDescriptorID"),
-                                          element.attributes.get("binaryID")),
-        url=url, es_descriptors=_es_list(element, names))
+        object_descriptor_id=names.number(
+            "od", element.attributes.get("objectDescriptorID"), element.attributes.get("binaryID")
+        ),
+        url=url,
+        es_descriptors=_es_list(element, names),
+    )
 
 
 def initial_object_descriptor(element: Element, names: Names) -> od.InitialObjectDescriptor:
     """An InitialObjectDescriptor element (profiles from its <Profiles> child)."""
     profiles = _child(element, "Profiles") or element
-    level = {name: _int(profiles, f"{attr}ProfileLevelIndication", 0xFF)
-             for name, attr in (("od", "OD"), ("scene", "scene"), ("audio", "audio"),
-                                ("visual", "visual"), ("graphics", "graphics"))}
+    level = {
+        name: _int(profiles, f"{attr}ProfileLevelIndication", 0xFF)
+        for name, attr in (
+            ("od", "OD"),
+            ("scene", "scene"),
+            ("audio", "audio"),
+            ("visual", "visual"),
+            ("graphics", "graphics"),
+        )
+    }
     return od.InitialObjectDescriptor(
-        object_descriptor_id=names.number("od", element.attributes.get("objectDescriptorID"),
-                                          element.attributes.get("binaryID")) or 1,
+        object_descriptor_id=names.number(
+            "od", element.attributes.get("objectDescriptorID"), element.attributes.get("binaryID")
+        )
+        or 1,
         url=_url(element, "URLstring", "URLString"),
         include_inline_profile_level_flag=_bool(profiles, "includeInlineProfileLevelFlag"),
-        od_profile_level_indication=level["od"] or 0, scene_profile_level_indication=level[
-            "scene"] or 0, audio_profile_level_indication=level["audio"] or 0,
+        od_profile_level_indication=level["od"] or 0,
+        scene_profile_level_indication=level["scene"] or 0,
+        audio_profile_level_indication=level["audio"] or 0,
         visual_profile_level_indication=level["visual"] or 0,
         graphics_profile_level_indication=level["graphics"] or 0,
-        es_descriptors=_es_list(element, names))
+        es_descriptors=_es_list(element, names),
+    )
 
 
 def od_commands(commands: list[Any], names: Names) -> list[od.ODCommand]:
@@ -220,19 +253,30 @@ def od_commands(commands: list[Any], names: Names) -> list[od.ODCommand]:
     for command in commands:
         kind = type(command).__name__
         if kind == "ObjectDescriptorUpdate":
-            out.append(od.ObjectDescriptorUpdate(
-                [object_descriptor(d, names) for d in command.descriptors]))
+            out.append(
+                od.ObjectDescriptorUpdate(
+                    [object_descriptor(d, names) for d in command.descriptors]
+                )
+            )
         elif kind == "ObjectDescriptorRemove":
-            out.append(od.ObjectDescriptorRemove(
-                [names.lookup("od", n) or 0 for n in command.od_ids]))
+            out.append(
+                od.ObjectDescriptorRemove([names.lookup("od", n) or 0 for n in command.od_ids])
+            )
         elif kind == "ESDescriptorUpdate":
-            out.append(od.ESDescriptorUpdate(
-                names.lookup("od", command.od_id) or 0,
-                [es_descriptor(d, names) for d in command.descriptors]))
+            out.append(
+                od.ESDescriptorUpdate(
+                    names.lookup("od", command.od_id) or 0,
+                    [es_descriptor(d, names) for d in command.descriptors],
+                )
+            )
         elif kind == "ESDescriptorRemove":
-            out.append(od.ESDescriptorRemove(
-                names.lookup("od", command.od_id) or 0,
-                [names.lookup("es", n) or 0 for n in command.es_ids], reserved=0b111111))
+            out.append(
+                od.ESDescriptorRemove(
+                    names.lookup("od", command.od_id) or 0,
+                    [names.lookup("es", n) or 0 for n in command.es_ids],
+                    reserved=0b111111,
+                )
+            )
         else:
             raise Mp4fbaError(f"{kind} is not an OD command")
     return out
@@ -240,16 +284,23 @@ def od_commands(commands: list[Any], names: Names) -> list[od.ODCommand]:
 
 # --- the reverse: 14496-1 dataclasses to XMT-A element trees --------------------------------------
 
-XmtODCommand: TypeAlias = (scene.ObjectDescriptorUpdate | scene.ObjectDescriptorRemove
-                              | scene.ESDescriptorUpdate | scene.ESDescriptorRemove)
+XmtODCommand: TypeAlias = (
+    scene.ObjectDescriptorUpdate
+    | scene.ObjectDescriptorRemove
+    | scene.ESDescriptorUpdate
+    | scene.ESDescriptorRemove
+)
+
 
 def _make(name: str, children: list[Descriptor] | None = None, **attributes: str) -> Descriptor:
     return Descriptor(name, attributes, children or [])
 
 
 def _cannot(what: str) -> Mp4fbaError:
-    return Mp4fbaError(f"{what} has no XMT-A form here, so the OD access unit cannot be written "
-                       "as XMT-A", rule="XMT-A object descriptors (ISO/IEC 14496-11)")
+    return Mp4fbaError(
+        f"{what} has no XMT-A form here, so the OD access unit cannot be written as XMT-A",
+        rule="XMT-A object descriptors (ISO/IEC 14496-11)",
+    )
 
 
 def _text(value: bytes, what: str) -> str:
@@ -258,8 +309,7 @@ def _text(value: bytes, what: str) -> str:
         text = value.decode("utf-8")
     except UnicodeDecodeError:
         raise _cannot(f"the {what} {value!r}, not UTF-8,") from None
-    if any(ord(c) < 0x20 or 0xD800 <= ord(c) <= 0xDFFF or ord(c) in (0xFFFE, 0xFFFF)
-           for c in text):
+    if any(ord(c) < 0x20 or 0xD800 <= ord(c) <= 0xDFFF or ord(c) in (0xFFFE, 0xFFFF) for c in text):
         raise _cannot(f"the {what} {text!r}, holding a control character,")
     return text
 
@@ -285,13 +335,22 @@ def sl_config_element(slc: od.SLConfigDescriptor) -> Descriptor:
         return _make("SLConfigDescriptor", [_make("predefined", value=str(slc.predefined))])
     children: list[Descriptor] = []
     if slc.duration_flag:
-        children.append(_make("Duration", timescale=str(slc.time_scale),
-                              accessUnitDuration=str(slc.access_unit_duration),
-                              compositionUnitDuration=str(slc.composition_unit_duration)))
+        children.append(
+            _make(
+                "Duration",
+                timescale=str(slc.time_scale),
+                accessUnitDuration=str(slc.access_unit_duration),
+                compositionUnitDuration=str(slc.composition_unit_duration),
+            )
+        )
     if not slc.use_time_stamps_flag:
-        children.append(_make("noUseTimeStamps",
-                              startDecodingTimeStamp=str(slc.start_decoding_time_stamp),
-                              startCompositionTimeStamp=str(slc.start_composition_time_stamp)))
+        children.append(
+            _make(
+                "noUseTimeStamps",
+                startDecodingTimeStamp=str(slc.start_decoding_time_stamp),
+                startCompositionTimeStamp=str(slc.start_composition_time_stamp),
+            )
+        )
     custom = _make("custom", children, **_attributes(slc, SL_NUMBERS, SL_FLAGS))
     return _make("SLConfigDescriptor", [custom])
 
@@ -299,17 +358,29 @@ def sl_config_element(slc: od.SLConfigDescriptor) -> Descriptor:
 def decoder_config_element(dcd: od.DecoderConfigDescriptor) -> Descriptor:
     """A DecoderConfigDescriptor element; its DecoderSpecificInfo as a data: URL."""
     _no_extra(dcd.extra, "DecoderConfigDescriptor")
-    attributes = {"objectTypeIndication": str(dcd.object_type_indication),
-                  "streamType": str(dcd.stream_type)}
-    attributes.update(_attributes(dcd, {"bufferSizeDB": "buffer_size_db",
-                                        "maxBitRate": "max_bitrate",
-                                        "avgBitRate": "avg_bitrate"}, {"upStream": "up_stream"}))
+    attributes = {
+        "objectTypeIndication": str(dcd.object_type_indication),
+        "streamType": str(dcd.stream_type),
+    }
+    attributes.update(
+        _attributes(
+            dcd,
+            {
+                "bufferSizeDB": "buffer_size_db",
+                "maxBitRate": "max_bitrate",
+                "avgBitRate": "avg_bitrate",
+            },
+            {"upStream": "up_stream"},
+        )
+    )
     children: list[Descriptor] = []
     if dcd.decoder_specific_info is not None:
         src = "data:application/octet-string," + urllib.parse.quote_from_bytes(
-            dcd.decoder_specific_info.data, safe="")
-        children.append(_make("decSpecificInfo", [_make("DecoderSpecificInfo", type="auto",
-                                                        src=src)]))
+            dcd.decoder_specific_info.data, safe=""
+        )
+        children.append(
+            _make("decSpecificInfo", [_make("DecoderSpecificInfo", type="auto", src=src)])
+        )
     return _make("DecoderConfigDescriptor", children, **attributes)
 
 
@@ -345,8 +416,10 @@ def object_descriptor_element(item: od.Descriptor) -> Descriptor:
     if not isinstance(item, od.ObjectDescriptor) or item.tag != od.OBJECT_DESCRIPTOR_TAG:
         raise _cannot(f"a {type(item).__name__} in an ObjectDescriptorUpdate")
     _no_extra([*item.es_id_incs, *item.es_id_refs, *item.extra], "ObjectDescriptor")
-    attributes = {"objectDescriptorID": f"od{item.object_descriptor_id}",
-                  "binaryID": str(item.object_descriptor_id)}
+    attributes = {
+        "objectDescriptorID": f"od{item.object_descriptor_id}",
+        "binaryID": str(item.object_descriptor_id),
+    }
     if item.url is not None:
         attributes["URLstring"] = _text(item.url, "ObjectDescriptor URL")
     return _make("ObjectDescriptor", _es_holder(item.es_descriptors), **attributes)
@@ -363,15 +436,18 @@ def xmt_od_command(command: od.ODCommand) -> XmtODCommand:
     """One 14496-1 OD command as a `bifs.scene` OD command (the inverse of `od_commands`)."""
     if isinstance(command, od.ObjectDescriptorUpdate):
         return scene.ObjectDescriptorUpdate(
-            [object_descriptor_element(d) for d in command.object_descriptors])
+            [object_descriptor_element(d) for d in command.object_descriptors]
+        )
     if isinstance(command, od.ObjectDescriptorRemove):
         return scene.ObjectDescriptorRemove([f"od{n}" for n in command.object_descriptor_ids])
     if isinstance(command, od.ESDescriptorUpdate):
-        return scene.ESDescriptorUpdate(f"od{command.object_descriptor_id}",
-                                        _es_descriptors(command.es_descriptors))
+        return scene.ESDescriptorUpdate(
+            f"od{command.object_descriptor_id}", _es_descriptors(command.es_descriptors)
+        )
     if isinstance(command, od.ESDescriptorRemove):
-        return scene.ESDescriptorRemove(f"od{command.object_descriptor_id}",
-                                        [f"es{n}" for n in command.es_ids])
+        return scene.ESDescriptorRemove(
+            f"od{command.object_descriptor_id}", [f"es{n}" for n in command.es_ids]
+        )
     raise _cannot(f"OD command tag 0x{command.tag:02X}")
 
 

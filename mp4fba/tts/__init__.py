@@ -29,12 +29,22 @@ if TYPE_CHECKING:
 # name -> the module that defines it: imported when the name is first used, so that reading a
 # TTSI stream (mp4fba info on an MP4) does not import espeak-ng's driver, the converter, numpy
 _HOMES = {
-    **dict.fromkeys(("Bookmark", "ParsedText", "Sentence", "parse_text", "split_sentences"),
-                    "bookmarks"),
+    **dict.fromkeys(
+        ("Bookmark", "ParsedText", "Sentence", "parse_text", "split_sentences"), "bookmarks"
+    ),
     "speech_to_track": "converter",
     **dict.fromkeys(("Phoneme", "Speech", "TimedBookmark", "synthesize", "write_wav"), "espeak"),
-    **dict.fromkeys(("TtsSentence", "TtsSequence", "decode_config", "decode_sentence",
-                     "encode_sentence", "encode_sequence"), "ttsi"),
+    **dict.fromkeys(
+        (
+            "TtsSentence",
+            "TtsSequence",
+            "decode_config",
+            "decode_sentence",
+            "encode_sentence",
+            "encode_sequence",
+        ),
+        "ttsi",
+    ),
     **dict.fromkeys(("TtsiStream", "read_ttsi_file", "write_ttsi_file"), "ttsi_file"),
     "ttsi_stream": "ttsi_speech",
 }
@@ -48,8 +58,25 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
-    "Bookmark", "ParsedText", "Phoneme", "Sentence", "Speech", "TimedBookmark", "TtsSentence",
-    "TtsSequence", "TtsiStream", "decode_config", "decode_sentence", "encode_sentence",
-    "encode_sequence", "parse_text", "read_ttsi_file", "speech_to_track", "split_sentences",
-    "synthesize", "ttsi_stream", "write_ttsi_file", "write_wav",
+    "Bookmark",
+    "ParsedText",
+    "Phoneme",
+    "Sentence",
+    "Speech",
+    "TimedBookmark",
+    "TtsSentence",
+    "TtsSequence",
+    "TtsiStream",
+    "decode_config",
+    "decode_sentence",
+    "encode_sentence",
+    "encode_sequence",
+    "parse_text",
+    "read_ttsi_file",
+    "speech_to_track",
+    "split_sentences",
+    "synthesize",
+    "ttsi_stream",
+    "write_ttsi_file",
+    "write_wav",
 ]

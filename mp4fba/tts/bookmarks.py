@@ -84,36 +84,56 @@ def amplitude_limits(fap: int) -> tuple[int, int]:
 
 def _number(text: str, offset: int, word: str, what: str) -> int:
     if not _NUMBER.match(word):
-        raise _error(text, offset, f"the {what} of a FAP bookmark must be a whole number, "
-                                   f"not {word!r}")
+        raise _error(
+            text, offset, f"the {what} of a FAP bookmark must be a whole number, not {word!r}"
+        )
     return int(word)
 
 
-def _check_bookmark(text: str, offset: int, fap: int, expression: int | None, amplitude: int,
-                    transition_ms: int) -> None:
+def _check_bookmark(
+    text: str, offset: int, fap: int, expression: int | None, amplitude: int, transition_ms: int
+) -> None:
     if not 1 <= fap <= params.NUM_FAPS:
-        raise _error(text, offset, f"FAP {fap} does not exist: FAPs are numbered 1 to "
-                                   f"{params.NUM_FAPS}")
+        raise _error(
+            text, offset, f"FAP {fap} does not exist: FAPs are numbered 1 to {params.NUM_FAPS}"
+        )
     if fap == 1:
-        raise _error(text, offset, "FAP 1 (viseme) follows the phonemes and cannot be set by a "
-                                   "bookmark; use FAP 2 for expressions or FAPs 3..68")
+        raise _error(
+            text,
+            offset,
+            "FAP 1 (viseme) follows the phonemes and cannot be set by a "
+            "bookmark; use FAP 2 for expressions or FAPs 3..68",
+        )
     if not 0 <= transition_ms <= MAX_TRANSITION_MS:
-        raise _error(text, offset, f"the transition time {transition_ms} ms is outside "
-                                   f"0..{MAX_TRANSITION_MS} ms")
+        raise _error(
+            text,
+            offset,
+            f"the transition time {transition_ms} ms is outside 0..{MAX_TRANSITION_MS} ms",
+        )
     if fap == 2:
         assert expression is not None
         if not 0 <= expression < params.NUM_EXPRESSIONS:
-            raise _error(text, offset, f"expression {expression} does not exist: FAP 2 "
-                                       f"expressions are 0 to {params.NUM_EXPRESSIONS - 1}")
+            raise _error(
+                text,
+                offset,
+                f"expression {expression} does not exist: FAP 2 "
+                f"expressions are 0 to {params.NUM_EXPRESSIONS - 1}",
+            )
         if not 0 <= amplitude <= params.FAPS[1].i_range:
-            raise _error(text, offset, f"the expression intensity {amplitude} is outside "
-                                       f"0..{params.FAPS[1].i_range}")
+            raise _error(
+                text,
+                offset,
+                f"the expression intensity {amplitude} is outside 0..{params.FAPS[1].i_range}",
+            )
         return
     low, high = amplitude_limits(fap)
     if not low <= amplitude <= high:
         name = params.fap(fap).name
-        raise _error(text, offset, f"amplitude {amplitude} is outside FAP {fap} ({name})'s "
-                                   f"range {low}..{high}")
+        raise _error(
+            text,
+            offset,
+            f"amplitude {amplitude} is outside FAP {fap} ({name})'s range {low}..{high}",
+        )
 
 
 def parse_bookmark(body: str, *, text: str = "", offset: int = 0) -> Bookmark:
@@ -122,15 +142,21 @@ def parse_bookmark(body: str, *, text: str = "", offset: int = 0) -> Bookmark:
     expected = 5 if len(words) >= 2 and words[1] == "2" else 4
     if len(words) != expected:
         form = "<FAP 2 s a T>" if expected == 5 else "<FAP n a T>"
-        raise _error(text or body, offset, f"a FAP bookmark has the form {form}, "
-                                           f"not <{body.strip()}>")
+        raise _error(
+            text or body, offset, f"a FAP bookmark has the form {form}, not <{body.strip()}>"
+        )
     fap = _number(text or body, offset, words[1], "FAP number")
     expression = _number(text or body, offset, words[2], "expression") if fap == 2 else None
     amplitude = _number(text or body, offset, words[-2], "amplitude")
     transition_ms = _number(text or body, offset, words[-1], "transition time")
     _check_bookmark(text or body, offset, fap, expression, amplitude, transition_ms)
-    return Bookmark(fap=fap, amplitude=amplitude, transition_ms=transition_ms,
-                    expression=expression, position=offset)
+    return Bookmark(
+        fap=fap,
+        amplitude=amplitude,
+        transition_ms=transition_ms,
+        expression=expression,
+        position=offset,
+    )
 
 
 def _is_fap_bookmark(body: str) -> bool:
@@ -143,8 +169,11 @@ def parse_text(text: str) -> ParsedText:
     """Split `text` into the spoken text and its FAP bookmarks; a malformed one is an error."""
     broken = _SURROGATE.search(text)
     if broken:  # e.g. undecodable bytes that reached a str through surrogateescape
-        raise _error(text, broken.start(), "the text holds a character that is not valid "
-                                           "Unicode (a lone surrogate)")
+        raise _error(
+            text,
+            broken.start(),
+            "the text holds a character that is not valid Unicode (a lone surrogate)",
+        )
     bookmarks: list[Bookmark] = []
     spans: list[tuple[int, int]] = []
     spoken: list[str] = []
@@ -158,13 +187,21 @@ def parse_text(text: str) -> ParsedText:
         if opening < 0:
             break
         closing = _closing_bracket(text, opening)
-        body = text[opening + 1:closing]
+        body = text[opening + 1 : closing]
         spans.append((opening, closing + 1))
         if _is_fap_bookmark(body):
             mark = parse_bookmark(body, text=text, offset=opening)
-            bookmarks.append(Bookmark(mark.fap, mark.amplitude, mark.transition_ms,
-                                      mark.expression, opening, closing + 1 - opening,
-                                      len(offsets)))
+            bookmarks.append(
+                Bookmark(
+                    mark.fap,
+                    mark.amplitude,
+                    mark.transition_ms,
+                    mark.expression,
+                    opening,
+                    closing + 1 - opening,
+                    len(offsets),
+                )
+            )
         index = closing + 1
     return ParsedText(text, "".join(spoken), tuple(bookmarks), tuple(spans), tuple(offsets))
 

@@ -134,8 +134,9 @@ def _transition_value(transition: Transition, origin: float, time: np.ndarray) -
     return origin + (transition.target - origin) * progress
 
 
-def transition_curve(transitions: Sequence[Transition], times: np.ndarray,
-                     initial: float = 0.0) -> np.ndarray:
+def transition_curve(
+    transitions: Sequence[Transition], times: np.ndarray, initial: float = 0.0
+) -> np.ndarray:
     """The value at `times` of one FAP driven by `transitions` (latest start wins)."""
     ordered = sorted(transitions, key=lambda t: t.start)  # stable: text order breaks ties
     values = np.full(len(times), float(initial))
@@ -172,13 +173,23 @@ def expression_frames(marks: Sequence[TimedBookmark], times: np.ndarray) -> np.n
         out[inside, 3] = _transition_value(falling, fade_out, times[inside])
         if math.isfinite(end):
             at = np.array([end])
-            state = (expression, float(_transition_value(rising, fade_in, at)[0]), outgoing,
-                     float(_transition_value(falling, fade_out, at)[0]))
+            state = (
+                expression,
+                float(_transition_value(rising, fade_in, at)[0]),
+                outgoing,
+                float(_transition_value(falling, fade_out, at)[0]),
+            )
     return np.rint(out).astype(np.int64)
 
 
-def speech_to_track(speech: Speech, fps: float = 30.0, *, visemes: bool = True,
-                    mouth_faps: bool = True, name: str = "speech") -> Track:
+def speech_to_track(
+    speech: Speech,
+    fps: float = 30.0,
+    *,
+    visemes: bool = True,
+    mouth_faps: bool = True,
+    name: str = "speech",
+) -> Track:
     """A FAP track for `speech`: visemes (FAP 1), low-level mouth FAPs and the bookmarks."""
     n = frame_count(speech.duration, fps)
     times = frame_times(n, fps)
@@ -200,8 +211,13 @@ def speech_to_track(speech: Speech, fps: float = 30.0, *, visemes: bool = True,
     return Track(fps=fps, face=face, name=name)
 
 
-def _apply_bookmarks(face: FaceTrack, values: np.ndarray, marks: Sequence[TimedBookmark],
-                     times: np.ndarray, fps: float) -> None:
+def _apply_bookmarks(
+    face: FaceTrack,
+    values: np.ndarray,
+    marks: Sequence[TimedBookmark],
+    times: np.ndarray,
+    fps: float,
+) -> None:
     by_fap: dict[int, list[TimedBookmark]] = {}
     for mark in marks:
         by_fap.setdefault(mark.bookmark.fap, []).append(mark)
@@ -210,9 +226,11 @@ def _apply_bookmarks(face: FaceTrack, values: np.ndarray, marks: Sequence[TimedB
         if fap == 2:
             face.mask[onset:, 1] = True
             face.expression[:, :4] = expression_frames(group, times)
-            face.expression[:, len(EXPRESSION_FIELDS) - 2:] = 0  # init_face, expression_def
+            face.expression[:, len(EXPRESSION_FIELDS) - 2 :] = 0  # init_face, expression_def
             continue
-        transitions = [Transition(m.time, m.bookmark.transition_ms / 1000.0,
-                                  float(m.bookmark.amplitude)) for m in group]
+        transitions = [
+            Transition(m.time, m.bookmark.transition_ms / 1000.0, float(m.bookmark.amplitude))
+            for m in group
+        ]
         values[:, fap - 1] += transition_curve(transitions, times)
         face.mask[onset:, fap - 1] = True

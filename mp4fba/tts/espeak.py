@@ -40,31 +40,43 @@ _POS_CHARACTER = 1
 _CHARS_UTF8 = 1
 _SSML = 0x10
 _EVENT_LIST_TERMINATED, _EVENT_WORD, _EVENT_MARK, _EVENT_PHONEME = 0, 1, 3, 7
-_PARAMETERS = {"rate": 1, "volume": 2, "pitch": 3, "range": 4, "punctuation": 5,
-               "capitals": 6, "wordgap": 7}
-_DEFAULTS = {"volume": 100, "pitch": 50, "range": 50, "punctuation": 0, "capitals": 0,
-             "wordgap": 0}
+_PARAMETERS = {
+    "rate": 1,
+    "volume": 2,
+    "pitch": 3,
+    "range": 4,
+    "punctuation": 5,
+    "capitals": 6,
+    "wordgap": 7,
+}
+_DEFAULTS = {"volume": 100, "pitch": 50, "range": 50, "punctuation": 0, "capitals": 0, "wordgap": 0}
 _VOICE_NAME = re.compile(r"[A-Za-z0-9_+\-]{1,40}\Z")
 _NOT_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")
 _ESCAPES = {"&": "&amp;", "<": "&lt;", ">": "&gt;"}
 
 
 class _EventId(ctypes.Union):
-    _fields_ = [("number", ctypes.c_int), ("name", ctypes.c_char_p),
-                ("string", ctypes.c_char * 8)]
+    _fields_ = [("number", ctypes.c_int), ("name", ctypes.c_char_p), ("string", ctypes.c_char * 8)]
 
 
 class _Event(ctypes.Structure):
     """espeak_EVENT (40 bytes on x86-64, spec/espeak.md)."""
 
-    _fields_ = [("type", ctypes.c_int), ("unique_identifier", ctypes.c_uint),
-                ("text_position", ctypes.c_int), ("length", ctypes.c_int),
-                ("audio_position", ctypes.c_int), ("sample", ctypes.c_int),
-                ("user_data", ctypes.c_void_p), ("id", _EventId)]
+    _fields_ = [
+        ("type", ctypes.c_int),
+        ("unique_identifier", ctypes.c_uint),
+        ("text_position", ctypes.c_int),
+        ("length", ctypes.c_int),
+        ("audio_position", ctypes.c_int),
+        ("sample", ctypes.c_int),
+        ("user_data", ctypes.c_void_p),
+        ("id", _EventId),
+    ]
 
 
-_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctypes.c_int,
-                             ctypes.POINTER(_Event))
+_CALLBACK = ctypes.CFUNCTYPE(
+    ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctypes.c_int, ctypes.POINTER(_Event)
+)
 
 
 @dataclass(frozen=True)
@@ -140,8 +152,10 @@ def load_library(name: str | None = None) -> ctypes.CDLL:
             return ctypes.CDLL(candidate)
         except OSError:
             continue
-    raise Mp4fbaError(f"the espeak-ng library ({candidates[0]}) cannot be loaded: install "
-                      "espeak-ng and libespeak-ng1 (apt-get install espeak-ng libespeak-ng1)")
+    raise Mp4fbaError(
+        f"the espeak-ng library ({candidates[0]}) cannot be loaded: install "
+        "espeak-ng and libespeak-ng1 (apt-get install espeak-ng libespeak-ng1)"
+    )
 
 
 class _Engine:
@@ -149,17 +163,29 @@ class _Engine:
 
     def __init__(self, library: ctypes.CDLL) -> None:
         self.lib = library
-        library.espeak_Initialize.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_char_p,
-                                              ctypes.c_int]
+        library.espeak_Initialize.argtypes = [
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_char_p,
+            ctypes.c_int,
+        ]
         library.espeak_SetVoiceByName.argtypes = [ctypes.c_char_p]
         library.espeak_SetParameter.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int]
         library.espeak_SetSynthCallback.argtypes = [_CALLBACK]
         library.espeak_SetSynthCallback.restype = None
-        library.espeak_Synth.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_uint,
-                                         ctypes.c_int, ctypes.c_uint, ctypes.c_uint,
-                                         ctypes.POINTER(ctypes.c_uint), ctypes.c_void_p]
-        self.sample_rate = library.espeak_Initialize(_AUDIO_OUTPUT_SYNCHRONOUS, 0, None,
-                                                     _INITIALIZE_PHONEME_EVENTS)
+        library.espeak_Synth.argtypes = [
+            ctypes.c_void_p,
+            ctypes.c_size_t,
+            ctypes.c_uint,
+            ctypes.c_int,
+            ctypes.c_uint,
+            ctypes.c_uint,
+            ctypes.POINTER(ctypes.c_uint),
+            ctypes.c_void_p,
+        ]
+        self.sample_rate = library.espeak_Initialize(
+            _AUDIO_OUTPUT_SYNCHRONOUS, 0, None, _INITIALIZE_PHONEME_EVENTS
+        )
         if self.sample_rate <= 0:
             raise Mp4fbaError("espeak-ng could not start (is espeak-ng-data installed?)")
         self._callback = _CALLBACK(self._on_synth)  # kept alive as long as the engine
@@ -190,8 +216,9 @@ class _Engine:
         data = ssml.encode("utf-8")
         self._run = run
         try:
-            status = self.lib.espeak_Synth(data, len(data) + 1, 0, _POS_CHARACTER, 0,
-                                           _CHARS_UTF8 | _SSML, None, None)
+            status = self.lib.espeak_Synth(
+                data, len(data) + 1, 0, _POS_CHARACTER, 0, _CHARS_UTF8 | _SSML, None, None
+            )
             self.lib.espeak_Synchronize()
         finally:
             self._run = None
@@ -245,16 +272,18 @@ def _worker(connection: Connection, ssml: str, voice: str, rate_wpm: int) -> Non
         run = _Run(report)
         engine = _Engine(load_library())
         engine.speak(ssml, voice, rate_wpm, run)
-        connection.send(("done", engine.sample_rate, b"".join(run.chunks), run.phonemes,
-                         run.words, run.marks))
+        connection.send(
+            ("done", engine.sample_rate, b"".join(run.chunks), run.phonemes, run.words, run.marks)
+        )
     except BaseException as error:
         connection.send(("error", type(error).__name__, str(getattr(error, "message", error))))
     finally:
         connection.close()
 
 
-def _speak_in_worker(ssml: str, voice: str, rate_wpm: int,
-                     progress: Callable[[int], None] | None) -> tuple[int, _Run]:
+def _speak_in_worker(
+    ssml: str, voice: str, rate_wpm: int, progress: Callable[[int], None] | None
+) -> tuple[int, _Run]:
     context = multiprocessing.get_context("fork")
     receiver, sender = context.Pipe(duplex=False)
     process = context.Process(target=_worker, args=(sender, ssml, voice, rate_wpm), daemon=True)
@@ -266,8 +295,9 @@ def _speak_in_worker(ssml: str, voice: str, rate_wpm: int,
                 message = receiver.recv()
             except EOFError:
                 process.join()
-                raise Mp4fbaError(f"espeak-ng stopped (exit code {process.exitcode}) while "
-                                  "speaking the text") from None
+                raise Mp4fbaError(
+                    f"espeak-ng stopped (exit code {process.exitcode}) while speaking the text"
+                ) from None
             if message[0] == "progress":
                 if progress is not None:
                     progress(message[1])
@@ -337,9 +367,13 @@ def _text_offsets(ssml: Ssml, positions: np.ndarray, length: int) -> np.ndarray:
     return np.where(found == np.iinfo(np.int64).max, length, found)
 
 
-def synthesize(text: str | ParsedText, *, voice: str = DEFAULT_VOICE,
-               rate_wpm: int = DEFAULT_RATE_WPM,
-               progress: Callable[[int, int], None] | None = None) -> Speech:
+def synthesize(
+    text: str | ParsedText,
+    *,
+    voice: str = DEFAULT_VOICE,
+    rate_wpm: int = DEFAULT_RATE_WPM,
+    progress: Callable[[int, int], None] | None = None,
+) -> Speech:
     """Speak `text` (bookmarks allowed) with espeak-ng; `progress(done, total)` is called as it
     goes. Deterministic: the same text, voice and rate give the same samples."""
     parsed, sentences, ssml = _markup(text, voice, rate_wpm)
@@ -355,8 +389,9 @@ def synthesize(text: str | ParsedText, *, voice: str = DEFAULT_VOICE,
     return _assemble(parsed, sentences, ssml, run, rate, voice, rate_wpm)
 
 
-def _markup(text: str | ParsedText, voice: str,
-            rate_wpm: int) -> tuple[ParsedText, list[Sentence], Ssml]:
+def _markup(
+    text: str | ParsedText, voice: str, rate_wpm: int
+) -> tuple[ParsedText, list[Sentence], Ssml]:
     """The parsed text, its sentences and its SSML, once the voice and rate are checked."""
     parsed = text if isinstance(text, ParsedText) else parse_text(text)
     if not _VOICE_NAME.match(voice):
@@ -377,8 +412,13 @@ class ResidentSynthesizer:
     def __init__(self) -> None:
         self._engine = _Engine(load_library())
 
-    def speak(self, text: str | ParsedText, *, voice: str = DEFAULT_VOICE,
-              rate_wpm: int = DEFAULT_RATE_WPM) -> Speech:
+    def speak(
+        self,
+        text: str | ParsedText,
+        *,
+        voice: str = DEFAULT_VOICE,
+        rate_wpm: int = DEFAULT_RATE_WPM,
+    ) -> Speech:
         """Speak `text` (bookmarks allowed), as `synthesize` does."""
         parsed, sentences, ssml = _markup(text, voice, rate_wpm)
         run = _Run(None)
@@ -390,14 +430,23 @@ class ResidentSynthesizer:
         return _assemble(parsed, sentences, ssml, run, rate, voice, rate_wpm)
 
 
-def _assemble(parsed: ParsedText, sentences: list[Sentence], ssml: Ssml, run: _Run,
-              rate: int, voice: str, rate_wpm: int) -> Speech:
+def _assemble(
+    parsed: ParsedText,
+    sentences: list[Sentence],
+    ssml: Ssml,
+    run: _Run,
+    rate: int,
+    voice: str,
+    rate_wpm: int,
+) -> Speech:
     samples = np.frombuffer(b"".join(run.chunks), np.int16).copy()
     end = len(samples)
     phonemes = _phonemes(run.phonemes, end, rate)
     word_at = _text_offsets(ssml, np.array([w[1] for w in run.words], np.int64), len(parsed.text))
-    words = [Word(sample / rate, int(at), length)
-             for (sample, _pos, length), at in zip(run.words, word_at, strict=True)]
+    words = [
+        Word(sample / rate, int(at), length)
+        for (sample, _pos, length), at in zip(run.words, word_at, strict=True)
+    ]
     bookmarks = []
     for index, mark in enumerate(parsed.bookmarks):
         sample = run.marks.get(f"b{index}")
@@ -406,8 +455,17 @@ def _assemble(parsed: ParsedText, sentences: list[Sentence], ssml: Ssml, run: _R
         else:
             later = [w.start for w in words if w.position >= mark.position]
             bookmarks.append(TimedBookmark(mark, later[0] if later else end / rate, heard=False))
-    return Speech(parsed, samples, rate, phonemes, words, bookmarks,
-                  _sentence_times(sentences, words, bookmarks, end / rate), voice, rate_wpm)
+    return Speech(
+        parsed,
+        samples,
+        rate,
+        phonemes,
+        words,
+        bookmarks,
+        _sentence_times(sentences, words, bookmarks, end / rate),
+        voice,
+        rate_wpm,
+    )
 
 
 def _phonemes(events: list[tuple[int, str]], end: int, rate: int) -> list[Phoneme]:
@@ -423,10 +481,12 @@ def _phonemes(events: list[tuple[int, str]], end: int, rate: int) -> list[Phonem
     return result
 
 
-def _sentence_times(sentences: list[Sentence], words: list[Word],
-                    bookmarks: list[TimedBookmark], duration: float) -> list[TimedSentence]:
-    events = sorted([(w.position, w.start) for w in words]
-                    + [(b.bookmark.position, b.time) for b in bookmarks])
+def _sentence_times(
+    sentences: list[Sentence], words: list[Word], bookmarks: list[TimedBookmark], duration: float
+) -> list[TimedSentence]:
+    events = sorted(
+        [(w.position, w.start) for w in words] + [(b.bookmark.position, b.time) for b in bookmarks]
+    )
     positions = [position for position, _time in events]
     timed: list[TimedSentence] = []
     previous = 0.0

@@ -31,18 +31,32 @@ def info_report(data: bytes, name: str, **_options: Any) -> dict[str, Any]:
     sentences = []
     for time, au in stream.sentences:
         sentence = decode_sentence(au, sequence)
-        sentences.append({"time_ms": time, "bytes": len(au), "id": sentence.sentence_id,
-                          "silence": sentence.silence, "text": sentence.text,
-                          "bookmarks": [mark.tag() for mark in sentence.bookmarks]})
+        sentences.append(
+            {
+                "time_ms": time,
+                "bytes": len(au),
+                "id": sentence.sentence_id,
+                "silence": sentence.silence,
+                "text": sentence.text,
+                "bookmarks": [mark.tag() for mark in sentence.bookmarks],
+            }
+        )
     duration = stream.duration_ms
     payload = sum(len(au) for _t, au in stream.sentences)
     return {
-        "file": name, "kind": "ttsi",
-        "sequence": {"TTS_Sequence_ID": sequence.sequence_id,
-                     "Language_Code": sequence.language_code, "language": sequence.language,
-                     **sequence.flags()},
-        "sampling_frequency": config.sampling_frequency, "channels": config.channels,
-        "duration_ms": duration, "sentences": sentences, "au_bytes": payload,
+        "file": name,
+        "kind": "ttsi",
+        "sequence": {
+            "TTS_Sequence_ID": sequence.sequence_id,
+            "Language_Code": sequence.language_code,
+            "language": sequence.language,
+            **sequence.flags(),
+        },
+        "sampling_frequency": config.sampling_frequency,
+        "channels": config.channels,
+        "duration_ms": duration,
+        "sentences": sentences,
+        "au_bytes": payload,
         "kbit_per_s": (payload * 8 / duration) if duration else None,
     }
 
@@ -50,26 +64,36 @@ def info_report(data: bytes, name: str, **_options: Any) -> dict[str, Any]:
 def format_report(report: dict[str, Any]) -> str:
     """The report as text."""
     sequence = report["sequence"]
-    flags = [key.removesuffix("_Enable") for key, value in sequence.items()
-             if key.endswith("_Enable") and value]
+    flags = [
+        key.removesuffix("_Enable")
+        for key, value in sequence.items()
+        if key.endswith("_Enable") and value
+    ]
     duration = report["duration_ms"]
     lines = [
         f"{report['file']}: TTSI stream (ISO/IEC 14496-3 subpart 6)",
-        (f"  language {sequence['language'] or '?'} (Language_Code {sequence['Language_Code']}), "
-        f"TTS_Sequence_ID {sequence['TTS_Sequence_ID']}, enabled: {', '.join(flags) or 'none'}"),
+        (
+            f"  language {sequence['language'] or '?'} "
+            f"(Language_Code {sequence['Language_Code']}), "
+            f"TTS_Sequence_ID {sequence['TTS_Sequence_ID']}, enabled: {', '.join(flags) or 'none'}"
+        ),
         f"  {len(report['sentences'])} sentences, {report['au_bytes']} bytes, "
-        + (f"{duration / 1000:.3f} s, {report['kbit_per_s']:.3f} kbit/s"
-           if duration else "duration unknown"),
+        + (
+            f"{duration / 1000:.3f} s, {report['kbit_per_s']:.3f} kbit/s"
+            if duration
+            else "duration unknown"
+        ),
     ]
     for sentence in report["sentences"]:
         text = sentence["text"].replace("\n", " ")
         if len(text) > TEXT_PREVIEW:
-            text = text[:TEXT_PREVIEW - 3] + "..."
+            text = text[: TEXT_PREVIEW - 3] + "..."
         what = "silence" if sentence["silence"] else repr(text)
-        lines.append(f"  {sentence['time_ms']:10.1f} ms  #{sentence['id']:<4} "
-                     f"{sentence['bytes']:5d} B  {what}"
-                     + (f"  [{len(sentence['bookmarks'])} bookmarks]"
-                        if sentence["bookmarks"] else ""))
+        lines.append(
+            f"  {sentence['time_ms']:10.1f} ms  #{sentence['id']:<4} "
+            f"{sentence['bytes']:5d} B  {what}"
+            + (f"  [{len(sentence['bookmarks'])} bookmarks]" if sentence["bookmarks"] else "")
+        )
     return "\n".join(lines)
 
 

@@ -20,11 +20,21 @@ MOUTH_MODES = ("both", "visemes", "faps")
 POLICIES = ("efficient", "reference")
 
 
-def speak(text: str, *, output: str | None = None, wav: str | None = None,
-          ttsi: str | None = None, fap: str | None = None, fps: float = 30.0,
-          voice: str = DEFAULT_VOICE, rate_wpm: int = DEFAULT_RATE_WPM, fap_quant: int = 1,
-          mouth: str = "both", progress: Callable[[int, int], None] | None = None,
-          policy: str = "reference") -> tuple[Speech, Track]:
+def speak(
+    text: str,
+    *,
+    output: str | None = None,
+    wav: str | None = None,
+    ttsi: str | None = None,
+    fap: str | None = None,
+    fps: float = 30.0,
+    voice: str = DEFAULT_VOICE,
+    rate_wpm: int = DEFAULT_RATE_WPM,
+    fap_quant: int = 1,
+    mouth: str = "both",
+    progress: Callable[[int, int], None] | None = None,
+    policy: str = "reference",
+) -> tuple[Speech, Track]:
     """Synthesize `text` and write the requested outputs; returns the speech and the track.
     The FBA stream follows `policy`: "reference" (the reference encoder's choices, a plane
     start code before every frame) or "efficient" (`mp4fba.fba.speech`: visemes alone where
@@ -47,11 +57,17 @@ def speak(text: str, *, output: str | None = None, wav: str | None = None,
     if output and policy == "efficient":
         from mp4fba.fba.speech import encode_speech
 
-        files.append((output, encode_speech(track, fap_quant=fap_quant,
-                                            frequency_offset=offset)))
+        files.append((output, encode_speech(track, fap_quant=fap_quant, frequency_offset=offset)))
     elif output:
-        files.append((output, encode(track, EncoderSettings(
-            fap_quant=fap_quant, start_codes=True, frequency_offset=offset))))
+        files.append(
+            (
+                output,
+                encode(
+                    track,
+                    EncoderSettings(fap_quant=fap_quant, start_codes=True, frequency_offset=offset),
+                ),
+            )
+        )
     if fap:
         files.append((fap, format_fap(track)))
     if wav:

@@ -39,10 +39,30 @@ from mp4fba.errors import Mp4fbaError
 from mp4fba.tts.bookmarks import Bookmark, parse_text
 
 AUDIO_OBJECT_TYPE_TTSI = 12
-SAMPLING_FREQUENCIES = (96000, 88200, 64000, 48000, 44100, 32000, 24000, 22050, 16000, 12000,
-                        11025, 8000, 7350)
-SEQUENCE_FLAGS = ("Gender_Enable", "Age_Enable", "Speech_Rate_Enable", "Prosody_Enable",
-                  "Video_Enable", "Lip_Shape_Enable", "Trick_Mode_Enable")
+SAMPLING_FREQUENCIES = (
+    96000,
+    88200,
+    64000,
+    48000,
+    44100,
+    32000,
+    24000,
+    22050,
+    16000,
+    12000,
+    11025,
+    8000,
+    7350,
+)
+SEQUENCE_FLAGS = (
+    "Gender_Enable",
+    "Age_Enable",
+    "Speech_Rate_Enable",
+    "Prosody_Enable",
+    "Video_Enable",
+    "Lip_Shape_Enable",
+    "Trick_Mode_Enable",
+)
 
 
 def _speaking_and(*names: str, unless: str | None = None) -> Callable[[Any], bool]:
@@ -51,8 +71,12 @@ def _speaking_and(*names: str, unless: str | None = None) -> Callable[[Any], boo
 
     def condition(ctx: Any) -> bool:
         sequence = ctx._root._params
-        return (not ctx.Silence and all(sequence[n] for n in names)
-                and not (unless and sequence[unless]))
+        return (
+            not ctx.Silence
+            and all(sequence[n] for n in names)
+            and not (unless and sequence[unless])
+        )
+
     return condition
 
 
@@ -97,10 +121,17 @@ AudioSpecificConfig = Struct(
 Phoneme_Prosody = Struct(
     "Dur_each_phoneme" / If(this._.Dur_Enable, BitsInteger(12)),
     "Num_F0" / If(this._.F0_Contour_Enable, Rebuild(BitsInteger(5), lambda c: len(c.F0))),
-    "F0" / If(this._.F0_Contour_Enable, Array(this.Num_F0, Struct(
-        "F0_contour_each_phoneme" / BitsInteger(8),
-        "F0_contour_time" / BitsInteger(12),
-    ))),
+    "F0"
+    / If(
+        this._.F0_Contour_Enable,
+        Array(
+            this.Num_F0,
+            Struct(
+                "F0_contour_each_phoneme" / BitsInteger(8),
+                "F0_contour_time" / BitsInteger(12),
+            ),
+        ),
+    ),
     "Energy_contour_each_phoneme" / If(this._.Energy_Contour_Enable, Array(3, BitsInteger(8))),
 )
 
@@ -122,10 +153,14 @@ Video_Sync = Struct(
 
 Lip_Shapes = Struct(
     "Number_of_Lip_Shape" / Rebuild(BitsInteger(10), lambda c: len(c.shapes)),
-    "shapes" / Array(this.Number_of_Lip_Shape, Struct(
-        "Lip_Shape_in_Sentence" / BitsInteger(16),
-        "Lip_Shape" / BitsInteger(8),
-    )),
+    "shapes"
+    / Array(
+        this.Number_of_Lip_Shape,
+        Struct(
+            "Lip_Shape_in_Sentence" / BitsInteger(16),
+            "Lip_Shape" / BitsInteger(8),
+        ),
+    ),
 )
 
 # 14496-3 TTS_Sentence() (systems.md §5.2; parse with the TTS_Sequence flags as parameters).
@@ -136,8 +171,8 @@ TTS_Sentence = Struct(
     "Gender" / If(_speaking_and("Gender_Enable"), Flag),
     "Age" / If(_speaking_and("Age_Enable"), BitsInteger(3)),
     "Speech_Rate" / If(_speaking_and("Speech_Rate_Enable", unless="Video_Enable"), BitsInteger(4)),
-    "Length_of_Text" / If(lambda c: not c.Silence,
-                          Rebuild(BitsInteger(12), lambda c: len(c.TTS_Text))),
+    "Length_of_Text"
+    / If(lambda c: not c.Silence, Rebuild(BitsInteger(12), lambda c: len(c.TTS_Text))),
     "TTS_Text" / If(lambda c: not c.Silence, _byte_string(this.Length_of_Text)),
     "prosody" / If(_speaking_and("Prosody_Enable"), Prosody),
     "video" / If(_speaking_and("Video_Enable"), Video_Sync),
@@ -186,21 +221,33 @@ class TtsSequence:
 
     def flags(self) -> dict[str, bool]:
         """The seven *_Enable flags under their syntax names."""
-        values = (self.gender_enable, self.age_enable, self.speech_rate_enable,
-                  self.prosody_enable, self.video_enable, self.lip_shape_enable,
-                  self.trick_mode_enable)
+        values = (
+            self.gender_enable,
+            self.age_enable,
+            self.speech_rate_enable,
+            self.prosody_enable,
+            self.video_enable,
+            self.lip_shape_enable,
+            self.trick_mode_enable,
+        )
         return dict(zip(SEQUENCE_FLAGS, values, strict=True))
 
     def syntax_fields(self) -> dict[str, int | bool]:
         """All fields of TTS_Sequence under their syntax names."""
-        return {"TTS_Sequence_ID": self.sequence_id, "Language_Code": self.language_code,
-                **self.flags()}
+        return {
+            "TTS_Sequence_ID": self.sequence_id,
+            "Language_Code": self.language_code,
+            **self.flags(),
+        }
 
     @classmethod
     def from_syntax(cls, fields: Mapping[str, Any]) -> TtsSequence:
         """The TTS_Sequence whose fields (under their syntax names) are `fields`."""
-        return cls(int(fields["TTS_Sequence_ID"]), int(fields["Language_Code"]),
-                   *(bool(fields[name]) for name in SEQUENCE_FLAGS))
+        return cls(
+            int(fields["TTS_Sequence_ID"]),
+            int(fields["Language_Code"]),
+            *(bool(fields[name]) for name in SEQUENCE_FLAGS),
+        )
 
 
 @dataclass(frozen=True)
@@ -264,24 +311,33 @@ def _parse(grammar: Struct, bits: bytes, what: str, **parameters: Any) -> Any:
     except ConstructError as error:
         path = (getattr(error, "path", "") or "").replace("(parsing) -> ", "").strip()
         field_name = f" (in {path})" if path else ""
-        raise Mp4fbaError(f"the {what} ends before it is complete{field_name}",
-                          bit=len(bits)) from None
+        raise Mp4fbaError(
+            f"the {what} ends before it is complete{field_name}", bit=len(bits)
+        ) from None
 
 
-def encode_sequence(sequence: TtsSequence, sampling_frequency: int = 22050,
-                    channels: int = 1) -> bytes:
+def encode_sequence(
+    sequence: TtsSequence, sampling_frequency: int = 22050, channels: int = 1
+) -> bytes:
     """The AudioSpecificConfig (decoder specific info) carrying `sequence`."""
     _ranged(sequence.sequence_id, 5, "TTS_Sequence_ID")
     _ranged(sequence.language_code, 18, "Language_Code")
     _ranged(channels, 4, "channelConfiguration")
-    index = SAMPLING_FREQUENCIES.index(sampling_frequency) \
-        if sampling_frequency in SAMPLING_FREQUENCIES else 15
+    index = (
+        SAMPLING_FREQUENCIES.index(sampling_frequency)
+        if sampling_frequency in SAMPLING_FREQUENCIES
+        else 15
+    )
     _ranged(sampling_frequency if index == 15 else None, 24, "samplingFrequency")
-    bits = AudioSpecificConfig.build({
-        "audioObjectType": AUDIO_OBJECT_TYPE_TTSI, "samplingFrequencyIndex": index,
-        "samplingFrequency": sampling_frequency if index == 15 else None,
-        "channelConfiguration": channels,
-        "TTSSpecificConfig": sequence.syntax_fields()})
+    bits = AudioSpecificConfig.build(
+        {
+            "audioObjectType": AUDIO_OBJECT_TYPE_TTSI,
+            "samplingFrequencyIndex": index,
+            "samplingFrequency": sampling_frequency if index == 15 else None,
+            "channelConfiguration": channels,
+            "TTSSpecificConfig": sequence.syntax_fields(),
+        }
+    )
     return pack_bits(bits)
 
 
@@ -328,18 +384,24 @@ def _check_sentence(sentence: TtsSentence, sequence: TtsSequence) -> bytes | Non
         if sentence.silence_duration is None:
             raise Mp4fbaError("a silent TTS_Sentence needs its Silence_Duration")
         return None
-    present = {"Gender": (sentence.gender, sequence.gender_enable),
-               "Age": (sentence.age, sequence.age_enable),
-               "Speech_Rate": (sentence.speech_rate,
-                               sequence.speech_rate_enable and not sequence.video_enable),
-               "the prosody part": (sentence.prosody, sequence.prosody_enable),
-               "the video part": (sentence.video, sequence.video_enable),
-               "the lip shapes": (sentence.lip_shapes, sequence.lip_shape_enable)}
+    present = {
+        "Gender": (sentence.gender, sequence.gender_enable),
+        "Age": (sentence.age, sequence.age_enable),
+        "Speech_Rate": (
+            sentence.speech_rate,
+            sequence.speech_rate_enable and not sequence.video_enable,
+        ),
+        "the prosody part": (sentence.prosody, sequence.prosody_enable),
+        "the video part": (sentence.video, sequence.video_enable),
+        "the lip shapes": (sentence.lip_shapes, sequence.lip_shape_enable),
+    }
     for name, (value, wanted) in present.items():
         if (value is not None) != wanted:
             state = "enables" if wanted else "does not enable"
-            raise Mp4fbaError(f"the TTS_Sequence {state} {name}, and the sentence "
-                              f"{'lacks' if wanted else 'has'} it")
+            raise Mp4fbaError(
+                f"the TTS_Sequence {state} {name}, and the sentence "
+                f"{'lacks' if wanted else 'has'} it"
+            )
     _ranged(sentence.age, 3, "Age")
     _ranged(sentence.speech_rate, 4, "Speech_Rate")
     text = sentence.text.encode("utf-8")
@@ -353,10 +415,11 @@ def _prosody_container(prosody: TtsProsody) -> dict[str, Any]:
     _ranged(len(prosody.phoneme_symbols), 13, "Phonemes_Symbols_Length")
     phonemes = []
     for phoneme in prosody.phonemes:
-        for flag, value, name in ((prosody.dur_enable, phoneme.duration, "Dur_each_phoneme"),
-                                  (prosody.f0_contour_enable, phoneme.f0, "the F0 contour"),
-                                  (prosody.energy_contour_enable, phoneme.energy,
-                                   "the energy contour")):
+        for flag, value, name in (
+            (prosody.dur_enable, phoneme.duration, "Dur_each_phoneme"),
+            (prosody.f0_contour_enable, phoneme.f0, "the F0 contour"),
+            (prosody.energy_contour_enable, phoneme.energy, "the energy contour"),
+        ):
             if flag != (value is not None):
                 raise Mp4fbaError(f"{name} of a phoneme must be given exactly when it is enabled")
         _ranged(phoneme.duration, 12, "Dur_each_phoneme")
@@ -372,12 +435,20 @@ def _prosody_container(prosody: TtsProsody) -> dict[str, Any]:
                 raise Mp4fbaError("a phoneme's energy contour has 3 values (start, middle, end)")
             for value in phoneme.energy:
                 _ranged(value, 8, "Energy_contour_each_phoneme")
-        phonemes.append({"Dur_each_phoneme": phoneme.duration, "F0": f0,
-                             "Energy_contour_each_phoneme": (list(phoneme.energy)
-                                                          if phoneme.energy else None)})
-    return {"Dur_Enable": prosody.dur_enable, "F0_Contour_Enable": prosody.f0_contour_enable,
-                "Energy_Contour_Enable": prosody.energy_contour_enable,
-                "Phoneme_Symbols": prosody.phoneme_symbols, "phonemes": phonemes}
+        phonemes.append(
+            {
+                "Dur_each_phoneme": phoneme.duration,
+                "F0": f0,
+                "Energy_contour_each_phoneme": (list(phoneme.energy) if phoneme.energy else None),
+            }
+        )
+    return {
+        "Dur_Enable": prosody.dur_enable,
+        "F0_Contour_Enable": prosody.f0_contour_enable,
+        "Energy_Contour_Enable": prosody.energy_contour_enable,
+        "Phoneme_Symbols": prosody.phoneme_symbols,
+        "phonemes": phonemes,
+    }
 
 
 def encode_sentence(sentence: TtsSentence, config: TtsSequence | bytes | None = None) -> bytes:
@@ -386,28 +457,42 @@ def encode_sentence(sentence: TtsSentence, config: TtsSequence | bytes | None = 
     text = _check_sentence(sentence, sequence)
     video = lip = prosody = None
     if sentence.video is not None:
-        for value, bits, name in ((sentence.video.sentence_duration, 16, "Sentence_Duration"),
-                                  (sentence.video.position_in_sentence, 16,
-                                   "Position_in_Sentence"),
-                                  (sentence.video.offset, 10, "Offset")):
+        for value, bits, name in (
+            (sentence.video.sentence_duration, 16, "Sentence_Duration"),
+            (sentence.video.position_in_sentence, 16, "Position_in_Sentence"),
+            (sentence.video.offset, 10, "Offset"),
+        ):
             _ranged(value, bits, name)
-        video = {"Sentence_Duration": sentence.video.sentence_duration,
-                     "Position_in_Sentence": sentence.video.position_in_sentence,
-                     "Offset": sentence.video.offset}
+        video = {
+            "Sentence_Duration": sentence.video.sentence_duration,
+            "Position_in_Sentence": sentence.video.position_in_sentence,
+            "Offset": sentence.video.offset,
+        }
     if sentence.lip_shapes is not None:
         _ranged(len(sentence.lip_shapes), 10, "Number_of_Lip_Shape")
         for time, shape in sentence.lip_shapes:
             _ranged(time, 16, "Lip_Shape_in_Sentence")
             _ranged(shape, 8, "Lip_Shape")
-        lip = {"shapes": [{"Lip_Shape_in_Sentence": t, "Lip_Shape": s}
-                           for t, s in sentence.lip_shapes]}
+        lip = {
+            "shapes": [{"Lip_Shape_in_Sentence": t, "Lip_Shape": s} for t, s in sentence.lip_shapes]
+        }
     if sentence.prosody is not None:
         prosody = _prosody_container(sentence.prosody)
-    bits = TTS_Sentence.build({
-        "TTS_Sentence_ID": sentence.sentence_id, "Silence": sentence.silence,
-        "Silence_Duration": sentence.silence_duration if sentence.silence else None,
-        "Gender": sentence.gender, "Age": sentence.age, "Speech_Rate": sentence.speech_rate,
-        "TTS_Text": text, "prosody": prosody, "video": video, "lip_shape": lip}, **sequence.flags())
+    bits = TTS_Sentence.build(
+        {
+            "TTS_Sentence_ID": sentence.sentence_id,
+            "Silence": sentence.silence,
+            "Silence_Duration": sentence.silence_duration if sentence.silence else None,
+            "Gender": sentence.gender,
+            "Age": sentence.age,
+            "Speech_Rate": sentence.speech_rate,
+            "TTS_Text": text,
+            "prosody": prosody,
+            "video": video,
+            "lip_shape": lip,
+        },
+        **sequence.flags(),
+    )
     return pack_bits(bits)
 
 
@@ -415,13 +500,26 @@ def _prosody_of(parsed: Any) -> TtsProsody:
     phonemes = tuple(
         PhonemeProsody(
             duration=p.Dur_each_phoneme,
-            f0=(tuple((f.F0_contour_each_phoneme, f.F0_contour_time) for f in p.F0)
-                if p.F0 is not None else None),
-            energy=(tuple(p.Energy_contour_each_phoneme)
-                    if p.Energy_contour_each_phoneme is not None else None))
-        for p in parsed.phonemes)
-    return TtsProsody(bool(parsed.Dur_Enable), bool(parsed.F0_Contour_Enable),
-                      bool(parsed.Energy_Contour_Enable), bytes(parsed.Phoneme_Symbols), phonemes)
+            f0=(
+                tuple((f.F0_contour_each_phoneme, f.F0_contour_time) for f in p.F0)
+                if p.F0 is not None
+                else None
+            ),
+            energy=(
+                tuple(p.Energy_contour_each_phoneme)
+                if p.Energy_contour_each_phoneme is not None
+                else None
+            ),
+        )
+        for p in parsed.phonemes
+    )
+    return TtsProsody(
+        bool(parsed.Dur_Enable),
+        bool(parsed.F0_Contour_Enable),
+        bool(parsed.Energy_Contour_Enable),
+        bytes(parsed.Phoneme_Symbols),
+        phonemes,
+    )
 
 
 def decode_sentence(au: bytes, config: TtsSequence | bytes | None = None) -> TtsSentence:
@@ -440,25 +538,39 @@ def decode_sentence(au: bytes, config: TtsSequence | bytes | None = None) -> Tts
         try:
             text = raw.decode("utf-8")
         except UnicodeDecodeError as error:
-            raise Mp4fbaError(f"TTS_Text is not UTF-8 text ({error.reason})",
-                              byte=error.start) from None
+            raise Mp4fbaError(
+                f"TTS_Text is not UTF-8 text ({error.reason})", byte=error.start
+            ) from None
         try:
             bookmarks = parse_text(text).bookmarks
         except Mp4fbaError as error:
             error.message = f"in TTS_Text: {error.message}"
             raise
     return TtsSentence(
-        sentence_id=parsed.TTS_Sentence_ID, silence=bool(parsed.Silence),
+        sentence_id=parsed.TTS_Sentence_ID,
+        silence=bool(parsed.Silence),
         silence_duration=parsed.Silence_Duration,
         gender=None if parsed.Gender is None else bool(parsed.Gender),
-        age=parsed.Age, speech_rate=parsed.Speech_Rate, text=text,
+        age=parsed.Age,
+        speech_rate=parsed.Speech_Rate,
+        text=text,
         prosody=None if parsed.prosody is None else _prosody_of(parsed.prosody),
-        video=(None if parsed.video is None else
-               TtsVideo(parsed.video.Sentence_Duration, parsed.video.Position_in_Sentence,
-                        parsed.video.Offset)),
-        lip_shapes=(None if parsed.lip_shape is None else
-                    tuple((s.Lip_Shape_in_Sentence, s.Lip_Shape) for s in parsed.lip_shape.shapes)),
-        bookmarks=bookmarks)
+        video=(
+            None
+            if parsed.video is None
+            else TtsVideo(
+                parsed.video.Sentence_Duration,
+                parsed.video.Position_in_Sentence,
+                parsed.video.Offset,
+            )
+        ),
+        lip_shapes=(
+            None
+            if parsed.lip_shape is None
+            else tuple((s.Lip_Shape_in_Sentence, s.Lip_Shape) for s in parsed.lip_shape.shapes)
+        ),
+        bookmarks=bookmarks,
+    )
 
 
 DEFAULT_SEQUENCE = TtsSequence(language_code=language_code("eng"), speech_rate_enable=True)

@@ -27,7 +27,6 @@ MAX_AU_BYTES = 1 << 20  # far above the largest TTS_Sentence the widths allow (a
 MAX_FILE_BYTES = 1 << 31
 
 
-
 @dataclass
 class TtsiStream:
     """A TTSI stream: AudioSpecificConfig bytes and (time in ms, TTS_Sentence AU) pairs."""
@@ -50,13 +49,17 @@ def _check_times(stream: TtsiStream) -> None:
     previous = 0.0
     for index, (time, _au) in enumerate(stream.sentences):
         if not (math.isfinite(time) and time >= previous):
-            raise Mp4fbaError(f"sentence {index} has time {time} ms: times must be finite, "
-                              "at least 0 and never decrease")
+            raise Mp4fbaError(
+                f"sentence {index} has time {time} ms: times must be finite, "
+                "at least 0 and never decrease"
+            )
         previous = time
     if stream.duration_ms is not None and not (
-            math.isfinite(stream.duration_ms) and stream.duration_ms >= previous):
-        raise Mp4fbaError(f"the stream duration {stream.duration_ms} ms ends before its last "
-                          "sentence")
+        math.isfinite(stream.duration_ms) and stream.duration_ms >= previous
+    ):
+        raise Mp4fbaError(
+            f"the stream duration {stream.duration_ms} ms ends before its last sentence"
+        )
 
 
 def format_ttsi(stream: TtsiStream) -> bytes:
@@ -64,9 +67,16 @@ def format_ttsi(stream: TtsiStream) -> bytes:
     _check_times(stream)
     if len(stream.config) > 0xFFFF:
         raise Mp4fbaError("the decoder config is longer than 65535 bytes")
-    parts = [FILE_MAGIC, struct.pack(">BH", FILE_VERSION, len(stream.config)), stream.config,
-             struct.pack(">dI", math.nan if stream.duration_ms is None else stream.duration_ms,
-                         len(stream.sentences))]
+    parts = [
+        FILE_MAGIC,
+        struct.pack(">BH", FILE_VERSION, len(stream.config)),
+        stream.config,
+        struct.pack(
+            ">dI",
+            math.nan if stream.duration_ms is None else stream.duration_ms,
+            len(stream.sentences),
+        ),
+    ]
     for time, au in stream.sentences:
         if len(au) > MAX_AU_BYTES:
             raise Mp4fbaError(f"an access unit of {len(au)} bytes is larger than {MAX_AU_BYTES}")
@@ -85,9 +95,12 @@ class _Reader:
 
     def take(self, size: int, what: str) -> bytes:
         if size > len(self.data) - self.offset:
-            raise Mp4fbaError(f"the file ends inside {what} ({size} bytes needed, "
-                              f"{len(self.data) - self.offset} left)", byte=self.offset)
-        chunk = self.data[self.offset:self.offset + size]
+            raise Mp4fbaError(
+                f"the file ends inside {what} ({size} bytes needed, "
+                f"{len(self.data) - self.offset} left)",
+                byte=self.offset,
+            )
+        chunk = self.data[self.offset : self.offset + size]
         self.offset += size
         return chunk
 
@@ -102,8 +115,9 @@ def parse_ttsi(data: bytes) -> TtsiStream:
         raise Mp4fbaError("not a .ttsi file: it does not start with 'TTSI'", byte=0)
     version, config_size = reader.unpack(">BH", "the header")
     if version != FILE_VERSION:
-        raise Mp4fbaError(f".ttsi version {version} is not known (this reads {FILE_VERSION})",
-                          byte=4)
+        raise Mp4fbaError(
+            f".ttsi version {version} is not known (this reads {FILE_VERSION})", byte=4
+        )
     config_at = reader.offset
     config = reader.take(config_size, "the decoder config")
     try:
@@ -112,14 +126,18 @@ def parse_ttsi(data: bytes) -> TtsiStream:
         raise error.located(byte=config_at) from None
     duration, count = reader.unpack(">dI", "the header")
     if count * 12 > len(data) - reader.offset:
-        raise Mp4fbaError(f"the file says it holds {count} sentences, more than its size allows",
-                          byte=reader.offset - 4)
+        raise Mp4fbaError(
+            f"the file says it holds {count} sentences, more than its size allows",
+            byte=reader.offset - 4,
+        )
     sentences: list[tuple[float, bytes]] = []
     for index in range(count):
         time, size = reader.unpack(">dI", f"the header of sentence {index}")
         if size > MAX_AU_BYTES:
-            raise Mp4fbaError(f"sentence {index} claims {size} bytes, more than {MAX_AU_BYTES}",
-                              byte=reader.offset - 4)
+            raise Mp4fbaError(
+                f"sentence {index} claims {size} bytes, more than {MAX_AU_BYTES}",
+                byte=reader.offset - 4,
+            )
         au_at = reader.offset
         au = reader.take(size, f"sentence {index}")
         try:
@@ -131,8 +149,9 @@ def parse_ttsi(data: bytes) -> TtsiStream:
             raise error.located(byte=au_at) from None
         sentences.append((time, au))
     if reader.offset != len(data):
-        raise Mp4fbaError(f"{len(data) - reader.offset} bytes follow the last sentence",
-                          byte=reader.offset)
+        raise Mp4fbaError(
+            f"{len(data) - reader.offset} bytes follow the last sentence", byte=reader.offset
+        )
     stream = TtsiStream(config, sentences, None if math.isnan(duration) else duration)
     _check_times(stream)
     return stream

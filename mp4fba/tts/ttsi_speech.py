@@ -22,14 +22,56 @@ if TYPE_CHECKING:
 
 NORMAL_RATE_WPM = 175  # espeak-ng's default rate, Speech_Rate 8 ("normal")
 WPM_PER_RATE_STEP = 25
-_ISO639_2 = {"af": "afr", "ar": "ara", "bg": "bul", "ca": "cat", "cs": "ces", "cy": "cym",
-             "da": "dan", "de": "deu", "el": "ell", "en": "eng", "eo": "epo", "es": "spa",
-             "et": "est", "eu": "eus", "fa": "fas", "fi": "fin", "fr": "fra", "ga": "gle",
-             "hi": "hin", "hr": "hrv", "hu": "hun", "id": "ind", "is": "isl", "it": "ita",
-             "ja": "jpn", "ko": "kor", "la": "lat", "lt": "lit", "lv": "lav", "nl": "nld",
-             "no": "nor", "nb": "nob", "pl": "pol", "pt": "por", "ro": "ron", "ru": "rus",
-             "sk": "slk", "sl": "slv", "sq": "sqi", "sr": "srp", "sv": "swe", "sw": "swa",
-             "ta": "tam", "tr": "tur", "uk": "ukr", "vi": "vie", "zh": "zho", "cmn": "zho"}
+_ISO639_2 = {
+    "af": "afr",
+    "ar": "ara",
+    "bg": "bul",
+    "ca": "cat",
+    "cs": "ces",
+    "cy": "cym",
+    "da": "dan",
+    "de": "deu",
+    "el": "ell",
+    "en": "eng",
+    "eo": "epo",
+    "es": "spa",
+    "et": "est",
+    "eu": "eus",
+    "fa": "fas",
+    "fi": "fin",
+    "fr": "fra",
+    "ga": "gle",
+    "hi": "hin",
+    "hr": "hrv",
+    "hu": "hun",
+    "id": "ind",
+    "is": "isl",
+    "it": "ita",
+    "ja": "jpn",
+    "ko": "kor",
+    "la": "lat",
+    "lt": "lit",
+    "lv": "lav",
+    "nl": "nld",
+    "no": "nor",
+    "nb": "nob",
+    "pl": "pol",
+    "pt": "por",
+    "ro": "ron",
+    "ru": "rus",
+    "sk": "slk",
+    "sl": "slv",
+    "sq": "sqi",
+    "sr": "srp",
+    "sv": "swe",
+    "sw": "swa",
+    "ta": "tam",
+    "tr": "tur",
+    "uk": "ukr",
+    "vi": "vie",
+    "zh": "zho",
+    "cmn": "zho",
+}
 
 
 def voice_language(voice: str) -> str:
@@ -45,17 +87,30 @@ def speech_rate_level(rate_wpm: int) -> int:
     return min(15, max(0, 8 + round((rate_wpm - NORMAL_RATE_WPM) / WPM_PER_RATE_STEP)))
 
 
-def text_stream(texts: Sequence[tuple[float, str]], *, sequence: TtsSequence = DEFAULT_SEQUENCE,
-                sample_rate: int = 22050, speech_rate: int = 8, first_id: int = 0,
-                duration_ms: float | None = None) -> TtsiStream:
+def text_stream(
+    texts: Sequence[tuple[float, str]],
+    *,
+    sequence: TtsSequence = DEFAULT_SEQUENCE,
+    sample_rate: int = 22050,
+    speech_rate: int = 8,
+    first_id: int = 0,
+    duration_ms: float | None = None,
+) -> TtsiStream:
     """A TTSI stream of text-only TTS_Sentences, one per (time in ms, text), bookmarks kept
     in the text; sentence ids count from `first_id` (modulo 1024, the field's 10 bits)."""
     config = encode_sequence(sequence, sample_rate)
     sentences = [
-        (float(time_ms),
-         encode_sentence(TtsSentence(sentence_id=(first_id + index) % 1024,
-                                     speech_rate=speech_rate, text=text), sequence))
-        for index, (time_ms, text) in enumerate(texts)]
+        (
+            float(time_ms),
+            encode_sentence(
+                TtsSentence(
+                    sentence_id=(first_id + index) % 1024, speech_rate=speech_rate, text=text
+                ),
+                sequence,
+            ),
+        )
+        for index, (time_ms, text) in enumerate(texts)
+    ]
     return TtsiStream(config, sentences, duration_ms)
 
 
@@ -64,14 +119,18 @@ def ttsi_stream(speech: Speech) -> TtsiStream:
 
     The sentences' texts, bookmarks included, join up to the whole input text.
     """
-    sequence = TtsSequence(language_code=language_code(voice_language(speech.voice)),
-                           speech_rate_enable=True)
+    sequence = TtsSequence(
+        language_code=language_code(voice_language(speech.voice)), speech_rate_enable=True
+    )
     rate = speech.sample_rate
 
     def ms(seconds: float) -> float:  # whole audio samples, as an MP4 track at `rate` keeps them
         return round(seconds * rate) * 1000 / rate
 
-    return text_stream([(ms(timed.time), timed.sentence.text) for timed in speech.sentences],
-                       sequence=sequence, sample_rate=rate,
-                       speech_rate=speech_rate_level(speech.rate_wpm),
-                       duration_ms=len(speech.samples) * 1000 / rate)
+    return text_stream(
+        [(ms(timed.time), timed.sentence.text) for timed in speech.sentences],
+        sequence=sequence,
+        sample_rate=rate,
+        speech_rate=speech_rate_level(speech.rate_wpm),
+        duration_ms=len(speech.samples) * 1000 / rate,
+    )

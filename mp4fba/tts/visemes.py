@@ -39,10 +39,12 @@ def _viseme_column(rows: list[dict[str, str]], key: str, name: str) -> dict[str,
     return table
 
 
-ENGLISH_VISEMES: dict[str, int] = _viseme_column(_rows("visemes_en.tsv"), "phoneme",
-                                                 "visemes_en.tsv")
-CLASS_VISEMES: dict[str, int] = _viseme_column(_rows("phoneme_classes.tsv"), "first",
-                                               "phoneme_classes.tsv")
+ENGLISH_VISEMES: dict[str, int] = _viseme_column(
+    _rows("visemes_en.tsv"), "phoneme", "visemes_en.tsv"
+)
+CLASS_VISEMES: dict[str, int] = _viseme_column(
+    _rows("phoneme_classes.tsv"), "first", "phoneme_classes.tsv"
+)
 
 
 def _load_poses() -> tuple[tuple[int, ...], np.ndarray]:

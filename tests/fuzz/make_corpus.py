@@ -33,11 +33,9 @@ def _animation_seeds() -> None:
     body = read_animation(REPO / "examples" / "wave.bap")
     f, b = face.face, body.body
     assert f is not None and b is not None
-    first = FaceTrack(f.mask[:FRAMES], f.values[:FRAMES], f.viseme[:FRAMES],
-                      f.expression[:FRAMES])
+    first = FaceTrack(f.mask[:FRAMES], f.values[:FRAMES], f.viseme[:FRAMES], f.expression[:FRAMES])
     face_cut = Track(fps=face.fps, face=first, name="joy")
-    body_cut = Track(fps=body.fps, body=BodyTrack(b.mask[:FRAMES], b.values[:FRAMES]),
-                     name="wave")
+    body_cut = Track(fps=body.fps, body=BodyTrack(b.mask[:FRAMES], b.values[:FRAMES]), name="wave")
     _write("fap", "joy.fap", format_fap(face_cut).encode())
     _write("bap", "wave.bap", format_bap(body_cut, "3.2").encode())
     _write("bap", "wave31.bap", format_bap(body_cut, "3.1").encode())
@@ -52,13 +50,23 @@ def _bvh_seed() -> None:
 
     from mp4fba.formats.bvh import Bvh, BvhJoint, write_bvh
 
-    rows = [("Hips", None, (0, 90, 0)), ("Chest", 0, (0, 10, 0)), ("Neck", 1, (0, 30, 0)),
-            ("Head", 2, (0, 10, 0)), ("LeftHip", 0, (9, -5, 0)), ("LeftKnee", 4, (0, -40, 0)),
-            ("RightHip", 0, (-9, -5, 0)), ("RightKnee", 6, (0, -40, 0))]
+    rows = [
+        ("Hips", None, (0, 90, 0)),
+        ("Chest", 0, (0, 10, 0)),
+        ("Neck", 1, (0, 30, 0)),
+        ("Head", 2, (0, 10, 0)),
+        ("LeftHip", 0, (9, -5, 0)),
+        ("LeftKnee", 4, (0, -40, 0)),
+        ("RightHip", 0, (-9, -5, 0)),
+        ("RightKnee", 6, (0, -40, 0)),
+    ]
     joints, start = [], 0
     for name, parent, offset in rows:
         channels = (("Xposition", "Yposition", "Zposition") if parent is None else ()) + (
-            "Zrotation", "Xrotation", "Yrotation")
+            "Zrotation",
+            "Xrotation",
+            "Yrotation",
+        )
         sites = [np.array([0.0, -8.0, 0.0])] if name.endswith("Knee") else []
         joints.append(BvhJoint(name, parent, np.array(offset, float), channels, start, sites))
         start += len(channels)
@@ -103,8 +111,12 @@ def _mp4_seeds(folder: Path) -> None:
     from mp4fba.systems.sources import mux_files
 
     target = folder / "small.mp4"
-    mux_files(target, scene=REPO / "examples" / "face_body_tts.xmt",
-              fba=CORPUS / "fba" / "both_sc.fba", tts=CORPUS / "ttsi_file" / "hello.ttsi")
+    mux_files(
+        target,
+        scene=REPO / "examples" / "face_body_tts.xmt",
+        fba=CORPUS / "fba" / "both_sc.fba",
+        tts=CORPUS / "ttsi_file" / "hello.ttsi",
+    )
     _write("mp4", "small.mp4", target.read_bytes())
     for name, descriptor in _descriptors_of(target):
         _write("od", name, descriptor)
@@ -120,8 +132,9 @@ def _descriptors_of(path: Path) -> list[tuple[str, bytes]]:
         found.append(("iod.bin", descriptors.build_descriptor(mp4.iod)))
     for track in mp4.tracks[:2]:
         if track.es_descriptor is not None:
-            found.append((f"esd{track.track_id}.bin",
-                          descriptors.build_descriptor(track.es_descriptor)))
+            found.append(
+                (f"esd{track.track_id}.bin", descriptors.build_descriptor(track.es_descriptor))
+            )
     return found
 
 

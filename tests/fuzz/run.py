@@ -76,8 +76,9 @@ def main(argv: list[str]) -> int:
         return 0
     target = argv[1]
     if target not in TARGETS:
-        print(f"unknown fuzz target {target!r}; the targets are {', '.join(TARGETS)}",
-              file=sys.stderr)
+        print(
+            f"unknown fuzz target {target!r}; the targets are {', '.join(TARGETS)}", file=sys.stderr
+        )
         return 2
     try:
         import atheris
@@ -96,8 +97,14 @@ def main(argv: list[str]) -> int:
         run_target(target, data)
 
     flags = [f for f in argv[2:] if f.startswith("-")]
-    args = [argv[0], *LIBFUZZER_DEFAULTS, *TARGET_DEFAULTS.get(target, []),
-            f"-artifact_prefix={BUILD}/{target}-", *flags, str(corpus)]
+    args = [
+        argv[0],
+        *LIBFUZZER_DEFAULTS,
+        *TARGET_DEFAULTS.get(target, []),
+        f"-artifact_prefix={BUILD}/{target}-",
+        *flags,
+        str(corpus),
+    ]
     atheris.Setup(args, one_input)
     atheris.Fuzz()
     return 0

@@ -156,8 +156,17 @@ def _project_error() -> type[Exception]:
 
 
 TARGETS: dict[str, Callable[[bytes], None]] = {
-    "fba": fba, "fap": fap, "bap": bap, "bvh": bvh, "xmt": xmt, "bifs_au": bifs_au,
-    "bifs_config": bifs_config, "bifs_file": bifs_file, "od": od, "mp4": mp4, "ttsi": ttsi,
+    "fba": fba,
+    "fap": fap,
+    "bap": bap,
+    "bvh": bvh,
+    "xmt": xmt,
+    "bifs_au": bifs_au,
+    "bifs_config": bifs_config,
+    "bifs_file": bifs_file,
+    "od": od,
+    "mp4": mp4,
+    "ttsi": ttsi,
     "ttsi_file": ttsi_file,
 }
 

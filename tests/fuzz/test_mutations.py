@@ -34,17 +34,16 @@ def mutations(data: bytes, rng: random.Random) -> list[bytes]:
         elif kind == 3:
             damaged[at:at] = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 9)))
         elif kind == 4:
-            run = damaged[at:at + rng.randrange(1, 64)]
+            run = damaged[at : at + rng.randrange(1, 64)]
             damaged[at:at] = run
         else:
-            del damaged[at:at + rng.randrange(1, 64)]
+            del damaged[at : at + rng.randrange(1, 64)]
         found.append(bytes(damaged))
     return found
 
 
 def _seeds() -> list[tuple[str, Path]]:
-    return [(target, path) for target in TARGETS
-            for path in sorted((CORPUS / target).glob("*"))]
+    return [(target, path) for target in TARGETS for path in sorted((CORPUS / target).glob("*"))]
 
 
 @pytest.mark.parametrize("target, seed", _seeds(), ids=lambda v: getattr(v, "name", v))

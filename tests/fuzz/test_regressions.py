@@ -20,8 +20,13 @@ SECONDS_PER_INPUT = 20.0  # far above any of them; a hang was one of the bugs
 def _cases() -> list[tuple[str, Path]]:
     if not REGRESSIONS.is_dir():
         return []
-    return [(folder.name, path) for folder in sorted(REGRESSIONS.iterdir()) if folder.is_dir()
-            for path in sorted(folder.iterdir()) if path.is_file()]
+    return [
+        (folder.name, path)
+        for folder in sorted(REGRESSIONS.iterdir())
+        if folder.is_dir()
+        for path in sorted(folder.iterdir())
+        if path.is_file()
+    ]
 
 
 def test_every_regression_folder_names_a_target() -> None:

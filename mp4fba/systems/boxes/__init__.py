@@ -26,5 +26,16 @@ from mp4fba.systems.boxes.base import (
     walk,
 )
 
-__all__ = ["REGISTRY", "Box", "BoxSpec", "box_header", "build_box", "build_payload", "make",
-           "read_box", "read_boxes", "register", "walk"]
+__all__ = [
+    "REGISTRY",
+    "Box",
+    "BoxSpec",
+    "box_header",
+    "build_box",
+    "build_payload",
+    "make",
+    "read_box",
+    "read_boxes",
+    "register",
+    "walk",
+]

@@ -134,8 +134,10 @@ class NumpyTable(Construct):  # type: ignore[misc]
         left = stream.seek(0, io.SEEK_END) - here
         stream.seek(here)
         if count * dtype.itemsize > left:
-            raise ConstructError(f"the table claims {count} entries of {dtype.itemsize} bytes "
-                                 f"but the box has {left} bytes left")
+            raise ConstructError(
+                f"the table claims {count} entries of {dtype.itemsize} bytes "
+                f"but the box has {left} bytes left"
+            )
         import numpy as np
 
         return np.frombuffer(stream_read(stream, count * dtype.itemsize, path), dtype).copy()
@@ -171,6 +173,7 @@ def language_code(text: str) -> int:
 
 # --- reading --------------------------------------------------------------------------------------
 
+
 def _error(message: str, path: str, offset: int) -> Mp4fbaError:
     return Mp4fbaError(message, path=path, byte=offset, rule=RULE)
 
@@ -183,20 +186,22 @@ def _child_path(parent: str, box_type: bytes, seen: dict[bytes, int]) -> str:
     return f"{parent}/{step}" if parent else step
 
 
-def read_box_header(data: Any, offset: int, end: int, path: str) -> tuple[bytes, int, int, bool,
-                                                                          bytes | None]:
+def read_box_header(
+    data: Any, offset: int, end: int, path: str
+) -> tuple[bytes, int, int, bool, bytes | None]:
     """Type, payload start, box end, 64-bit flag and usertype of the box at `offset`, checked."""
     if end - offset < 8:
-        raise _error(f"{end - offset} byte(s) left where a box header (8 bytes) should be",
-                     path, offset)
-    size = int.from_bytes(data[offset:offset + 4], "big")
-    box_type = bytes(data[offset + 4:offset + 8])
+        raise _error(
+            f"{end - offset} byte(s) left where a box header (8 bytes) should be", path, offset
+        )
+    size = int.from_bytes(data[offset : offset + 4], "big")
+    box_type = bytes(data[offset + 4 : offset + 8])
     start = offset + 8
     large = False
     if size == 1:
         if end - offset < 16:
             raise _error("the 64-bit size of this box is cut off", path, offset)
-        size = int.from_bytes(data[offset + 8:offset + 16], "big")
+        size = int.from_bytes(data[offset + 8 : offset + 16], "big")
         start += 8
         large = True
     elif size == 0:  # the box extends to the end of its parent (the file, for mdat)
@@ -204,19 +209,24 @@ def read_box_header(data: Any, offset: int, end: int, path: str) -> tuple[bytes,
     if size < start - offset:
         raise _error(f"box size {size} is smaller than its own header", path, offset)
     if size > end - offset:
-        raise _error(f"box '{box_type.decode('latin-1')}' claims {size} bytes but its parent "
-                     f"has only {end - offset} left", path, offset)
+        raise _error(
+            f"box '{box_type.decode('latin-1')}' claims {size} bytes but its parent "
+            f"has only {end - offset} left",
+            path,
+            offset,
+        )
     usertype = None
     if box_type == b"uuid":
         if size < start - offset + 16:
             raise _error("a 'uuid' box is too small for its usertype", path, offset)
-        usertype = bytes(data[start:start + 16])
+        usertype = bytes(data[start : start + 16])
         start += 16
     return box_type, start, offset + size, large, usertype
 
 
-def read_boxes(data: Any, start: int = 0, end: int | None = None, path: str = "",
-               depth: int = 0) -> list[Box]:
+def read_boxes(
+    data: Any, start: int = 0, end: int | None = None, path: str = "", depth: int = 0
+) -> list[Box]:
     """Read the boxes that fill `data[start:end]` (bytes, memoryview or mmap)."""
     end = len(data) if end is None else end
     if depth > MAX_DEPTH:
@@ -225,7 +235,7 @@ def read_boxes(data: Any, start: int = 0, end: int | None = None, path: str = ""
     seen: dict[bytes, int] = {}
     offset = start
     while offset < end:
-        box_type = bytes(data[offset + 4:offset + 8]) if end - offset >= 8 else b"????"
+        box_type = bytes(data[offset + 4 : offset + 8]) if end - offset >= 8 else b"????"
         box_path = _child_path(path, box_type, seen)
         box = read_box(data, offset, end, box_path, depth)
         boxes.append(box)
@@ -236,8 +246,9 @@ def read_boxes(data: Any, start: int = 0, end: int | None = None, path: str = ""
 def read_box(data: Any, offset: int, end: int, path: str, depth: int = 0) -> Box:
     """Read one box at `offset` whose parent ends at `end`."""
     box_type, start, stop, large, usertype = read_box_header(data, offset, end, path)
-    box = Box(box_type, usertype=usertype, large_size=large, offset=offset, size=stop - offset,
-              path=path)
+    box = Box(
+        box_type, usertype=usertype, large_size=large, offset=offset, size=stop - offset, path=path
+    )
     spec = REGISTRY.get(box_type)
     if spec is not None and RAW_INSIDE and (_parent_type(path), box_type) in RAW_INSIDE:
         spec = None
@@ -246,13 +257,17 @@ def read_box(data: Any, offset: int, end: int, path: str, depth: int = 0) -> Box
         return box
     position = start
     if spec.grammar is not None:
-        stream = io.BytesIO(bytes(data[start:stop]) if not spec.has_children else
-                            bytes(data[start:min(stop, start + 4096)]))
+        stream = io.BytesIO(
+            bytes(data[start:stop])
+            if not spec.has_children
+            else bytes(data[start : min(stop, start + 4096)])
+        )
         try:
             box.fields = spec.grammar.parse_stream(stream)
         except (ConstructError, ValueError, KeyError, IndexError, TypeError) as error:
-            raise _error(f"the '{box.name}' box is cut off or malformed: {error}", path,
-                         offset) from None
+            raise _error(
+                f"the '{box.name}' box is cut off or malformed: {error}", path, offset
+            ) from None
         position += stream.tell()
         if spec.has_children and position > stop:  # pragma: no cover - grammar read past stop
             raise _error(f"the fields of '{box.name}' run past the box", path, offset)
@@ -265,8 +280,10 @@ def read_box(data: Any, offset: int, end: int, path: str, depth: int = 0) -> Box
 
 # --- writing --------------------------------------------------------------------------------------
 
-def box_header(box_type: bytes, payload_size: int, *, large: bool = False,
-               usertype: bytes | None = None) -> bytes:
+
+def box_header(
+    box_type: bytes, payload_size: int, *, large: bool = False, usertype: bytes | None = None
+) -> bytes:
     """The header of a box whose payload has `payload_size` bytes (64-bit when needed)."""
     extra = 16 if usertype is not None else 0
     size = 8 + extra + payload_size
@@ -287,8 +304,9 @@ def build_payload(box: Box) -> bytes:
         try:
             out = spec.grammar.build(box.fields or {})
         except (ConstructError, ValueError, TypeError) as error:
-            raise Mp4fbaError(f"cannot write the '{box.name}' box: {error}",
-                              path=box.path) from None
+            raise Mp4fbaError(
+                f"cannot write the '{box.name}' box: {error}", path=box.path
+            ) from None
     return out + b"".join(build_box(child) for child in box.children) + box.trailing
 
 
@@ -298,11 +316,14 @@ def build_box(box: Box) -> bytes:
     return box_header(box.type, len(payload), large=box.large_size, usertype=box.usertype) + payload
 
 
-def make(box_type: str, fields: dict[str, Any] | None = None, children: list[Box] | None = None,
-         payload: bytes | None = None) -> Box:
+def make(
+    box_type: str,
+    fields: dict[str, Any] | None = None,
+    children: list[Box] | None = None,
+    payload: bytes | None = None,
+) -> Box:
     """A new box for writing."""
-    return Box(box_type.encode("latin-1"), fields=fields, children=children or [],
-               payload=payload)
+    return Box(box_type.encode("latin-1"), fields=fields, children=children or [], payload=payload)
 
 
 BoxVisitor = Callable[[Box, int], None]

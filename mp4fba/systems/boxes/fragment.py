@@ -112,9 +112,14 @@ TrackRunBox = Struct(
     "sample_count" / Int32ub,
     "data_offset" / _optional(DATA_OFFSET, Int32sb),
     "first_sample_flags" / _optional(FIRST_SAMPLE_FLAGS, Int32ub),
-    "samples" / Default(If(lambda ctx: bool(trun_dtype(ctx.flags, ctx.version)),
-                           NumpyTable(this.sample_count,
-                                      lambda ctx: trun_dtype(ctx.flags, ctx.version))), None),
+    "samples"
+    / Default(
+        If(
+            lambda ctx: bool(trun_dtype(ctx.flags, ctx.version)),
+            NumpyTable(this.sample_count, lambda ctx: trun_dtype(ctx.flags, ctx.version)),
+        ),
+        None,
+    ),
 )
 
 # §8.8.10 TrackFragmentRandomAccessBox
@@ -123,13 +128,17 @@ TrackFragmentRandomAccessBox = Struct(
     "track_ID" / Int32ub,
     "lengths" / Int32ub,  # reserved (26) | length_size_of_traf_num, trun_num, sample_num (2 each)
     "number_of_entry" / Int32ub,
-    "entries" / Array(this.number_of_entry, Struct(
-        "time" / IfThenElse(this._.version == 1, Int64ub, Int32ub),
-        "moof_offset" / IfThenElse(this._.version == 1, Int64ub, Int32ub),
-        "traf_number" / BytesInteger(lambda ctx: ((ctx._.lengths >> 4) & 3) + 1),
-        "trun_number" / BytesInteger(lambda ctx: ((ctx._.lengths >> 2) & 3) + 1),
-        "sample_number" / BytesInteger(lambda ctx: (ctx._.lengths & 3) + 1),
-    )),
+    "entries"
+    / Array(
+        this.number_of_entry,
+        Struct(
+            "time" / IfThenElse(this._.version == 1, Int64ub, Int32ub),
+            "moof_offset" / IfThenElse(this._.version == 1, Int64ub, Int32ub),
+            "traf_number" / BytesInteger(lambda ctx: ((ctx._.lengths >> 4) & 3) + 1),
+            "trun_number" / BytesInteger(lambda ctx: ((ctx._.lengths >> 2) & 3) + 1),
+            "sample_number" / BytesInteger(lambda ctx: (ctx._.lengths & 3) + 1),
+        ),
+    ),
 )
 
 # §8.8.11 MovieFragmentRandomAccessOffsetBox
@@ -146,8 +155,10 @@ SegmentIndexBox = Struct(
     "first_offset" / U64_IN_VERSION_1,
     "reserved" / Default(Int16ub, 0),
     "reference_count" / Int16ub,
-    "references" / NumpyTable(this.reference_count, [
-        ("reference", ">u4"), ("subsegment_duration", ">u4"), ("sap", ">u4")]),
+    "references"
+    / NumpyTable(
+        this.reference_count, [("reference", ">u4"), ("subsegment_duration", ">u4"), ("sap", ">u4")]
+    ),
 )
 
 for _container in ("mvex", "moof", "traf", "mfra"):

@@ -69,12 +69,16 @@ TrackReferenceTypeBox = Struct("track_IDs" / GreedyRange(Int32ub))
 EditListBox = Struct(
     *FullBox,
     "entry_count" / Int32ub,
-    "entries" / NumpyTable(this.entry_count, lambda ctx: [
-        ("segment_duration", ">u8" if ctx.version == 1 else ">u4"),
-        ("media_time", ">i8" if ctx.version == 1 else ">i4"),
-        ("media_rate_integer", ">i2"),
-        ("media_rate_fraction", ">i2"),
-    ]),
+    "entries"
+    / NumpyTable(
+        this.entry_count,
+        lambda ctx: [
+            ("segment_duration", ">u8" if ctx.version == 1 else ">u4"),
+            ("media_time", ">i8" if ctx.version == 1 else ">i4"),
+            ("media_rate_integer", ">i2"),
+            ("media_rate_fraction", ">i2"),
+        ],
+    ),
 )
 
 

@@ -95,7 +95,8 @@ class QuickTimeSoundExtension(Construct):  # type: ignore[misc]
         if _looks_like_a_box(head, left):
             return None
         return (QuickTimeSoundV1 if version == 1 else QuickTimeSoundV2)._parsereport(
-            stream, context, path)
+            stream, context, path
+        )
 
     def _build(self, obj: Any, stream: Any, context: Any, path: str) -> Any:
         if obj is not None:
@@ -104,8 +105,7 @@ class QuickTimeSoundExtension(Construct):  # type: ignore[misc]
         return obj
 
     def _sizeof(self, context: Any, path: str) -> int:
-        raise SizeofError("a QuickTime sound description's size depends on its version",
-                          path=path)
+        raise SizeofError("a QuickTime sound description's size depends on its version", path=path)
 
 
 # §12.2.3 AudioSampleEntry ('mp4a' in 14496-14); version, revision and vendor are the reserved

@@ -21,8 +21,14 @@ TimeToSampleBox = Struct(
 CompositionOffsetBox = Struct(
     *FullBox,
     "entry_count" / Int32ub,
-    "entries" / NumpyTable(this.entry_count, lambda ctx: [
-        ("sample_count", ">u4"), ("sample_offset", ">i4" if ctx.version == 1 else ">u4")]),
+    "entries"
+    / NumpyTable(
+        this.entry_count,
+        lambda ctx: [
+            ("sample_count", ">u4"),
+            ("sample_offset", ">i4" if ctx.version == 1 else ">u4"),
+        ],
+    ),
 )
 
 # §8.6.2 SyncSampleBox
@@ -36,9 +42,11 @@ SyncSampleBox = Struct(
 SampleToChunkBox = Struct(
     *FullBox,
     "entry_count" / Int32ub,
-    "entries" / NumpyTable(this.entry_count, [
-        ("first_chunk", ">u4"), ("samples_per_chunk", ">u4"),
-        ("sample_description_index", ">u4")]),
+    "entries"
+    / NumpyTable(
+        this.entry_count,
+        [("first_chunk", ">u4"), ("samples_per_chunk", ">u4"), ("sample_description_index", ">u4")],
+    ),
 )
 
 # §8.7.3.2 SampleSizeBox
@@ -55,11 +63,15 @@ CompactSampleSizeBox = Struct(
     "reserved" / Default(Int24ub, 0),
     "field_size" / Int8ub,
     "sample_count" / Int32ub,
-    "entry_size" / Switch(this.field_size, {
-        4: NumpyTable((this.sample_count + 1) // 2, ">u1"),
-        8: NumpyTable(this.sample_count, ">u1"),
-        16: NumpyTable(this.sample_count, ">u2"),
-    }),
+    "entry_size"
+    / Switch(
+        this.field_size,
+        {
+            4: NumpyTable((this.sample_count + 1) // 2, ">u1"),
+            8: NumpyTable(this.sample_count, ">u1"),
+            16: NumpyTable(this.sample_count, ">u2"),
+        },
+    ),
 )
 
 # §8.7.5 ChunkOffsetBox and ChunkLargeOffsetBox

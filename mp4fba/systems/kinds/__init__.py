@@ -21,8 +21,20 @@ from mp4fba.systems.stream import StreamKind
 REGISTERED: tuple[Kind, ...] = (FBA, TTSI, BIFS, OD, AAC)
 _BY_KIND: dict[str, Kind] = {spec.kind: spec for spec in REGISTERED}
 
-__all__ = ["AAC", "BIFS", "FBA", "OD", "REGISTERED", "TTSI", "Kind", "StreamKind", "find",
-           "kind_of_es_descriptor", "of_config", "spec"]
+__all__ = [
+    "AAC",
+    "BIFS",
+    "FBA",
+    "OD",
+    "REGISTERED",
+    "TTSI",
+    "Kind",
+    "StreamKind",
+    "find",
+    "kind_of_es_descriptor",
+    "of_config",
+    "spec",
+]
 
 
 def find(kind: str) -> Kind | None:
@@ -51,5 +63,7 @@ def kind_of_es_descriptor(esd: Any) -> StreamKind:
 
 def of_config(stream_type: int, object_type: int) -> Kind | None:
     """The first registered kind stored with this streamType and objectTypeIndication."""
-    return next((k for k in REGISTERED
-                 if (k.stream_type, k.object_type) == (stream_type, object_type)), None)
+    return next(
+        (k for k in REGISTERED if (k.stream_type, k.object_type) == (stream_type, object_type)),
+        None,
+    )

@@ -25,5 +25,12 @@ class AacKind(Kind):
         return {"channelcount": 1, "samplesize": 16, "samplerate": stream.timescale << 16}
 
 
-AAC = AacKind(StreamKind.AAC, handler="soun", stream_type=0x05, object_type=0x40,
-              sample_entry="mp4a", media_header="smhd", label="AAC")
+AAC = AacKind(
+    StreamKind.AAC,
+    handler="soun",
+    stream_type=0x05,
+    object_type=0x40,
+    sample_entry="mp4a",
+    media_header="smhd",
+    label="AAC",
+)

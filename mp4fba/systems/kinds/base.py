@@ -73,9 +73,15 @@ class Kind:
         """The text lines of what `report` added."""
         return []
 
-    def stream_file(self, mp4: Any, track: Any, stream: ElementaryStream,
-                    demuxed: Sequence[tuple[Any, ElementaryStream]], *,
-                    start_codes: bool = False) -> bytes | str | None:
+    def stream_file(
+        self,
+        mp4: Any,
+        track: Any,
+        stream: ElementaryStream,
+        demuxed: Sequence[tuple[Any, ElementaryStream]],
+        *,
+        start_codes: bool = False,
+    ) -> bytes | str | None:
         """The content of the file `demux` writes the stream back to (None: no file);
         `demuxed` is every (track, stream) of the file."""
         return None

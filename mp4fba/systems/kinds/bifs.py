@@ -60,11 +60,15 @@ def _refuse_other_streams_as_scene(path: Path) -> None:
     kind = sniff_kind(head)
     if kind in _NOT_A_SCENE:
         what, option = _NOT_A_SCENE[kind]
-        raise Mp4fbaError(f"this is {what}, not a scene (XMT-A or .bifs): give it with "
-                          f"{option}", file=str(path), byte=0)
+        raise Mp4fbaError(
+            f"this is {what}, not a scene (XMT-A or .bifs): give it with {option}",
+            file=str(path),
+            byte=0,
+        )
     if head[4:8] in (b"ftyp", b"moov", b"mdat"):
-        raise Mp4fbaError("this is an MP4 file, not a scene (XMT-A or .bifs)", file=str(path),
-                          byte=0)
+        raise Mp4fbaError(
+            "this is an MP4 file, not a scene (XMT-A or .bifs)", file=str(path), byte=0
+        )
 
 
 def scene_input(path: str | os.PathLike[str], fit_rules: Sequence[FitRule] = ()) -> SceneInput:
@@ -76,26 +80,48 @@ def scene_input(path: str | os.PathLike[str], fit_rules: Sequence[FitRule] = ())
     _refuse_other_streams_as_scene(path)
     kind = sniff_file(path)
     if kind not in ("bifs", "xml"):
-        raise Mp4fbaError("this is not a scene: give an XMT-A document (.xmt) or a .bifs file "
-                          "from `mp4fba scene encode`", file=str(path), byte=0)
+        raise Mp4fbaError(
+            "this is not a scene: give an XMT-A document (.xmt) or a .bifs file "
+            "from `mp4fba scene encode`",
+            file=str(path),
+            byte=0,
+        )
     if kind == "bifs":
         if fit_rules:
-            raise Mp4fbaError("a FIT can be put into an XMT-A scene only: give the scene as "
-                              ".xmt, not as coded BIFS", file=str(path))
+            raise Mp4fbaError(
+                "a FIT can be put into an XMT-A scene only: give the scene as "
+                ".xmt, not as coded BIFS",
+                file=str(path),
+            )
         content = scene.read_bifs_file(path)
-        bifs = ElementaryStream(StreamKind.BIFS, content.config,
-                                _seconds_to_samples(content.access_units, True),
-                                object_type=content.object_type_indication, name="mp4fba BIFS")
-        ods = ElementaryStream(StreamKind.OD, b"",
-                               _seconds_to_samples(content.od_access_units, False),
-                               name="mp4fba OD") if content.od_access_units else None
+        bifs = ElementaryStream(
+            StreamKind.BIFS,
+            content.config,
+            _seconds_to_samples(content.access_units, True),
+            object_type=content.object_type_indication,
+            name="mp4fba BIFS",
+        )
+        ods = (
+            ElementaryStream(
+                StreamKind.OD,
+                b"",
+                _seconds_to_samples(content.od_access_units, False),
+                name="mp4fba OD",
+            )
+            if content.od_access_units
+            else None
+        )
         return SceneInput(bifs, ods, None)
     coded = scene.scene_streams(path, fit_rules=fit_rules)
     names = xmt_od.Names()
     iod = xmt_od.initial_object_descriptor(coded.iod, names) if coded.iod is not None else None
-    bifs = ElementaryStream(StreamKind.BIFS, coded.config,
-                            _seconds_to_samples(coded.access_units, True),
-                            object_type=coded.object_type_indication, name="mp4fba BIFS")
+    bifs = ElementaryStream(
+        StreamKind.BIFS,
+        coded.config,
+        _seconds_to_samples(coded.access_units, True),
+        object_type=coded.object_type_indication,
+        name="mp4fba BIFS",
+    )
     od_samples = []
     for unit in coded.od_access_units:
         ms = round(unit.time * 1000)
@@ -104,15 +130,15 @@ def scene_input(path: str | os.PathLike[str], fit_rules: Sequence[FitRule] = ())
         except Mp4fbaError as error:
             raise error.located(file=str(path)) from None
         od_samples.append(Sample(data, ms, ms, False))
-    ods = ElementaryStream(StreamKind.OD, b"", od_samples,
-                           name="mp4fba OD") if od_samples else None
+    ods = ElementaryStream(StreamKind.OD, b"", od_samples, name="mp4fba OD") if od_samples else None
     if iod is not None:
         _bind_iod_to_streams(iod, bifs, ods)
     return SceneInput(bifs, ods, iod)
 
 
-def _bind_iod_to_streams(iod: od.InitialObjectDescriptor, bifs: ElementaryStream,
-                         ods: ElementaryStream | None) -> None:
+def _bind_iod_to_streams(
+    iod: od.InitialObjectDescriptor, bifs: ElementaryStream, ods: ElementaryStream | None
+) -> None:
     """The scene and OD streams take the ES_IDs the IOD gives them."""
     for esd in iod.es_descriptors:
         stream_type = esd.decoder_config.stream_type if esd.decoder_config else None
@@ -130,21 +156,38 @@ def check_bifs_track(track: TrackSamples) -> list[Mp4fbaError]:
     oti = track.track.object_type or 1
     times = [cts / track.track.timescale for cts in track.cts]
     try:
-        doc = decode_scene(track.track.decoder_specific_info, list(zip(times, track.data)),
-                           object_type_indication=oti)
+        doc = decode_scene(
+            track.track.decoder_specific_info,
+            list(zip(times, track.data)),
+            object_type_indication=oti,
+        )
     except Mp4fbaError as error:
         found = _BIFS_AU.search(error.path or "")
         number = int(found.group(1)) if found else 0
         if not 1 <= number <= len(track.data):
             where = f" ({error.path})" if error.path else ""
-            return [track.in_track(f"the BIFS stream cannot be decoded{where}: {error.message}",
-                                   error.rule or "ISO/IEC 14496-11 BIFS")]
-        return [track.at(number, bit_of(error) or 0, f"BIFS access unit: {error.message}",
-                         error.rule or "ISO/IEC 14496-11 BIFS")]
+            return [
+                track.in_track(
+                    f"the BIFS stream cannot be decoded{where}: {error.message}",
+                    error.rule or "ISO/IEC 14496-11 BIFS",
+                )
+            ]
+        return [
+            track.at(
+                number,
+                bit_of(error) or 0,
+                f"BIFS access unit: {error.message}",
+                error.rule or "ISO/IEC 14496-11 BIFS",
+            )
+        ]
     needed = required_version(doc)
     if needed > oti:
-        return [track.in_track(f"the scene uses BIFS version {needed} nodes but the "
-                               f"objectTypeIndication is {oti}", RULE_BIFS_VERSION)]
+        return [
+            track.in_track(
+                f"the scene uses BIFS version {needed} nodes but the objectTypeIndication is {oti}",
+                RULE_BIFS_VERSION,
+            )
+        ]
     return []
 
 
@@ -159,23 +202,48 @@ class BifsKind(Kind):
     def check_track(self, mp4: Any, track: Any, trak: Box, bap_steps: str) -> list[Mp4fbaError]:
         return check_bifs_track(samples_of(mp4, track, trak))
 
-    def stream_file(self, mp4: Any, track: Any, stream: ElementaryStream,
-                    demuxed: Sequence[tuple[Any, ElementaryStream]], *,
-                    start_codes: bool = False) -> bytes | str | None:
+    def stream_file(
+        self,
+        mp4: Any,
+        track: Any,
+        stream: ElementaryStream,
+        demuxed: Sequence[tuple[Any, ElementaryStream]],
+        *,
+        start_codes: bool = False,
+    ) -> bytes | str | None:
         """The `.bifs` container: this BIFS stream and every OD track's AUs in terminal form."""
         from bifs.codec.container import BifsFile, build_bifs_file
 
-        od_units = [(_seconds(float(s.dts_ms)), restore_od_access_unit(mp4, t, s.data))
-                    for t, st in demuxed if t.kind == StreamKind.OD for s in st.samples]
+        od_units = [
+            (_seconds(float(s.dts_ms)), restore_od_access_unit(mp4, t, s.data))
+            for t, st in demuxed
+            if t.kind == StreamKind.OD
+            for s in st.samples
+        ]
         od_units.sort(key=lambda unit: unit[0])
-        return build_bifs_file(BifsFile(
-            track.object_type or 1, stream.decoder_specific_info,
-            [(_seconds(float(s.dts_ms)), s.data) for s in stream.samples], od_units))
+        return build_bifs_file(
+            BifsFile(
+                track.object_type or 1,
+                stream.decoder_specific_info,
+                [(_seconds(float(s.dts_ms)), s.data) for s in stream.samples],
+                od_units,
+            )
+        )
 
 
 BIFS = BifsKind(
-    StreamKind.BIFS, handler="sdsm", stream_type=0x03, object_type=0x01, sample_entry="mp4s",
-    media_header="nmhd", label="BIFS", in_scene_description=True,
-    profile_levels={"scene_profile_level_indication": 0xFE,
-                    "graphics_profile_level_indication": 0xFE},
-    file_suffix=".bifs", file_kind="bifs")
+    StreamKind.BIFS,
+    handler="sdsm",
+    stream_type=0x03,
+    object_type=0x01,
+    sample_entry="mp4s",
+    media_header="nmhd",
+    label="BIFS",
+    in_scene_description=True,
+    profile_levels={
+        "scene_profile_level_indication": 0xFE,
+        "graphics_profile_level_indication": 0xFE,
+    },
+    file_suffix=".bifs",
+    file_kind="bifs",
+)

@@ -49,16 +49,18 @@ def _exact_ms(seconds: Fraction, scale: int) -> float | int:
     return ms.numerator if ms.denominator == 1 else float(ms)
 
 
-def fba_stream(data: bytes, *, name: str = "", au_ms: float | None = None,
-               notes: list[str] | None = None) -> ElementaryStream:
+def fba_stream(
+    data: bytes, *, name: str = "", au_ms: float | None = None, notes: list[str] | None = None
+) -> ElementaryStream:
     """An `.fba` stream as an FBA ES: whole planes, at most `au_ms` of them per sample, no start
     codes; a sample is a sync sample when it begins with an I plane (`fba_samples`).
 
     `notes` gets a line when the demuxer cannot give these exact bytes back.
     """
     layout = _layout()
-    framing = layout.frame_samples(data, layout.DEFAULT_AU_MS if au_ms is None else au_ms,
-                                   name=name)
+    framing = layout.frame_samples(
+        data, layout.DEFAULT_AU_MS if au_ms is None else au_ms, name=name
+    )
     scale = media_timescale([*framing.frame_times, framing.duration])  # exact: fba.rate
     samples = []
     for unit in framing.samples:
@@ -69,11 +71,19 @@ def fba_stream(data: bytes, *, name: str = "", au_ms: float | None = None,
         last = _exact_ms(max(framing.duration - framing.samples[-1].time, Fraction(0)), scale)
     if notes is not None and not framing.exact:
         layout = "--start-codes" if framing.had_start_codes else "plain"
-        notes.append(f"{name or 'the FBA stream'} is not in the layout `mp4fba encode` writes "
-                     f"(its stuffing or the bytes after its end code differ): demux gives back "
-                     f"the same planes in the {layout} layout, not these exact bytes")
-    return ElementaryStream(StreamKind.FBA, fba_decoder_specific_info(), samples,
-                            timescale=scale, last_duration_ms=last, name="mp4fba FBA")
+        notes.append(
+            f"{name or 'the FBA stream'} is not in the layout `mp4fba encode` writes "
+            f"(its stuffing or the bytes after its end code differ): demux gives back "
+            f"the same planes in the {layout} layout, not these exact bytes"
+        )
+    return ElementaryStream(
+        StreamKind.FBA,
+        fba_decoder_specific_info(),
+        samples,
+        timescale=scale,
+        last_duration_ms=last,
+        name="mp4fba FBA",
+    )
 
 
 def fba_stream_of(samples: Sequence[bytes]) -> bytes:
@@ -85,13 +95,12 @@ def fba_stream_of(samples: Sequence[bytes]) -> bytes:
 
 # -- the checks of an FBA track ----------------------------------------------------------------
 
-def _locate(track: TrackSamples, joined: Any, stream_bit: int,
-            error: Mp4fbaError) -> Mp4fbaError:
+
+def _locate(track: TrackSamples, joined: Any, stream_bit: int, error: Mp4fbaError) -> Mp4fbaError:
     """`error`, found at bit `stream_bit` of the rebuilt stream, placed in its sample."""
     starts = joined.sample_bits
     number = max(1, bisect_right(starts, stream_bit))
-    return track.at(number, max(stream_bit - int(starts[number - 1]), 0), error.message,
-                    error.rule)
+    return track.at(number, max(stream_bit - int(starts[number - 1]), 0), error.message, error.rule)
 
 
 def _frames_of_samples(joined: Any, decoded: Any) -> list[list[Any]]:
@@ -99,8 +108,7 @@ def _frames_of_samples(joined: Any, decoded: Any) -> list[list[Any]]:
     starts = joined.sample_bits
     per_sample: list[list[Any]] = [[] for _ in range(len(starts))]
     for frame in decoded.frames:
-        first = frame.start_code_offset if frame.start_code_offset is not None else \
-            frame.bit_offset
+        first = frame.start_code_offset if frame.start_code_offset is not None else frame.bit_offset
         if joined.tiled:
             first = first // 8 * 8  # a start code's stuffing may begin in the sample before
         number = bisect_right(starts, first)
@@ -113,10 +121,17 @@ def _cuts(track: TrackSamples, joined: Any, decoded: Any) -> list[Mp4fbaError]:
     if joined.tiled:
         return []
     begins = {frame.bit_offset for frame in decoded.frames}
-    return [track.at(number, 0, "the sample does not begin where an FBA plane begins (an "
-                     "access unit must hold whole planes)", _layout().RULE)
-            for number, start in enumerate(joined.sample_bits.tolist(), 1)
-            if int(start) not in begins]
+    return [
+        track.at(
+            number,
+            0,
+            "the sample does not begin where an FBA plane begins (an "
+            "access unit must hold whole planes)",
+            _layout().RULE,
+        )
+        for number, start in enumerate(joined.sample_bits.tolist(), 1)
+        if int(start) not in begins
+    ]
 
 
 def _frames(track: TrackSamples, joined: Any, decoded: Any) -> list[Mp4fbaError]:
@@ -126,21 +141,32 @@ def _frames(track: TrackSamples, joined: Any, decoded: Any) -> list[Mp4fbaError]
         sync = track.sync[number - 1]
         if not frames:
             if sync:
-                problems.append(track.at(number, 0, "a sync sample in which no FBA plane "
-                                         "begins", RULE_FBA_SYNC))
+                problems.append(
+                    track.at(number, 0, "a sync sample in which no FBA plane begins", RULE_FBA_SYNC)
+                )
             continue
         first = frames[0]
         if sync != first.is_intra:
-            said = "is not marked as a sync sample though it begins with an I plane" if \
-                first.is_intra else "is marked as a sync sample but begins with a P plane"
-            problems.append(track.at(number, 0, f"the sample {said} (frame {first.index})",
-                                     RULE_FBA_SYNC))
+            said = (
+                "is not marked as a sync sample though it begins with an I plane"
+                if first.is_intra
+                else "is marked as a sync sample but begins with a P plane"
+            )
+            problems.append(
+                track.at(number, 0, f"the sample {said} (frame {first.index})", RULE_FBA_SYNC)
+            )
         expected = first.pts_ms * timescale / 1000
         if abs(track.cts[number - 1] - expected) > 1:
-            problems.append(track.at(
-                number, 0, f"the sample's time is {track.cts[number - 1]} ticks of 1/{timescale} s"
-                f" but its first FBA frame ({first.index}) is at {first.pts_ms:g} ms "
-                f"({expected:g} ticks): more than one tick apart", RULE_FBA_TIME))
+            problems.append(
+                track.at(
+                    number,
+                    0,
+                    f"the sample's time is {track.cts[number - 1]} ticks of 1/{timescale} s"
+                    f" but its first FBA frame ({first.index}) is at {first.pts_ms:g} ms "
+                    f"({expected:g} ticks): more than one tick apart",
+                    RULE_FBA_TIME,
+                )
+            )
     return problems
 
 
@@ -158,8 +184,7 @@ def check_fba_track(track: TrackSamples, bap_steps: str) -> list[Mp4fbaError]:
             try:
                 _layout().payload_bits(data, number)
             except Mp4fbaError as bad:
-                problems.append(track.at(number, 8 * (bad.byte or 0), bad.message,
-                                         _layout().RULE))
+                problems.append(track.at(number, 8 * (bad.byte or 0), bad.message, _layout().RULE))
     if problems:
         return problems
     joined = _layout().stream_of_samples(track.data)
@@ -168,12 +193,14 @@ def check_fba_track(track: TrackSamples, bap_steps: str) -> list[Mp4fbaError]:
         decoded = decode(stream, bap_steps=bap_steps)
     except Mp4fbaError as error:  # a syntax error: frames cannot be matched to samples
         return _stream_problems(track, joined, [error])
-    return (_stream_problems(track, joined, decoded_problems(decoded, ""))
-            + _frames(track, joined, decoded))
+    return _stream_problems(track, joined, decoded_problems(decoded, "")) + _frames(
+        track, joined, decoded
+    )
 
 
-def _stream_problems(track: TrackSamples, joined: Any, found: list[Mp4fbaError]
-                     ) -> list[Mp4fbaError]:
+def _stream_problems(
+    track: TrackSamples, joined: Any, found: list[Mp4fbaError]
+) -> list[Mp4fbaError]:
     """The FBA stream's problems, placed at their sample (its warnings are left out: they are
     about elementary-stream decoders, and an MP4 reader passes the decoder samples)."""
     problems = []
@@ -181,8 +208,11 @@ def _stream_problems(track: TrackSamples, joined: Any, found: list[Mp4fbaError]
         if isinstance(error, Mp4fbaWarning):
             continue
         bit = bit_of(error)
-        problems.append(track.in_track(f"FBA stream: {error.message}", error.rule) if bit is None
-                        else _locate(track, joined, bit, error))
+        problems.append(
+            track.in_track(f"FBA stream: {error.message}", error.rule)
+            if bit is None
+            else _locate(track, joined, bit, error)
+        )
     return problems
 
 
@@ -216,27 +246,48 @@ class FbaKind(Kind):
         if data[:4] != VISUAL_OBJECT_SEQUENCE_START_CODE:
             return []
         visual = parse_fba_decoder_specific_info(data)
-        if visual.visual_object_type == VISUAL_OBJECT_TYPE_FBA and \
-                visual.profile_and_level_indication not in FBA_PROFILES:
-            return [(f"an FBA object with profile_and_level_indication "
-                     f"0x{visual.profile_and_level_indication:02X}, not a face/FBA profile",
-                     "ISO/IEC 14496-2 Annex N")]
+        if (
+            visual.visual_object_type == VISUAL_OBJECT_TYPE_FBA
+            and visual.profile_and_level_indication not in FBA_PROFILES
+        ):
+            return [
+                (
+                    f"an FBA object with profile_and_level_indication "
+                    f"0x{visual.profile_and_level_indication:02X}, not a face/FBA profile",
+                    "ISO/IEC 14496-2 Annex N",
+                )
+            ]
         return []
 
     def check_track(self, mp4: Any, track: Any, trak: Box, bap_steps: str) -> list[Mp4fbaError]:
         return check_fba_track(samples_of(mp4, track, trak), bap_steps)
 
-    def stream_file(self, mp4: Any, track: Any, stream: ElementaryStream,
-                    demuxed: Sequence[tuple[Any, ElementaryStream]], *,
-                    start_codes: bool = False) -> bytes | str | None:
+    def stream_file(
+        self,
+        mp4: Any,
+        track: Any,
+        stream: ElementaryStream,
+        demuxed: Sequence[tuple[Any, ElementaryStream]],
+        *,
+        start_codes: bool = False,
+    ) -> bytes | str | None:
         samples = [s.data for s in stream.samples]
         return _layout().stream_of_samples(samples, start_codes=start_codes).data
 
 
 FBA = FbaKind(
-    StreamKind.FBA, handler="vide", stream_type=0x04, object_type=0x20,
+    StreamKind.FBA,
+    handler="vide",
+    stream_type=0x04,
+    object_type=0x20,
     # a 'vide' track takes a VisualSampleEntry, 'mp4v' for MPEG-4 visual (14496-14 §3.1.3)
-    sample_entry="mp4v", media_header="vmhd", label="FBA", scene_media=True,
+    sample_entry="mp4v",
+    media_header="vmhd",
+    label="FBA",
+    scene_media=True,
     profile_levels={"visual_profile_level_indication": 0x63},  # Simple FBA L1
-    file_suffix=".fba", file_kind="fba", file_checker="mp4fba.fba.check",
-    file_reporter="mp4fba.fba.report")
+    file_suffix=".fba",
+    file_kind="fba",
+    file_checker="mp4fba.fba.check",
+    file_reporter="mp4fba.fba.report",
+)

@@ -41,12 +41,16 @@ def restore_od_access_unit(mp4: Any, od_track: Any, data: bytes) -> bytes:
     for command in commands:
         if isinstance(command, od.ObjectDescriptorUpdate):
             for item in command.object_descriptors:
-                if isinstance(item, (od.ObjectDescriptor, od.InitialObjectDescriptor)) and \
-                        item.tag in (od.MP4_OD_TAG, od.MP4_IOD_TAG):
+                if isinstance(
+                    item, (od.ObjectDescriptor, od.InitialObjectDescriptor)
+                ) and item.tag in (od.MP4_OD_TAG, od.MP4_IOD_TAG):
                     item.es_descriptors = item.es_descriptors + resolve(item.es_id_refs)
                     item.es_id_refs = []
-                    item.tag = od.OBJECT_DESCRIPTOR_TAG if item.tag == od.MP4_OD_TAG else \
-                        od.INITIAL_OBJECT_DESCRIPTOR_TAG
+                    item.tag = (
+                        od.OBJECT_DESCRIPTOR_TAG
+                        if item.tag == od.MP4_OD_TAG
+                        else od.INITIAL_OBJECT_DESCRIPTOR_TAG
+                    )
         elif isinstance(command, od.ESDescriptorUpdate):
             refs = [e for e in command.es_descriptors if isinstance(e, od.ESIDRefDescriptor)]
             others = [e for e in command.es_descriptors if not isinstance(e, od.ESIDRefDescriptor)]
@@ -61,34 +65,54 @@ def check_od_track(mp4: Any, track: Any, trak: Box) -> list[Mp4fbaError]:
     ids = {t.track_id for t in mp4.tracks}
     for target in mpod:
         if target not in ids:
-            problems.append(problem(f"'mpod' names track {target}, which does not exist", trak,
-                                    rule=f"{ISO14} §3.1.4"))
+            problems.append(
+                problem(
+                    f"'mpod' names track {target}, which does not exist",
+                    trak,
+                    rule=f"{ISO14} §3.1.4",
+                )
+            )
     found = samples_of(mp4, track, trak)
     for number, data in enumerate(found.data, 1):
         where: dict[str, Any] = {"path": f"{trak.path} sample {number}"}
         try:
             commands = od.parse_od_commands(data)
         except Mp4fbaError as error:
-            problems.append(found.at(number, bit_of(error) or 0,
-                                     f"OD access unit: {error.message}",
-                                     "ISO/IEC 14496-1 §7.2.5"))
+            problems.append(
+                found.at(
+                    number,
+                    bit_of(error) or 0,
+                    f"OD access unit: {error.message}",
+                    "ISO/IEC 14496-1 §7.2.5",
+                )
+            )
             continue
         for command in commands:
-            items = command.object_descriptors if isinstance(command, od.ObjectDescriptorUpdate) \
-                else []
+            items = (
+                command.object_descriptors if isinstance(command, od.ObjectDescriptorUpdate) else []
+            )
             for item in items:
                 if not isinstance(item, (od.ObjectDescriptor, od.InitialObjectDescriptor)):
                     continue
                 if item.es_descriptors:
-                    problems.append(problem(
-                        f"OD {item.object_descriptor_id} holds ES_Descriptors; in MP4 files "
-                        "they are ES_ID_Refs into 'mpod'", rule=f"{ISO14} §3.1.4", **where))
+                    problems.append(
+                        problem(
+                            f"OD {item.object_descriptor_id} holds ES_Descriptors; in MP4 files "
+                            "they are ES_ID_Refs into 'mpod'",
+                            rule=f"{ISO14} §3.1.4",
+                            **where,
+                        )
+                    )
                 for ref in item.es_id_refs:
                     if not 1 <= ref.ref_index <= len(mpod):
-                        problems.append(problem(
-                            f"OD {item.object_descriptor_id}: ES_ID_Ref {ref.ref_index} is "
-                            f"outside 'mpod' ({len(mpod)} entries)", rule=f"{ISO14} §3.1.4",
-                            **where))
+                        problems.append(
+                            problem(
+                                f"OD {item.object_descriptor_id}: ES_ID_Ref {ref.ref_index} is "
+                                f"outside 'mpod' ({len(mpod)} entries)",
+                                rule=f"{ISO14} §3.1.4",
+                                **where,
+                            )
+                        )
     return problems
 
 
@@ -106,8 +130,7 @@ class OdKind(Kind):
                 commands: Any = to_json(od.parse_od_commands(sample.data))
             except Mp4fbaError as error:
                 commands = f"unreadable: {error}"
-            units.append({"dts_ms": sample.dts_ms, "size": len(sample.data),
-                          "commands": commands})
+            units.append({"dts_ms": sample.dts_ms, "size": len(sample.data), "commands": commands})
         return {"od_access_units": units}
 
     def report_lines(self, track_report: Mapping[str, Any]) -> list[str]:
@@ -120,6 +143,15 @@ class OdKind(Kind):
         return lines
 
 
-OD = OdKind(StreamKind.OD, handler="odsm", stream_type=0x01, object_type=0x01,
-            sample_entry="mp4s", media_header="nmhd", label="OD", in_scene_description=True,
-            profile_levels={"od_profile_level_indication": 0xFE}, checked_with_container=True)
+OD = OdKind(
+    StreamKind.OD,
+    handler="odsm",
+    stream_type=0x01,
+    object_type=0x01,
+    sample_entry="mp4s",
+    media_header="nmhd",
+    label="OD",
+    in_scene_description=True,
+    profile_levels={"od_profile_level_indication": 0xFE},
+    checked_with_container=True,
+)

@@ -44,13 +44,20 @@ def tts_stream_of(ttsi: Any) -> ElementaryStream:
     times = [t for t, _au in ttsi.sentences]
     extra = [ttsi.duration_ms] if ttsi.duration_ms is not None else []
     scale = pick_timescale(times + extra)
-    samples = [Sample(au, _round_ms(t, scale), _round_ms(t, scale), True)
-               for t, au in ttsi.sentences]
+    samples = [
+        Sample(au, _round_ms(t, scale), _round_ms(t, scale), True) for t, au in ttsi.sentences
+    ]
     last = None
     if ttsi.duration_ms is not None and times:
         last = _round_ms(ttsi.duration_ms - times[-1], scale)
-    return ElementaryStream(StreamKind.TTSI, ttsi.config, samples, timescale=scale,
-                            last_duration_ms=last, name="mp4fba TTSI")
+    return ElementaryStream(
+        StreamKind.TTSI,
+        ttsi.config,
+        samples,
+        timescale=scale,
+        last_duration_ms=last,
+        name="mp4fba TTSI",
+    )
 
 
 def tts_stream(path: str | os.PathLike[str]) -> ElementaryStream:
@@ -61,6 +68,7 @@ def tts_stream(path: str | os.PathLike[str]) -> ElementaryStream:
 
 
 # -- the checks of a TTSI track ----------------------------------------------------------------
+
 
 def _text_start(au: bytes, config: bytes) -> int:
     """The bit of TTS_Text in `au` (0 if the fields before it cannot be read)."""
@@ -127,22 +135,41 @@ class TtsiKind(Kind):
     def check_track(self, mp4: Any, track: Any, trak: Box, bap_steps: str) -> list[Mp4fbaError]:
         return check_ttsi_track(samples_of(mp4, track, trak))
 
-    def stream_file(self, mp4: Any, track: Any, stream: ElementaryStream,
-                    demuxed: Sequence[tuple[Any, ElementaryStream]], *,
-                    start_codes: bool = False) -> bytes | str | None:
+    def stream_file(
+        self,
+        mp4: Any,
+        track: Any,
+        stream: ElementaryStream,
+        demuxed: Sequence[tuple[Any, ElementaryStream]],
+        *,
+        start_codes: bool = False,
+    ) -> bytes | str | None:
         from mp4fba.tts.ttsi_file import TtsiStream, format_ttsi
 
         duration = None
         if stream.samples and stream.last_duration_ms is not None:
             duration = float(stream.samples[-1].dts_ms) + float(stream.last_duration_ms)
-        return format_ttsi(TtsiStream(
-            stream.decoder_specific_info, [(float(s.dts_ms), s.data) for s in stream.samples],
-            duration))
+        return format_ttsi(
+            TtsiStream(
+                stream.decoder_specific_info,
+                [(float(s.dts_ms), s.data) for s in stream.samples],
+                duration,
+            )
+        )
 
 
 TTSI = TtsiKind(
-    StreamKind.TTSI, handler="soun", stream_type=0x05, object_type=0x40, sample_entry="mp4a",
-    media_header="smhd", label="TTSI", scene_media=True,
+    StreamKind.TTSI,
+    handler="soun",
+    stream_type=0x05,
+    object_type=0x40,
+    sample_entry="mp4a",
+    media_header="smhd",
+    label="TTSI",
+    scene_media=True,
     profile_levels={"audio_profile_level_indication": 0xFE},
-    file_suffix=".ttsi", file_kind="ttsi", file_checker="mp4fba.tts.report",
-    file_reporter="mp4fba.tts.report")
+    file_suffix=".ttsi",
+    file_kind="ttsi",
+    file_checker="mp4fba.tts.report",
+    file_reporter="mp4fba.tts.report",
+)
