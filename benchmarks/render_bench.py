@@ -110,8 +110,8 @@ def main() -> None:
         result = render_to_files(
             presentation,
             os.path.join(folder, "bench.mp4"),
-            size=sizes[0],
-            fps=fps,  # type: ignore[arg-type]
+            size=sizes[0],  # type: ignore[arg-type]
+            fps=fps,
         )
     print(
         f"frames/s with H.264 encoding (render_to_files) at {sizes[0][0]}x{sizes[0][1]}: "

@@ -27,9 +27,9 @@ BAP_STEP_CHOICES = ("std", "visage")
 
 
 def add_command(
-    subparsers: argparse._SubParsersAction,
+    subparsers: argparse._SubParsersAction,  # type: ignore[type-arg]
     name: str,
-    summary: str,  # type: ignore[type-arg]
+    summary: str,
     description: str,
 ) -> argparse.ArgumentParser:
     """Add a subcommand whose --help shows `description` as written."""

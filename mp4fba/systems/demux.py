@@ -138,8 +138,8 @@ def _read_track(trak: Box, movie_timescale: int, file_size: int) -> Mp4Track:
         }
     name = bytes(hdlr.fields["name"]).split(b"\0")[0].decode("utf-8", "replace")  # type: ignore
     return Mp4Track(
-        track_id=int(tkhd.fields["track_ID"]),
-        handler=handler,  # type: ignore[index]
+        track_id=int(tkhd.fields["track_ID"]),  # type: ignore[index]
+        handler=handler,
         kind=kind_of_es_descriptor(esd),
         sample_entry=entry.name if entry is not None else "",
         timescale=timescale,
@@ -147,10 +147,10 @@ def _read_track(trak: Box, movie_timescale: int, file_size: int) -> Mp4Track:
         references=references,
         layout=read_sample_layout(stbl, file_size),
         start=_leading_empty_edit(trak, movie_timescale, timescale),
-        duration=int(mdhd.fields["duration"]),
+        duration=int(mdhd.fields["duration"]),  # type: ignore[index]
         path=trak.path,
         name=name,
-    )  # type: ignore[index]
+    )
 
 
 def read_mp4(data: Any) -> Mp4File:

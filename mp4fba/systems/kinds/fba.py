@@ -272,7 +272,8 @@ class FbaKind(Kind):
         start_codes: bool = False,
     ) -> bytes | str | None:
         samples = [s.data for s in stream.samples]
-        return _layout().stream_of_samples(samples, start_codes=start_codes).data
+        joined: bytes = _layout().stream_of_samples(samples, start_codes=start_codes).data
+        return joined
 
 
 FBA = FbaKind(
