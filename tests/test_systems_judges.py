@@ -146,3 +146,39 @@ def test_check_says_a_vide_track_with_mp4s_is_misread(files: dict[str, Path]) ->
     data[at : at + 4] = b"mp4s"  # the earlier layout: fields a VisualSampleEntry reader overreads
     problems = check(bytes(data), "old.mp4")
     assert any("'mp4s' sample entry" in p.message for p in problems)
+
+
+@pytest.fixture(scope="module")
+def fragmented(files: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The "all" inputs as a fragmented MP4 (`mux --fragment 500`) and as init + media segments joined in order (what
+    a player appends to its buffer)."""
+    folder = tmp_path_factory.mktemp("fragmented")
+    inputs = {
+        "scene": REPO / "examples" / "face_body_tts.xmt",
+        "fba": files["fba"].parent / "joy.fba",
+        "tts": files["fba"].parent / "s.ttsi",
+    }
+    whole = folder / "fragmented.mp4"
+    mux_files(whole, fragment_ms=500, **inputs)  # type: ignore[arg-type]
+    pieces = folder / "segments"
+    mux_files(folder / "not-written.mp4", segments=pieces, fragment_ms=500, **inputs)  # type: ignore[arg-type]
+    joined = folder / "joined.mp4"
+    names = ["init.mp4", *sorted(p.name for p in pieces.glob("seg-*.m4s"))]
+    assert len(names) > 2
+    joined.write_bytes(b"".join((pieces / name).read_bytes() for name in names))
+    return {"fragmented": whole, "segments": joined}
+
+
+@pytest.mark.parametrize("name", ["fragmented", "segments"])
+def test_mp4box_js_reads_our_fragments_sample_for_sample(
+    fragmented: dict[str, Path], name: str
+) -> None:
+    found = mp4box_js(fragmented[name])
+    assert found["error"] is None
+    ours = open_mp4(fragmented[name]).tracks
+    tracks = found["tracks"]
+    assert isinstance(tracks, list) and len(tracks) == len(ours)
+    assert found["entries"] == [EXPECTED[t.kind][1] for t in ours]
+    for track, theirs in zip(ours, tracks):
+        assert len(track.layout.sizes) > 0
+        assert theirs["samples"] == len(track.layout.sizes), (track.kind, theirs)
