@@ -52,6 +52,13 @@ def add_bap_steps_option(parser: argparse.ArgumentParser, purpose: str) -> None:
     )
 
 
+def add_policy_option(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """Add --policy: the FBA encoder's policy, efficient (the default) or reference."""
+    parser.add_argument(
+        "--policy", choices=("efficient", "reference"), default="efficient", help=help_text
+    )
+
+
 def progress_bar(
     unit: str,
     desc: str,

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mp4fba.cli._common import add_command
+from mp4fba.cli._common import add_command, add_policy_option
 
 if TYPE_CHECKING:
     from mp4fba.animation import BodyTrack
@@ -53,11 +53,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     parser.add_argument("examples", nargs="?", default="examples", help="folder of inputs")
     parser.add_argument("-o", "--output", default="build/demo", help="folder for the outputs")
-    parser.add_argument(
-        "--policy",
-        choices=("efficient", "reference"),
-        default="efficient",
-        help="encoder policy of every FBA stream the demo codes: efficient "
+    add_policy_option(
+        parser,
+        "encoder policy of every FBA stream the demo codes: efficient "
         "(default; the cheapest stream within half a step) or reference "
         "(the reference encoder's choices)",
     )

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from mp4fba.animation import Track
-from mp4fba.cli._common import add_bap_steps_option, add_command, report_stream
+from mp4fba.cli._common import add_bap_steps_option, add_command, add_policy_option, report_stream
 from mp4fba.outputs import check_outputs, write_bytes_atomic, write_outputs
 
 if TYPE_CHECKING:
@@ -82,11 +82,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         metavar="Q",
         help="bap_quant 0..31 (0 = lossless; default 1)",
     )
-    parser.add_argument(
-        "--policy",
-        choices=("efficient", "reference"),
-        default="efficient",
-        help="efficient (default): the cheapest stream within the error bound; "
+    add_policy_option(
+        parser,
+        "efficient (default): the cheapest stream within the error bound; "
         "reference: the reference encoder's bytes",
     )
     parser.add_argument(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mp4fba.cli._common import add_command, progress_bar, report_stream
+from mp4fba.cli._common import add_command, add_policy_option, progress_bar, report_stream
 from mp4fba.errors import Mp4fbaError
 from mp4fba.inputs import read_input
 from mp4fba.outputs import check_outputs
@@ -74,11 +74,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         default="both",
         help="drive the mouth by visemes (FAP 1), by jaw and lip FAPs, or both (default)",
     )
-    parser.add_argument(
-        "--policy",
-        choices=("efficient", "reference"),
-        default="efficient",
-        help="FBA stream policy: efficient (default; visemes alone where that is "
+    add_policy_option(
+        parser,
+        "FBA stream policy: efficient (default; visemes alone where that is "
         "cheaper, within half a step of every value, an I frame every 2 s, "
         "no plane start codes) or reference (the reference encoder's "
         "choices, a plane start code before every frame)",

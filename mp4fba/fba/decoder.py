@@ -83,6 +83,14 @@ class _Rows:
     values: list[bytes] = field(default_factory=list)
     extras: list[tuple[list[int], list[int]]] = field(default_factory=list)  # FAP 1 and 2
 
+    def frames_by_epoch(self) -> list[list[int]]:
+        """Per I frame (epoch), the frames that follow its mask."""
+        frames_of: list[list[int]] = [[] for _ in self.epochs]
+        for i, epoch in enumerate(self.frame_epoch):
+            if epoch >= 0:
+                frames_of[epoch].append(i)
+        return frames_of
+
 
 @dataclass
 class DecodedStream:
@@ -137,11 +145,7 @@ def _build_track(decoded: DecodedStream) -> Track:
         if rows is None:
             continue
         part = FaceTrack.empty(n) if width == NUM_FAPS else BodyTrack.empty(n)
-        frames_of: list[list[int]] = [[] for _ in rows.epochs]
-        for i, epoch in enumerate(rows.frame_epoch):
-            if epoch >= 0:
-                frames_of[epoch].append(i)
-        for (mask, coded), frames in zip(rows.epochs, frames_of):
+        for (mask, coded), frames in zip(rows.epochs, rows.frames_by_epoch()):
             if not frames:
                 continue
             index = np.array(frames, np.int64)

@@ -50,11 +50,7 @@ def _part_lines(rows: _Rows | None, kind: str, numbers: list[int]) -> list[tuple
     if rows is None:
         return []
     out: list[tuple[str, str]] = [("", "")] * len(numbers)
-    frames_of: list[list[int]] = [[] for _ in rows.epochs]
-    for i, epoch in enumerate(rows.frame_epoch):
-        if epoch >= 0:
-            frames_of[epoch].append(i)
-    for (mask, coded), frames in zip(rows.epochs, frames_of):
+    for (mask, coded), frames in zip(rows.epochs, rows.frames_by_epoch()):
         if not frames:
             continue
         mask_line = _mask_line(kind, mask)

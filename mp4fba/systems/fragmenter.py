@@ -483,6 +483,34 @@ def _duration_ms(prepared: FragmentedTracks) -> int:
     return max(ends, default=0)
 
 
+@dataclass
+class _Fragments:
+    """The tracks, their fragments, the 'trex' defaults and each fragment's bytes."""
+
+    prepared: FragmentedTracks
+    runs: list[list[TrackRun]]
+    defaults: dict[int, TrackDefaults]
+    pieces: list[bytes]
+
+
+def _build_fragments(
+    streams: list[ElementaryStream],
+    iod: od.InitialObjectDescriptor | None,
+    fragment_ms: int,
+    progress: Callable[[int], object] | None,
+) -> _Fragments:
+    """Every fragment ('moof' + 'mdat') of `streams`, `progress` told the samples of each."""
+    prepared = prepare_tracks(streams, iod)
+    fragments = plan_fragments(prepared, fragment_ms)
+    defaults = fragment_defaults(fragments)
+    pieces = []
+    for sequence, runs in enumerate(fragments, 1):
+        pieces.append(build_fragment(sequence, runs, defaults=defaults))
+        if progress is not None:
+            progress(sum(len(run.samples) for run in runs))
+    return _Fragments(prepared, fragments, defaults, pieces)
+
+
 def write_fragmented(
     streams: list[ElementaryStream],
     handle: IO[bytes],
@@ -493,15 +521,9 @@ def write_fragmented(
 ) -> MuxResult:
     """One fragmented MP4 file: init segment, a 'sidx' over the fragments, the fragments,
     then 'mfra'."""
-    prepared = prepare_tracks(streams, iod)
-    fragments = plan_fragments(prepared, fragment_ms)
-    defaults = fragment_defaults(fragments)
-    head = init_segment(prepared, duration_ms=_duration_ms(prepared), defaults=defaults)
-    pieces = []
-    for sequence, runs in enumerate(fragments, 1):
-        pieces.append(build_fragment(sequence, runs, defaults=defaults))
-        if progress is not None:
-            progress(sum(len(run.samples) for run in runs))
+    built = _build_fragments(streams, iod, fragment_ms, progress)
+    prepared, fragments, pieces = built.prepared, built.runs, built.pieces
+    head = init_segment(prepared, duration_ms=_duration_ms(prepared), defaults=built.defaults)
     leader = _leading(prepared.tracks)
     if leader is not None and pieces:
         head += segment_index(
@@ -545,21 +567,15 @@ def write_segments(
     """CMAF-style segments in `out_dir`: init.mp4 ('ftyp' + 'moov'), then seg-00001.m4s ...
     ('styp' + 'sidx' + 'moof' + 'mdat', the 'sidx' with the segment's one subsegment).
     Everything is made before the first file is written."""
-    prepared = prepare_tracks(streams, iod)
-    fragments = plan_fragments(prepared, fragment_ms)
+    built = _build_fragments(streams, iod, fragment_ms, progress)
+    prepared, fragments, pieces = built.prepared, built.runs, built.pieces
     folder = Path(out_dir)
-    defaults = fragment_defaults(fragments)
     files = [
         (
             folder / INIT_NAME,
-            init_segment(prepared, duration_ms=_duration_ms(prepared), defaults=defaults),
+            init_segment(prepared, duration_ms=_duration_ms(prepared), defaults=built.defaults),
         )
     ]
-    pieces = []
-    for sequence, runs in enumerate(fragments, 1):
-        pieces.append(build_fragment(sequence, runs, defaults=defaults))
-        if progress is not None:
-            progress(sum(len(run.samples) for run in runs))
     leader = _leading(prepared.tracks)
     if leader is not None and pieces:
         _earliest, references = _index_references(leader, fragments, [len(p) for p in pieces])
