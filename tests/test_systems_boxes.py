@@ -38,7 +38,7 @@ def small_file() -> bytes:
             ElementaryStream(
                 "fba",
                 fba_decoder_specific_info(),
-                [Sample(bytes([i]) * 7, 40 * i, is_sync=i % 4 == 0) for i in range(12)],
+                [Sample(bytes([i]) * (7 + i % 2), 40 * i, is_sync=i % 4 == 0) for i in range(12)],
             ),
             ElementaryStream("tts", tts_audio_specific_config(SEQUENCE), [Sample(b"hi", 100)]),
         ],

@@ -62,7 +62,7 @@ def test_samples_hold_whole_planes_of_at_most_au_ms_and_begin_at_i_planes() -> N
     assert all(b"\x00\x00\x01" not in s.data for s in framing.samples)
     times = [s.time_ms for s in framing.samples]
     assert times == [frames[15 * i].pts_ms for i in range(20)]
-    es = fba_stream(data)
+    es = fba_stream(data, au_ms=500)
     assert es.timescale == 30000 and es.samples[1].dts_ms == 500
     assert [s.is_sync for s in es.samples] == [s.is_sync for s in framing.samples]
 

@@ -15,12 +15,18 @@ Muxes elementary streams into one MP4 file (ISO/IEC 14496-14): one track per str
            has object descriptors, an OD track (odsm) whose ES_Descriptors become ES_ID_Refs
            into its 'mpod' track reference. The scene's IOD goes into 'iods'.
   --fba    an FBA stream (.fba): a visual track (streamType 4, OTI 0x20, profile Simple FBA).
-           Each sample holds whole planes of up to --au-ms of stream time (default 500),
-           without start codes (the sample table frames them); a new sample begins at every
-           I plane, so sync samples are the I planes. Latency: a sample can be sent only when
-           its last plane is coded, so a live sender adds up to --au-ms to the delay (plus
-           the planes' own time); --au-ms 0 gives one plane per sample. The FBA track's
-           overhead over the elementary stream is printed.
+           Each sample holds whole planes of less than --au-ms of stream time, without
+           start codes (the sample table frames them); a new sample begins at every I plane
+           and at each --au-ms step after it, so sync samples are the I planes. The default,
+           2000, is the encoder's default intra period (2 s): a sample is then the planes
+           from one I plane to the next, every sample is a sync sample (no 'stss') and the
+           sample tables cost a few bytes a second. Latency: a sample can be sent only when
+           its last plane is coded, so a live sender adds up to --au-ms to the delay (2 s by
+           default; --au-ms 500 for 0.5 s costs about 1 byte a sample more in each of
+           'stz2' and 'stss' plus an 'stts' entry per skipped grid point); a player starts
+           at a sync sample either way, so random access is the intra period's. --au-ms 0
+           gives one plane per sample. The FBA track's samples and sample tables are printed
+           box by box against the elementary stream.
   --tts    a TTSI stream (.ttsi): an audio track (streamType 5, OTI 0x40, AOT 12), one sample
            per TTS_Sentence.
   --audio  the speech as a 16-bit mono WAV (`mp4fba speak --wav`): an AAC-LC track
@@ -75,10 +81,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument(
         "--au-ms",
         type=float,
-        default=500,
+        default=2000,
         metavar="MS",
-        help="stream time one FBA sample may span (default 500: adds up to "
-        "500 ms of latency to live delivery; 0: one plane per sample)",
+        help="stream time one FBA sample may span (default 2000, the default intra period: "
+        "one sample per I plane, but up to 2 s of latency for live delivery; 0: one plane "
+        "per sample)",
     )
     parser.add_argument(
         "--mdat-first", action="store_true", help="write mdat before moov (default: moov first)"

@@ -5,7 +5,10 @@ fba_object_planes: the bits of one or more consecutive planes, then next_start_c
 stuffing (a '0', then '1's up to the byte boundary; a whole 0x7F when already aligned). The
 stuffing ends at the last '0' bit of the sample's last byte, so a sample's planes are found
 without decoding. A new sample begins at every I plane (so a sync sample begins with one) and
-wherever the current one would span more than `au_ms` of stream time.
+at the first plane at or after each point of an `au_ms` grid counted from the last I plane, so a
+sample spans less than `au_ms` of stream time. The default, 2000 ms, is the efficient encoder's
+default intra period: each sample is then the planes from one I plane to the next, every sample
+is a sync sample (no 'stss'), and the durations repeat (docs/decisions.md, issue 10 item 4).
 
 `stream_of_samples` gives the elementary stream back: fba_object_start_code, the planes (with
 next_start_code() and 0x000001BB before each when asked), next_start_code() and the end code.
@@ -16,6 +19,7 @@ code) are read as they are.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -32,7 +36,7 @@ OBJECT_START = syntax.FBA_OBJECT_START_CODE.to_bytes(4, "big")
 LEGACY_OBJECT_START = syntax.LEGACY_OBJECT_START_CODE.to_bytes(4, "big")
 PLANE_START = syntax.FBA_OBJECT_PLANE_START_CODE.to_bytes(4, "big")
 END_CODE = syntax.END_CODE.to_bytes(4, "big")
-DEFAULT_AU_MS = 500
+DEFAULT_AU_MS = 2000  # the efficient encoder's default intra period at 12.5 frames/s or more
 RULE = "mp4fba FBA sample layout (docs/decisions.md)"
 
 
@@ -86,16 +90,28 @@ def _aligned(bits: np.ndarray[Any, Any]) -> bytes:
 
 
 def _group(frames: Sequence[Any], au_ms: float) -> list[tuple[int, int]]:
-    """(first, end) plane indices of each sample: a new one at an I plane or past `au_ms`."""
+    """(first, end) plane indices of each sample: a new one at every I plane, and at the first
+    plane at or after each point of an `au_ms` grid that starts at the last I plane. The grid
+    is fixed between I planes, so a skip gap that crosses a grid point moves one boundary, not
+    all the later ones, and the sample durations repeat (a short 'stts')."""
     groups: list[tuple[int, int]] = []
+    if not frames:
+        return groups
+    step = Fraction(au_ms) / 1000
     first = 0
+    cut = frames[0].pts + step
     for index in range(1, len(frames)):
         frame = frames[index]
-        if frame.is_intra or frame.pts_ms - frames[first].pts_ms >= au_ms - 1e-6:
+        if frame.is_intra:
+            cut = frame.pts
+        if frame.pts >= cut:
             groups.append((first, index))
             first = index
-    if frames:
-        groups.append((first, len(frames)))
+            if step:
+                cut += ((frame.pts - cut) // step + 1) * step  # the next grid point after it
+            else:
+                cut = frame.pts
+    groups.append((first, len(frames)))
     return groups
 
 
@@ -103,8 +119,11 @@ def frame_samples(data: bytes, au_ms: float = DEFAULT_AU_MS, *, name: str = "") 
     """Cut the FBA stream `data` into samples of whole planes spanning at most `au_ms` each."""
     from mp4fba.fba import decode
 
-    if au_ms < 0:
-        raise Mp4fbaError(f"--au-ms {au_ms:g}: an access unit cannot last a negative time")
+    if not au_ms >= 0 or not math.isfinite(au_ms):
+        raise Mp4fbaError(
+            f"--au-ms {au_ms:g}: an access unit lasts 0 ms (one plane) or more, not a negative "
+            "or endless time"
+        )
     try:
         decoded = decode(data)
     except Mp4fbaError as error:

@@ -26,11 +26,16 @@ from mp4fba.systems.scene_binding import bind_scene
 from mp4fba.systems.stream import ElementaryStream, StreamKind
 from mp4fba.systems.track_boxes import FILE_TYPE, movie_box, track_box
 
+# The boxes that time, size and place the samples (14496-12 §8.6-8.7): "its sample tables" in
+# the FBA track's overhead (docs/decisions.md); 'stsd' and the track's headers are not.
+SAMPLE_TABLES = ("stts", "ctts", "stss", "stsc", "stsz", "stz2", "stco", "co64")
+
 
 @dataclass(frozen=True)
 class TrackCost:
-    """What one track costs in the file: its samples, its 'trak' box, and for FBA the size of
-    the elementary stream its samples give back (without plane start codes)."""
+    """What one track costs in the file: its samples, its 'trak' box, the bytes of each of its
+    sample tables, and for FBA the size of the elementary stream its samples give back (without
+    plane start codes)."""
 
     track_id: int
     kind: StreamKind
@@ -38,10 +43,24 @@ class TrackCost:
     table_bytes: int  # the whole 'trak' box: headers, sample description and sample tables
     seconds: float
     stream_bytes: int | None = None
+    tables: dict[str, int] = field(default_factory=dict)  # bytes of each box of SAMPLE_TABLES
+
+    @property
+    def sample_table_bytes(self) -> int:
+        """The sample tables' bytes (stts, ctts, stss, stsc, stsz/stz2, stco/co64)."""
+        return sum(self.tables.values())
 
     @property
     def overhead(self) -> float | None:
-        """How much more the track costs than its elementary stream (0.05 = 5 %)."""
+        """How much more the track's samples plus its sample tables cost than its elementary
+        stream (0.05 = 5 %): issue 10's measure of the framing."""
+        if not self.stream_bytes:
+            return None
+        return (self.sample_bytes + self.sample_table_bytes) / self.stream_bytes - 1
+
+    @property
+    def trak_overhead(self) -> float | None:
+        """The same with the whole 'trak' box (its headers and sample description too)."""
         if not self.stream_bytes:
             return None
         return (self.sample_bytes + self.table_bytes) / self.stream_bytes - 1
@@ -57,18 +76,22 @@ class MuxResult:
     costs: list[TrackCost] = field(default_factory=list)
 
     def overhead_lines(self) -> list[str]:
-        """One line per FBA track: its bytes and kbit/s against its elementary stream's."""
+        """One line per FBA track: its bytes and kbit/s against its elementary stream's, box by
+        box."""
         lines = []
         for cost in self.costs:
-            if cost.overhead is None or cost.stream_bytes is None:
+            if cost.overhead is None or cost.trak_overhead is None or cost.stream_bytes is None:
                 continue
             rate = 8 / 1000 / cost.seconds if cost.seconds else 0.0
-            total = cost.sample_bytes + cost.table_bytes
+            total = cost.sample_bytes + cost.sample_table_bytes
+            boxes = ", ".join(f"{name} {size}" for name, size in cost.tables.items())
             lines.append(
                 f"FBA track {cost.track_id}: {cost.sample_bytes} bytes of samples + "
-                f"{cost.table_bytes} bytes of 'trak' (sample tables and headers) = "
+                f"{cost.sample_table_bytes} bytes of sample tables ({boxes}) = "
                 f"{total * rate:.3f} kbit/s, {100 * cost.overhead:+.1f} % over the elementary "
-                f"stream ({cost.stream_bytes} bytes, {cost.stream_bytes * rate:.3f} kbit/s)"
+                f"stream ({cost.stream_bytes} bytes, {cost.stream_bytes * rate:.3f} kbit/s); "
+                f"with the rest of its 'trak' box ({cost.table_bytes} bytes in all) "
+                f"{100 * cost.trak_overhead:+.1f} %"
             )
         return lines
 
@@ -193,7 +216,13 @@ def write_mp4(
 
 
 def _cost(track: MuxTrack, large_offsets: bool) -> TrackCost:
-    table = len(build_box(track_box(track, 0, large_offsets)))
+    trak = track_box(track, 0, large_offsets)
+    stbl = trak.find("mdia/minf/stbl")
+    tables = {
+        box.name: len(build_box(box))
+        for box in (stbl.children if stbl is not None else [])
+        if box.name in SAMPLE_TABLES
+    }
     data = [s.data for s in track.samples]
     scale = track.stream.timescale
     seconds = (int(track.dts[-1]) + track.last_duration) / scale if len(track.dts) else 0.0
@@ -201,9 +230,10 @@ def _cost(track: MuxTrack, large_offsets: bool) -> TrackCost:
         track.track_id,
         track.stream.kind,
         sum(len(d) for d in data),
-        table,
+        len(build_box(trak)),
         seconds,
         track.kind.stream_bytes(data),
+        tables,
     )
 
 

@@ -52,8 +52,8 @@ def build_sample_table_boxes(
     large_offsets: bool,
     compact_sizes: bool = True,
 ) -> list[Box]:
-    """stts, ctts (if any cts != dts), stss (if any sample is not sync), stsc, stz2 (when
-    `compact_sizes` and the sizes fit 16 bits) or stsz, stco/co64."""
+    """stts, ctts (if any cts != dts), stss (if any sample is not sync), stsc, stsz or stz2
+    (`_sample_sizes`), stco/co64."""
     count = len(dts)
     deltas = (
         np.append(np.diff(dts), last_duration).astype(np.int64) if count else np.zeros(0, np.int64)
@@ -111,18 +111,24 @@ def build_sample_table_boxes(
 
 
 def _sample_sizes(sizes: np.ndarray[Any, Any], compact: bool) -> Box:
-    """'stz2' with 8- or 16-bit fields when every size fits (a quarter or half of 'stsz' per
-    sample: it matters for low-rate tracks), else 'stsz' (14496-12 §8.7.3)."""
+    """The smallest size table readers take (14496-12 §8.7.3): 'stsz' with one sample_size when
+    every sample has the same size; else, when `compact`, 'stz2' with the smallest field that
+    holds every size (4 bits only for an even count: mp4box.js 2.4 reads a phantom sample out
+    of the last half byte of an odd one), else 'stsz' with 32-bit entries."""
     largest = int(sizes.max()) if len(sizes) else 0
+    if largest and int(sizes.min()) == largest:  # (a sample_size of 0 says a table follows)
+        return make(
+            "stsz", {"sample_size": largest, "sample_count": len(sizes), "entry_size": None}
+        )
     if compact and len(sizes) and largest < 1 << 16:
-        field_size = 8 if largest < 1 << 8 else 16
+        field_size = 16 if largest >= 1 << 8 else 8 if largest >= 16 or len(sizes) % 2 else 4
+        if field_size == 4:
+            entries = (sizes[0::2] << 4 | sizes[1::2]).astype(">u1")  # two to a byte
+        else:
+            entries = sizes.astype(">u1" if field_size == 8 else ">u2")
         return make(
             "stz2",
-            {
-                "field_size": field_size,
-                "sample_count": len(sizes),
-                "entry_size": sizes.astype(">u1" if field_size == 8 else ">u2"),
-            },
+            {"field_size": field_size, "sample_count": len(sizes), "entry_size": entries},
         )
     return make(
         "stsz",

@@ -1,6 +1,7 @@
 // Prints what GPAC's JavaScript MP4Box (mp4box.js) reads from an MP4 file, as one JSON line:
-// its parse error, if any, each track (type, codec, sample count, video size) and the type of
-// each track's first sample entry. Usage: node mp4box_info.mjs FILE.mp4
+// its parse error, if any, each track (type, codec, sample count, video size), the type of
+// each track's first sample entry, and each track's samples from its sample tables (size,
+// decoding time in media ticks, sync flag). Usage: node mp4box_info.mjs FILE.mp4
 import { readFileSync } from "node:fs";
 import * as MP4Box from "mp4box";
 
@@ -19,4 +20,6 @@ const tracks = (info ? info.tracks : []).map((t) => ({
 }));
 const entries = file.moov
   ? file.moov.traks.map((t) => t.mdia.minf.stbl.stsd.entries[0].type) : [];
-console.log(JSON.stringify({ error, tracks, entries }));
+const samples = file.moov
+  ? file.moov.traks.map((t) => (t.samples || []).map((s) => [s.size, s.dts, s.is_sync])) : [];
+console.log(JSON.stringify({ error, tracks, entries, samples }));
