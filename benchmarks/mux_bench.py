@@ -1,15 +1,23 @@
 """Mux and demux of a one-hour FBA + TTSI session: access units per second and MB/s; and
-what the FBA track of an animation-only MP4 costs over its elementary stream.
+what the FBA track of an animation-only MP4 costs over its elementary stream, box by box.
 
-Run: .venv/bin/python benchmarks/mux_bench.py [--minutes 60] [--fps 30] [--au-ms 500]
-The FBA access units are random bytes of the sizes a predictive FBA stream has (I frame every
-second: ~120 bytes, P frames ~8-40 bytes); one TTS_Sentence every 4 s. Times are wall clock.
+Run: .venv/bin/python benchmarks/mux_bench.py [--minutes 60] [--fps 30] [--no-throughput]
+The FBA access units of the session are random bytes of the sizes a predictive FBA stream has
+(I frame every second: ~120 bytes, P frames ~8-40 bytes); one TTS_Sentence every 4 s. Times
+are wall clock.
 
-Overhead (issue 10, target <= 5 % with the default --au-ms): a 60-second text spoken by
-espeak-ng and animated as `mp4fba speak` does (lips and head, 30 frames/s, an I plane every
-2 s), encoded at fap_quant 1, 4, 16 and 31; each stream is muxed alone and the table gives the
-elementary stream's kbit/s (no start codes), the FBA track's (samples plus its whole 'trak'
-box: headers, sample description and tables) and the difference in per cent.
+Overhead (issue 10 item 4, target <= 5 % with the default --au-ms): the fixed 60-second text
+of benchmarks/rd_speech.txt through `speak` (espeak-ng, 30 frames/s, lips and head), coded at
+fap_quant 1, 4, 16 and 31 by the reference policy (an I plane every 2 s) and by the efficient
+one as `speak` does (periodic I planes at most 2 s apart, each on the latest frame before its
+deadline where the input changes), and, to show what the framing gets when the I planes keep
+an exact grid, by the efficient policy with its I planes on every 60th frame (intra_period 0,
+extra_intra 0, 60, 120, ...) and on every 120th. Each stream is muxed alone at each --au-ms.
+Per row: the elementary stream (without plane start codes, as demux gives it back), what the
+samples add to it (each sample's next_start_code() stuffing, less the stream's own start and
+end codes), the bytes of each sample table (stts, stss, stsc, stz2/stsz, stco), and the
+overhead of samples + sample tables over the stream (the target's measure,
+docs/decisions.md), then with the whole 'trak' box (headers, 'stsd') for comparison.
 """
 
 from __future__ import annotations
@@ -17,29 +25,22 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from mp4fba.systems.configs import fba_decoder_specific_info, tts_audio_specific_config
 from mp4fba.systems.demux import open_mp4, samples
+from mp4fba.systems.fba_samples import DEFAULT_AU_MS
 from mp4fba.systems.mux import mux, mux_bytes
 from mp4fba.systems.stream import ElementaryStream, Sample, StreamKind
 
-TEXT = (
-    "The quick brown fox jumps over the lazy dog while the five boxing wizards jump "
-    "quickly. A talking head needs very few bits when the encoder sends only what moves. "
-    "This sentence is here to make the speech last about one minute at the usual rate, "
-    "so that the sample tables of the track can be measured against the stream itself. "
-    "Each sample holds half a second of planes, and the sample table frames them without "
-    "any start code. Sync samples begin with an intra plane every two seconds, which is "
-    "what a player needs to start in the middle. The end of the text comes after this "
-    "last sentence, spoken slowly and clearly for everybody listening to it today. "
-    "Or rather, after a few more words about the weather, which was cold and grey this "
-    "morning, with a little rain over the hills and a wind from the north that kept the "
-    "birds in the trees; by noon the sun came out, and the children went down to the river "
-    "to watch the boats go by until it was time to walk home for dinner."
-)
+REPO = Path(__file__).resolve().parents[1]
+QUANTS = (1, 4, 16, 31)
+AU_MS = (500, 1000, DEFAULT_AU_MS)
+TARGET = 0.05
+
 
 SEQUENCE = dict(
     TTS_Sequence_ID=0,
@@ -73,30 +74,87 @@ def session(minutes: float, fps: int) -> list[ElementaryStream]:
     ]
 
 
-def overhead(au_ms: float) -> None:
-    """Print the FBA track's cost over its elementary stream, per fap_quant."""
+@dataclass(frozen=True)
+class Coded:
+    """One stream of the benchmark text and the --au-ms values it is muxed at."""
+
+    policy: str
+    quant: int
+    data: bytes
+    au_ms: tuple[int, ...] = AU_MS
+    what_if: bool = False  # I planes on an exact grid: not what `speak` writes today
+
+
+def speech_streams(quants: tuple[int, ...]) -> tuple[float, list[Coded]]:
+    """The benchmark text coded at each quant; and the speech's length in s."""
     from mp4fba.fba import EncoderSettings, encode
-    from mp4fba.systems.sources import fba_stream
+    from mp4fba.fba.efficient import default_intra_period
+    from mp4fba.fba.speech import encode_speech, encode_speech_track
     from mp4fba.tts.converter import speech_to_track
     from mp4fba.tts.espeak import synthesize
 
-    speech = synthesize(TEXT)
-    track = speech_to_track(speech, 30.0, visemes=True, mouth_faps=True)
-    print(
-        f"animation-only MP4, --au-ms {au_ms:g}: {track.n_frames / 30:.1f} s of speech, "
-        "30 frames/s, I plane every 2 s"
-    )
-    print(f"{'fap_quant':>9} {'stream kbit/s':>14} {'track kbit/s':>13} {'overhead':>9}")
-    for quant in (1, 4, 16, 31):
-        data = encode(track, EncoderSettings(fap_quant=quant, intra_period=60))
-        _file, result = mux_bytes([fba_stream(data, au_ms=au_ms)])
-        (cost,) = result.costs
-        rate = 8 / 1000 / cost.seconds
-        total = cost.sample_bytes + cost.table_bytes
-        print(
-            f"{quant:>9} {len(data) * rate:>14.3f} {total * rate:>13.3f} "
-            f"{100 * (cost.overhead or 0):>8.1f}%"
+    speech = synthesize((REPO / "benchmarks" / "rd_speech.txt").read_text(encoding="utf-8"))
+    track = speech_to_track(speech, 30.0)
+    period = default_intra_period(track.fps)
+    out = []
+    for q in quants:
+        out.append(
+            Coded("reference", q, encode(track, EncoderSettings(fap_quant=q, intra_period=60)))
         )
+        out.append(Coded("efficient", q, encode_speech(track, fap_quant=q)))
+        for every, au_ms in ((period, AU_MS), (2 * period, (4000,))):
+            grid = EncoderSettings(
+                fap_quant=q,
+                policy="efficient",
+                intra_period=0,
+                extra_intra=tuple(range(0, track.n_frames, every)),
+            )
+            data = encode_speech_track(track, grid).data
+            out.append(Coded(f"efficient, I every {every} exactly", q, data, au_ms, True))
+    return track.duration, out
+
+
+def overhead_rows(streams: list[Coded]) -> list[str]:
+    """One line per stream and --au-ms: bytes per box and the overhead."""
+    from mp4fba.systems.sources import fba_stream
+
+    boxes = ("stts", "stss", "stsc", "sizes", "stco")
+    lines = [
+        f"{'q':>2} {'policy':<28} {'au-ms':>5} {'samples':>7} {'stream B':>8} {'+stuff':>6} "
+        + " ".join(f"{b:>5}" for b in boxes)
+        + f" {'tables':>6} {'overhead':>8} {'+trak':>7}"
+    ]
+    for coded in streams:
+        for au_ms in coded.au_ms:
+            es = fba_stream(coded.data, au_ms=au_ms)
+            (cost,) = mux_bytes([es])[1].costs
+            tables = dict(cost.tables)
+            tables["sizes"] = tables.pop("stz2", 0) + tables.pop("stsz", 0)
+            overhead = cost.overhead or 0.0
+            verdict = ""
+            if au_ms == DEFAULT_AU_MS and not coded.what_if:
+                verdict = " met" if overhead <= TARGET else " MISSED"
+            lines.append(
+                f"{coded.quant:>2} {coded.policy:<28} {au_ms:>5} {len(es.samples):>7} "
+                f"{cost.stream_bytes:>8} {cost.sample_bytes - (cost.stream_bytes or 0):>6} "
+                + " ".join(f"{tables.get(b, 0):>5}" for b in boxes)
+                + f" {cost.sample_table_bytes:>6} {100 * overhead:>7.1f}%"
+                f" {100 * (cost.trak_overhead or 0):>6.1f}%{verdict}"
+            )
+    return lines
+
+
+def overhead() -> None:
+    """Print the FBA track's cost over its elementary stream, per fap_quant, policy, --au-ms."""
+    seconds, streams = speech_streams(QUANTS)
+    print(
+        f"animation-only MP4 of the speech benchmark ({seconds:.1f} s, 30 frames/s): "
+        f"samples + sample tables over the elementary stream, target <= {100 * TARGET:g} % "
+        "at the default --au-ms 2000 (met/MISSED); 'stsc' and 'stco' are one entry each "
+        "(one chunk), 'sizes' is 'stz2' or 'stsz', '+trak' counts the whole 'trak' box"
+    )
+    for line in overhead_rows(streams):
+        print(line)
 
 
 def main() -> None:
@@ -104,9 +162,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--minutes", type=float, default=60)
     parser.add_argument("--fps", type=int, default=30)
-    parser.add_argument("--au-ms", type=float, default=500)
+    parser.add_argument(
+        "--no-throughput", action="store_true", help="only the overhead table (no session)"
+    )
     args = parser.parse_args()
-    streams = session(args.minutes, args.fps)
+    if not args.no_throughput:
+        throughput(args.minutes, args.fps)
+    overhead()
+
+
+def throughput(minutes: float, fps: int) -> None:
+    """Mux and demux the synthetic session; print AU/s and MB/s."""
+    streams = session(minutes, fps)
     units = sum(len(s.samples) for s in streams)
     with tempfile.TemporaryDirectory() as folder:
         target = Path(folder) / "session.mp4"
@@ -119,7 +186,7 @@ def main() -> None:
         demux_seconds = time.perf_counter() - start
     assert sum(len(b) for b in back) == units
     megabytes = result.size / 1e6
-    print(f"session: {args.minutes:g} min, {units} access units, {megabytes:.2f} MB file")
+    print(f"session: {minutes:g} min, {units} access units, {megabytes:.2f} MB file")
     print(
         f"mux:   {mux_seconds:.2f} s  {units / mux_seconds:,.0f} AU/s  "
         f"{megabytes / mux_seconds:.2f} MB/s"
@@ -128,7 +195,6 @@ def main() -> None:
         f"demux: {demux_seconds:.2f} s  {units / demux_seconds:,.0f} AU/s  "
         f"{megabytes / demux_seconds:.2f} MB/s"
     )
-    overhead(args.au_ms)
 
 
 if __name__ == "__main__":

@@ -22,11 +22,12 @@ Muxes elementary streams into one MP4 file (ISO/IEC 14496-14): one track per str
            from one I plane to the next, every sample is a sync sample (no 'stss') and the
            sample tables cost a few bytes a second. Latency: a sample can be sent only when
            its last plane is coded, so a live sender adds up to --au-ms to the delay (2 s by
-           default; --au-ms 500 for 0.5 s costs about 1 byte a sample more in each of
-           'stz2' and 'stss' plus an 'stts' entry per skipped grid point); a player starts
-           at a sync sample either way, so random access is the intra period's. --au-ms 0
-           gives one plane per sample. The FBA track's samples and sample tables are printed
-           box by box against the elementary stream.
+           default). --au-ms 500 brings it to 0.5 s but writes 'stss' and four times the
+           sizes, and a skip gap across a grid point costs an 'stts' entry: the 60-second
+           speech of benchmarks/mux_bench.py at quant 1 then costs +16.9 % over its stream
+           instead of +3.8 %. A player starts at a sync sample either way, so random access
+           is the intra period's. --au-ms 0 gives one plane per sample. The FBA track's
+           samples and sample tables are printed box by box against the elementary stream.
   --tts    a TTSI stream (.ttsi): an audio track (streamType 5, OTI 0x40, AOT 12), one sample
            per TTS_Sentence.
   --audio  the speech as a 16-bit mono WAV (`mp4fba speak --wav`): an AAC-LC track
