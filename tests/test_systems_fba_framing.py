@@ -7,11 +7,14 @@ from __future__ import annotations
 import json
 import subprocess
 from fractions import Fraction
+from itertools import pairwise
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from mp4fba.animation import FaceTrack, Track
 from mp4fba.fba import EncoderSettings, decode, encode
@@ -44,6 +47,33 @@ def test_the_grid_starts_again_at_every_i_plane() -> None:
     groups = _group(planes(list(range(60)), intra=(0, 20)), 500)
     assert [first for first, _ in groups] == [0, 15, 20, 35, 50]
     assert [first for first, _ in _group(planes(list(range(5))), 0)] == [0, 1, 2, 3, 4]
+
+
+@given(
+    gaps=st.lists(st.integers(1, 20), min_size=1, max_size=80),
+    intra=st.sets(st.integers(1, 79), max_size=8),
+    au_frames=st.integers(0, 70),
+)
+def test_samples_tile_the_planes_begin_at_i_planes_and_span_less_than_au_ms(
+    gaps: list[int], intra: set[int], au_frames: int
+) -> None:
+    frames = [0, *np.cumsum(gaps).tolist()]
+    numbers = {frames[i] for i in intra if i < len(frames)} | {0}
+    given_planes = planes(frames, tuple(numbers))
+    au_ms = au_frames * 100 / 3  # whole frames of 30 frames/s
+    groups = _group(given_planes, au_ms)
+    assert [end for _, end in groups[:-1]] == [first for first, _ in groups[1:]]
+    assert groups[0][0] == 0 and groups[-1][1] == len(frames)
+    firsts = [first for first, _ in groups]
+    assert {i for i, p in enumerate(given_planes) if p.is_intra} <= set(firsts)
+    for first, end in groups:
+        span = given_planes[end - 1].pts - given_planes[first].pts
+        assert span * 1000 < au_ms or end - first == 1
+    i_planes = [i for i, p in enumerate(given_planes) if p.is_intra] + [len(frames)]
+    for start, stop in pairwise(i_planes):  # at most one sample per grid step
+        last = frames[stop - 1] - frames[start]
+        count = sum(1 for first in firsts if start <= first < stop)
+        assert count <= (last // au_frames + 1 if au_frames else stop - start)
 
 
 def face(frames: int, seed: int = 0, still: int = 1) -> Track:
@@ -219,3 +249,19 @@ def test_the_examples_face_checks_clean_at_every_au_ms() -> None:
         mp4 = read_mp4(file)
         back = [s.data for s in samples(mp4, mp4.tracks[0])]
         assert stream_of_samples(back).data == data
+
+
+def test_the_command_default_is_the_library_default() -> None:
+    from mp4fba.cli import build_parser
+
+    args = build_parser("mux").parse_args(["mux", "--fba", "a.fba", "-o", "a.mp4"])
+    assert args.au_ms == DEFAULT_AU_MS
+
+
+@pytest.mark.parametrize("au_ms", [-1, float("nan"), float("inf")])
+def test_an_au_ms_that_is_no_duration_is_refused(au_ms: float) -> None:
+    from mp4fba.errors import Mp4fbaError
+
+    data = encode(face(10), EncoderSettings())
+    with pytest.raises(Mp4fbaError, match="--au-ms"):
+        fba_stream(data, au_ms=au_ms)

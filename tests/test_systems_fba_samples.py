@@ -36,7 +36,7 @@ def stream(frames: int = 90, seed: int = 0, **settings: object) -> bytes:
 @given(
     frames=st.integers(1, 80),
     seed=st.integers(0, 99),
-    au_ms=st.sampled_from([0, 40, 500, 5000]),
+    au_ms=st.sampled_from([0, 40, 500, 2000, 5000]),
     start_codes=st.booleans(),
     intra_period=st.sampled_from([0, 7, 30]),
 )
