@@ -12,7 +12,8 @@ fap_quant 1, 4, 16 and 31 by the reference policy (an I plane every 2 s) and by 
 one as `speak` does (periodic I planes at most 2 s apart, each on the latest frame before its
 deadline where the input changes), and, to show what the framing gets when the I planes keep
 an exact grid, by the efficient policy with its I planes on every 60th frame (intra_period 0,
-extra_intra 0, 60, 120, ...) and on every 120th. Each stream is muxed alone at each --au-ms.
+extra_intra 0, 60, 120, ...; "I on 60-grid") and on every 120th (muxed at --au-ms 4000).
+Each stream is muxed alone at each --au-ms.
 Per row: the elementary stream (without plane start codes, as demux gives it back), what the
 samples add to it (each sample's next_start_code() stuffing, less the stream's own start and
 end codes), the bytes of each sample table (stts, stss, stsc, stz2/stsz, stco), and the
@@ -102,7 +103,7 @@ def speech_streams(quants: tuple[int, ...]) -> tuple[float, list[Coded]]:
             Coded("reference", q, encode(track, EncoderSettings(fap_quant=q, intra_period=60)))
         )
         out.append(Coded("efficient", q, encode_speech(track, fap_quant=q)))
-        for every, au_ms in ((period, AU_MS), (2 * period, (4000,))):
+        for every, au_ms in ((period, AU_MS), (2 * period, (2 * DEFAULT_AU_MS,))):
             grid = EncoderSettings(
                 fap_quant=q,
                 policy="efficient",
@@ -110,7 +111,7 @@ def speech_streams(quants: tuple[int, ...]) -> tuple[float, list[Coded]]:
                 extra_intra=tuple(range(0, track.n_frames, every)),
             )
             data = encode_speech_track(track, grid).data
-            out.append(Coded(f"efficient, I every {every} exactly", q, data, au_ms, True))
+            out.append(Coded(f"efficient, I on {every}-grid", q, data, au_ms, True))
     return track.duration, out
 
 
@@ -120,7 +121,7 @@ def overhead_rows(streams: list[Coded]) -> list[str]:
 
     boxes = ("stts", "stss", "stsc", "sizes", "stco")
     lines = [
-        f"{'q':>2} {'policy':<28} {'au-ms':>5} {'samples':>7} {'stream B':>8} {'+stuff':>6} "
+        f"{'q':>2} {'policy':<25} {'au-ms':>5} {'samples':>7} {'stream B':>8} {'+stuff':>6} "
         + " ".join(f"{b:>5}" for b in boxes)
         + f" {'tables':>6} {'overhead':>8} {'+trak':>7}"
     ]
@@ -135,7 +136,7 @@ def overhead_rows(streams: list[Coded]) -> list[str]:
             if au_ms == DEFAULT_AU_MS and not coded.what_if:
                 verdict = " met" if overhead <= TARGET else " MISSED"
             lines.append(
-                f"{coded.quant:>2} {coded.policy:<28} {au_ms:>5} {len(es.samples):>7} "
+                f"{coded.quant:>2} {coded.policy:<25} {au_ms:>5} {len(es.samples):>7} "
                 f"{cost.stream_bytes:>8} {cost.sample_bytes - (cost.stream_bytes or 0):>6} "
                 + " ".join(f"{tables.get(b, 0):>5}" for b in boxes)
                 + f" {cost.sample_table_bytes:>6} {100 * overhead:>7.1f}%"
