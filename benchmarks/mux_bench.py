@@ -6,14 +6,14 @@ The FBA access units of the session are random bytes of the sizes a predictive F
 (I frame every second: ~120 bytes, P frames ~8-40 bytes); one TTS_Sentence every 4 s. Times
 are wall clock.
 
-Overhead (issue 10 item 4, target <= 5 % with the default --au-ms): the fixed 60-second text
-of benchmarks/rd_speech.txt through `speak` (espeak-ng, 30 frames/s, lips and head), coded at
-fap_quant 1, 4, 16 and 31 by the reference policy (an I plane every 2 s) and by the efficient
-one as `speak` does (periodic I planes at most 2 s apart, each on the latest frame before its
-deadline where the input changes), and, to show what the framing gets when the I planes keep
-an exact grid, by the efficient policy with its I planes on every 60th frame (intra_period 0,
-extra_intra 0, 60, 120, ...; "I on 60-grid") and on every 120th (muxed at --au-ms 4000).
-Each stream is muxed alone at each --au-ms.
+Overhead (issue 10 item 4, target <= 5 % with the default --au-ms, the stream's intra period):
+the fixed 60-second text of benchmarks/rd_speech.txt through `speak` (espeak-ng, 30 frames/s,
+lips and head), coded at fap_quant 1, 4, 16 and 31 by the reference policy (an I plane every
+2 s) and by the efficient one as `speak` does (periodic I planes at most 2 s apart, each on the
+latest frame before its deadline where the input changes), and, to show what the framing gets
+when the I planes keep an exact grid, by the efficient policy with its I planes on every 60th
+frame (intra_period 0, extra_intra 0, 60, 120, ...; "I on 60-grid") and on every 120th (muxed
+at the default only). Each stream is muxed alone at each --au-ms ('intra': the default).
 Per row: the elementary stream (without plane start codes, as demux gives it back), what the
 samples add to it (each sample's next_start_code() stuffing, less the stream's own start and
 end codes), the bytes of each sample table (stts, stss, stsc, stz2/stsz, stco), and the
@@ -33,13 +33,12 @@ import numpy as np
 
 from mp4fba.systems.configs import fba_decoder_specific_info, tts_audio_specific_config
 from mp4fba.systems.demux import open_mp4, samples
-from mp4fba.systems.fba_samples import DEFAULT_AU_MS
 from mp4fba.systems.mux import mux, mux_bytes
 from mp4fba.systems.stream import ElementaryStream, Sample, StreamKind
 
 REPO = Path(__file__).resolve().parents[1]
 QUANTS = (1, 4, 16, 31)
-AU_MS = (500, 1000, DEFAULT_AU_MS)
+AU_MS: tuple[int | None, ...] = (500, 1000, None)  # None: the default, the intra period
 TARGET = 0.05
 
 
@@ -82,7 +81,7 @@ class Coded:
     policy: str
     quant: int
     data: bytes
-    au_ms: tuple[int, ...] = AU_MS
+    au_ms: tuple[int | None, ...] = AU_MS
     what_if: bool = False  # I planes on an exact grid: not what `speak` writes today
 
 
@@ -103,7 +102,7 @@ def speech_streams(quants: tuple[int, ...]) -> tuple[float, list[Coded]]:
             Coded("reference", q, encode(track, EncoderSettings(fap_quant=q, intra_period=60)))
         )
         out.append(Coded("efficient", q, encode_speech(track, fap_quant=q)))
-        for every, au_ms in ((period, AU_MS), (2 * period, (2 * DEFAULT_AU_MS,))):
+        for every, au_ms in ((period, AU_MS), (2 * period, (None,))):
             grid = EncoderSettings(
                 fap_quant=q,
                 policy="efficient",
@@ -133,10 +132,10 @@ def overhead_rows(streams: list[Coded]) -> list[str]:
             tables["sizes"] = tables.pop("stz2", 0) + tables.pop("stsz", 0)
             overhead = cost.overhead or 0.0
             verdict = ""
-            if au_ms == DEFAULT_AU_MS and not coded.what_if:
+            if au_ms is None and not coded.what_if:
                 verdict = " met" if overhead <= TARGET else " MISSED"
             lines.append(
-                f"{coded.quant:>2} {coded.policy:<25} {au_ms:>5} {len(es.samples):>7} "
+                f"{coded.quant:>2} {coded.policy:<25} {au_ms or 'intra':>5} {len(es.samples):>7} "
                 f"{cost.stream_bytes:>8} {cost.sample_bytes - (cost.stream_bytes or 0):>6} "
                 + " ".join(f"{tables.get(b, 0):>5}" for b in boxes)
                 + f" {cost.sample_table_bytes:>6} {100 * overhead:>7.1f}%"
@@ -151,7 +150,8 @@ def overhead() -> None:
     print(
         f"animation-only MP4 of the speech benchmark ({seconds:.1f} s, 30 frames/s): "
         f"samples + sample tables over the elementary stream, target <= {100 * TARGET:g} % "
-        "at the default --au-ms 2000 (met/MISSED); 'stsc' and 'stco' are one entry each "
+        "at the default --au-ms, the stream's intra period ('intra'; met/MISSED); 'stsc' and "
+        "'stco' are one entry each "
         "(one chunk), 'sizes' is 'stz2' or 'stsz', '+trak' counts the whole 'trak' box"
     )
     for line in overhead_rows(streams):

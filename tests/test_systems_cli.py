@@ -65,9 +65,8 @@ def test_mux_then_demux_gives_the_files_back(
     kinds = {t.kind: t for t in mp4.tracks}
     assert set(kinds) == {"bifs", "od", "fba", "tts"}
     fba_samples = samples(mp4, kinds["fba"])
-    # several planes per sample (500 ms), a new sample at each I plane (every 20th)
-    assert 1 < len(fba_samples) < 100 and fba_samples[0].is_sync
-    assert sum(s.is_sync for s in fba_samples) < len(fba_samples)
+    # several planes per sample: by default from one I plane (every 20th) to the next
+    assert 1 < len(fba_samples) < 100 and all(s.is_sync for s in fba_samples)
     assert not any(b"\x00\x00\x01" in s.data for s in fba_samples)  # no start codes inside
 
     folder = tmp_path / "streams"

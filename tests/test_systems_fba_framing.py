@@ -22,7 +22,13 @@ from mp4fba.systems.boxes import Box, read_boxes
 from mp4fba.systems.check import check
 from mp4fba.systems.configs import fba_decoder_specific_info
 from mp4fba.systems.demux import read_mp4, samples
-from mp4fba.systems.fba_samples import DEFAULT_AU_MS, _group, stream_of_samples
+from mp4fba.systems.fba_samples import (
+    DEFAULT_AU_MS,
+    _group,
+    frame_samples,
+    intra_period_ms,
+    stream_of_samples,
+)
 from mp4fba.systems.mux import SAMPLE_TABLES, mux_bytes
 from mp4fba.systems.sources import fba_stream
 from mp4fba.systems.stream import ElementaryStream, Sample
@@ -104,7 +110,7 @@ def stts_runs(stbl: Box) -> list[tuple[int, int]]:
 def test_by_default_a_sample_runs_from_one_i_plane_to_the_next() -> None:
     data = encode(face(300), EncoderSettings(intra_period=60))  # 10 s, an I plane every 2 s
     es = fba_stream(data)
-    assert DEFAULT_AU_MS == 2000 and len(es.samples) == 5
+    assert len(es.samples) == 5
     assert all(s.is_sync for s in es.samples)
     file, result = mux_bytes([es])
     stbl = stbl_of(file)
@@ -255,7 +261,27 @@ def test_the_command_default_is_the_library_default() -> None:
     from mp4fba.cli import build_parser
 
     args = build_parser("mux").parse_args(["mux", "--fba", "a.fba", "-o", "a.mp4"])
-    assert args.au_ms == DEFAULT_AU_MS
+    assert args.au_ms is None  # the stream's intra period (fba_samples.intra_period_ms)
+
+
+@pytest.mark.parametrize(
+    ("intra_period", "frames", "lengths"),
+    [
+        (120, 300, [120, 120, 60]),  # I planes every 4 s: one sample from each to the next
+        (25, 100, [25] * 4),
+        (0, 150, [60, 60, 30]),  # one I plane: no intra period, 2000 ms
+        (400, 900, ([60] * 6 + [40]) * 2 + [60, 40]),  # I planes 13.3 s apart: 2000 ms
+    ],
+)
+def test_by_default_au_ms_is_the_streams_intra_period(
+    intra_period: int, frames: int, lengths: list[int]
+) -> None:
+    data = encode(face(frames), EncoderSettings(intra_period=intra_period))
+    framing = frame_samples(data)
+    assert [s.frames for s in framing.samples] == lengths
+    regular = intra_period in (25, 120)
+    wanted = Fraction(intra_period * 1000, 30) if regular else DEFAULT_AU_MS
+    assert intra_period_ms(decode(data).frames) == wanted
 
 
 @pytest.mark.parametrize("au_ms", [-1, float("nan"), float("inf")])

@@ -17,12 +17,14 @@ Muxes elementary streams into one MP4 file (ISO/IEC 14496-14): one track per str
   --fba    an FBA stream (.fba): a visual track (streamType 4, OTI 0x20, profile Simple FBA).
            Each sample holds whole planes of less than --au-ms of stream time, without
            start codes (the sample table frames them); a new sample begins at every I plane
-           and at each --au-ms step after it, so sync samples are the I planes. The default,
-           2000, is the encoder's default intra period (2 s): a sample is then the planes
-           from one I plane to the next, every sample is a sync sample (no 'stss') and the
-           sample tables cost a few bytes a second. Latency: a sample can be sent only when
-           its last plane is coded, so a live sender adds up to --au-ms to the delay (2 s by
-           default). --au-ms 500 brings it to 0.5 s but writes 'stss' and four times the
+           and at each --au-ms step after it, so sync samples are the I planes. By default
+           --au-ms is the stream's intra period (the longest distance between two I planes,
+           2 s for `encode` and `speak`; 2000 when the stream has one I plane or I planes
+           more than 10 s apart): a sample is then the planes from one I plane to the next,
+           every sample is a sync sample (no 'stss') and the sample tables cost a few bytes
+           a second. Latency: a sample can be sent only when its last plane is coded, so a
+           live sender adds up to --au-ms to the delay (2 s by default for the streams of
+           `encode`). --au-ms 500 brings it to 0.5 s but writes 'stss' and four times the
            sizes, and a skip gap across a grid point costs an 'stts' entry: the 60-second
            speech of benchmarks/mux_bench.py at quant 1 then costs +16.9 % over its stream
            instead of +3.8 %. A player starts at a sync sample either way, so random access
@@ -82,10 +84,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument(
         "--au-ms",
         type=float,
-        default=2000,
         metavar="MS",
-        help="stream time one FBA sample may span (default 2000, the default intra period: "
-        "one sample per I plane, but up to 2 s of latency for live delivery; 0: one plane "
+        help="stream time one FBA sample may span (default: the stream's intra period, "
+        "one sample per I plane, which a live sender adds to its latency; 0: one plane "
         "per sample)",
     )
     parser.add_argument(

@@ -6,8 +6,8 @@ stuffing (a '0', then '1's up to the byte boundary; a whole 0x7F when already al
 stuffing ends at the last '0' bit of the sample's last byte, so a sample's planes are found
 without decoding. A new sample begins at every I plane (so a sync sample begins with one) and
 at the first plane at or after each point of an `au_ms` grid counted from the last I plane, so a
-sample spans less than `au_ms` of stream time. The default, 2000 ms, is the efficient encoder's
-default intra period: each sample is then the planes from one I plane to the next, every sample
+sample spans less than `au_ms` of stream time. By default `au_ms` is the stream's intra period
+(`intra_period_ms`): each sample is then the planes from one I plane to the next, every sample
 is a sync sample (no 'stss'), and the durations repeat (docs/decisions.md, issue 10 item 4).
 
 `stream_of_samples` gives the elementary stream back: fba_object_start_code, the planes (with
@@ -23,6 +23,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -36,7 +37,8 @@ OBJECT_START = syntax.FBA_OBJECT_START_CODE.to_bytes(4, "big")
 LEGACY_OBJECT_START = syntax.LEGACY_OBJECT_START_CODE.to_bytes(4, "big")
 PLANE_START = syntax.FBA_OBJECT_PLANE_START_CODE.to_bytes(4, "big")
 END_CODE = syntax.END_CODE.to_bytes(4, "big")
-DEFAULT_AU_MS = 2000  # the efficient encoder's default intra period at 12.5 frames/s or more
+DEFAULT_AU_MS = 2000  # without an intra period: the efficient encoder's default one
+LONGEST_INTRA_PERIOD_MS = 10_000  # I planes further apart make no intra period of a sample
 RULE = "mp4fba FBA sample layout (docs/decisions.md)"
 
 
@@ -89,7 +91,7 @@ def _aligned(bits: np.ndarray[Any, Any]) -> bytes:
     return np.packbits(np.concatenate([bits, _stuffing(len(bits))])).tobytes()
 
 
-def _group(frames: Sequence[Any], au_ms: float) -> list[tuple[int, int]]:
+def _group(frames: Sequence[Any], au_ms: float | Fraction) -> list[tuple[int, int]]:
     """(first, end) plane indices of each sample: a new one at every I plane, and at the first
     plane at or after each point of an `au_ms` grid that starts at the last I plane. The grid
     is fixed between I planes, so a skip gap that crosses a grid point moves one boundary, not
@@ -115,11 +117,21 @@ def _group(frames: Sequence[Any], au_ms: float) -> list[tuple[int, int]]:
     return groups
 
 
-def frame_samples(data: bytes, au_ms: float = DEFAULT_AU_MS, *, name: str = "") -> Framing:
-    """Cut the FBA stream `data` into samples of whole planes spanning at most `au_ms` each."""
+def intra_period_ms(frames: Sequence[Any]) -> Fraction:
+    """The default `au_ms` of a stream: the longest distance between two of its I planes, when
+    it has two or more and none are more than 10 s apart; else 2000 ms."""
+    times = [frame.pts for frame in frames if frame.is_intra]
+    gaps = [later - earlier for earlier, later in pairwise(times)]
+    longest = Fraction(max(gaps, default=0)) * 1000
+    return longest if 0 < longest <= LONGEST_INTRA_PERIOD_MS else Fraction(DEFAULT_AU_MS)
+
+
+def frame_samples(data: bytes, au_ms: float | None = None, *, name: str = "") -> Framing:
+    """Cut the FBA stream `data` into samples of whole planes spanning less than `au_ms` each
+    (None: the stream's intra period, `intra_period_ms`)."""
     from mp4fba.fba import decode
 
-    if not au_ms >= 0 or not math.isfinite(au_ms):
+    if au_ms is not None and (not au_ms >= 0 or not math.isfinite(au_ms)):
         raise Mp4fbaError(
             f"--au-ms {au_ms:g}: an access unit lasts 0 ms (one plane) or more, not a negative "
             "or endless time"
@@ -131,7 +143,7 @@ def frame_samples(data: bytes, au_ms: float = DEFAULT_AU_MS, *, name: str = "") 
     frames = decoded.frames
     bits = _bits(data)
     samples = []
-    for first, end in _group(frames, au_ms):
+    for first, end in _group(frames, intra_period_ms(frames) if au_ms is None else au_ms):
         planes = np.concatenate(
             [bits[f.bit_offset : f.bit_offset + f.bit_length] for f in frames[first:end]]
         )  # start codes left out

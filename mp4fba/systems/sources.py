@@ -19,7 +19,6 @@ from mp4fba.inputs import read_input
 from mp4fba.outputs import check_outputs, write_outputs
 from mp4fba.systems import demux, kinds
 from mp4fba.systems import descriptors as od
-from mp4fba.systems.fba_samples import DEFAULT_AU_MS
 from mp4fba.systems.kinds.bifs import SceneInput, scene_input
 from mp4fba.systems.kinds.fba import fba_stream, fba_stream_of
 from mp4fba.systems.kinds.ttsi import pick_timescale, tts_stream, tts_stream_of
@@ -57,15 +56,16 @@ def mux_files(
     fragment_ms: int | None = None,
     segments: str | os.PathLike[str] | None = None,
     audio: str | os.PathLike[str] | None = None,
-    au_ms: float = DEFAULT_AU_MS,
+    au_ms: float | None = None,
     fit: str | os.PathLike[str] | None = None,
 ) -> tuple[list[str], int]:
     """Mux a scene (.xmt or .bifs), an .fba, a .ttsi file and the speech as WAV (an AAC track)
     into `output`, fragmented every `fragment_ms` when given, or as CMAF-style segments into
     the folder `segments`; returns the notes (with the FBA track's overhead) and the bytes
-    written. FBA samples hold up to `au_ms` of whole planes. `progress(done, total)` counts the
-    samples written. `fit`: an XMT-A file with a FIT node (`encode --fit`) put into every Face
-    of the scene, so that the decoder computes the FAPs the stream leaves out."""
+    written. FBA samples hold less than `au_ms` of whole planes (None: the stream's intra
+    period). `progress(done, total)` counts the samples written. `fit`: an XMT-A file with a
+    FIT node (`encode --fit`) put into every Face of the scene, so that the decoder computes
+    the FAPs the stream leaves out."""
     if scene is None and fba is None and tts is None and audio is None:
         raise Mp4fbaError("nothing to mux: give --scene, --fba, --tts and/or --audio")
     if segments is None:

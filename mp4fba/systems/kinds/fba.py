@@ -52,15 +52,14 @@ def _exact_ms(seconds: Fraction, scale: int) -> float | int:
 def fba_stream(
     data: bytes, *, name: str = "", au_ms: float | None = None, notes: list[str] | None = None
 ) -> ElementaryStream:
-    """An `.fba` stream as an FBA ES: whole planes, at most `au_ms` of them per sample, no start
-    codes; a sample is a sync sample when it begins with an I plane (`fba_samples`).
+    """An `.fba` stream as an FBA ES: whole planes, less than `au_ms` of them per sample (None:
+    the stream's intra period), no start codes; a sample is a sync sample when it begins with
+    an I plane (`fba_samples`).
 
     `notes` gets a line when the demuxer cannot give these exact bytes back.
     """
     layout = _layout()
-    framing = layout.frame_samples(
-        data, layout.DEFAULT_AU_MS if au_ms is None else au_ms, name=name
-    )
+    framing = layout.frame_samples(data, au_ms, name=name)
     scale = media_timescale([*framing.frame_times, framing.duration])  # exact: fba.rate
     samples = []
     for unit in framing.samples:
