@@ -53,6 +53,7 @@ class Row:
     open_kbit: float = float("nan")  # efficient without periodic I frames (--intra-period 0)
     fit_kbit: float = float("nan")  # efficient with a FIT for FAPs that copy another (--fit)
     fit_err: float = float("nan")
+    intra_note: str = ""  # for a missed target: what its periodic I frames cost
 
     @property
     def ratio(self) -> float:
@@ -177,6 +178,31 @@ def speech_budget(data: bytes, seconds: float) -> list[str]:
     return lines
 
 
+INTRA_GAPS_S = (2, 3, 4)  # seconds between periodic I frames that the speech line compares
+
+
+def intra_gap_line(track: Track, q: int, first_only: float) -> str:
+    """The speech stream's rate at quant q against the longest gap between I frames: what the
+    random access of the default 2 s costs (docs/bitrate.md)."""
+    rates = [
+        kbit_s(
+            encode_speech_track(
+                track,
+                EncoderSettings(
+                    fap_quant=q, policy="efficient", intra_period=round(gap * track.fps)
+                ),
+            ).data,
+            track,
+        )
+        for gap in INTRA_GAPS_S
+    ]
+    parts = [f"{gap} s {rate:.3f}" for gap, rate in zip(INTRA_GAPS_S, rates)]
+    return (
+        f"speech at quant {q} by the longest gap between I frames: {', '.join(parts)}, "
+        f"first I frame only {first_only:.3f} kbit/s (paper {PAPER_FACE[q]})"
+    )
+
+
 def speech_rows(quants: tuple[int, ...]) -> tuple[list[Row], list[str]]:
     """The fixed text through speak at 30 fps, both policies."""
     from mp4fba.tts.converter import speech_to_track, viseme_keys
@@ -189,10 +215,14 @@ def speech_rows(quants: tuple[int, ...]) -> tuple[list[Row], list[str]]:
         [],
         [f"speech: {speech.duration:.1f} s, {len(speech.words)} words, {len(keys.times)} phonemes"],
     )
+    period = default_intra_period(track.fps)
     for q in quants:
         ref = encode(track, EncoderSettings(fap_quant=q))
         eff = encode_speech_track(
-            track, EncoderSettings(fap_quant=q, policy="efficient", intra_period=60)
+            track, EncoderSettings(fap_quant=q, policy="efficient", intra_period=period)
+        ).data
+        first_only = encode_speech_track(
+            track, EncoderSettings(fap_quant=q, policy="efficient", intra_period=0)
         ).data
         share_r, worst_r = viseme_peaks(keys.times, keys.visemes, decode(ref).track)
         share_e, worst_e = viseme_peaks(keys.times, keys.visemes, held_track(decode(eff)))
@@ -207,10 +237,14 @@ def speech_rows(quants: tuple[int, ...]) -> tuple[list[Row], list[str]]:
                 speech_error(track, eff),
                 f"peaks <= 1 frame: ref {share_r:.0%} (worst {worst_r}), "
                 f"eff {share_e:.0%} (worst {worst_e})",
+                kbit_s(first_only, track),
             )
         )
+        if "MISSED" in rows[-1].target():
+            rows[-1].intra_note = intra_cost_line(rows[-1], eff, first_only, "std", track.duration)
         if q == 31:
             notes += speech_budget(eff, track.duration)
+            notes.append(intra_gap_line(track, q, kbit_s(first_only, track)))
     return rows, notes
 
 
@@ -258,6 +292,8 @@ def file_rows(
             f"{track.n_frames} frames at {track.fps:g} fps",
             kbit_s(no_periodic, track),
         )
+        if "MISSED" in row.target().split(";")[0]:
+            row.intra_note = intra_cost_line(row, eff, no_periodic, table, track.duration)
         if kind == "face":
             with_fit = encode_efficient(
                 track,
@@ -274,6 +310,23 @@ def file_rows(
             row.fit_err = max_error(track, with_fit.data, table, with_fit.fit_rules)
         rows.append(row)
     return rows
+
+
+def intra_cost_line(row: Row, eff: bytes, first_only: bytes, table: str, seconds: float) -> str:
+    """What the periodic I frames of an efficient stream cost against the same stream with its
+    first I frame only: their own bits (header, masks, ranges, I-coded values) less the P
+    planes they replace, and the rest, the P models learning again after each one."""
+    periodic = [f for f in decode(eff, bap_steps=table).frames if f.is_intra][1:]
+    p_planes = [f.bit_length for f in decode(first_only, bap_steps=table).frames if not f.is_intra]
+    replaced = len(periodic) * (sum(p_planes) / len(p_planes) if p_planes else 0.0)
+    own = sum(f.bit_length for f in periodic) - replaced
+    total = (len(eff) - len(first_only)) * 8
+    return (
+        f"{row.name} q{row.quant}: {len(periodic)} periodic I frames cost "
+        f"{total / seconds / 1000:.3f} kbit/s: {own / seconds / 1000:.3f} their own bits "
+        f"(less the P planes they replace), {(total - own) / seconds / 1000:.3f} the P models "
+        f"learning again after each"
+    )
 
 
 def real_inputs() -> list[tuple[str, str, Track, str]]:
@@ -309,6 +362,14 @@ def print_table(rows: list[Row]) -> list[str]:
     for line in lines:
         print(line)
     return lines
+
+
+def load_average() -> str:
+    """The machine's 1, 5 and 15 minute load averages (the figures are CPU-bound)."""
+    path = Path("/proc/loadavg")
+    if not path.exists():
+        return "load average: not known on this system"
+    return "load average: " + " ".join(path.read_text().split()[:3])
 
 
 def save_png(lines: list[str], path: Path) -> None:
@@ -353,6 +414,8 @@ def main() -> int:
         "another (encode --fit)"
     )
     lines = print_table(rows)
+    notes += [row.intra_note for row in rows if row.intra_note]
+    notes.append(load_average())
     for note in notes:
         print(note)
     args.png.parent.mkdir(parents=True, exist_ok=True)
