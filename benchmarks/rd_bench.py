@@ -8,7 +8,9 @@ efficient/reference bit ratio. Inputs: a fixed 60-second text (benchmarks/rd_spe
 against phoneme centres), every real .fap/.bap of ../shared/data, and the MocapBank BVH through
 `bvh` retargeting. Targets (printed beside the figures): speech at or below the paper's face
 column, faces >= 70 % and bodies >= 50 % fewer bits at no larger max error. Then the speech
-stream's bit budget at quant 31, field by field (docs/bitrate.md explains the floor).
+stream's bit budget at quant 31, field by field, and its rate by the longest gap between I
+frames (docs/bitrate.md explains the floor); for each missed target what its periodic I frames
+cost; the load average.
 """
 
 from __future__ import annotations
