@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -84,9 +85,9 @@ def test_decoded_od_update_names_read_back_to_the_same_numbers(tmp_path: Path) -
     )
     commands = xmt_od.od_commands([update], xmt_od.Names())
     assert isinstance(commands[0], od.ObjectDescriptorUpdate)
-    first = commands[0].object_descriptors[0]
+    first = commands[0].OD[0]
     assert isinstance(first, od.ObjectDescriptor)
-    assert first.object_descriptor_id == 10 and first.es_descriptors[0].es_id == 10
+    assert first.ObjectDescriptorID == 10 and first.esDescr[0].ES_ID == 10
 
 
 # --- generated OD commands ------------------------------------------------------------------------
@@ -107,70 +108,70 @@ def sl_configs(draw: st.DrawFn) -> od.SLConfigDescriptor:
     if predefined:
         return od.SLConfigDescriptor(predefined=predefined)
     slc = od.SLConfigDescriptor(predefined=0)
-    for attr in xmt_od.SL_FLAGS.values():
-        setattr(slc, attr, draw(st.booleans()))
+    for flag in dataclasses.fields(slc):
+        if flag.type == "bool":
+            setattr(slc, flag.name, draw(st.booleans()))
     for attr, bits in (
-        ("time_stamp_resolution", 32),
-        ("ocr_resolution", 32),
-        ("time_stamp_length", 6),
-        ("ocr_length", 8),
-        ("au_length", 8),
-        ("instant_bitrate_length", 8),
-        ("degradation_priority_length", 4),
-        ("au_seq_num_length", 5),
-        ("packet_seq_num_length", 5),
+        ("timeStampResolution", 32),
+        ("OCRResolution", 32),
+        ("timeStampLength", 6),
+        ("OCRLength", 8),
+        ("AU_Length", 8),
+        ("instantBitrateLength", 8),
+        ("degradationPriorityLength", 4),
+        ("AU_seqNumLength", 5),
+        ("packetSeqNumLength", 5),
     ):
         setattr(slc, attr, draw(_u(bits)))
-    if slc.duration_flag:
-        slc.time_scale = draw(_u(32))
-        slc.access_unit_duration = draw(_u(16))
-        slc.composition_unit_duration = draw(_u(16))
-    if not slc.use_time_stamps_flag:
-        slc.start_decoding_time_stamp = draw(_u(slc.time_stamp_length))
-        slc.start_composition_time_stamp = draw(_u(slc.time_stamp_length))
+    if slc.durationFlag:
+        slc.timeScale = draw(_u(32))
+        slc.accessUnitDuration = draw(_u(16))
+        slc.compositionUnitDuration = draw(_u(16))
+    if not slc.useTimeStampsFlag:
+        slc.startDecodingTimeStamp = draw(_u(slc.timeStampLength))
+        slc.startCompositionTimeStamp = draw(_u(slc.timeStampLength))
     return slc
 
 
 @st.composite
-def es_descriptors(draw: st.DrawFn) -> od.ESDescriptor:
+def es_descriptors(draw: st.DrawFn) -> od.ES_Descriptor:
     dcd = draw(
         st.none()
         | st.builds(
             od.DecoderConfigDescriptor,
-            object_type_indication=_u(8),
-            stream_type=_u(6),
-            up_stream=st.booleans(),
-            buffer_size_db=_u(24),
-            max_bitrate=_u(32),
-            avg_bitrate=_u(32),
-            decoder_specific_info=st.none()
-            | st.builds(od.DecoderSpecificInfo, st.binary(max_size=12)),
+            objectTypeIndication=_u(8),
+            streamType=_u(6),
+            upStream=st.booleans(),
+            bufferSizeDB=_u(24),
+            maxBitrate=_u(32),
+            avgBitrate=_u(32),
+            decSpecificInfo=st.none() | st.builds(od.DecoderSpecificInfo, st.binary(max_size=12)),
         )
     )
-    return od.ESDescriptor(
-        es_id=draw(_u(16)),
-        depends_on_es_id=draw(st.none() | _u(16)),
-        url=draw(st.none() | _URL),
-        ocr_es_id=draw(st.none() | _u(16)),
-        stream_priority=draw(_u(5)),
-        decoder_config=dcd,
-        sl_config=draw(sl_configs()),
+    return od.ES_Descriptor(
+        ES_ID=draw(_u(16)),
+        dependsOn_ES_ID=draw(st.none() | _u(16)),
+        URLstring=draw(st.none() | _URL),
+        OCR_ES_ID=draw(st.none() | _u(16)),
+        streamPriority=draw(_u(5)),
+        decConfigDescr=dcd,
+        slConfigDescr=draw(sl_configs()),
     )
 
 
 object_descriptors = st.builds(
     od.ObjectDescriptor,
-    object_descriptor_id=_u(10),
-    url=st.none() | _URL,
-    es_descriptors=st.lists(es_descriptors(), max_size=2),
+    ObjectDescriptorID=_u(10),
+    URLstring=st.none() | _URL,
+    esDescr=st.lists(es_descriptors(), max_size=2),
 )
 
 od_command_lists = st.lists(
     st.one_of(
         st.builds(od.ObjectDescriptorUpdate, st.lists(object_descriptors, max_size=2)),
         st.builds(od.ObjectDescriptorRemove, st.lists(_u(10), max_size=4)),
-        st.builds(od.ESDescriptorUpdate, _u(10), st.lists(es_descriptors(), max_size=2)),
-        st.builds(od.ESDescriptorRemove, _u(10), st.lists(_u(16), max_size=4)),
+        st.builds(od.ES_DescriptorUpdate, _u(10), st.lists(es_descriptors(), max_size=2)),
+        st.builds(od.ES_DescriptorRemove, _u(10), st.lists(_u(16), max_size=4)),
     ),
     max_size=3,
 )
@@ -255,17 +256,17 @@ def test_demo_step_compares_the_od_stream_too(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "command",
     [
-        od.ESDescriptorUpdate(
-            1, [od.ESDescriptor(1, url=b"\xff\xfe", sl_config=od.SLConfigDescriptor())]
+        od.ES_DescriptorUpdate(
+            1, [od.ES_Descriptor(1, URLstring=b"\xff\xfe", slConfigDescr=od.SLConfigDescriptor())]
         ),
-        od.ESDescriptorUpdate(
-            1, [od.ESDescriptor(1, url=b"a\x01b", sl_config=od.SLConfigDescriptor())]
+        od.ES_DescriptorUpdate(
+            1, [od.ES_Descriptor(1, URLstring=b"a\x01b", slConfigDescr=od.SLConfigDescriptor())]
         ),
-        od.ESDescriptorUpdate(
-            1, [od.ESDescriptor(1, sl_config=od.SLConfigDescriptor(extension=b"\x00"))]
+        od.ES_DescriptorUpdate(
+            1, [od.ES_Descriptor(1, slConfigDescr=od.SLConfigDescriptor(extension=b"\x00"))]
         ),
-        od.ESDescriptorUpdate(1, [od.ESDescriptor(1, sl_config=None)]),
-        od.ObjectDescriptorUpdate([od.ObjectDescriptor(3, es_id_refs=[od.ESIDRefDescriptor(1)])]),
+        od.ES_DescriptorUpdate(1, [od.ES_Descriptor(1, slConfigDescr=None)]),
+        od.ObjectDescriptorUpdate([od.ObjectDescriptor(3, esIdRefDescr=[od.ES_ID_Ref(1)])]),
         od.ObjectDescriptorUpdate([od.ObjectDescriptor(3, extra=[od.RawDescriptor(0x40, b"x")])]),
     ],
     ids=["non-utf8-url", "control-url", "sl-extension", "no-sl", "es-id-ref", "unknown-tag"],

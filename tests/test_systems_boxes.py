@@ -88,7 +88,7 @@ def test_a_file_written_by_ffmpeg_rebuilds_byte_for_byte(tmp_path) -> None:
     assert b"".join(build_box(box) for box in boxes) == data
     moov = next(b for b in boxes if b.name == "moov")
     audio = moov.all("trak")[1]
-    assert audio.find("mdia/minf/stbl/stsd/mp4a/esds").fields["ES"].es_id == 2
+    assert audio.find("mdia/minf/stbl/stsd/mp4a/esds").fields["ES"].ES_ID == 2
     assert moov.find("udta").first("meta").payload is not None  # unknown: kept as bytes
     mp4 = read_mp4(data)
     assert [t.handler for t in mp4.tracks] == ["vide", "soun"]

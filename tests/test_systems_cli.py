@@ -129,7 +129,7 @@ def test_info_and_check(
     assert [t["kind"] for t in tracks] == ["fba", "tts"]
     assert tracks[0]["kbit_per_s"] > 0 and tracks[0]["sample_table"]["samples"] > 1
     assert report["boxes"][1]["type"] == "moov"
-    assert report["iod"]["visual_profile_level_indication"] == 0x63
+    assert report["iod"]["visualProfileLevelIndication"] == 0x63
     assert main(["info", str(out)]) == 0
     text = capsys.readouterr().out
     assert "kbit/s" in text and "streamType Visual, OTI 0x20" in text and "stz2" in text

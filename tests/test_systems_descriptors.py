@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 
 import pytest
@@ -11,14 +12,19 @@ from hypothesis import strategies as st
 
 from mp4fba.errors import Mp4fbaError
 from mp4fba.systems.descriptors import (
+    COMMANDS,
+    DESCRIPTORS,
+    MP4_IOD,
+    MP4_OD,
     MP4_OD_TAG,
+    BaseDescriptor,
     DecoderConfigDescriptor,
     DecoderSpecificInfo,
-    ESDescriptor,
-    ESDescriptorRemove,
-    ESDescriptorUpdate,
-    ESIDIncDescriptor,
-    ESIDRefDescriptor,
+    ES_Descriptor,
+    ES_DescriptorRemove,
+    ES_DescriptorUpdate,
+    ES_ID_Inc,
+    ES_ID_Ref,
     InitialObjectDescriptor,
     ObjectDescriptor,
     ObjectDescriptorRemove,
@@ -29,6 +35,7 @@ from mp4fba.systems.descriptors import (
     build_descriptor,
     build_od_commands,
     encode_size,
+    mp4_form,
     parse_descriptor,
     parse_od_commands,
     read_header,
@@ -52,22 +59,22 @@ def test_gpac_esds_iods_and_od_au_parse_and_rebuild_byte_for_byte() -> None:
     config = json.loads(shared_path(*R3, "r3_fit_tts_od.config.json").read_text())
     bifs, od, audio = (bytes.fromhex(t["esds_ES_Descriptor_hex"]) for t in config["tracks"])
     esd = parse_descriptor(bifs)
-    assert isinstance(esd, ESDescriptor) and esd.decoder_config is not None
-    assert (esd.decoder_config.object_type_indication, esd.decoder_config.stream_type) == (1, 3)
-    assert esd.decoder_config.decoder_specific_info == DecoderSpecificInfo(
+    assert isinstance(esd, ES_Descriptor) and esd.decConfigDescr is not None
+    assert (esd.decConfigDescr.objectTypeIndication, esd.decConfigDescr.streamType) == (1, 3)
+    assert esd.decConfigDescr.decSpecificInfo == DecoderSpecificInfo(
         bytes.fromhex(config["tracks"][0]["decoder_specific_info_hex"])
     )
-    assert esd.sl_config == SLConfigDescriptor(predefined=2)
+    assert esd.slConfigDescr == SLConfigDescriptor(predefined=2)
     tts = parse_descriptor(audio)
-    assert isinstance(tts, ESDescriptor) and tts.url == b"http://example.invalid/tts_es20"
-    assert tts.sl_config is not None and tts.sl_config.predefined == 0
-    assert tts.sl_config.use_time_stamps_flag
+    assert isinstance(tts, ES_Descriptor) and tts.URLstring == b"http://example.invalid/tts_es20"
+    assert tts.slConfigDescr is not None and tts.slConfigDescr.predefined == 0
+    assert tts.slConfigDescr.useTimeStampsFlag
     for raw in (bifs, od, audio):
         assert build_descriptor(parse_descriptor(raw)) == raw
     iods = bytes.fromhex(config["iods_box_payload_hex"])
     iod = parse_descriptor(iods)
     assert isinstance(iod, InitialObjectDescriptor) and iod.tag == 0x10
-    assert [inc.track_id for inc in iod.es_id_incs] == [1, 2]
+    assert [inc.Track_ID for inc in iod.esIdIncDescr] == [1, 2]
     assert build_descriptor(iod) == iods
 
 
@@ -75,18 +82,14 @@ def test_gpac_esds_iods_and_od_au_parse_and_rebuild_byte_for_byte() -> None:
 def test_gpac_od_access_unit_stored_and_rewritten_forms() -> None:
     stored = shared_path(*R3, "r3_fit_tts_od.od.au001.stored.bin").read_bytes()
     commands = parse_od_commands(stored)
-    assert commands == [
-        ObjectDescriptorUpdate(
-            [ObjectDescriptor(20, es_id_refs=[ESIDRefDescriptor(1)], tag=MP4_OD_TAG)]
-        )
-    ]
+    assert commands == [ObjectDescriptorUpdate([MP4_OD(20, esIdRefDescr=[ES_ID_Ref(1)])])]
     assert build_od_commands(commands) == stored
     raws = shared_path(*R3, "r3_fit_tts_od.od.au001.raws.bin").read_bytes()
     (update,) = parse_od_commands(raws)
     assert isinstance(update, ObjectDescriptorUpdate)
-    (od,) = update.object_descriptors
-    assert isinstance(od, ObjectDescriptor) and od.es_descriptors[0].es_id == 20
-    assert od.es_descriptors[0].ocr_es_id == 2
+    (od,) = update.OD
+    assert isinstance(od, ObjectDescriptor) and od.esDescr[0].ES_ID == 20
+    assert od.esDescr[0].OCR_ES_ID == 2
     assert build_od_commands([update]) == raws
 
 
@@ -121,20 +124,20 @@ sl_configs = sized(
         st.builds(
             SLConfigDescriptor,
             predefined=st.just(0),
-            use_access_unit_start_flag=st.booleans(),
-            use_random_access_point_flag=st.booleans(),
-            use_time_stamps_flag=st.booleans(),
-            duration_flag=st.booleans(),
-            time_stamp_resolution=u32,
-            ocr_resolution=u32,
-            time_stamp_length=st.integers(0, 64),
-            au_length=st.integers(0, 32),
-            degradation_priority_length=st.integers(0, 15),
-            au_seq_num_length=st.integers(0, 16),
-            packet_seq_num_length=st.integers(0, 16),
-            time_scale=u32,
-            access_unit_duration=u16,
-            composition_unit_duration=u16,
+            useAccessUnitStartFlag=st.booleans(),
+            useRandomAccessPointFlag=st.booleans(),
+            useTimeStampsFlag=st.booleans(),
+            durationFlag=st.booleans(),
+            timeStampResolution=u32,
+            OCRResolution=u32,
+            timeStampLength=st.integers(0, 64),
+            AU_Length=st.integers(0, 32),
+            degradationPriorityLength=st.integers(0, 15),
+            AU_seqNumLength=st.integers(0, 16),
+            packetSeqNumLength=st.integers(0, 16),
+            timeScale=u32,
+            accessUnitDuration=u16,
+            compositionUnitDuration=u16,
             extension=st.binary(max_size=4),
         ),
     )
@@ -144,73 +147,70 @@ sl_configs = sized(
 @st.composite
 def sl_with_start_stamps(draw: st.DrawFn) -> SLConfigDescriptor:
     slc = draw(sl_configs)
-    if not slc.duration_flag:  # the duration fields are coded only under durationFlag
-        slc.time_scale = slc.access_unit_duration = slc.composition_unit_duration = 0
-    if slc.predefined == 0 and not slc.use_time_stamps_flag:
-        top = (1 << slc.time_stamp_length) - 1
-        slc.start_decoding_time_stamp = draw(st.integers(0, top))
-        slc.start_composition_time_stamp = draw(st.integers(0, top))
+    if not slc.durationFlag:  # the duration fields are coded only under durationFlag
+        slc.timeScale = slc.accessUnitDuration = slc.compositionUnitDuration = 0
+    if slc.predefined == 0 and not slc.useTimeStampsFlag:
+        top = (1 << slc.timeStampLength) - 1
+        slc.startDecodingTimeStamp = draw(st.integers(0, top))
+        slc.startCompositionTimeStamp = draw(st.integers(0, top))
     return slc
 
 
 decoder_configs = sized(
     st.builds(
         DecoderConfigDescriptor,
-        object_type_indication=u8,
-        stream_type=st.integers(0, 63),
-        up_stream=st.booleans(),
-        buffer_size_db=st.integers(0, (1 << 24) - 1),
-        max_bitrate=u32,
-        avg_bitrate=u32,
-        decoder_specific_info=st.none()
-        | sized(st.builds(DecoderSpecificInfo, st.binary(max_size=64))),
+        objectTypeIndication=u8,
+        streamType=st.integers(0, 63),
+        upStream=st.booleans(),
+        bufferSizeDB=st.integers(0, (1 << 24) - 1),
+        maxBitrate=u32,
+        avgBitrate=u32,
+        decSpecificInfo=st.none() | sized(st.builds(DecoderSpecificInfo, st.binary(max_size=64))),
         extra=st.lists(raw_descriptors, max_size=2),
     )
 )
 es_descriptors = sized(
     st.builds(
-        ESDescriptor,
-        es_id=u16,
-        depends_on_es_id=st.none() | u16,
-        url=urls,
-        ocr_es_id=st.none() | u16,
-        stream_priority=st.integers(0, 31),
-        decoder_config=st.none() | decoder_configs,
-        sl_config=st.none() | sl_with_start_stamps(),
+        ES_Descriptor,
+        ES_ID=u16,
+        dependsOn_ES_ID=st.none() | u16,
+        URLstring=urls,
+        OCR_ES_ID=st.none() | u16,
+        streamPriority=st.integers(0, 31),
+        decConfigDescr=st.none() | decoder_configs,
+        slConfigDescr=st.none() | sl_with_start_stamps(),
         extra=st.lists(raw_descriptors, max_size=2),
     )
 )
-incs = st.lists(sized(st.builds(ESIDIncDescriptor, u32)), max_size=3)
-refs = st.lists(sized(st.builds(ESIDRefDescriptor, u16)), max_size=3)
+incs = st.lists(sized(st.builds(ES_ID_Inc, u32)), max_size=3)
+refs = st.lists(sized(st.builds(ES_ID_Ref, u16)), max_size=3)
 object_descriptors = sized(
     st.builds(
         ObjectDescriptor,
-        object_descriptor_id=st.integers(0, 1023),
-        url=urls,
-        es_descriptors=st.lists(es_descriptors, max_size=2),
-        es_id_incs=incs,
-        es_id_refs=refs,
+        ObjectDescriptorID=st.integers(0, 1023),
+        URLstring=urls,
+        esDescr=st.lists(es_descriptors, max_size=2),
+        esIdIncDescr=incs,
+        esIdRefDescr=refs,
         extra=st.lists(raw_descriptors, max_size=2),
-        tag=st.sampled_from([0x01, 0x11]),
-    )
+    ).flatmap(lambda item: st.sampled_from([item, mp4_form(item)]))
 )
 initial_object_descriptors = sized(
     st.builds(
         InitialObjectDescriptor,
-        object_descriptor_id=st.integers(0, 1023),
-        url=urls,
-        include_inline_profile_level_flag=st.booleans(),
-        od_profile_level_indication=u8,
-        scene_profile_level_indication=u8,
-        audio_profile_level_indication=u8,
-        visual_profile_level_indication=u8,
-        graphics_profile_level_indication=u8,
-        es_descriptors=st.lists(es_descriptors, max_size=2),
-        es_id_incs=incs,
-        es_id_refs=refs,
+        ObjectDescriptorID=st.integers(0, 1023),
+        URLstring=urls,
+        includeInlineProfileLevelFlag=st.booleans(),
+        ODProfileLevelIndication=u8,
+        sceneProfileLevelIndication=u8,
+        audioProfileLevelIndication=u8,
+        visualProfileLevelIndication=u8,
+        graphicsProfileLevelIndication=u8,
+        esDescr=st.lists(es_descriptors, max_size=2),
+        esIdIncDescr=incs,
+        esIdRefDescr=refs,
         extra=st.lists(raw_descriptors, max_size=2),
-        tag=st.sampled_from([0x02, 0x10]),
-    )
+    ).flatmap(lambda item: st.sampled_from([item, mp4_form(item)]))
 )
 any_descriptor = st.one_of(
     raw_descriptors,
@@ -224,9 +224,9 @@ any_descriptor = st.one_of(
 
 def _normalise_iod_with_url(item: object) -> object:
     # With URL_Flag set the IOD carries no profile levels (14496-1 §7.2.6.4): they read as 0xFF.
-    if isinstance(item, InitialObjectDescriptor) and item.url is not None:
-        for name in ("od", "scene", "audio", "visual", "graphics"):
-            setattr(item, f"{name}_profile_level_indication", 0xFF)
+    if isinstance(item, InitialObjectDescriptor) and item.URLstring is not None:
+        for name in ("OD", "scene", "audio", "visual", "graphics"):
+            setattr(item, f"{name}ProfileLevelIndication", 0xFF)
     return item
 
 
@@ -246,13 +246,13 @@ commands = st.lists(
         sized(st.builds(ObjectDescriptorRemove, st.lists(st.integers(0, 1023), max_size=9))),
         sized(
             st.builds(
-                ESDescriptorUpdate,
+                ES_DescriptorUpdate,
                 st.integers(0, 1023),
                 st.lists(es_descriptors, max_size=2),
                 st.integers(0, 63),
             )
         ),
-        sized(st.builds(ESDescriptorRemove, st.integers(0, 1023), st.lists(u16, max_size=4))),
+        sized(st.builds(ES_DescriptorRemove, st.integers(0, 1023), st.lists(u16, max_size=4))),
         sized(st.builds(RawCommand, st.sampled_from([0x05, 0x06, 0x80]), st.binary(max_size=8))),
     ),
     max_size=4,
@@ -300,3 +300,54 @@ def test_deep_nesting_is_refused() -> None:
         data = bytes([0x03]) + encode_size(len(data) + 3) + b"\x00\x00\x00" + data
     with pytest.raises(Mp4fbaError, match="nest more than"):
         parse_descriptor(data)
+
+
+def _syntax_names(grammar: object) -> tuple[set[str], set[str]]:
+    """The named fields of a construct grammar: (plain, rebuilt from other fields)."""
+    from construct import Rebuild
+
+    struct = getattr(grammar, "subcon", grammar)  # Bitwise(Struct(...)) or Struct(...)
+    named = [sc for sc in getattr(struct, "subcons", []) if sc.name]
+    rebuilt = {sc.name for sc in named if isinstance(sc.subcon, Rebuild)}
+    return {sc.name for sc in named} - rebuilt, rebuilt
+
+
+@pytest.mark.parametrize(
+    "registry, cls", [(r, c) for r in (DESCRIPTORS, COMMANDS) for c in r.values()]
+)
+def test_one_class_per_tag_whose_fields_are_the_syntax_names(
+    registry: dict[int, type[BaseDescriptor]], cls: type[BaseDescriptor]
+) -> None:
+    assert registry[cls.tag] is cls
+    plain, rebuilt = _syntax_names(cls.syntax)
+    fields = {f.name for f in dataclasses.fields(cls)} - {"size_field_bytes", "extra"}
+    slots = {slot.name for slot in cls.slots}
+    # every field is coded by the grammar, is a slot of nested descriptors or takes the rest
+    assert fields == plain | slots | ({cls.rest} if cls.rest else set())
+    # presence flags (URL_Flag, streamDependenceFlag, ...) are not fields: their optional
+    # field being None or not decides them
+    assert not rebuilt & fields
+
+
+def test_the_mp4_forms_are_their_own_classes_under_their_own_tags() -> None:
+    plain = ObjectDescriptor(5, esIdRefDescr=[ES_ID_Ref(1)])
+    mp4 = mp4_form(plain)
+    assert type(mp4) is MP4_OD and mp4.tag == MP4_OD_TAG and mp4.esIdRefDescr == plain.esIdRefDescr
+    assert build_descriptor(mp4)[0] == MP4_OD_TAG and parse_descriptor(build_descriptor(mp4)) == mp4
+    assert mp4_form(mp4, mp4=False) == plain
+    iod = mp4_form(InitialObjectDescriptor(esIdIncDescr=[ES_ID_Inc(3)]))
+    assert type(iod) is MP4_IOD and parse_descriptor(build_descriptor(iod)) == iod
+
+
+@pytest.mark.parametrize(
+    "data, where",
+    [
+        (b"\x04\x03\x00\x05\xff", 4),  # ES_DescriptorRemove: an ES_ID cut in half
+        (b"\x03\x01\x00", 2),  # ES_DescriptorUpdate: its objectDescriptorId cut off
+        (b"\x01\x02\x0e\x00", 4),  # ObjectDescriptorUpdate holding an empty ES_ID_Inc
+    ],
+)
+def test_bad_od_commands_raise_the_projects_error_with_the_byte(data: bytes, where: int) -> None:
+    with pytest.raises(Mp4fbaError) as caught:
+        parse_od_commands(data)
+    assert caught.value.byte == where and caught.value.path is not None

@@ -23,13 +23,13 @@ from tests.test_systems_mux import TTS_SEQUENCE, bifs_stream, fba, scene_od, tts
 AAC_LC_22050_MONO = bytes([0x13, 0x88])  # audioObjectType 2, index 7, channelConfiguration 1
 
 
-def esd(stream_type: int, dsi: bytes | None) -> od.ESDescriptor:
+def esd(stream_type: int, dsi: bytes | None) -> od.ES_Descriptor:
     info = od.DecoderSpecificInfo(dsi) if dsi is not None else None
     config = od.DecoderConfigDescriptor(
-        object_type_indication=0x40, stream_type=stream_type, decoder_specific_info=info
+        objectTypeIndication=0x40, streamType=stream_type, decSpecificInfo=info
     )
-    return od.ESDescriptor(
-        es_id=1, decoder_config=config, sl_config=od.SLConfigDescriptor(predefined=2)
+    return od.ES_Descriptor(
+        ES_ID=1, decConfigDescr=config, slConfigDescr=od.SLConfigDescriptor(predefined=2)
     )
 
 
@@ -65,7 +65,7 @@ def test_a_track_is_the_first_kind_of_its_stream_type_that_claims_its_config(
 
 def test_a_descriptor_without_decoder_config_is_of_no_kind() -> None:
     assert kinds.kind_of_es_descriptor(None) is StreamKind.OTHER
-    assert kinds.kind_of_es_descriptor(od.ESDescriptor(es_id=1)) is StreamKind.OTHER
+    assert kinds.kind_of_es_descriptor(od.ES_Descriptor(ES_ID=1)) is StreamKind.OTHER
 
 
 def test_a_kind_given_by_name_becomes_the_kind_and_prints_as_that_name() -> None:

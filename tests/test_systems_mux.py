@@ -112,7 +112,7 @@ def test_mux_demux_gives_every_stream_back(tmp_path) -> None:
         tts_track.stream_type,
         tts_track.object_type,
     ) == ("soun", "mp4a", 5, 0x40)
-    assert mp4.iod is not None and [i.track_id for i in mp4.iod.es_id_incs] == [1, 2]
+    assert mp4.iod is not None and [i.Track_ID for i in mp4.iod.esIdIncDescr] == [1, 2]
     assert "no scene: the IOD lists the tracks directly" in result.notes
 
 
@@ -244,20 +244,20 @@ def test_any_streams_round_trip(specs: list, interleave: int, moov_first: bool) 
 # --- binding to the scene ------------------------------------------------------------------------
 
 
-def scene_od(*esds: od.ESDescriptor) -> ElementaryStream:
+def scene_od(*esds: od.ES_Descriptor) -> ElementaryStream:
     update = od.ObjectDescriptorUpdate(
-        [od.ObjectDescriptor(20 + i, es_descriptors=[esd]) for i, esd in enumerate(esds)]
+        [od.ObjectDescriptor(20 + i, esDescr=[esd]) for i, esd in enumerate(esds)]
     )
     return ElementaryStream("od", b"", [Sample(od.build_od_commands([update]), 0, is_sync=False)])
 
 
-def audio_esd(es_id: int, url: bytes | None = None) -> od.ESDescriptor:
-    return od.ESDescriptor(
+def audio_esd(es_id: int, url: bytes | None = None) -> od.ES_Descriptor:
+    return od.ES_Descriptor(
         es_id,
-        url=url,
-        stream_priority=7,
-        decoder_config=od.DecoderConfigDescriptor(0x40, 5),
-        sl_config=od.SLConfigDescriptor(),
+        URLstring=url,
+        streamPriority=7,
+        decConfigDescr=od.DecoderConfigDescriptor(0x40, 5),
+        slConfigDescr=od.SLConfigDescriptor(),
     )
 
 
@@ -277,17 +277,17 @@ def test_the_track_takes_the_es_id_the_scene_declares() -> None:
     fba_track = next(t for t in mp4.tracks if t.kind == "fba")
     assert od_track.references["mpod"] == [20, fba_track.track_id]
     ((update, added),) = [od.parse_od_commands(s.data) for s in samples(mp4, od_track)]
-    assert update.object_descriptors[0].es_id_refs == [od.ESIDRefDescriptor(1)]
-    assert update.object_descriptors[0].tag == od.MP4_OD_TAG
-    assert added.object_descriptors[0].es_id_refs == [od.ESIDRefDescriptor(2)]
+    assert update.OD[0].esIdRefDescr == [od.ES_ID_Ref(1)]
+    assert update.OD[0].tag == od.MP4_OD_TAG
+    assert added.OD[0].esIdRefDescr == [od.ES_ID_Ref(2)]
     esd = mp4.track(20).es_descriptor
-    assert esd is not None and esd.url is None and esd.es_id == 0 and esd.stream_priority == 7
-    assert esd.decoder_config.decoder_specific_info.data == tts().decoder_specific_info
+    assert esd is not None and esd.URLstring is None and esd.ES_ID == 0 and esd.streamPriority == 7
+    assert esd.decConfigDescr.decSpecificInfo.data == tts().decoder_specific_info
     restored = od.parse_od_commands(
         restore_od_access_unit(mp4, od_track, samples(mp4, od_track)[0].data)
     )
-    (back,) = restored[0].object_descriptors[0].es_descriptors
-    assert (back.es_id, back.url, back.decoder_config.stream_type) == (20, None, 5)
+    (back,) = restored[0].OD[0].esDescr
+    assert (back.ES_ID, back.URLstring, back.decConfigDescr.streamType) == (20, None, 5)
 
 
 def test_od_stream_is_added_when_the_scene_has_none() -> None:
@@ -298,15 +298,13 @@ def test_od_stream_is_added_when_the_scene_has_none() -> None:
     od_track = mp4.tracks[2]
     (_update,) = od.parse_od_commands(samples(mp4, od_track)[0].data)
     assert od_track.references["mpod"] == [mp4.tracks[1].track_id]
-    assert [i.track_id for i in mp4.iod.es_id_incs] == [1, 3]
+    assert [i.Track_ID for i in mp4.iod.esIdIncDescr] == [1, 3]
 
 
 def test_od_access_units_without_es_descriptors_are_kept_byte_for_byte() -> None:
     stored = od.build_od_commands(
         [
-            od.ObjectDescriptorUpdate(
-                [od.ObjectDescriptor(5, es_id_refs=[od.ESIDRefDescriptor(1)], tag=od.MP4_OD_TAG)]
-            ),
+            od.ObjectDescriptorUpdate([od.MP4_OD(5, esIdRefDescr=[od.ES_ID_Ref(1)])]),
             od.ObjectDescriptorRemove([9, 10]),
         ]
     )
@@ -339,12 +337,12 @@ def test_gpac_stored_od_form_and_descriptors_are_reproduced() -> None:
     ods = ElementaryStream("od", b"", [Sample(raws, 0, is_sync=False)], es_id=2)
     iod = od.InitialObjectDescriptor(
         1,
-        od_profile_level_indication=0x01,
-        scene_profile_level_indication=0xFE,
-        audio_profile_level_indication=0,
-        visual_profile_level_indication=0,
-        graphics_profile_level_indication=0xFE,
-        es_descriptors=[od.ESDescriptor(1), od.ESDescriptor(2)],
+        ODProfileLevelIndication=0x01,
+        sceneProfileLevelIndication=0xFE,
+        audioProfileLevelIndication=0,
+        visualProfileLevelIndication=0,
+        graphicsProfileLevelIndication=0xFE,
+        esDescr=[od.ES_Descriptor(1), od.ES_Descriptor(2)],
     )
     data, _ = mux_bytes([bifs, ods, tts((0,))], iod=iod)
     mp4 = read_mp4(data)
@@ -354,6 +352,6 @@ def test_gpac_stored_od_form_and_descriptors_are_reproduced() -> None:
     assert od.build_descriptor(iods.fields["OD"]).hex() == config["iods_box_payload_hex"]
     esd = mp4.track(1).es_descriptor
     gpac = od.parse_descriptor(bytes.fromhex(gpac_tracks[1]["esds_ES_Descriptor_hex"]))
-    esd.decoder_config.max_bitrate = gpac.decoder_config.max_bitrate  # GPAC's own rate window
-    esd.decoder_config.avg_bitrate = gpac.decoder_config.avg_bitrate
+    esd.decConfigDescr.maxBitrate = gpac.decConfigDescr.maxBitrate  # GPAC's own rate window
+    esd.decConfigDescr.avgBitrate = gpac.decConfigDescr.avgBitrate
     assert esd == gpac

@@ -33,10 +33,12 @@ SEQUENCE = dict(
 
 def session(with_tts: bool) -> list[ElementaryStream]:
     """A scene, its OD stream, an FBA stream and (optionally) a TTSI stream."""
-    audio = od.ESDescriptor(
-        10, decoder_config=od.DecoderConfigDescriptor(0x40, 5), sl_config=od.SLConfigDescriptor()
+    audio = od.ES_Descriptor(
+        10,
+        decConfigDescr=od.DecoderConfigDescriptor(0x40, 5),
+        slConfigDescr=od.SLConfigDescriptor(),
     )
-    update = od.ObjectDescriptorUpdate([od.ObjectDescriptor(10, es_descriptors=[audio])])
+    update = od.ObjectDescriptorUpdate([od.ObjectDescriptor(10, esDescr=[audio])])
     streams = [
         ElementaryStream(
             "bifs",

@@ -74,27 +74,27 @@ def test_es_descriptor_fields_names_and_data_urls() -> None:
     esd = xmt_od.es_descriptor(
         esd_element(ES_ID="face", streamPriority="4", URLstring="http://x/face"), names
     )
-    assert esd.es_id == 1  # no binaryID and no digits: the next free ES_ID
-    assert (esd.stream_priority, esd.url) == (4, b"http://x/face")
-    dcd = esd.decoder_config
+    assert esd.ES_ID == 1  # no binaryID and no digits: the next free ES_ID
+    assert (esd.streamPriority, esd.URLstring) == (4, b"http://x/face")
+    dcd = esd.decConfigDescr
     assert (
-        dcd.object_type_indication,
-        dcd.stream_type,
-        dcd.buffer_size_db,
-        dcd.max_bitrate,
-        dcd.avg_bitrate,
+        dcd.objectTypeIndication,
+        dcd.streamType,
+        dcd.bufferSizeDB,
+        dcd.maxBitrate,
+        dcd.avgBitrate,
     ) == (0x20, 4, 100, 800, 400)
-    assert dcd.decoder_specific_info.data == b"\x00\x00\x01\xb0c"
-    slc = esd.sl_config
+    assert dcd.decSpecificInfo.data == b"\x00\x00\x01\xb0c"
+    slc = esd.slConfigDescr
     assert (
         slc.predefined,
-        slc.use_access_unit_start_flag,
-        slc.use_time_stamps_flag,
-        slc.time_stamp_resolution,
-        slc.time_stamp_length,
+        slc.useAccessUnitStartFlag,
+        slc.useTimeStampsFlag,
+        slc.timeStampResolution,
+        slc.timeStampLength,
     ) == (0, True, True, 1000, 32)
     later = xmt_od.es_descriptor(esd_element(ES_ID="es7", dependsOn_ES_ID="face"), names)
-    assert (later.es_id, later.depends_on_es_id) == (7, 1)
+    assert (later.ES_ID, later.dependsOn_ES_ID) == (7, 1)
     assert od.parse_descriptor(od.build_descriptor(later)) == later
 
 
@@ -114,10 +114,10 @@ def test_od_commands_resolve_names() -> None:
         ],
         names,
     )
-    assert commands[0].object_descriptors[0].object_descriptor_id == 12
-    assert commands[0].object_descriptors[0].es_descriptors[0].es_id == 20
+    assert commands[0].OD[0].ObjectDescriptorID == 12
+    assert commands[0].OD[0].esDescr[0].ES_ID == 20
     assert commands[1] == od.ObjectDescriptorRemove([12])
-    assert commands[2].object_descriptor_id == 12 and commands[2].es_ids == [20]
+    assert commands[2].objectDescriptorId == 12 and commands[2].ES_ID == [20]
     with pytest.raises(Mp4fbaError, match="not a number"):
         xmt_od.es_descriptor(esd_element(ES_ID="es1", streamPriority="high"), names)
 
@@ -141,5 +141,32 @@ def test_the_r3_scene_muxes_as_mp4box_stores_it() -> None:
     stored = (folder / "r3_fit_tts_od.od.au001.stored.bin").read_bytes()
     assert samples(mp4, mp4.track(2))[0].data == stored
     assert mp4.track(2).references == {"mpod": [20]}
-    assert [i.track_id for i in mp4.iod.es_id_incs] == [1, 2]
+    assert [i.Track_ID for i in mp4.iod.esIdIncDescr] == [1, 2]
     assert any("URL dropped" in note for note in result.notes)
+
+
+def test_the_xmt_spelling_of_each_field_is_the_models() -> None:
+    """The descriptor model says how XMT-A spells a field (GPAC's maxBitRate for 14496-1's
+    maxBitrate, timescale for timeScale) and in which child element it sits; reader and writer
+    both follow it, so an element written is read back to the same descriptor."""
+    esd = od.ES_Descriptor(
+        ES_ID=3,
+        streamPriority=2,
+        decConfigDescr=od.DecoderConfigDescriptor(0x20, 4, maxBitrate=9000, bufferSizeDB=77),
+        slConfigDescr=od.SLConfigDescriptor(
+            predefined=0, durationFlag=True, timeScale=30000, useAccessUnitStartFlag=True
+        ),
+    )
+    written = xmt_od.es_descriptor_element(esd)
+    dcd = written.children[0].children[0]
+    assert dcd.attributes == {
+        "objectTypeIndication": "32",
+        "streamType": "4",
+        "bufferSizeDB": "77",
+        "maxBitRate": "9000",
+    }
+    custom = written.children[1].children[0].children[0]
+    assert custom.attributes["useAccessUnitStartFlag"] == "true"
+    assert custom.children[0].element == "Duration"
+    assert custom.children[0].attributes["timescale"] == "30000"
+    assert xmt_od.es_descriptor(written, xmt_od.Names()) == esd

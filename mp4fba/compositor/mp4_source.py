@@ -150,10 +150,10 @@ def object_descriptor_streams(mp4: Mp4File) -> dict[int, list[int]]:
         for unit in samples(mp4, track):
             for command in od.parse_od_commands(restore_od_access_unit(mp4, track, unit.data)):
                 if isinstance(command, od.ObjectDescriptorUpdate):
-                    for item in command.object_descriptors:
+                    for item in command.OD:
                         if isinstance(item, od.ObjectDescriptor):
-                            ids = [e.es_id for e in item.es_descriptors]
-                            streams[item.object_descriptor_id] = ids
+                            ids = [e.ES_ID for e in item.esDescr]
+                            streams[item.ObjectDescriptorID] = ids
     return streams
 
 

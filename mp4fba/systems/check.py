@@ -88,12 +88,12 @@ def _iod(mp4: Mp4File) -> list[Mp4fbaError]:
     ids = {t.track_id for t in mp4.tracks}
     return [
         _problem(
-            f"the IOD's ES_ID_Inc names track {inc.track_id}, which does not exist",
+            f"the IOD's ES_ID_Inc names track {inc.Track_ID}, which does not exist",
             iods,
             rule=f"{ISO14} §3.1.2.1",
         )
-        for inc in iod.es_id_incs
-        if inc.track_id not in ids
+        for inc in iod.esIdIncDescr
+        if inc.Track_ID not in ids
     ]
 
 
@@ -120,7 +120,7 @@ def _esds(track: Mp4Track, trak: Box) -> list[Mp4fbaError]:
                 )
             )
         return problems
-    if esd.sl_config is None or esd.sl_config.predefined != od.SL_PREDEFINED_MP4:
+    if esd.slConfigDescr is None or esd.slConfigDescr.predefined != od.SL_PREDEFINED_MP4:
         problems.append(
             _problem(
                 "the esds SLConfigDescriptor must be predefined = 2 (MP4)",
@@ -128,7 +128,7 @@ def _esds(track: Mp4Track, trak: Box) -> list[Mp4fbaError]:
                 rule=f"{ISO14} §3.1.2",
             )
         )
-    if esd.url is not None:
+    if esd.URLstring is not None:
         problems.append(
             _problem(
                 "the esds ES_Descriptor has a URL: the stream is in the file",
@@ -136,7 +136,7 @@ def _esds(track: Mp4Track, trak: Box) -> list[Mp4fbaError]:
                 rule=f"{ISO14} §3.1.2",
             )
         )
-    dcd = esd.decoder_config
+    dcd = esd.decConfigDescr
     if dcd is None:
         problems.append(
             _problem(
@@ -146,18 +146,18 @@ def _esds(track: Mp4Track, trak: Box) -> list[Mp4fbaError]:
             )
         )
         return problems
-    expected = HANDLER_OF_STREAM_TYPE.get(dcd.stream_type)
+    expected = HANDLER_OF_STREAM_TYPE.get(dcd.streamType)
     if expected is not None and expected != track.handler:
         problems.append(
             _problem(
-                f"streamType {dcd.stream_type} belongs in a '{expected}' track, "
+                f"streamType {dcd.streamType} belongs in a '{expected}' track, "
                 f"not '{track.handler}'",
                 trak,
                 rule=f"{ISO14} §3.1.3",
             )
         )
-    dsi = dcd.decoder_specific_info.data if dcd.decoder_specific_info else b""
-    kind = kinds.of_config(dcd.stream_type, dcd.object_type_indication)
+    dsi = dcd.decSpecificInfo.data if dcd.decSpecificInfo else b""
+    kind = kinds.of_config(dcd.streamType, dcd.objectTypeIndication)
     try:
         found = kind.decoder_specific_info_problems(dsi) if kind is not None else []
     except Mp4fbaError as error:

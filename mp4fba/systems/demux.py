@@ -29,7 +29,7 @@ class Mp4Track:
     kind: StreamKind  # by streamType and DecoderSpecificInfo (systems/kinds/)
     sample_entry: str
     timescale: int
-    es_descriptor: od.ESDescriptor | None
+    es_descriptor: od.ES_Descriptor | None
     references: dict[str, list[int]]
     layout: SampleLayout
     start: int  # media ticks before the first sample (leading empty edits)
@@ -41,20 +41,20 @@ class Mp4Track:
     def decoder_specific_info(self) -> bytes:
         """The DecoderSpecificInfo bytes (b"" when there is none)."""
         esd = self.es_descriptor
-        dsi = esd.decoder_config.decoder_specific_info if esd and esd.decoder_config else None
+        dsi = esd.decConfigDescr.decSpecificInfo if esd and esd.decConfigDescr else None
         return dsi.data if dsi is not None else b""
 
     @property
     def object_type(self) -> int | None:
         """objectTypeIndication of the esds, if any."""
         esd = self.es_descriptor
-        return esd.decoder_config.object_type_indication if esd and esd.decoder_config else None
+        return esd.decConfigDescr.objectTypeIndication if esd and esd.decConfigDescr else None
 
     @property
     def stream_type(self) -> int | None:
         """streamType of the esds, if any."""
         esd = self.es_descriptor
-        return esd.decoder_config.stream_type if esd and esd.decoder_config else None
+        return esd.decConfigDescr.streamType if esd and esd.decConfigDescr else None
 
 
 @dataclass
@@ -120,7 +120,7 @@ def _read_track(trak: Box, movie_timescale: int, file_size: int) -> Mp4Track:
     if entry is not None:  # a QuickTime sound description keeps it in 'wave'
         esds = entry.first("esds") or entry.find("wave/esds")
     esd = esds.fields["ES"] if esds is not None and esds.fields is not None else None
-    if esds is not None and esd is not None and not isinstance(esd, od.ESDescriptor):
+    if esds is not None and esd is not None and not isinstance(esd, od.ES_Descriptor):
         raise Mp4fbaError(
             "the 'esds' box does not hold an ES_Descriptor",
             path=esds.path,

@@ -11,7 +11,10 @@ from typing import Any
 def to_json(value: Any) -> Any:
     """Descriptors, numpy values and bytes as plain JSON values (bytes as hex)."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        out = {"descriptor": type(value).__name__}
+        out: dict[str, Any] = {"descriptor": type(value).__name__}
+        tag = getattr(type(value), "tag", None)  # the tag a descriptor class is registered by
+        if isinstance(tag, int):
+            out["tag"] = tag
         out.update(
             {
                 f.name: to_json(getattr(value, f.name))

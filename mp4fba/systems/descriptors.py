@@ -1,41 +1,47 @@
 """ISO/IEC 14496-1 object descriptors, ES descriptors and the OD commands of an OD stream.
 
-Each descriptor is `tag (8) + expandable size + body` (14496-1 §7.2.2.3 / §8.3.3). The fixed
-part of each body is one construct grammar named after the standard's syntax table; the
-descriptors nested inside a body are read one by one with their sizes checked against the
-bytes that are really there before anything is allocated. Descriptors of unknown tags are kept
-as `RawDescriptor` (tag + bytes), so nothing is lost. `size_field_bytes` remembers a size field
-written with more bytes than needed (0 = minimal, as GPAC writes), so files written by other
-muxers (ffmpeg writes 4-byte sizes) round-trip byte for byte.
+One model: each descriptor (14496-1 §7.2.6, Table 1 of §7.2.2.1) and each OD command (§7.2.5)
+is one dataclass, registered by its tag, whose fields carry the standard's syntax names. The
+fixed part of a body is the class's construct grammar `syntax`, whose field names are the
+dataclass's; the descriptors nested after it fill the class's `slots` in syntax order. The
+binary codec below, the XMT-A reader/writer (`systems/xmt_od`) and `mp4fba info` (`to_json`)
+all read these classes and nothing else.
+
+Each descriptor is `tag (8) + expandable size + body` (§8.3.3). Nested descriptors are read one
+by one with their sizes checked against the bytes that are really there before anything is
+allocated. Descriptors of unknown tags are kept as `RawDescriptor` (tag + bytes), so nothing is
+lost. `size_field_bytes` remembers a size field written with more bytes than needed (0 =
+minimal, as GPAC writes), so files written by other muxers (ffmpeg writes 4-byte sizes)
+round-trip byte for byte.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import io
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, TypeAlias
+from typing import Any, ClassVar, TypeAlias, TypeVar
 
 from construct import (
+    Adapter,
+    Array,
     BitsInteger,
-    BitStruct,
+    Construct,
     ConstructError,
     Flag,
-    GreedyBytes,
     If,
-    Int8ub,
-    Int16ub,
-    Int24ub,
-    Int32ub,
-    Prefixed,
+    Padding,
+    PrefixedArray,
+    Rebuild,
     Struct,
     this,
 )
 
-from mp4fba.bits import BitReader, BitWriter
+from mp4fba.bitgrammar import expand_bits, pack_bits
 from mp4fba.errors import Mp4fbaError
 
-# 14496-1 Table 1 (descriptor tags); facts in ../shared/spec/systems.md §4.1.
+# 14496-1 §7.2.2.1 Table 1 (descriptor tags) and 14496-14 §3.1.2 (the MP4 file forms)
 OBJECT_DESCRIPTOR_TAG = 0x01
 INITIAL_OBJECT_DESCRIPTOR_TAG = 0x02
 ES_DESCRIPTOR_TAG = 0x03
@@ -47,18 +53,20 @@ ES_ID_REF_TAG = 0x0F
 MP4_IOD_TAG = 0x10
 MP4_OD_TAG = 0x11
 
-# OD command tags (14496-1 §7.2.2.4 / systems.md §4.1)
+# OD command tags (14496-1 §7.2.2.1 Table 2)
 OBJECT_DESCRIPTOR_UPDATE_TAG = 0x01
 OBJECT_DESCRIPTOR_REMOVE_TAG = 0x02
 ES_DESCRIPTOR_UPDATE_TAG = 0x03
 ES_DESCRIPTOR_REMOVE_TAG = 0x04
 
+# SLConfigDescriptor.predefined (14496-1 §7.3.2.3.2 Table 12)
 SL_PREDEFINED_CUSTOM = 0x00
 SL_PREDEFINED_NULL = 0x01
 SL_PREDEFINED_MP4 = 0x02
 
 MAX_SIZE_FIELD_BYTES = 4  # 28 bits of size: 14496-1 §8.3.3 sizeOfInstance
 MAX_NESTING = 64  # descriptors nest a handful of levels deep; deeper input is refused
+MAX_FIXED_BYTES = 2 + 1 + 255 + 5  # the longest fixed part: an IOD with a URL (or the profiles)
 
 
 # --- the expandable size field (14496-1 §8.3.3) -----------------------------------------------
@@ -76,96 +84,66 @@ def encode_size(size: int, width: int = 0) -> bytes:
     return bytes([g | 0x80 for g in groups[:-1]] + [groups[-1]])
 
 
-# --- fixed parts of the bodies, one grammar per syntax table ---------------------------------
+# --- grammar pieces ---------------------------------------------------------------------------
 
-# 14496-1 §7.2.6.3 ObjectDescriptor (and §7.2.6.4 InitialObjectDescriptor): 16 bits of header
-ObjectDescriptorHeader = BitStruct(
-    "ObjectDescriptorID" / BitsInteger(10),
-    "URL_Flag" / Flag,
-    "reserved" / BitsInteger(5),  # 0b11111
-)
-InitialObjectDescriptorHeader = Struct(
-    "flags"
-    / BitStruct(
-        "ObjectDescriptorID" / BitsInteger(10),
-        "URL_Flag" / Flag,
-        "includeInlineProfileLevelFlag" / Flag,
-        "reserved" / BitsInteger(4),  # 0b1111
-    ),
-    "URLstring" / If(this.flags.URL_Flag, Prefixed(Int8ub, GreedyBytes)),
-    "profiles"
-    / If(
-        lambda ctx: not ctx.flags.URL_Flag,
-        Struct(
-            "ODProfileLevelIndication" / Int8ub,
-            "sceneProfileLevelIndication" / Int8ub,
-            "audioProfileLevelIndication" / Int8ub,
-            "visualProfileLevelIndication" / Int8ub,
-            "graphicsProfileLevelIndication" / Int8ub,
-        ),
-    ),
-)
+# The grammars below run over bit-expanded bytes (mp4fba.bitgrammar: one byte per bit), so that
+# fields of any width follow each other as the syntax tables write them.
+BYTE = BitsInteger(8)
 
-# 14496-1 §7.2.6.5 ES_Descriptor
-ESDescriptorHeader = Struct(
-    "ES_ID" / Int16ub,
-    "flags"
-    / BitStruct(
-        "streamDependenceFlag" / Flag,
-        "URL_Flag" / Flag,
-        "OCRstreamFlag" / Flag,
-        "streamPriority" / BitsInteger(5),
-    ),
-    "dependsOn_ES_ID" / If(this.flags.streamDependenceFlag, Int16ub),
-    "URLstring" / If(this.flags.URL_Flag, Prefixed(Int8ub, GreedyBytes)),
-    "OCR_ES_ID" / If(this.flags.OCRstreamFlag, Int16ub),
-)
 
-# 14496-1 §7.2.6.6 DecoderConfigDescriptor
-DecoderConfigDescriptorHeader = Struct(
-    "objectTypeIndication" / Int8ub,
-    "flags"
-    / BitStruct(
-        "streamType" / BitsInteger(6),
-        "upStream" / Flag,
-        "reserved" / BitsInteger(1),  # 1
-    ),
-    "bufferSizeDB" / Int24ub,
-    "maxBitrate" / Int32ub,
-    "avgBitrate" / Int32ub,
-)
+class _ByteString(Adapter):  # type: ignore[misc]
+    """bit(8) length; bit(8) string[length] (URLlength/URLstring), as bytes."""
 
-# 14496-1 §7.3.2.3 SLConfigDescriptor, the part present when predefined == 0
-SLConfigCustom = BitStruct(
-    "useAccessUnitStartFlag" / Flag,
-    "useAccessUnitEndFlag" / Flag,
-    "useRandomAccessPointFlag" / Flag,
-    "hasRandomAccessUnitsOnlyFlag" / Flag,
-    "usePaddingFlag" / Flag,
-    "useTimeStampsFlag" / Flag,
-    "useIdleFlag" / Flag,
-    "durationFlag" / Flag,
-    "timeStampResolution" / BitsInteger(32),
-    "OCRResolution" / BitsInteger(32),
-    "timeStampLength" / BitsInteger(8),
-    "OCRLength" / BitsInteger(8),
-    "AU_Length" / BitsInteger(8),
-    "instantBitrateLength" / BitsInteger(8),
-    "degradationPriorityLength" / BitsInteger(4),
-    "AU_seqNumLength" / BitsInteger(5),
-    "packetSeqNumLength" / BitsInteger(5),
-    "reserved" / BitsInteger(2),  # 0b11
-)
-SLConfigDuration = Struct(
-    "timeScale" / Int32ub,
-    "accessUnitDuration" / Int16ub,
-    "compositionUnitDuration" / Int16ub,
-)
+    def _decode(self, obj: list[int], context: Any, path: str) -> bytes:
+        return bytes(obj)
 
-ESIDInc = Struct("Track_ID" / Int32ub)  # 14496-14 §3.1.2.1
-ESIDRef = Struct("ref_index" / Int16ub)  # 14496-14 §3.1.2.2
+    def _encode(self, obj: bytes, context: Any, path: str) -> list[int]:
+        return list(obj)
 
-# --- the dataclasses ----------------------------------------------------------------------------
+
+URLSTRING = _ByteString(PrefixedArray(BYTE, BYTE))
+
+
+def _present(name: str) -> Callable[[Any], bool]:
+    """A presence flag rebuilt from whether the optional field `name` holds a value."""
+    return lambda ctx: ctx[name] is not None
+
+
+def _body_size(ctx: Any) -> int:
+    return int(ctx._params.body_size)
+
+
+def xmt(
+    name: str | None = None,
+    *,
+    element: tuple[str, ...] = (),
+    always: bool = False,
+    or_self: bool = False,
+    names: str | None = None,
+) -> dict[str, Any]:
+    """How XMT-A (14496-11 §10.4, as GPAC writes it) spells a field, as dataclass field metadata:
+    the attribute's name when it differs from the syntax name, the child element path holding
+    it (`or_self`: the descriptor's own element when that child is missing), `always` written
+    (else only when not 0/false), `names`: the ID space ("es", "od") an XMT name resolves in."""
+    out: dict[str, Any] = {"xmt_element": element, "xmt_always": always, "xmt_or_self": or_self}
+    if name is not None:
+        out["xmt"] = name
+    if names is not None:
+        out["xmt_names"] = names
+    return out
+
+
+# --- the model ----------------------------------------------------------------------------------
+
+
+@dataclass
+class Slot:
+    """Nested descriptors of a body, in syntax order: the field, the classes it takes, and
+    whether it holds a list (`DecoderSpecificInfo decSpecificInfo[0..1]` holds one)."""
+
+    name: str
+    kinds: tuple[type, ...]
+    many: bool = False
 
 
 @dataclass
@@ -173,6 +151,28 @@ class _Sized:
     """Remembers the width of the size field read (0 = minimal)."""
 
     size_field_bytes: int = field(default=0, kw_only=True)
+
+
+@dataclass
+class BaseDescriptor(_Sized):
+    """A descriptor or OD command the model decodes (14496-1 §7.2.2.2 BaseDescriptor).
+
+    Class attributes: `tag`; `syntax`, the grammar of the fixed part (its field names are
+    the dataclass's fields; presence flags are rebuilt from the optional fields); `slots`, the
+    nested descriptors; `rest`, the field taking the bytes after the syntax, if any.
+    """
+
+    tag: ClassVar[int]
+    syntax: ClassVar[Construct] = Struct()
+    slots: ClassVar[tuple[Slot, ...]] = ()
+    rest: ClassVar[str | None] = None
+
+    def syntax_values(self) -> dict[str, Any]:
+        """The fixed part's fields by their syntax names (what `syntax` builds)."""
+        skip = {slot.name for slot in self.slots} | {"extra", "size_field_bytes", self.rest}
+        return {
+            f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip
+        }
 
 
 @dataclass
@@ -184,169 +184,6 @@ class RawDescriptor(_Sized):
 
 
 @dataclass
-class DecoderSpecificInfo(_Sized):
-    """DecoderSpecificInfo (tag 0x05): bytes whose meaning depends on the stream's decoder."""
-
-    data: bytes = b""
-
-
-@dataclass
-class SLConfigDescriptor(_Sized):
-    """SLConfigDescriptor (tag 0x06); the custom fields are coded only when predefined == 0."""
-
-    predefined: int = SL_PREDEFINED_MP4
-    use_access_unit_start_flag: bool = False
-    use_access_unit_end_flag: bool = False
-    use_random_access_point_flag: bool = False
-    has_random_access_units_only_flag: bool = False
-    use_padding_flag: bool = False
-    use_time_stamps_flag: bool = False
-    use_idle_flag: bool = False
-    duration_flag: bool = False
-    time_stamp_resolution: int = 0
-    ocr_resolution: int = 0
-    time_stamp_length: int = 0
-    ocr_length: int = 0
-    au_length: int = 0
-    instant_bitrate_length: int = 0
-    degradation_priority_length: int = 0
-    au_seq_num_length: int = 0
-    packet_seq_num_length: int = 0
-    reserved: int = 0b11
-    time_scale: int = 0
-    access_unit_duration: int = 0
-    composition_unit_duration: int = 0
-    start_decoding_time_stamp: int = 0
-    start_composition_time_stamp: int = 0
-    extension: bytes = b""  # bytes after the syntax above (later amendments), kept as they are
-
-
-@dataclass
-class DecoderConfigDescriptor(_Sized):
-    """DecoderConfigDescriptor (tag 0x04): what decoder a stream needs and its buffer/bitrates."""
-
-    object_type_indication: int = 0
-    stream_type: int = 0
-    up_stream: bool = False
-    buffer_size_db: int = 0
-    max_bitrate: int = 0
-    avg_bitrate: int = 0
-    decoder_specific_info: DecoderSpecificInfo | None = None
-    extra: list[Descriptor] = field(default_factory=list)  # profileLevelIndicationIndex, ...
-    reserved: int = 1
-
-
-@dataclass
-class ESDescriptor(_Sized):
-    """ES_Descriptor (tag 0x03): one elementary stream."""
-
-    es_id: int = 0
-    depends_on_es_id: int | None = None
-    url: bytes | None = None
-    ocr_es_id: int | None = None
-    stream_priority: int = 0
-    decoder_config: DecoderConfigDescriptor | None = None
-    sl_config: SLConfigDescriptor | None = None
-    extra: list[Descriptor] = field(default_factory=list)  # IPI, language, QoS, ... in order
-
-
-@dataclass
-class ESIDIncDescriptor(_Sized):
-    """ES_ID_Inc (tag 0x0E, MP4 files only): a track of the file, by its track_ID."""
-
-    track_id: int = 0
-
-
-@dataclass
-class ESIDRefDescriptor(_Sized):
-    """ES_ID_Ref (tag 0x0F, MP4 files only): 1-based index into the OD track's 'mpod' list."""
-
-    ref_index: int = 0
-
-
-@dataclass
-class ObjectDescriptor(_Sized):
-    """ObjectDescriptor (tag 0x01), or MP4_OD (tag 0x11) whose streams are ES_ID_Refs."""
-
-    object_descriptor_id: int = 0
-    url: bytes | None = None
-    es_descriptors: list[ESDescriptor] = field(default_factory=list)
-    es_id_incs: list[ESIDIncDescriptor] = field(default_factory=list)
-    es_id_refs: list[ESIDRefDescriptor] = field(default_factory=list)
-    extra: list[Descriptor] = field(default_factory=list)  # OCI, IPMP, extensions, in order
-    tag: int = OBJECT_DESCRIPTOR_TAG
-    reserved: int = 0b11111
-
-
-@dataclass
-class InitialObjectDescriptor(_Sized):
-    """InitialObjectDescriptor (tag 0x02), or MP4_IOD (tag 0x10) as found in an 'iods' box."""
-
-    object_descriptor_id: int = 1
-    url: bytes | None = None
-    include_inline_profile_level_flag: bool = False
-    od_profile_level_indication: int = 0xFF
-    scene_profile_level_indication: int = 0xFF
-    audio_profile_level_indication: int = 0xFF
-    visual_profile_level_indication: int = 0xFF
-    graphics_profile_level_indication: int = 0xFF
-    es_descriptors: list[ESDescriptor] = field(default_factory=list)
-    es_id_incs: list[ESIDIncDescriptor] = field(default_factory=list)
-    es_id_refs: list[ESIDRefDescriptor] = field(default_factory=list)
-    extra: list[Descriptor] = field(default_factory=list)
-    tag: int = INITIAL_OBJECT_DESCRIPTOR_TAG
-    reserved: int = 0b1111
-
-
-Descriptor: TypeAlias = (
-    RawDescriptor
-    | DecoderSpecificInfo
-    | SLConfigDescriptor
-    | DecoderConfigDescriptor
-    | ESDescriptor
-    | ESIDIncDescriptor
-    | ESIDRefDescriptor
-    | ObjectDescriptor
-    | InitialObjectDescriptor
-)
-
-
-# --- OD commands (14496-1 §7.2.5) -----------------------------------------------------------------
-
-
-@dataclass
-class ObjectDescriptorUpdate(_Sized):
-    """ObjectDescriptorUpdate (command tag 0x01): ODs (or MP4_ODs) to add or replace."""
-
-    object_descriptors: list[Descriptor] = field(default_factory=list)
-
-
-@dataclass
-class ObjectDescriptorRemove(_Sized):
-    """ObjectDescriptorRemove (command tag 0x02): ODs to remove, 10-bit ids."""
-
-    object_descriptor_ids: list[int] = field(default_factory=list)
-
-
-@dataclass
-class ESDescriptorUpdate(_Sized):
-    """ES_DescriptorUpdate (command tag 0x03): ES descriptors (or ES_ID_Refs) of one OD."""
-
-    object_descriptor_id: int = 0
-    es_descriptors: list[Descriptor] = field(default_factory=list)
-    reserved: int = 0
-
-
-@dataclass
-class ESDescriptorRemove(_Sized):
-    """ES_DescriptorRemove (command tag 0x04): ES_IDs (mpod indices in MP4) removed from one OD."""
-
-    object_descriptor_id: int = 0
-    es_ids: list[int] = field(default_factory=list)
-    reserved: int = 0b111111
-
-
-@dataclass
 class RawCommand(_Sized):
     """An OD command this module does not decode (IPMP updates, ...), kept as bytes."""
 
@@ -354,13 +191,381 @@ class RawCommand(_Sized):
     data: bytes = b""
 
 
-ODCommand: TypeAlias = (
-    ObjectDescriptorUpdate
-    | ObjectDescriptorRemove
-    | ESDescriptorUpdate
-    | ESDescriptorRemove
-    | RawCommand
+Descriptor: TypeAlias = BaseDescriptor | RawDescriptor
+ODCommand: TypeAlias = BaseDescriptor | RawCommand
+
+DESCRIPTORS: dict[int, type[BaseDescriptor]] = {}
+COMMANDS: dict[int, type[BaseDescriptor]] = {}
+
+_D = TypeVar("_D", bound=type[BaseDescriptor])
+
+
+def register(registry: dict[int, type[BaseDescriptor]]) -> Callable[[_D], _D]:
+    """Class decorator: the class reads and writes its tag in `registry`."""
+
+    def add(cls: _D) -> _D:
+        registry[cls.tag] = cls
+        return cls
+
+    return add
+
+
+@register(DESCRIPTORS)
+@dataclass
+class DecoderSpecificInfo(BaseDescriptor):
+    """DecoderSpecificInfo (14496-1 §7.2.6.7): bytes whose meaning depends on the decoder."""
+
+    tag: ClassVar[int] = DECODER_SPECIFIC_INFO_TAG
+    rest: ClassVar[str | None] = "data"
+
+    data: bytes = b""
+
+
+_IN_CUSTOM = ("custom",)  # XMT-A: <SLConfigDescriptor><custom ..><Duration ../>...
+_DURATION = ("custom", "Duration")
+_STAMPS = ("custom", "noUseTimeStamps")
+
+
+def _custom(subcon: Construct) -> Construct:
+    """A field of SLConfigDescriptor coded only when predefined == 0."""
+    return If(this.predefined == SL_PREDEFINED_CUSTOM, subcon)
+
+
+def _stamp(ctx: Any) -> bool:
+    return bool(
+        ctx.predefined == SL_PREDEFINED_CUSTOM and not ctx.useTimeStampsFlag and ctx.timeStampLength
+    )
+
+
+@register(DESCRIPTORS)
+@dataclass
+class SLConfigDescriptor(BaseDescriptor):
+    """SLConfigDescriptor (14496-1 §7.3.2.3); the custom fields are coded when predefined == 0."""
+
+    tag: ClassVar[int] = SL_CONFIG_DESCRIPTOR_TAG
+    syntax: ClassVar[Construct] = Struct(
+        "predefined" / BitsInteger(8),
+        "useAccessUnitStartFlag" / _custom(Flag),
+        "useAccessUnitEndFlag" / _custom(Flag),
+        "useRandomAccessPointFlag" / _custom(Flag),
+        "hasRandomAccessUnitsOnlyFlag" / _custom(Flag),
+        "usePaddingFlag" / _custom(Flag),
+        "useTimeStampsFlag" / _custom(Flag),
+        "useIdleFlag" / _custom(Flag),
+        "durationFlag" / _custom(Flag),
+        "timeStampResolution" / _custom(BitsInteger(32)),
+        "OCRResolution" / _custom(BitsInteger(32)),
+        "timeStampLength" / _custom(BitsInteger(8)),
+        "OCRLength" / _custom(BitsInteger(8)),
+        "AU_Length" / _custom(BitsInteger(8)),
+        "instantBitrateLength" / _custom(BitsInteger(8)),
+        "degradationPriorityLength" / _custom(BitsInteger(4)),
+        "AU_seqNumLength" / _custom(BitsInteger(5)),
+        "packetSeqNumLength" / _custom(BitsInteger(5)),
+        "reserved" / _custom(BitsInteger(2)),  # 0b11
+        "timeScale" / If(lambda ctx: ctx.durationFlag, BitsInteger(32)),
+        "accessUnitDuration" / If(lambda ctx: ctx.durationFlag, BitsInteger(16)),
+        "compositionUnitDuration" / If(lambda ctx: ctx.durationFlag, BitsInteger(16)),
+        "startDecodingTimeStamp" / If(_stamp, BitsInteger(this.timeStampLength)),
+        "startCompositionTimeStamp" / If(_stamp, BitsInteger(this.timeStampLength)),
+        Padding(lambda ctx: -2 * ctx.timeStampLength % 8 if _stamp(ctx) else 0),
+    )
+    rest: ClassVar[str | None] = "extension"
+
+    predefined: int = SL_PREDEFINED_MP4
+    useAccessUnitStartFlag: bool = field(default=False, metadata=xmt(element=_IN_CUSTOM))
+    useAccessUnitEndFlag: bool = field(default=False, metadata=xmt(element=_IN_CUSTOM))
+    useRandomAccessPointFlag: bool = field(default=False, metadata=xmt(element=_IN_CUSTOM))
+    hasRandomAccessUnitsOnlyFlag: bool = field(default=False, metadata=xmt(element=_IN_CUSTOM))
+    usePaddingFlag: bool = field(default=False, metadata=xmt(element=_IN_CUSTOM))
+    useTimeStampsFlag: bool = field(default=False, metadata=xmt(element=_IN_CUSTOM))
+    useIdleFlag: bool = field(default=False, metadata=xmt(element=_IN_CUSTOM))
+    durationFlag: bool = field(default=False, metadata=xmt(element=_IN_CUSTOM))
+    timeStampResolution: int = field(default=0, metadata=xmt(element=_IN_CUSTOM))
+    OCRResolution: int = field(default=0, metadata=xmt(element=_IN_CUSTOM))
+    timeStampLength: int = field(default=0, metadata=xmt(element=_IN_CUSTOM))
+    OCRLength: int = field(default=0, metadata=xmt(element=_IN_CUSTOM))
+    AU_Length: int = field(default=0, metadata=xmt(element=_IN_CUSTOM))
+    instantBitrateLength: int = field(default=0, metadata=xmt(element=_IN_CUSTOM))
+    degradationPriorityLength: int = field(default=0, metadata=xmt(element=_IN_CUSTOM))
+    AU_seqNumLength: int = field(default=0, metadata=xmt(element=_IN_CUSTOM))
+    packetSeqNumLength: int = field(default=0, metadata=xmt(element=_IN_CUSTOM))
+    reserved: int = 0b11
+    timeScale: int = field(default=0, metadata=xmt("timescale", element=_DURATION, always=True))
+    accessUnitDuration: int = field(default=0, metadata=xmt(element=_DURATION, always=True))
+    compositionUnitDuration: int = field(default=0, metadata=xmt(element=_DURATION, always=True))
+    startDecodingTimeStamp: int = field(default=0, metadata=xmt(element=_STAMPS, always=True))
+    startCompositionTimeStamp: int = field(default=0, metadata=xmt(element=_STAMPS, always=True))
+    extension: bytes = b""  # bytes after the syntax above (later amendments), kept as they are
+
+
+@register(DESCRIPTORS)
+@dataclass
+class DecoderConfigDescriptor(BaseDescriptor):
+    """DecoderConfigDescriptor (14496-1 §7.2.6.6): the decoder a stream needs, its buffer and
+    bitrates, and its DecoderSpecificInfo."""
+
+    tag: ClassVar[int] = DECODER_CONFIG_DESCRIPTOR_TAG
+    syntax: ClassVar[Construct] = Struct(
+        "objectTypeIndication" / BitsInteger(8),
+        "streamType" / BitsInteger(6),
+        "upStream" / Flag,
+        "reserved" / BitsInteger(1),  # 1
+        "bufferSizeDB" / BitsInteger(24),
+        "maxBitrate" / BitsInteger(32),
+        "avgBitrate" / BitsInteger(32),
+    )
+    slots: ClassVar[tuple[Slot, ...]] = (Slot("decSpecificInfo", (DecoderSpecificInfo,)),)
+
+    objectTypeIndication: int = field(default=0, metadata=xmt(always=True))
+    streamType: int = field(default=0, metadata=xmt(always=True))
+    upStream: bool = False
+    bufferSizeDB: int = 0
+    maxBitrate: int = field(default=0, metadata=xmt("maxBitRate"))
+    avgBitrate: int = field(default=0, metadata=xmt("avgBitRate"))
+    decSpecificInfo: DecoderSpecificInfo | None = None
+    extra: list[Descriptor] = field(default_factory=list)  # profileLevelIndicationIndex, ...
+    reserved: int = 1
+
+
+@register(DESCRIPTORS)
+@dataclass
+class ES_Descriptor(BaseDescriptor):
+    """ES_Descriptor (14496-1 §7.2.6.5): one elementary stream."""
+
+    tag: ClassVar[int] = ES_DESCRIPTOR_TAG
+    syntax: ClassVar[Construct] = Struct(
+        "ES_ID" / BitsInteger(16),
+        "streamDependenceFlag" / Rebuild(Flag, _present("dependsOn_ES_ID")),
+        "URL_Flag" / Rebuild(Flag, _present("URLstring")),
+        "OCRstreamFlag" / Rebuild(Flag, _present("OCR_ES_ID")),
+        "streamPriority" / BitsInteger(5),
+        "dependsOn_ES_ID" / If(this.streamDependenceFlag, BitsInteger(16)),
+        "URLstring" / If(this.URL_Flag, URLSTRING),
+        "OCR_ES_ID" / If(this.OCRstreamFlag, BitsInteger(16)),
+    )
+    slots: ClassVar[tuple[Slot, ...]] = (
+        Slot("decConfigDescr", (DecoderConfigDescriptor,)),
+        Slot("slConfigDescr", (SLConfigDescriptor,)),
+    )
+
+    ES_ID: int = field(default=0, metadata=xmt(names="es"))
+    dependsOn_ES_ID: int | None = field(default=None, metadata=xmt(names="es"))
+    URLstring: bytes | None = None
+    OCR_ES_ID: int | None = field(default=None, metadata=xmt(names="es"))
+    streamPriority: int = 0
+    decConfigDescr: DecoderConfigDescriptor | None = None
+    slConfigDescr: SLConfigDescriptor | None = None
+    extra: list[Descriptor] = field(default_factory=list)  # IPI, language, QoS, ... in order
+
+
+@register(DESCRIPTORS)
+@dataclass
+class ES_ID_Inc(BaseDescriptor):
+    """ES_ID_Inc (14496-14 §3.1.2.3, MP4 files only): a track of the file, by its Track_ID."""
+
+    tag: ClassVar[int] = ES_ID_INC_TAG
+    syntax: ClassVar[Construct] = Struct("Track_ID" / BitsInteger(32))
+
+    Track_ID: int = 0
+
+
+@register(DESCRIPTORS)
+@dataclass
+class ES_ID_Ref(BaseDescriptor):
+    """ES_ID_Ref (14496-14 §3.1.2.4, MP4 files only): 1-based index into the OD track's 'mpod'
+    track references."""
+
+    tag: ClassVar[int] = ES_ID_REF_TAG
+    syntax: ClassVar[Construct] = Struct("ref_index" / BitsInteger(16))
+
+    ref_index: int = 0
+
+
+_STREAM_SLOTS = (
+    Slot("esDescr", (ES_Descriptor,), many=True),
+    Slot("esIdIncDescr", (ES_ID_Inc,), many=True),
+    Slot("esIdRefDescr", (ES_ID_Ref,), many=True),
 )
+
+
+@register(DESCRIPTORS)
+@dataclass
+class ObjectDescriptor(BaseDescriptor):
+    """ObjectDescriptor (14496-1 §7.2.6.3): the streams of one media object."""
+
+    tag: ClassVar[int] = OBJECT_DESCRIPTOR_TAG
+    syntax: ClassVar[Construct] = Struct(
+        "ObjectDescriptorID" / BitsInteger(10),
+        "URL_Flag" / Rebuild(Flag, _present("URLstring")),
+        "reserved" / BitsInteger(5),  # 0b11111
+        "URLstring" / If(this.URL_Flag, URLSTRING),
+    )
+    slots: ClassVar[tuple[Slot, ...]] = _STREAM_SLOTS
+
+    ObjectDescriptorID: int = field(default=0, metadata=xmt("objectDescriptorID", names="od"))
+    URLstring: bytes | None = None
+    esDescr: list[ES_Descriptor] = field(default_factory=list)
+    esIdIncDescr: list[ES_ID_Inc] = field(default_factory=list)
+    esIdRefDescr: list[ES_ID_Ref] = field(default_factory=list)
+    extra: list[Descriptor] = field(default_factory=list)  # OCI, IPMP, extensions, in order
+    reserved: int = 0b11111
+
+
+@register(DESCRIPTORS)
+@dataclass
+class MP4_OD(ObjectDescriptor):
+    """MP4_OD (14496-14 §3.1.2.2): an ObjectDescriptor in an MP4 OD track, whose streams are
+    ES_ID_Refs."""
+
+    tag: ClassVar[int] = MP4_OD_TAG
+
+
+_IN_PROFILES = xmt(element=("Profiles",), or_self=True)  # XMT-A: <Profiles ..>, or on the IOD
+
+
+def _profile(name: str) -> Construct:
+    return name / If(lambda ctx: not ctx.URL_Flag, BitsInteger(8))
+
+
+@register(DESCRIPTORS)
+@dataclass
+class InitialObjectDescriptor(BaseDescriptor):
+    """InitialObjectDescriptor (14496-1 §7.2.6.4): the profiles and the first streams of a
+    presentation."""
+
+    tag: ClassVar[int] = INITIAL_OBJECT_DESCRIPTOR_TAG
+    syntax: ClassVar[Construct] = Struct(
+        "ObjectDescriptorID" / BitsInteger(10),
+        "URL_Flag" / Rebuild(Flag, _present("URLstring")),
+        "includeInlineProfileLevelFlag" / Flag,
+        "reserved" / BitsInteger(4),  # 0b1111
+        "URLstring" / If(this.URL_Flag, URLSTRING),
+        _profile("ODProfileLevelIndication"),
+        _profile("sceneProfileLevelIndication"),
+        _profile("audioProfileLevelIndication"),
+        _profile("visualProfileLevelIndication"),
+        _profile("graphicsProfileLevelIndication"),
+    )
+    slots: ClassVar[tuple[Slot, ...]] = _STREAM_SLOTS
+
+    ObjectDescriptorID: int = field(default=1, metadata=xmt("objectDescriptorID", names="od"))
+    URLstring: bytes | None = None
+    includeInlineProfileLevelFlag: bool = field(default=False, metadata=_IN_PROFILES)
+    ODProfileLevelIndication: int = field(default=0xFF, metadata=_IN_PROFILES)
+    sceneProfileLevelIndication: int = field(default=0xFF, metadata=_IN_PROFILES)
+    audioProfileLevelIndication: int = field(default=0xFF, metadata=_IN_PROFILES)
+    visualProfileLevelIndication: int = field(default=0xFF, metadata=_IN_PROFILES)
+    graphicsProfileLevelIndication: int = field(default=0xFF, metadata=_IN_PROFILES)
+    esDescr: list[ES_Descriptor] = field(default_factory=list)
+    esIdIncDescr: list[ES_ID_Inc] = field(default_factory=list)
+    esIdRefDescr: list[ES_ID_Ref] = field(default_factory=list)
+    extra: list[Descriptor] = field(default_factory=list)
+    reserved: int = 0b1111
+
+
+@register(DESCRIPTORS)
+@dataclass
+class MP4_IOD(InitialObjectDescriptor):
+    """MP4_IOD (14496-14 §3.1.2.1): the InitialObjectDescriptor of an 'iods' box, whose streams
+    are ES_ID_Incs."""
+
+    tag: ClassVar[int] = MP4_IOD_TAG
+
+
+_MP4_FORMS: dict[type[BaseDescriptor], type[BaseDescriptor]] = {
+    ObjectDescriptor: MP4_OD,
+    InitialObjectDescriptor: MP4_IOD,
+}
+
+
+def mp4_form(item: Any, mp4: bool = True) -> Any:
+    """The OD/IOD `item` as its MP4 file form (MP4_OD/MP4_IOD, 14496-14 §3.1.2), or back from
+    it (`mp4=False`): the same fields under the other tag."""
+    base = next(plain for plain in _MP4_FORMS if isinstance(item, plain))
+    target = _MP4_FORMS[base] if mp4 else base
+    values = {f.name: getattr(item, f.name) for f in dataclasses.fields(item)}
+    return target(**values)
+
+
+# --- OD commands (14496-1 §7.2.5.5) ---------------------------------------------------------------
+
+_ANY_DESCRIPTOR = (BaseDescriptor, RawDescriptor)
+
+
+def _od_id_count(ctx: Any) -> int:
+    if ctx._building:
+        return len(ctx.objectDescriptorId)
+    return _body_size(ctx) * 8 // 10
+
+
+def _od_id_padding(ctx: Any) -> int:
+    used = 10 * len(ctx.objectDescriptorId)
+    return -used % 8 if ctx._building else _body_size(ctx) * 8 - used
+
+
+def _es_id_count(ctx: Any) -> int:
+    return len(ctx.ES_ID) if ctx._building else (_body_size(ctx) - 2) // 2
+
+
+@register(COMMANDS)
+@dataclass
+class ObjectDescriptorUpdate(BaseDescriptor):
+    """ObjectDescriptorUpdate (14496-1 §7.2.5.5.1): ODs (MP4_ODs in a file) to add or replace."""
+
+    tag: ClassVar[int] = OBJECT_DESCRIPTOR_UPDATE_TAG
+    slots: ClassVar[tuple[Slot, ...]] = (Slot("OD", _ANY_DESCRIPTOR, many=True),)
+
+    OD: list[Descriptor] = field(default_factory=list)
+
+
+@register(COMMANDS)
+@dataclass
+class ObjectDescriptorRemove(BaseDescriptor):
+    """ObjectDescriptorRemove (14496-1 §7.2.5.5.2): ODs to remove, by 10-bit id."""
+
+    tag: ClassVar[int] = OBJECT_DESCRIPTOR_REMOVE_TAG
+    syntax: ClassVar[Construct] = Struct(
+        "objectDescriptorId" / Array(_od_id_count, BitsInteger(10)),
+        Padding(_od_id_padding),
+    )
+
+    objectDescriptorId: list[int] = field(default_factory=list)
+
+
+@register(COMMANDS)
+@dataclass
+class ES_DescriptorUpdate(BaseDescriptor):
+    """ES_DescriptorUpdate (14496-1 §7.2.5.5.3): ES descriptors (ES_ID_Refs in a file) of one
+    OD."""
+
+    tag: ClassVar[int] = ES_DESCRIPTOR_UPDATE_TAG
+    syntax: ClassVar[Construct] = Struct(
+        "objectDescriptorId" / BitsInteger(10), "reserved" / BitsInteger(6)
+    )
+    slots: ClassVar[tuple[Slot, ...]] = (Slot("esDescr", _ANY_DESCRIPTOR, many=True),)
+
+    objectDescriptorId: int = 0
+    esDescr: list[Descriptor] = field(default_factory=list)
+    reserved: int = 0
+
+
+@register(COMMANDS)
+@dataclass
+class ES_DescriptorRemove(BaseDescriptor):
+    """ES_DescriptorRemove (14496-1 §7.2.5.5.4): ES_IDs (mpod indices in a file) removed from
+    one OD."""
+
+    tag: ClassVar[int] = ES_DESCRIPTOR_REMOVE_TAG
+    syntax: ClassVar[Construct] = Struct(
+        "objectDescriptorId" / BitsInteger(10),
+        "reserved" / BitsInteger(6),
+        "ES_ID" / Array(_es_id_count, BitsInteger(16)),
+    )
+
+    objectDescriptorId: int = 0
+    ES_ID: list[int] = field(default_factory=list)
+    reserved: int = 0b111111
 
 
 # --- reading --------------------------------------------------------------------------------------
@@ -403,15 +608,26 @@ def _minimal(width: int, size: int) -> int:
     return 0 if width == len(encode_size(size)) else width
 
 
-def _parse_fixed(
-    grammar: Struct, data: bytes | memoryview, start: int, end: int, what: str
-) -> tuple[Any, int]:
-    stream = io.BytesIO(bytes(data[start:end]))
+def _parse_syntax(
+    cls: type[BaseDescriptor], data: bytes | memoryview, start: int, end: int
+) -> tuple[dict[str, Any], int]:
+    """The fixed part's fields a body codes (a field the syntax leaves out is not there)."""
+    # the fixed part of a body that has more after it is at most MAX_FIXED_BYTES long
+    stop = end if cls.rest is None and not cls.slots else min(end, start + MAX_FIXED_BYTES)
+    stream = io.BytesIO(expand_bits(data[start:stop]))
     try:
-        value = grammar.parse_stream(stream)
+        value = cls.syntax.parse_stream(stream, body_size=end - start)
+        if stream.tell() % 8:
+            raise ConstructError("the fixed part does not end on a byte")
     except ConstructError as error:
-        raise _fail(f"{what} is cut off or malformed ({error.__class__.__name__})", start) from None
-    return value, start + stream.tell()
+        raise _fail(
+            f"{cls.__name__} is cut off or malformed ({error.__class__.__name__})", start
+        ) from None
+    names = {f.name for f in dataclasses.fields(cls)}
+    fields = {k: v for k, v in value.items() if k in names and v is not None}
+    return {
+        k: list(v) if isinstance(v, list) else v for k, v in fields.items()
+    }, start + stream.tell() // 8
 
 
 def _read_list(data: bytes | memoryview, start: int, end: int, depth: int) -> list[Descriptor]:
@@ -423,207 +639,51 @@ def _read_list(data: bytes | memoryview, start: int, end: int, depth: int) -> li
     return items
 
 
-def _read_dsi(data: bytes | memoryview, start: int, end: int, depth: int) -> DecoderSpecificInfo:
-    return DecoderSpecificInfo(bytes(data[start:end]))
+def _fill_slots(
+    slots: tuple[Slot, ...], children: list[Descriptor]
+) -> tuple[dict[str, Any], list[Descriptor]]:
+    """Children into `slots` while they come in the syntax's order; the rest go to `extra`.
 
-
-DescriptorReader: TypeAlias = Callable[[bytes | memoryview, int, int, int], Descriptor]
-"""Reads a descriptor's body: (data, body start, body end, nesting depth) -> descriptor."""
-
-
-def _read_raw(tag: int) -> DescriptorReader:
-    def read(data: bytes | memoryview, start: int, end: int, depth: int) -> RawDescriptor:
-        return RawDescriptor(tag, bytes(data[start:end]))
-
-    return read
-
-
-def _read_sl_config(
-    data: bytes | memoryview, start: int, end: int, depth: int
-) -> SLConfigDescriptor:
-    if start >= end:
-        raise _fail("an SLConfigDescriptor needs at least its predefined byte", start)
-    slc = SLConfigDescriptor(predefined=data[start])
-    position = start + 1
-    if slc.predefined == SL_PREDEFINED_CUSTOM:
-        custom, position = _parse_fixed(SLConfigCustom, data, position, end, "SLConfigDescriptor")
-        for name, value in custom.items():
-            if name != "_io":
-                setattr(slc, SL_CUSTOM_FIELDS[name], value)
-        if slc.duration_flag:
-            duration, position = _parse_fixed(
-                SLConfigDuration, data, position, end, "SLConfigDescriptor duration"
-            )
-            slc.time_scale = duration.timeScale
-            slc.access_unit_duration = duration.accessUnitDuration
-            slc.composition_unit_duration = duration.compositionUnitDuration
-        if not slc.use_time_stamps_flag:
-            bits = 2 * slc.time_stamp_length
-            count = (bits + 7) // 8
-            if count > end - position:
-                raise _fail("the start time stamps of an SLConfigDescriptor are cut off", position)
-            stamps = BitReader(bytes(data[position : position + count]))
-            slc.start_decoding_time_stamp = stamps.read(slc.time_stamp_length)
-            slc.start_composition_time_stamp = stamps.read(slc.time_stamp_length)
-            position += count
-    slc.extension = bytes(data[position:end])
-    return slc
-
-
-# the custom SLConfigDescriptor fields (14496-1 §7.3.2.3.1): the standard's name -> the field of
-# SLConfigDescriptor, in syntax order (the one map: the XMT-A reader and writer use it too)
-SL_CUSTOM_FIELDS = {
-    "useAccessUnitStartFlag": "use_access_unit_start_flag",
-    "useAccessUnitEndFlag": "use_access_unit_end_flag",
-    "useRandomAccessPointFlag": "use_random_access_point_flag",
-    "hasRandomAccessUnitsOnlyFlag": "has_random_access_units_only_flag",
-    "usePaddingFlag": "use_padding_flag",
-    "useTimeStampsFlag": "use_time_stamps_flag",
-    "useIdleFlag": "use_idle_flag",
-    "durationFlag": "duration_flag",
-    "timeStampResolution": "time_stamp_resolution",
-    "OCRResolution": "ocr_resolution",
-    "timeStampLength": "time_stamp_length",
-    "OCRLength": "ocr_length",
-    "AU_Length": "au_length",
-    "instantBitrateLength": "instant_bitrate_length",
-    "degradationPriorityLength": "degradation_priority_length",
-    "AU_seqNumLength": "au_seq_num_length",
-    "packetSeqNumLength": "packet_seq_num_length",
-    "reserved": "reserved",
-}
-
-
-def _split(items: list[Descriptor], *kinds: type) -> tuple[list[list[Any]], list[Descriptor]]:
-    """Sort children into `kinds` while they come in the standard's order; the rest go to `extra`.
-
-    Building writes the groups in order and then `extra`, so any order read comes back the same.
+    Building writes the slots in order and then `extra`, so any order read comes back the same.
     """
-    groups: list[list[Any]] = [[] for _ in kinds]
+    filled: dict[str, Any] = {slot.name: [] for slot in slots if slot.many}
     current = 0
-    for index, item in enumerate(items):
-        kind = next((k for k, cls in enumerate(kinds) if isinstance(item, cls)), None)
-        if kind is None or kind < current:
-            return groups, items[index:]
-        current = kind
-        groups[kind].append(item)
-    return groups, []
-
-
-def _read_decoder_config(
-    data: bytes | memoryview, start: int, end: int, depth: int
-) -> DecoderConfigDescriptor:
-    head, position = _parse_fixed(
-        DecoderConfigDescriptorHeader, data, start, end, "DecoderConfigDescriptor"
-    )
-    dcd = DecoderConfigDescriptor(
-        object_type_indication=head.objectTypeIndication,
-        stream_type=head.flags.streamType,
-        up_stream=head.flags.upStream,
-        reserved=head.flags.reserved,
-        buffer_size_db=head.bufferSizeDB,
-        max_bitrate=head.maxBitrate,
-        avg_bitrate=head.avgBitrate,
-    )
-    children = _read_list(data, position, end, depth)
-    if children and isinstance(first := children[0], DecoderSpecificInfo):
-        dcd.decoder_specific_info = first
-        del children[0]
-    dcd.extra = children
-    return dcd
-
-
-def _read_es_descriptor(data: bytes | memoryview, start: int, end: int, depth: int) -> ESDescriptor:
-    head, position = _parse_fixed(ESDescriptorHeader, data, start, end, "ES_Descriptor")
-    esd = ESDescriptor(
-        es_id=head.ES_ID,
-        depends_on_es_id=head.dependsOn_ES_ID,
-        url=head.URLstring,
-        ocr_es_id=head.OCR_ES_ID,
-        stream_priority=head.flags.streamPriority,
-    )
-    children = _read_list(data, position, end, depth)
-    if children and isinstance(first := children[0], DecoderConfigDescriptor):
-        esd.decoder_config = first
-        del children[0]
-    if children and isinstance(first := children[0], SLConfigDescriptor):
-        esd.sl_config = first
-        del children[0]
-    esd.extra = children
-    return esd
-
-
-def _read_object_descriptor(
-    data: bytes | memoryview, start: int, end: int, depth: int, tag: int = OBJECT_DESCRIPTOR_TAG
-) -> ObjectDescriptor:
-    head, position = _parse_fixed(ObjectDescriptorHeader, data, start, end, "ObjectDescriptor")
-    od = ObjectDescriptor(
-        object_descriptor_id=head.ObjectDescriptorID, tag=tag, reserved=head.reserved
-    )
-    if head.URL_Flag:
-        url, position = _parse_fixed(
-            Prefixed(Int8ub, GreedyBytes), data, position, end, "ObjectDescriptor URL"
+    for index, child in enumerate(children):
+        place = next(
+            (
+                k
+                for k in range(current, len(slots))
+                if isinstance(child, slots[k].kinds)
+                and (slots[k].many or slots[k].name not in filled)
+            ),
+            None,
         )
-        od.url = url
-    (od.es_descriptors, od.es_id_incs, od.es_id_refs), od.extra = _split(
-        _read_list(data, position, end, depth), ESDescriptor, ESIDIncDescriptor, ESIDRefDescriptor
-    )
-    return od
+        if place is None:
+            return filled, children[index:]
+        current = place if slots[place].many else place + 1
+        if slots[place].many:
+            filled[slots[place].name].append(child)
+        else:
+            filled[slots[place].name] = child
+    return filled, []
 
 
-def _read_initial_object_descriptor(
-    data: bytes | memoryview,
-    start: int,
-    end: int,
-    depth: int,
-    tag: int = INITIAL_OBJECT_DESCRIPTOR_TAG,
-) -> InitialObjectDescriptor:
-    head, position = _parse_fixed(
-        InitialObjectDescriptorHeader, data, start, end, "InitialObjectDescriptor"
-    )
-    iod = InitialObjectDescriptor(
-        object_descriptor_id=head.flags.ObjectDescriptorID,
-        url=head.URLstring,
-        include_inline_profile_level_flag=head.flags.includeInlineProfileLevelFlag,
-        tag=tag,
-        reserved=head.flags.reserved,
-    )
-    if head.profiles is not None:
-        iod.od_profile_level_indication = head.profiles.ODProfileLevelIndication
-        iod.scene_profile_level_indication = head.profiles.sceneProfileLevelIndication
-        iod.audio_profile_level_indication = head.profiles.audioProfileLevelIndication
-        iod.visual_profile_level_indication = head.profiles.visualProfileLevelIndication
-        iod.graphics_profile_level_indication = head.profiles.graphicsProfileLevelIndication
-    (iod.es_descriptors, iod.es_id_incs, iod.es_id_refs), iod.extra = _split(
-        _read_list(data, position, end, depth), ESDescriptor, ESIDIncDescriptor, ESIDRefDescriptor
-    )
-    return iod
-
-
-def _read_fixed(grammar: Struct, make: Callable[[Any], Descriptor], what: str) -> DescriptorReader:
-    def read(data: bytes | memoryview, start: int, end: int, depth: int) -> Descriptor:
-        value, position = _parse_fixed(grammar, data, start, end, what)
-        if position != end:
-            raise _fail(f"{what} has {end - position} byte(s) more than its syntax", position)
-        return make(value)
-
-    return read
-
-
-_READERS: dict[int, DescriptorReader] = {
-    OBJECT_DESCRIPTOR_TAG: _read_object_descriptor,
-    INITIAL_OBJECT_DESCRIPTOR_TAG: _read_initial_object_descriptor,
-    ES_DESCRIPTOR_TAG: _read_es_descriptor,
-    DECODER_CONFIG_DESCRIPTOR_TAG: _read_decoder_config,
-    DECODER_SPECIFIC_INFO_TAG: _read_dsi,
-    SL_CONFIG_DESCRIPTOR_TAG: _read_sl_config,
-    ES_ID_INC_TAG: _read_fixed(ESIDInc, lambda v: ESIDIncDescriptor(v.Track_ID), "ES_ID_Inc"),
-    ES_ID_REF_TAG: _read_fixed(ESIDRef, lambda v: ESIDRefDescriptor(v.ref_index), "ES_ID_Ref"),
-    MP4_IOD_TAG: lambda d, s, e, depth: _read_initial_object_descriptor(
-        d, s, e, depth, MP4_IOD_TAG
-    ),
-    MP4_OD_TAG: lambda d, s, e, depth: _read_object_descriptor(d, s, e, depth, MP4_OD_TAG),
-}
+def _read_body(
+    cls: type[BaseDescriptor], data: bytes | memoryview, start: int, end: int, depth: int
+) -> BaseDescriptor:
+    values, position = _parse_syntax(cls, data, start, end)
+    if cls.rest is not None:
+        values[cls.rest] = bytes(data[position:end])
+    elif cls.slots:
+        values_slots, extra = _fill_slots(cls.slots, _read_list(data, position, end, depth))
+        values.update(values_slots)
+        if extra:
+            if not any(f.name == "extra" for f in dataclasses.fields(cls)):
+                raise _fail(f"{cls.__name__} holds a {type(extra[0]).__name__} out of place", start)
+            values["extra"] = extra
+    elif position != end:
+        raise _fail(f"{cls.__name__} has {end - position} byte(s) more than its syntax", position)
+    return cls(**values)
 
 
 def read_descriptor(
@@ -634,9 +694,14 @@ def read_descriptor(
     if depth > MAX_NESTING:
         raise _fail(f"descriptors nest more than {MAX_NESTING} levels deep", offset)
     tag, start, stop, width = read_header(data, offset, end)
-    reader = _READERS.get(tag, _read_raw(tag))
+    cls = DESCRIPTORS.get(tag)
+    item: Descriptor
     try:
-        item = reader(data, start, stop, depth)
+        item = (
+            RawDescriptor(tag, bytes(data[start:stop]))
+            if cls is None
+            else _read_body(cls, data, start, stop, depth)
+        )
     except Mp4fbaError as error:
         if error.path is None:
             error.path = f"descriptor 0x{tag:02X} at byte {offset}"
@@ -669,134 +734,27 @@ def _build_list(items: list[Any]) -> bytes:
     return b"".join(build_descriptor(item) for item in items)
 
 
-def _body_sl_config(slc: SLConfigDescriptor) -> bytes:
-    out = bytes([slc.predefined])
-    if slc.predefined == SL_PREDEFINED_CUSTOM:
-        out += SLConfigCustom.build(
-            {name: getattr(slc, attr) for name, attr in SL_CUSTOM_FIELDS.items()}
-        )
-        if slc.duration_flag:
-            out += SLConfigDuration.build(
-                dict(
-                    timeScale=slc.time_scale,
-                    accessUnitDuration=slc.access_unit_duration,
-                    compositionUnitDuration=slc.composition_unit_duration,
-                )
-            )
-        if not slc.use_time_stamps_flag:
-            stamps = BitWriter()
-            stamps.write(slc.start_decoding_time_stamp, slc.time_stamp_length)
-            stamps.write(slc.start_composition_time_stamp, slc.time_stamp_length)
-            out += stamps.getvalue()
-    return out + slc.extension
+def _body(item: BaseDescriptor) -> bytes:
+    out = pack_bits(item.syntax.build(item.syntax_values(), body_size=0))
+    if item.rest is not None:
+        out += getattr(item, item.rest)
+    for slot in item.slots:
+        value = getattr(item, slot.name)
+        out += _build_list(value if slot.many else [] if value is None else [value])
+    return out + _build_list(getattr(item, "extra", []))
 
 
-def _body_decoder_config(dcd: DecoderConfigDescriptor) -> bytes:
-    out: bytes = DecoderConfigDescriptorHeader.build(
-        dict(
-            objectTypeIndication=dcd.object_type_indication,
-            flags=dict(streamType=dcd.stream_type, upStream=dcd.up_stream, reserved=dcd.reserved),
-            bufferSizeDB=dcd.buffer_size_db,
-            maxBitrate=dcd.max_bitrate,
-            avgBitrate=dcd.avg_bitrate,
-        )
-    )
-    if dcd.decoder_specific_info is not None:
-        out += build_descriptor(dcd.decoder_specific_info)
-    return out + _build_list(dcd.extra)
-
-
-def _body_es_descriptor(esd: ESDescriptor) -> bytes:
-    out: bytes = ESDescriptorHeader.build(
-        dict(
-            ES_ID=esd.es_id,
-            flags=dict(
-                streamDependenceFlag=esd.depends_on_es_id is not None,
-                URL_Flag=esd.url is not None,
-                OCRstreamFlag=esd.ocr_es_id is not None,
-                streamPriority=esd.stream_priority,
-            ),
-            dependsOn_ES_ID=esd.depends_on_es_id,
-            URLstring=esd.url,
-            OCR_ES_ID=esd.ocr_es_id,
-        )
-    )
-    if esd.decoder_config is not None:
-        out += build_descriptor(esd.decoder_config)
-    if esd.sl_config is not None:
-        out += build_descriptor(esd.sl_config)
-    return out + _build_list(esd.extra)
-
-
-def _body_object_descriptor(od: ObjectDescriptor) -> bytes:
-    out: bytes = ObjectDescriptorHeader.build(
-        dict(
-            ObjectDescriptorID=od.object_descriptor_id,
-            URL_Flag=od.url is not None,
-            reserved=od.reserved,
-        )
-    )
-    if od.url is not None:
-        out += Prefixed(Int8ub, GreedyBytes).build(od.url)
-    return out + _build_list([*od.es_descriptors, *od.es_id_incs, *od.es_id_refs, *od.extra])
-
-
-def _body_initial_object_descriptor(iod: InitialObjectDescriptor) -> bytes:
-    profiles = (
-        None
-        if iod.url is not None
-        else dict(
-            ODProfileLevelIndication=iod.od_profile_level_indication,
-            sceneProfileLevelIndication=iod.scene_profile_level_indication,
-            audioProfileLevelIndication=iod.audio_profile_level_indication,
-            visualProfileLevelIndication=iod.visual_profile_level_indication,
-            graphicsProfileLevelIndication=iod.graphics_profile_level_indication,
-        )
-    )
-    out: bytes = InitialObjectDescriptorHeader.build(
-        dict(
-            flags=dict(
-                ObjectDescriptorID=iod.object_descriptor_id,
-                URL_Flag=iod.url is not None,
-                includeInlineProfileLevelFlag=iod.include_inline_profile_level_flag,
-                reserved=iod.reserved,
-            ),
-            URLstring=iod.url,
-            profiles=profiles,
-        )
-    )
-    return out + _build_list([*iod.es_descriptors, *iod.es_id_incs, *iod.es_id_refs, *iod.extra])
-
-
-def _tag_and_body(item: Descriptor) -> tuple[int, bytes]:
-    if isinstance(item, RawDescriptor):
-        return item.tag, item.data
-    if isinstance(item, DecoderSpecificInfo):
-        return DECODER_SPECIFIC_INFO_TAG, item.data
-    if isinstance(item, SLConfigDescriptor):
-        return SL_CONFIG_DESCRIPTOR_TAG, _body_sl_config(item)
-    if isinstance(item, DecoderConfigDescriptor):
-        return DECODER_CONFIG_DESCRIPTOR_TAG, _body_decoder_config(item)
-    if isinstance(item, ESDescriptor):
-        return ES_DESCRIPTOR_TAG, _body_es_descriptor(item)
-    if isinstance(item, ESIDIncDescriptor):
-        return ES_ID_INC_TAG, ESIDInc.build(dict(Track_ID=item.track_id))
-    if isinstance(item, ESIDRefDescriptor):
-        return ES_ID_REF_TAG, ESIDRef.build(dict(ref_index=item.ref_index))
-    if isinstance(item, ObjectDescriptor):
-        return item.tag, _body_object_descriptor(item)
-    if isinstance(item, InitialObjectDescriptor):
-        return item.tag, _body_initial_object_descriptor(item)
-    raise TypeError(f"not a descriptor: {item!r}")
-
-
-def build_descriptor(item: Descriptor) -> bytes:
-    """The bytes of one descriptor: tag, size field, body."""
+def build_descriptor(item: Descriptor | ODCommand) -> bytes:
+    """The bytes of one descriptor (or OD command): tag, size field, body."""
+    if isinstance(item, RawDescriptor | RawCommand):
+        return _wrap(item.tag, item.data, item.size_field_bytes)
+    if not isinstance(item, BaseDescriptor):
+        raise TypeError(f"not a descriptor: {item!r}")
     try:
-        tag, body = _tag_and_body(item)
+        body = _body(item)
     except ConstructError as error:
         raise Mp4fbaError(f"{type(item).__name__} has a value out of range: {error}") from None
-    return _wrap(tag, body, item.size_field_bytes)
+    return _wrap(item.tag, body, item.size_field_bytes)
 
 
 def build_descriptors(items: list[Descriptor]) -> bytes:
@@ -809,26 +767,12 @@ def build_descriptors(items: list[Descriptor]) -> bytes:
 
 def _read_command(data: bytes | memoryview, offset: int, end: int) -> tuple[ODCommand, int]:
     tag, start, stop, width = read_header(data, offset, end)
-    command: ODCommand
-    if tag == OBJECT_DESCRIPTOR_UPDATE_TAG:
-        command = ObjectDescriptorUpdate(_read_list(data, start, stop, 0))
-    elif tag == OBJECT_DESCRIPTOR_REMOVE_TAG:
-        od_ids = BitReader(bytes(data[start:stop]))
-        command = ObjectDescriptorRemove([od_ids.read(10) for _ in range((stop - start) * 8 // 10)])
-    elif tag in (ES_DESCRIPTOR_UPDATE_TAG, ES_DESCRIPTOR_REMOVE_TAG):
-        if stop - start < 2:
-            raise _fail("an ES descriptor command needs its 16-bit objectDescriptorId field", start)
-        head = int.from_bytes(bytes(data[start : start + 2]), "big")
-        od_id, reserved = head >> 6, head & 0x3F
-        if tag == ES_DESCRIPTOR_UPDATE_TAG:
-            command = ESDescriptorUpdate(od_id, _read_list(data, start + 2, stop, 0), reserved)
-        else:
-            if (stop - start) % 2:
-                raise _fail("an ES_DescriptorRemove holds an odd number of ES_ID bytes", start)
-            ids = [int.from_bytes(bytes(data[p : p + 2]), "big") for p in range(start + 2, stop, 2)]
-            command = ESDescriptorRemove(od_id, ids, reserved)
-    else:
-        command = RawCommand(tag, bytes(data[start:stop]))
+    cls = COMMANDS.get(tag)
+    command: ODCommand = (
+        RawCommand(tag, bytes(data[start:stop]))
+        if cls is None
+        else _read_body(cls, data, start, stop, 0)
+    )
     command.size_field_bytes = _minimal(width, stop - start)
     return command, stop
 
@@ -846,27 +790,6 @@ def parse_od_commands(data: bytes | memoryview) -> list[ODCommand]:
     return commands
 
 
-def _command_body(command: ODCommand) -> tuple[int, bytes]:
-    if isinstance(command, ObjectDescriptorUpdate):
-        return OBJECT_DESCRIPTOR_UPDATE_TAG, _build_list(command.object_descriptors)
-    if isinstance(command, ObjectDescriptorRemove):
-        od_ids = BitWriter()
-        for od_id in command.object_descriptor_ids:
-            od_ids.write(od_id, 10)
-        return OBJECT_DESCRIPTOR_REMOVE_TAG, od_ids.getvalue()
-    if isinstance(command, ESDescriptorUpdate):
-        head = (command.object_descriptor_id << 6 | command.reserved).to_bytes(2, "big")
-        return ES_DESCRIPTOR_UPDATE_TAG, head + _build_list(command.es_descriptors)
-    if isinstance(command, ESDescriptorRemove):
-        head = (command.object_descriptor_id << 6 | command.reserved).to_bytes(2, "big")
-        return ES_DESCRIPTOR_REMOVE_TAG, head + b"".join(
-            es_id.to_bytes(2, "big") for es_id in command.es_ids
-        )
-    if isinstance(command, RawCommand):
-        return command.tag, command.data
-    raise TypeError(f"not an OD command: {command!r}")
-
-
 def build_od_commands(commands: list[ODCommand]) -> bytes:
     """The bytes of one OD-stream access unit holding `commands`."""
-    return b"".join(_wrap(*_command_body(c), c.size_field_bytes) for c in commands)
+    return b"".join(build_descriptor(c) for c in commands)

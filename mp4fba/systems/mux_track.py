@@ -26,7 +26,7 @@ class MuxTrack:
     kind: Kind
     track_id: int
     samples: list[Sample]
-    scene_esd: od.ESDescriptor | None = None
+    scene_esd: od.ES_Descriptor | None = None
     references: dict[str, list[int]] = field(default_factory=dict)
     dts: np.ndarray[Any, Any] = field(default_factory=lambda: np.zeros(0, np.int64))
     cts: np.ndarray[Any, Any] = field(default_factory=lambda: np.zeros(0, np.int64))

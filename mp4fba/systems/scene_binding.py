@@ -7,7 +7,7 @@ streams with ES_ID_Inc."""
 from __future__ import annotations
 
 import copy
-from typing import Any
+from typing import Any, cast
 
 from mp4fba.errors import Mp4fbaError
 from mp4fba.systems import descriptors as od
@@ -26,33 +26,33 @@ def _od_commands(stream: ElementaryStream) -> list[list[od.ODCommand]]:
     return commands
 
 
-def _declared_esds(commands: list[list[od.ODCommand]]) -> list[od.ESDescriptor]:
-    found: list[od.ESDescriptor] = []
+def _declared_esds(commands: list[list[od.ODCommand]]) -> list[od.ES_Descriptor]:
+    found: list[od.ES_Descriptor] = []
     for au in commands:
         for command in au:
             items: list[Any] = []
             if isinstance(command, od.ObjectDescriptorUpdate):
-                for item in command.object_descriptors:
-                    items += getattr(item, "es_descriptors", [])
-            elif isinstance(command, od.ESDescriptorUpdate):
-                items = command.es_descriptors
-            found += [item for item in items if isinstance(item, od.ESDescriptor)]
+                for item in command.OD:
+                    items += getattr(item, "esDescr", [])
+            elif isinstance(command, od.ES_DescriptorUpdate):
+                items = command.esDescr
+            found += [item for item in items if isinstance(item, od.ES_Descriptor)]
     return found
 
 
-def _stream_type_of(esd: od.ESDescriptor) -> int | None:
-    return esd.decoder_config.stream_type if esd.decoder_config is not None else None
+def _stream_type_of(esd: od.ES_Descriptor) -> int | None:
+    return esd.decConfigDescr.streamType if esd.decConfigDescr is not None else None
 
 
 def _assign_track_ids(
     tracks: list[MuxTrack],
     iod: od.InitialObjectDescriptor | None,
-    declared: list[od.ESDescriptor],
+    declared: list[od.ES_Descriptor],
     notes: list[str],
 ) -> None:
     taken = {t.track_id for t in tracks if t.track_id}
     claimed: set[int] = set()
-    sources: list[od.ESDescriptor] = list(iod.es_descriptors) if iod else []
+    sources: list[od.ES_Descriptor] = list(iod.esDescr) if iod else []
     for track in tracks:
         if track.track_id:
             continue
@@ -60,22 +60,22 @@ def _assign_track_ids(
         for esd in pool:
             if (
                 _stream_type_of(esd) == track.kind.stream_type
-                and esd.es_id not in claimed
-                and esd.es_id not in taken
-                and esd.es_id
+                and esd.ES_ID not in claimed
+                and esd.ES_ID not in taken
+                and esd.ES_ID
             ):
-                track.track_id = esd.es_id
+                track.track_id = esd.ES_ID
                 track.scene_esd = esd
-                claimed.add(esd.es_id)
-                taken.add(esd.es_id)
+                claimed.add(esd.ES_ID)
+                taken.add(esd.ES_ID)
                 if track.kind.scene_media:
                     dropped = (
                         " (its URL dropped: the stream is now inside the file)"
-                        if esd.url is not None
+                        if esd.URLstring is not None
                         else ""
                     )
                     notes.append(
-                        f"{track.kind.label} stream bound to ES_ID {esd.es_id} declared "
+                        f"{track.kind.label} stream bound to ES_ID {esd.ES_ID} declared "
                         f"by the scene{dropped}"
                     )
                 break
@@ -98,23 +98,20 @@ def _to_mp4_od(
     if not isinstance(item, (od.ObjectDescriptor, od.InitialObjectDescriptor)):
         return item
     result = copy.copy(item)
-    result.es_id_refs = list(item.es_id_refs)
-    for esd in item.es_descriptors:
-        if esd.es_id not in tracks_by_id:
+    if not isinstance(item, (od.MP4_OD, od.MP4_IOD)):
+        result = od.mp4_form(result)
+    result.esIdRefDescr = list(item.esIdRefDescr)
+    for esd in item.esDescr:
+        if esd.ES_ID not in tracks_by_id:
             notes.append(
-                f"OD {item.object_descriptor_id}: ES_ID {esd.es_id} has no track in "
+                f"OD {item.ObjectDescriptorID}: ES_ID {esd.ES_ID} has no track in "
                 "the file; its ES_Descriptor is dropped (as GPAC does)"
             )
             continue
-        if esd.es_id not in mpod:
-            mpod.append(esd.es_id)
-        result.es_id_refs.append(od.ESIDRefDescriptor(mpod.index(esd.es_id) + 1))
-    result.es_descriptors = []
-    if item.es_descriptors or item.tag in (
-        od.OBJECT_DESCRIPTOR_TAG,
-        od.INITIAL_OBJECT_DESCRIPTOR_TAG,
-    ):
-        result.tag = od.MP4_OD_TAG if isinstance(item, od.ObjectDescriptor) else od.MP4_IOD_TAG
+        if esd.ES_ID not in mpod:
+            mpod.append(esd.ES_ID)
+        result.esIdRefDescr.append(od.ES_ID_Ref(mpod.index(esd.ES_ID) + 1))
+    result.esDescr = []
     return result
 
 
@@ -125,25 +122,25 @@ def _rewrite_commands(
     for command in au:
         if isinstance(command, od.ObjectDescriptorUpdate):
             command = od.ObjectDescriptorUpdate(
-                [_to_mp4_od(i, mpod, tracks_by_id, notes) for i in command.object_descriptors],
+                [_to_mp4_od(i, mpod, tracks_by_id, notes) for i in command.OD],
                 size_field_bytes=command.size_field_bytes,
             )
-        elif isinstance(command, od.ESDescriptorUpdate):
+        elif isinstance(command, od.ES_DescriptorUpdate):
             refs: list[od.Descriptor] = []
-            for item in command.es_descriptors:
-                if isinstance(item, od.ESDescriptor):
-                    if item.es_id not in tracks_by_id:
+            for item in command.esDescr:
+                if isinstance(item, od.ES_Descriptor):
+                    if item.ES_ID not in tracks_by_id:
                         notes.append(
-                            f"ES_DescriptorUpdate of OD {command.object_descriptor_id}: "
-                            f"ES_ID {item.es_id} has no track; dropped"
+                            f"ES_DescriptorUpdate of OD {command.objectDescriptorId}: "
+                            f"ES_ID {item.ES_ID} has no track; dropped"
                         )
                         continue
-                    if item.es_id not in mpod:
-                        mpod.append(item.es_id)
-                    refs.append(od.ESIDRefDescriptor(mpod.index(item.es_id) + 1))
+                    if item.ES_ID not in mpod:
+                        mpod.append(item.ES_ID)
+                    refs.append(od.ES_ID_Ref(mpod.index(item.ES_ID) + 1))
                 else:
                     refs.append(item)
-            command = od.ESDescriptorUpdate(command.object_descriptor_id, refs, command.reserved)
+            command = od.ES_DescriptorUpdate(command.objectDescriptorId, refs, command.reserved)
         out.append(command)
     return out
 
@@ -158,7 +155,7 @@ def bind_scene(
     declared = [esd for c in commands for esd in _declared_esds(c)]
     _assign_track_ids(tracks, iod, declared, notes)
     tracks_by_id = {t.track_id: t for t in tracks}
-    bound = {t.scene_esd.es_id for t in tracks if t.scene_esd is not None}
+    bound = {t.scene_esd.ES_ID for t in tracks if t.scene_esd is not None}
     has_scene = any(t.kind.in_scene_description for t in tracks)
 
     for track, track_commands in zip(od_tracks, commands):
@@ -189,12 +186,12 @@ def _add_object_descriptors(
     notes: list[str],
 ) -> None:
     used = {
-        getattr(item, "object_descriptor_id", 0)
+        getattr(item, "ObjectDescriptorID", 0)
         for c in commands
         for au in c
         for command in au
         if isinstance(command, od.ObjectDescriptorUpdate)
-        for item in command.object_descriptors
+        for item in command.OD
     }
     if not od_tracks:
         stream = ElementaryStream(StreamKind.OD, b"", [], name="OD stream added by mp4fba mux")
@@ -213,11 +210,7 @@ def _add_object_descriptors(
             next_od += 1
         used.add(next_od)
         mpod.append(track.track_id)
-        added.append(
-            od.ObjectDescriptor(
-                next_od, es_id_refs=[od.ESIDRefDescriptor(len(mpod))], tag=od.MP4_OD_TAG
-            )
-        )
+        added.append(od.MP4_OD(next_od, esIdRefDescr=[od.ES_ID_Ref(len(mpod))]))
         notes.append(
             f"the scene declares no {track.kind.label} ES: added OD {next_od} for "
             f"track {track.track_id} (ES_ID {track.track_id})"
@@ -239,7 +232,7 @@ def _root_descriptor(
     if iod is None:
         # every profile-level indication 0xFF ("no capability required", 14496-1 §7.2.6.4)
         # but those the kinds present set
-        root = od.InitialObjectDescriptor(object_descriptor_id=1)
+        root = od.InitialObjectDescriptor(ObjectDescriptorID=1)
         for kind in REGISTERED:
             if any(t.kind is kind for t in tracks):
                 for name, level in kind.profile_levels.items():
@@ -249,12 +242,12 @@ def _root_descriptor(
             notes.append("no scene: the IOD lists the tracks directly")
     else:
         root = copy.copy(iod)
-        ids = {esd.es_id for esd in iod.es_descriptors}
+        ids = {esd.ES_ID for esd in iod.esDescr}
         listed = [t for t in tracks if t.track_id in ids]
-        for esd in iod.es_descriptors:
-            if esd.es_id not in {t.track_id for t in tracks}:
-                notes.append(f"IOD: ES_ID {esd.es_id} has no track in the file; dropped")
-        root.es_descriptors = []
-    root.tag = od.MP4_IOD_TAG
-    root.es_id_incs = list(root.es_id_incs) + [od.ESIDIncDescriptor(t.track_id) for t in listed]
+        for esd in iod.esDescr:
+            if esd.ES_ID not in {t.track_id for t in tracks}:
+                notes.append(f"IOD: ES_ID {esd.ES_ID} has no track in the file; dropped")
+        root.esDescr = []
+    root = cast(od.InitialObjectDescriptor, od.mp4_form(root))
+    root.esIdIncDescr = list(root.esIdIncDescr) + [od.ES_ID_Inc(t.track_id) for t in listed]
     return root

@@ -31,26 +31,24 @@ def _esds(track: MuxTrack) -> Box:
     buffer_size, max_bitrate, avg_bitrate = _bitrates(track)
     stream = track.stream
     config = od.DecoderConfigDescriptor(
-        object_type_indication=stream.object_type
+        objectTypeIndication=stream.object_type
         if stream.object_type is not None
         else track.kind.object_type,
-        stream_type=stream.stream_type
-        if stream.stream_type is not None
-        else track.kind.stream_type,
-        buffer_size_db=min(buffer_size, 0xFFFFFF),
-        max_bitrate=min(max_bitrate, 0xFFFFFFFF),
-        avg_bitrate=min(avg_bitrate, 0xFFFFFFFF),
-        decoder_specific_info=od.DecoderSpecificInfo(stream.decoder_specific_info)
+        streamType=stream.stream_type if stream.stream_type is not None else track.kind.stream_type,
+        bufferSizeDB=min(buffer_size, 0xFFFFFF),
+        maxBitrate=min(max_bitrate, 0xFFFFFFFF),
+        avgBitrate=min(avg_bitrate, 0xFFFFFFFF),
+        decSpecificInfo=od.DecoderSpecificInfo(stream.decoder_specific_info)
         if stream.decoder_specific_info
         else None,
     )
     scene = track.scene_esd
     # GPAC writes ES_ID 0 and no OCR_ES_ID in esds: the track ID names the stream (§4.7).
-    esd = od.ESDescriptor(
-        es_id=0,
-        stream_priority=scene.stream_priority if scene else 0,
-        decoder_config=config,
-        sl_config=od.SLConfigDescriptor(predefined=2),
+    esd = od.ES_Descriptor(
+        ES_ID=0,
+        streamPriority=scene.streamPriority if scene else 0,
+        decConfigDescr=config,
+        slConfigDescr=od.SLConfigDescriptor(predefined=2),
         extra=list(scene.extra) if scene else [],
     )
     return make("esds", {"ES": esd})

@@ -1,6 +1,11 @@
-"""XMT-A object descriptors (as `bifs.scene.Descriptor` element trees) to the 14496-1 dataclasses.
+"""XMT-A object descriptors (`bifs.scene.Descriptor`, the XML elements as read) to and from the
+14496-1 descriptor model (`systems/descriptors`).
 
-Element and attribute names follow GPAC's reader (../shared/spec/systems.md §3.3). Names such as
+The attributes are the model's fields: each field's XMT-A spelling and the child element holding
+it are metadata of the field (`descriptors.xmt`), so the reader and the writer below walk the
+model's fields instead of keeping name tables of their own. The element wrappers (`Descr`,
+`esDescr`, `decConfigDescr`, `slConfigDescr`, `Profiles`) are GPAC's, as ISO/IEC 14496-11
+§10.4's XMT-A schema names them (docs/reference/standards.md). Names such as
 `od20` / `es20` resolve through `binaryID`, else through their digits; a name with neither gets
 the next free number (docs/decisions.md). The BIFSConfig inside a decSpecificInfo is not coded
 here: the muxer puts the BIFS stream's own config into its track.
@@ -8,6 +13,7 @@ here: the muxer puts the BIFS stream's own config into its track.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import urllib.parse
 from typing import Any, Protocol, TypeAlias
@@ -30,14 +36,6 @@ STREAM_TYPE_NAMES = {
     "mpegj": 0x09,
     "interaction": 0x0A,
     "text": 0x0D,
-}
-# the custom SLConfigDescriptor fields as XMT-A attributes (the standard's names): the flags and
-# the numbers, from the descriptor model's one map
-SL_FLAGS = {name: field for name, field in od.SL_CUSTOM_FIELDS.items() if name.endswith("Flag")}
-SL_NUMBERS = {
-    name: field
-    for name, field in od.SL_CUSTOM_FIELDS.items()
-    if not name.endswith("Flag") and name != "reserved"
 }
 
 
@@ -132,6 +130,64 @@ def _data_url(element: Element) -> bytes:
     return urllib.parse.unquote_to_bytes(text)
 
 
+# the XMT-A words for objectTypeIndication and streamType values (GPAC's)
+VALUE_NAMES = {"objectTypeIndication": OTI_NAMES, "streamType": STREAM_TYPE_NAMES}
+
+
+def _attribute_fields(cls: type, path: tuple[str, ...]) -> list[dataclasses.Field[Any]]:
+    """The number and flag fields of `cls` XMT-A writes as attributes of the element at `path`
+    (below the descriptor's element), in syntax order; IDs that XMT names are left to `Names`."""
+    return [
+        f
+        for f in dataclasses.fields(cls)
+        if f.type in ("int", "bool")
+        and f.name not in ("reserved", "size_field_bytes", "predefined")
+        and "xmt_names" not in f.metadata
+        and f.metadata.get("xmt_element", ()) == path
+    ]
+
+
+def _paths(cls: type) -> list[tuple[str, ...]]:
+    return list(dict.fromkeys(f.metadata.get("xmt_element", ()) for f in dataclasses.fields(cls)))
+
+
+def _read_fields(cls: type, element: Element) -> dict[str, Any]:
+    """The fields of `cls` given as attributes of `element` (and its children, as the model's
+    metadata places them); a field not given keeps its default."""
+    values: dict[str, Any] = {}
+    for path in _paths(cls):
+        holder = _child(element, *path) if path else element
+        for f in _attribute_fields(cls, path):
+            where = holder if holder is not None or not f.metadata.get("xmt_or_self") else element
+            name = f.metadata.get("xmt", f.name)
+            if where is None or name not in where.attributes:
+                continue
+            if f.type == "bool":
+                values[f.name] = _bool(where, name)
+            else:
+                values[f.name] = _int(where, name, names=VALUE_NAMES.get(f.name))
+    return values
+
+
+def _write_fields(item: Any, path: tuple[str, ...]) -> dict[str, str]:
+    """The attributes of the element at `path` for `item`: its numbers (those not 0, or all
+    when the field says `always`), then its true flags."""
+    fields = _attribute_fields(type(item), path)
+    out = {
+        f.metadata.get("xmt", f.name): str(getattr(item, f.name))
+        for f in fields
+        if f.type == "int" and (getattr(item, f.name) or f.metadata.get("xmt_always"))
+    }
+    out.update(
+        {
+            f.metadata.get("xmt", f.name): "true"
+            for f in fields
+            if f.type == "bool" and getattr(item, f.name)
+        }
+    )
+    return out
+
+
 def decoder_config(element: Element) -> od.DecoderConfigDescriptor:
     """A DecoderConfigDescriptor element."""
     dsi = None
@@ -143,13 +199,7 @@ def decoder_config(element: Element) -> od.DecoderConfigDescriptor:
         if generic is not None:
             dsi = od.DecoderSpecificInfo(_data_url(generic))
     return od.DecoderConfigDescriptor(
-        object_type_indication=_int(element, "objectTypeIndication", 0, names=OTI_NAMES) or 0,
-        stream_type=_int(element, "streamType", 0, names=STREAM_TYPE_NAMES) or 0,
-        up_stream=_bool(element, "upStream"),
-        buffer_size_db=_int(element, "bufferSizeDB", 0) or 0,
-        max_bitrate=_int(element, "maxBitRate", 0) or 0,
-        avg_bitrate=_int(element, "avgBitRate", 0) or 0,
-        decoder_specific_info=dsi,
+        **_read_fields(od.DecoderConfigDescriptor, element), decSpecificInfo=dsi
     )
 
 
@@ -158,47 +208,40 @@ def sl_config(element: Element) -> od.SLConfigDescriptor:
     predefined = _child(element, "predefined")
     if predefined is not None:
         return od.SLConfigDescriptor(predefined=_int(predefined, "value", 2) or 0)
-    custom = _child(element, "custom")
-    slc = od.SLConfigDescriptor(predefined=0)
-    if custom is None:
-        return od.SLConfigDescriptor(predefined=2)
-    for name, attr in SL_FLAGS.items():
-        setattr(slc, attr, _bool(custom, name))
-    for name, attr in SL_NUMBERS.items():
-        setattr(slc, attr, _int(custom, name, 0))
-    duration = _child(custom, "Duration")
-    if duration is not None:
-        slc.time_scale = _int(duration, "timescale", 0) or 0
-        slc.access_unit_duration = _int(duration, "accessUnitDuration", 0) or 0
-        slc.composition_unit_duration = _int(duration, "compositionUnitDuration", 0) or 0
-    stamps = _child(custom, "noUseTimeStamps")
-    if stamps is not None:
-        slc.start_decoding_time_stamp = _int(stamps, "startDecodingTimeStamp", 0) or 0
-        slc.start_composition_time_stamp = _int(stamps, "startCompositionTimeStamp", 0) or 0
-    return slc
+    if _child(element, "custom") is None:
+        return od.SLConfigDescriptor(predefined=od.SL_PREDEFINED_MP4)
+    return od.SLConfigDescriptor(
+        predefined=od.SL_PREDEFINED_CUSTOM, **_read_fields(od.SLConfigDescriptor, element)
+    )
 
 
-def es_descriptor(element: Element, names: Names) -> od.ESDescriptor:
+def es_descriptor(element: Element, names: Names) -> od.ES_Descriptor:
     """An ES_Descriptor element."""
     es_id = names.number("es", element.attributes.get("ES_ID"), element.attributes.get("binaryID"))
     dcd = _child(element, "decConfigDescr", "DecoderConfigDescriptor")
     slc = _child(element, "slConfigDescr", "SLConfigDescriptor")
-    return od.ESDescriptor(
-        es_id=es_id,
-        depends_on_es_id=names.lookup("es", element.attributes.get("dependsOn_ES_ID")),
-        url=_url(element, "URLstring", "URLString"),
-        ocr_es_id=names.lookup("es", element.attributes.get("OCR_ES_ID")),
-        stream_priority=_int(element, "streamPriority", 0) or 0,
-        decoder_config=decoder_config(dcd) if dcd is not None else None,
-        sl_config=sl_config(slc) if slc is not None else od.SLConfigDescriptor(),
+    return od.ES_Descriptor(
+        ES_ID=es_id,
+        dependsOn_ES_ID=names.lookup("es", element.attributes.get("dependsOn_ES_ID")),
+        URLstring=_url(element, "URLstring", "URLString"),
+        OCR_ES_ID=names.lookup("es", element.attributes.get("OCR_ES_ID")),
+        decConfigDescr=decoder_config(dcd) if dcd is not None else None,
+        slConfigDescr=sl_config(slc) if slc is not None else od.SLConfigDescriptor(),
+        **_read_fields(od.ES_Descriptor, element),
     )
 
 
-def _es_list(element: Element, names: Names) -> list[od.ESDescriptor]:
+def _es_list(element: Element, names: Names) -> list[od.ES_Descriptor]:
     holder = _child(element, "Descr", "esDescr") or _child(element, "esDescr")
     if holder is None:
         return []
     return [es_descriptor(c, names) for c in holder.children if c.element == "ES_Descriptor"]
+
+
+def _object_descriptor_id(element: Element, names: Names) -> int:
+    return names.number(
+        "od", element.attributes.get("objectDescriptorID"), element.attributes.get("binaryID")
+    )
 
 
 def object_descriptor(element: Element, names: Names) -> od.ObjectDescriptor:
@@ -210,40 +253,19 @@ def object_descriptor(element: Element, names: Names) -> od.ObjectDescriptor:
     if url is None and url_child is not None:
         url = _url(url_child, "URLstring", "URLString")
     return od.ObjectDescriptor(
-        object_descriptor_id=names.number(
-            "od", element.attributes.get("objectDescriptorID"), element.attributes.get("binaryID")
-        ),
-        url=url,
-        es_descriptors=_es_list(element, names),
+        ObjectDescriptorID=_object_descriptor_id(element, names),
+        URLstring=url,
+        esDescr=_es_list(element, names),
     )
 
 
 def initial_object_descriptor(element: Element, names: Names) -> od.InitialObjectDescriptor:
     """An InitialObjectDescriptor element (profiles from its <Profiles> child)."""
-    profiles = _child(element, "Profiles") or element
-    level = {
-        name: _int(profiles, f"{attr}ProfileLevelIndication", 0xFF)
-        for name, attr in (
-            ("od", "OD"),
-            ("scene", "scene"),
-            ("audio", "audio"),
-            ("visual", "visual"),
-            ("graphics", "graphics"),
-        )
-    }
     return od.InitialObjectDescriptor(
-        object_descriptor_id=names.number(
-            "od", element.attributes.get("objectDescriptorID"), element.attributes.get("binaryID")
-        )
-        or 1,
-        url=_url(element, "URLstring", "URLString"),
-        include_inline_profile_level_flag=_bool(profiles, "includeInlineProfileLevelFlag"),
-        od_profile_level_indication=level["od"] or 0,
-        scene_profile_level_indication=level["scene"] or 0,
-        audio_profile_level_indication=level["audio"] or 0,
-        visual_profile_level_indication=level["visual"] or 0,
-        graphics_profile_level_indication=level["graphics"] or 0,
-        es_descriptors=_es_list(element, names),
+        ObjectDescriptorID=_object_descriptor_id(element, names) or 1,
+        URLstring=_url(element, "URLstring", "URLString"),
+        esDescr=_es_list(element, names),
+        **_read_fields(od.InitialObjectDescriptor, element),
     )
 
 
@@ -264,17 +286,16 @@ def od_commands(commands: list[Any], names: Names) -> list[od.ODCommand]:
             )
         elif kind == "ESDescriptorUpdate":
             out.append(
-                od.ESDescriptorUpdate(
+                od.ES_DescriptorUpdate(
                     names.lookup("od", command.od_id) or 0,
                     [es_descriptor(d, names) for d in command.descriptors],
                 )
             )
         elif kind == "ESDescriptorRemove":
             out.append(
-                od.ESDescriptorRemove(
+                od.ES_DescriptorRemove(
                     names.lookup("od", command.od_id) or 0,
                     [names.lookup("es", n) or 0 for n in command.es_ids],
-                    reserved=0b111111,
                 )
             )
         else:
@@ -282,7 +303,7 @@ def od_commands(commands: list[Any], names: Names) -> list[od.ODCommand]:
     return out
 
 
-# --- the reverse: 14496-1 dataclasses to XMT-A element trees --------------------------------------
+# --- the reverse: the descriptor model to XMT-A elements ------------------------------------------
 
 XmtODCommand: TypeAlias = (
     scene.ObjectDescriptorUpdate
@@ -319,13 +340,6 @@ def _no_extra(items: list[Any], where: str) -> None:
         raise _cannot(f"the {type(items[0]).__name__} inside a {where}")
 
 
-def _attributes(item: Any, table: dict[str, str], flags: dict[str, str]) -> dict[str, str]:
-    """The non-default numbers and the true flags of `item`, as XMT attributes."""
-    out = {name: str(getattr(item, attr)) for name, attr in table.items() if getattr(item, attr)}
-    out.update({name: "true" for name, attr in flags.items() if getattr(item, attr)})
-    return out
-
-
 def sl_config_element(slc: od.SLConfigDescriptor) -> Descriptor:
     """An SLConfigDescriptor element: `<predefined value=..>`, or `<custom ..>` with its
     `<Duration>` and `<noUseTimeStamps>` children when those fields are coded."""
@@ -333,79 +347,51 @@ def sl_config_element(slc: od.SLConfigDescriptor) -> Descriptor:
         raise _cannot("an SLConfigDescriptor with bytes after its syntax")
     if slc.predefined != od.SL_PREDEFINED_CUSTOM:
         return _make("SLConfigDescriptor", [_make("predefined", value=str(slc.predefined))])
-    children: list[Descriptor] = []
-    if slc.duration_flag:
-        children.append(
-            _make(
-                "Duration",
-                timescale=str(slc.time_scale),
-                accessUnitDuration=str(slc.access_unit_duration),
-                compositionUnitDuration=str(slc.composition_unit_duration),
-            )
-        )
-    if not slc.use_time_stamps_flag:
-        children.append(
-            _make(
-                "noUseTimeStamps",
-                startDecodingTimeStamp=str(slc.start_decoding_time_stamp),
-                startCompositionTimeStamp=str(slc.start_composition_time_stamp),
-            )
-        )
-    custom = _make("custom", children, **_attributes(slc, SL_NUMBERS, SL_FLAGS))
+    coded = {"Duration": slc.durationFlag, "noUseTimeStamps": not slc.useTimeStampsFlag}
+    children = [
+        Descriptor(path[-1], _write_fields(slc, path), [])
+        for path in _paths(od.SLConfigDescriptor)
+        if len(path) == 2 and coded[path[-1]]
+    ]
+    custom = Descriptor("custom", _write_fields(slc, ("custom",)), children)
     return _make("SLConfigDescriptor", [custom])
 
 
 def decoder_config_element(dcd: od.DecoderConfigDescriptor) -> Descriptor:
     """A DecoderConfigDescriptor element; its DecoderSpecificInfo as a data: URL."""
     _no_extra(dcd.extra, "DecoderConfigDescriptor")
-    attributes = {
-        "objectTypeIndication": str(dcd.object_type_indication),
-        "streamType": str(dcd.stream_type),
-    }
-    attributes.update(
-        _attributes(
-            dcd,
-            {
-                "bufferSizeDB": "buffer_size_db",
-                "maxBitRate": "max_bitrate",
-                "avgBitRate": "avg_bitrate",
-            },
-            {"upStream": "up_stream"},
-        )
-    )
     children: list[Descriptor] = []
-    if dcd.decoder_specific_info is not None:
+    if dcd.decSpecificInfo is not None:
         src = "data:application/octet-string," + urllib.parse.quote_from_bytes(
-            dcd.decoder_specific_info.data, safe=""
+            dcd.decSpecificInfo.data, safe=""
         )
         children.append(
             _make("decSpecificInfo", [_make("DecoderSpecificInfo", type="auto", src=src)])
         )
-    return _make("DecoderConfigDescriptor", children, **attributes)
+    return Descriptor("DecoderConfigDescriptor", _write_fields(dcd, ()), children)
 
 
-def es_descriptor_element(esd: od.ESDescriptor) -> Descriptor:
+def es_descriptor_element(esd: od.ES_Descriptor) -> Descriptor:
     """An ES_Descriptor element named `es<ES_ID>` with that binaryID."""
     _no_extra(esd.extra, "ES_Descriptor")
-    attributes = {"ES_ID": f"es{esd.es_id}", "binaryID": str(esd.es_id)}
-    if esd.stream_priority:
-        attributes["streamPriority"] = str(esd.stream_priority)
-    if esd.depends_on_es_id is not None:
-        attributes["dependsOn_ES_ID"] = f"es{esd.depends_on_es_id}"
-    if esd.ocr_es_id is not None:
-        attributes["OCR_ES_ID"] = f"es{esd.ocr_es_id}"
-    if esd.url is not None:
-        attributes["URLstring"] = _text(esd.url, "ES_Descriptor URL")
+    attributes = {"ES_ID": f"es{esd.ES_ID}", "binaryID": str(esd.ES_ID)}
+    attributes.update(_write_fields(esd, ()))
+    if esd.dependsOn_ES_ID is not None:
+        attributes["dependsOn_ES_ID"] = f"es{esd.dependsOn_ES_ID}"
+    if esd.OCR_ES_ID is not None:
+        attributes["OCR_ES_ID"] = f"es{esd.OCR_ES_ID}"
+    if esd.URLstring is not None:
+        attributes["URLstring"] = _text(esd.URLstring, "ES_Descriptor URL")
     children: list[Descriptor] = []
-    if esd.decoder_config is not None:
-        children.append(_make("decConfigDescr", [decoder_config_element(esd.decoder_config)]))
-    if esd.sl_config is None:
+    if esd.decConfigDescr is not None:
+        children.append(_make("decConfigDescr", [decoder_config_element(esd.decConfigDescr)]))
+    if esd.slConfigDescr is None:
         raise _cannot("an ES_Descriptor without its (mandatory) SLConfigDescriptor")
-    children.append(_make("slConfigDescr", [sl_config_element(esd.sl_config)]))
+    children.append(_make("slConfigDescr", [sl_config_element(esd.slConfigDescr)]))
     return _make("ES_Descriptor", children, **attributes)
 
 
-def _es_holder(es_descriptors: list[od.ESDescriptor]) -> list[Descriptor]:
+def _es_holder(es_descriptors: list[od.ES_Descriptor]) -> list[Descriptor]:
     if not es_descriptors:
         return []
     return [_make("Descr", [_make("esDescr", [es_descriptor_element(e) for e in es_descriptors])])]
@@ -413,40 +399,38 @@ def _es_holder(es_descriptors: list[od.ESDescriptor]) -> list[Descriptor]:
 
 def object_descriptor_element(item: od.Descriptor) -> Descriptor:
     """An ObjectDescriptor element named `od<ID>` with that binaryID."""
-    if not isinstance(item, od.ObjectDescriptor) or item.tag != od.OBJECT_DESCRIPTOR_TAG:
+    if type(item) is not od.ObjectDescriptor:
         raise _cannot(f"a {type(item).__name__} in an ObjectDescriptorUpdate")
-    _no_extra([*item.es_id_incs, *item.es_id_refs, *item.extra], "ObjectDescriptor")
+    _no_extra([*item.esIdIncDescr, *item.esIdRefDescr, *item.extra], "ObjectDescriptor")
     attributes = {
-        "objectDescriptorID": f"od{item.object_descriptor_id}",
-        "binaryID": str(item.object_descriptor_id),
+        "objectDescriptorID": f"od{item.ObjectDescriptorID}",
+        "binaryID": str(item.ObjectDescriptorID),
     }
-    if item.url is not None:
-        attributes["URLstring"] = _text(item.url, "ObjectDescriptor URL")
-    return _make("ObjectDescriptor", _es_holder(item.es_descriptors), **attributes)
+    if item.URLstring is not None:
+        attributes["URLstring"] = _text(item.URLstring, "ObjectDescriptor URL")
+    return _make("ObjectDescriptor", _es_holder(item.esDescr), **attributes)
 
 
 def _es_descriptors(items: list[od.Descriptor]) -> list[Descriptor]:
     for item in items:
-        if not isinstance(item, od.ESDescriptor):
+        if not isinstance(item, od.ES_Descriptor):
             raise _cannot(f"a {type(item).__name__} in an ES_DescriptorUpdate")
-    return [es_descriptor_element(e) for e in items if isinstance(e, od.ESDescriptor)]
+    return [es_descriptor_element(e) for e in items if isinstance(e, od.ES_Descriptor)]
 
 
 def xmt_od_command(command: od.ODCommand) -> XmtODCommand:
     """One 14496-1 OD command as a `bifs.scene` OD command (the inverse of `od_commands`)."""
     if isinstance(command, od.ObjectDescriptorUpdate):
-        return scene.ObjectDescriptorUpdate(
-            [object_descriptor_element(d) for d in command.object_descriptors]
-        )
+        return scene.ObjectDescriptorUpdate([object_descriptor_element(d) for d in command.OD])
     if isinstance(command, od.ObjectDescriptorRemove):
-        return scene.ObjectDescriptorRemove([f"od{n}" for n in command.object_descriptor_ids])
-    if isinstance(command, od.ESDescriptorUpdate):
+        return scene.ObjectDescriptorRemove([f"od{n}" for n in command.objectDescriptorId])
+    if isinstance(command, od.ES_DescriptorUpdate):
         return scene.ESDescriptorUpdate(
-            f"od{command.object_descriptor_id}", _es_descriptors(command.es_descriptors)
+            f"od{command.objectDescriptorId}", _es_descriptors(command.esDescr)
         )
-    if isinstance(command, od.ESDescriptorRemove):
+    if isinstance(command, od.ES_DescriptorRemove):
         return scene.ESDescriptorRemove(
-            f"od{command.object_descriptor_id}", [f"es{n}" for n in command.es_ids]
+            f"od{command.objectDescriptorId}", [f"es{n}" for n in command.ES_ID]
         )
     raise _cannot(f"OD command tag 0x{command.tag:02X}")
 

@@ -50,10 +50,10 @@ def spec(kind: str) -> Kind:
 def kind_of_es_descriptor(esd: Any) -> StreamKind:
     """The kind of a track from its ES_Descriptor: by streamType, then by which kind claims the
     DecoderSpecificInfo (OTHER when none does, or the descriptor says nothing)."""
-    if esd is None or esd.decoder_config is None:
+    if esd is None or esd.decConfigDescr is None:
         return StreamKind.OTHER
-    stream_type = esd.decoder_config.stream_type
-    dsi = esd.decoder_config.decoder_specific_info
+    stream_type = esd.decConfigDescr.streamType
+    dsi = esd.decConfigDescr.decSpecificInfo
     data = dsi.data if dsi is not None else b""
     for candidate in REGISTERED:
         if candidate.stream_type == stream_type and candidate.claims(data):

@@ -140,12 +140,12 @@ def _bind_iod_to_streams(
     iod: od.InitialObjectDescriptor, bifs: ElementaryStream, ods: ElementaryStream | None
 ) -> None:
     """The scene and OD streams take the ES_IDs the IOD gives them."""
-    for esd in iod.es_descriptors:
-        stream_type = esd.decoder_config.stream_type if esd.decoder_config else None
+    for esd in iod.esDescr:
+        stream_type = esd.decConfigDescr.streamType if esd.decConfigDescr else None
         if stream_type == BIFS.stream_type and bifs.es_id is None:
-            bifs.es_id = esd.es_id
+            bifs.es_id = esd.ES_ID
         elif stream_type == OD.stream_type and ods is not None and ods.es_id is None:
-            ods.es_id = esd.es_id
+            ods.es_id = esd.ES_ID
 
 
 def check_bifs_track(track: TrackSamples) -> list[Mp4fbaError]:
@@ -241,8 +241,8 @@ BIFS = BifsKind(
     label="BIFS",
     in_scene_description=True,
     profile_levels={
-        "scene_profile_level_indication": 0xFE,
-        "graphics_profile_level_indication": 0xFE,
+        "sceneProfileLevelIndication": 0xFE,
+        "graphicsProfileLevelIndication": 0xFE,
     },
     file_suffix=".bifs",
     file_kind="bifs",

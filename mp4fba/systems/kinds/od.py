@@ -28,33 +28,27 @@ def restore_od_access_unit(mp4: Any, od_track: Any, data: bytes) -> bytes:
     mpod = od_track.references.get("mpod", [])
     by_id = {t.track_id: t for t in mp4.tracks}
 
-    def resolve(refs: list[od.ESIDRefDescriptor]) -> list[od.ESDescriptor]:
+    def resolve(refs: list[od.ES_ID_Ref]) -> list[od.ES_Descriptor]:
         found = []
         for ref in refs:
             if 1 <= ref.ref_index <= len(mpod) and mpod[ref.ref_index - 1] in by_id:
                 track = by_id[mpod[ref.ref_index - 1]]
                 if track.es_descriptor is not None:
-                    found.append(dataclasses.replace(track.es_descriptor, es_id=track.track_id))
+                    found.append(dataclasses.replace(track.es_descriptor, ES_ID=track.track_id))
         return found
 
     commands = od.parse_od_commands(data)
     for command in commands:
         if isinstance(command, od.ObjectDescriptorUpdate):
-            for item in command.object_descriptors:
-                if isinstance(
-                    item, (od.ObjectDescriptor, od.InitialObjectDescriptor)
-                ) and item.tag in (od.MP4_OD_TAG, od.MP4_IOD_TAG):
-                    item.es_descriptors = item.es_descriptors + resolve(item.es_id_refs)
-                    item.es_id_refs = []
-                    item.tag = (
-                        od.OBJECT_DESCRIPTOR_TAG
-                        if item.tag == od.MP4_OD_TAG
-                        else od.INITIAL_OBJECT_DESCRIPTOR_TAG
-                    )
-        elif isinstance(command, od.ESDescriptorUpdate):
-            refs = [e for e in command.es_descriptors if isinstance(e, od.ESIDRefDescriptor)]
-            others = [e for e in command.es_descriptors if not isinstance(e, od.ESIDRefDescriptor)]
-            command.es_descriptors = [*others, *resolve(refs)]
+            for index, item in enumerate(command.OD):
+                if isinstance(item, (od.MP4_OD, od.MP4_IOD)):
+                    item.esDescr = item.esDescr + resolve(item.esIdRefDescr)
+                    item.esIdRefDescr = []
+                    command.OD[index] = od.mp4_form(item, mp4=False)
+        elif isinstance(command, od.ES_DescriptorUpdate):
+            refs = [e for e in command.esDescr if isinstance(e, od.ES_ID_Ref)]
+            others = [e for e in command.esDescr if not isinstance(e, od.ES_ID_Ref)]
+            command.esDescr = [*others, *resolve(refs)]
     return od.build_od_commands(commands)
 
 
@@ -88,26 +82,24 @@ def check_od_track(mp4: Any, track: Any, trak: Box) -> list[Mp4fbaError]:
             )
             continue
         for command in commands:
-            items = (
-                command.object_descriptors if isinstance(command, od.ObjectDescriptorUpdate) else []
-            )
+            items = command.OD if isinstance(command, od.ObjectDescriptorUpdate) else []
             for item in items:
                 if not isinstance(item, (od.ObjectDescriptor, od.InitialObjectDescriptor)):
                     continue
-                if item.es_descriptors:
+                if item.esDescr:
                     problems.append(
                         problem(
-                            f"OD {item.object_descriptor_id} holds ES_Descriptors; in MP4 files "
+                            f"OD {item.ObjectDescriptorID} holds ES_Descriptors; in MP4 files "
                             "they are ES_ID_Refs into 'mpod'",
                             rule=f"{ISO14} §3.1.4",
                             **where,
                         )
                     )
-                for ref in item.es_id_refs:
+                for ref in item.esIdRefDescr:
                     if not 1 <= ref.ref_index <= len(mpod):
                         problems.append(
                             problem(
-                                f"OD {item.object_descriptor_id}: ES_ID_Ref {ref.ref_index} is "
+                                f"OD {item.ObjectDescriptorID}: ES_ID_Ref {ref.ref_index} is "
                                 f"outside 'mpod' ({len(mpod)} entries)",
                                 rule=f"{ISO14} §3.1.4",
                                 **where,
@@ -152,6 +144,6 @@ OD = OdKind(
     media_header="nmhd",
     label="OD",
     in_scene_description=True,
-    profile_levels={"od_profile_level_indication": 0xFE},
+    profile_levels={"ODProfileLevelIndication": 0xFE},
     checked_with_container=True,
 )
