@@ -1,7 +1,7 @@
 """The BIFS node model: every node type of the tables as data, and generic scene nodes.
 
 The tables (`bifs/tables/nodes.json`, `ndt.tsv`) come from GPAC's node templates (BIFS
-versions 1-10); see `/work/shared/spec/bifs/README.md`. There is no class per node type:
+versions 1-10, the node tables of ISO/IEC 14496-11). There is no class per node type:
 a `NodeType` describes a node's fields, codes and index widths, and a `Node` is one
 instance in a scene (its type and the fields given explicitly).
 """

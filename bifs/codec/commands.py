@@ -1,4 +1,4 @@
-"""BIFS command frames (ISO/IEC 14496-11 CommandFrame; systems.md §2.2, §2.3).
+"""BIFS command frames (ISO/IEC 14496-11 CommandFrame(), SceneReplace and the updates).
 
 An access unit is { code(2) body moreCommands(1) } ... then zero padding to a byte, with
 code 0 Insert, 1 Delete, 2 Replace, 3 SceneReplace and a 2-bit sub-code for the first three:
@@ -314,7 +314,7 @@ def encode_commands(
 
 def fold_route_inserts(commands: list[Any]) -> list[Any]:
     """GPAC's encoder codes the Route Inserts that directly follow a SceneReplace as routes
-    of that scene (systems.md §2.3); do the same so the bytes match."""
+    of that scene; do the same so the bytes match."""
     folded: list[Any] = []
     for command in commands:
         previous = folded[-1] if folded else None

@@ -1,4 +1,4 @@
-"""BIFSConfig, the decoder specific info of a scene stream (ISO/IEC 14496-11; systems.md §2.1).
+"""BIFSConfig, the decoder specific info of a scene stream (ISO/IEC 14496-11 BIFSConfig()).
 
 Version 1 (objectTypeIndication 1):  nodeIDbits(5) routeIDbits(5) isCommandStream(1) ...
 Version 2 (objectTypeIndication 2):  use3DMeshCoding(1) usePredictiveMFField(1) nodeIDbits(5)

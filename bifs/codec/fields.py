@@ -1,4 +1,4 @@
-"""Unquantised SF value coding and the MF field frame (ISO/IEC 14496-11; systems.md §2.5, §2.6).
+"""Unquantised SF value coding and the MF field frame (ISO/IEC 14496-11 Field(), MFField()).
 
 SF values (Python values as in `bifs.fields`):
     SFBool 1 bit; SFInt32 32-bit two's complement; SFFloat IEEE single (or GPAC's mantissa

@@ -1,5 +1,6 @@
 """Node coding: USE/DEF, NDT codes with version escapes, mask and list mode field bodies
-(ISO/IEC 14496-11 SFNode syntax; systems.md §2.4, §2.8; GPAC `field_encode.c`).
+(ISO/IEC 14496-11 SFNode syntax, v2 nodes in a v1 context through the escape; GPAC
+`field_encode.c`).
 
 SFNode  := isReused(1) ( nodeID-1 (nodeIDbits)                   -- USE; all ones = NULL
                        | nodeType (per-version NDT code, 0 = escape to the next version)
@@ -8,7 +9,7 @@ SFNode  := isReused(1) ( nodeID-1 (nodeIDbits)                   -- USE; all one
                                    | { endFlag=0, DEF index, value } endFlag=1 ) )
 GPAC's choices, copied so bytes match: fields equal to GPAC's fresh-node value are left out,
 mask mode when DEFcount < 1 + coded*(1 + DEFbits), FDP always in list mode with
-faceSceneGraph (DEF 3) before faceDefTables (DEF 2) (systems.md §1.4), and a DEF'd node coded
+faceSceneGraph (DEF 3) before faceDefTables (DEF 2) (a USE follows its DEF), and a DEF'd node coded
 in full where the stream first meets it, a USE everywhere else (whether the document wrote
 the DEF or a USE there).
 """

@@ -8,7 +8,7 @@ with a quantisation category in the node table is coded with that category's sch
   bounds are the node table's, narrowed by the QP's; only when the QP switches the category on;
 * 13 (linear scalar, integers): `value - min` in the node table's `qt13_bits`, always on;
 * 14 (coordinate index): `value - min` in ceil(log2(nCoord + 1)) bits, always on, where nCoord
-  is the point count of the last Coordinate coded (systems.md §2.7, README §4.7);
+  is the point count of the last Coordinate coded (as GPAC's quantiser counts it);
 * 9, 10 (normals, rotations): direction on the unit cube (see `write_unit_sphere`).
 
 Float arithmetic follows GPAC's float build (32-bit `Fixed`), so the integers match its bytes.

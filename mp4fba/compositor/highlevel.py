@@ -4,7 +4,7 @@ The viseme sets are the mouth poses the speech converter mixes (``tts/viseme_pos
 face driven by FAP 1 alone moves as one driven by the low-level mouth FAPs `speak` makes (the
 efficient policy relies on it); the expression sets are ``data/highlevel.tsv``. FAP 1 blends two
 visemes: select1 x blend/63 + select2 x (1 - blend/63); FAP 2 adds two expressions, each scaled
-by its intensity/63 (14496-2 FAP 1/2 semantics as fba_stream.md gives them). A face whose FDP
+by its intensity/63 (14496-2 Annex C, FAP 1/2 semantics). A face whose FDP
 has its own FaceDefTable for a viseme or expression shows that one through its table instead
 (``skip`` leaves it out here; ``timeline.FaceSchedule.high_level_at`` gives its weight).
 """

@@ -15,7 +15,7 @@ import numpy as np
 from mp4fba.errors import Mp4fbaError
 from mp4fba.params import NUM_BAPS, Fapu, fapu_from_feature_points
 
-# Transform field indices (ALL index, systems.md 1.3) that a FaceDefTransform.fieldId names.
+# Transform field indices (ALL index, 14496-11 node tables) that a FaceDefTransform.fieldId names.
 TRANSFORM_ROTATION = 4
 TRANSFORM_SCALE = 5
 TRANSFORM_TRANSLATION = 7

@@ -1,6 +1,6 @@
 """An MP4 file as a presentation: the demuxed scene, FBA and TTSI tracks decoded and bound.
 
-Binding (the spec does not say how a Face finds its FBA stream, systems.md 1.4): the first FBA
+Binding (14496-11 does not say how a Face finds its FBA stream): the first FBA
 stream drives the scene's Face and Body; the speech is the TTSI stream of the object descriptor
 that the Face's ttsSource AudioSource names (url od:N, resolved through the OD track), else the
 first TTSI stream.

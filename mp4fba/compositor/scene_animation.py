@@ -36,7 +36,8 @@ def animate_from_scene(doc: object, root: object, presentation: Presentation) ->
 
 def scene_track(doc: object, root: object, fps: float = 30.0) -> tuple[Track, np.ndarray] | None:
     """FAP/BAP values the scene itself sets: the FAP and BAP nodes' fields, and FieldReplace
-    commands on them at later times (systems.md 1.4: a scene may animate without an FBA stream)."""
+    commands on them at later times (14496-11 leaves open how a Face finds its stream: a scene
+    may animate without an FBA stream)."""
     from bifs.nodes import Node, Use
     from bifs.scene import FieldReplace
     from mp4fba.animation import BodyTrack, FaceTrack

@@ -1,4 +1,4 @@
-"""The avatar's scene document: it declares its streams (systems.md 4.5, 4.6), an IOD with the
+"""The avatar's scene document: it declares its streams (14496-1 §7.2.6.5), an IOD with the
 scene and OD ESs, and at time 0 an ObjectDescriptorUpdate with the FBA ES and (with a face) the
 TTSI ES that the Face's ``ttsSource`` AudioSource names, then the SceneReplace of its nodes.
 """
@@ -10,7 +10,7 @@ from bifs.scene import AccessUnit, Descriptor, ObjectDescriptorUpdate, SceneDocu
 from mp4fba.compositor.model import BodyModel, FaceModel
 from mp4fba.compositor.scene_nodes import body_node, face_node, quantization_node
 
-# The avatar scene's streams (systems.md 4.5, 4.6): ES_IDs 1 and 2 in the IOD, the FBA and TTSI
+# The avatar scene's streams (14496-1 §7.2.6.5): ES_IDs 1 and 2 in the IOD, the FBA and TTSI
 # ESs in the object descriptors of an ObjectDescriptorUpdate at time 0 (OD ID = ES_ID).
 SCENE_ES_ID = 1
 OD_ES_ID = 2

@@ -1,8 +1,8 @@
 """The avatar's models as BIFS nodes (written as XMT-A by ``bifs.xmt``).
 
 Face: ``Face { fdp FDP { featurePointsCoord, faceSceneGraph [Transform Head {...}], faceDefTables
-[...] } }``; faceSceneGraph comes before faceDefTables so every USE follows its DEF (systems.md
-1.4). Feature points are listed group by group, point by point (2.1 ... 11.6). FaceDefMesh
+[...] } }``; faceSceneGraph comes before faceDefTables so every USE follows its DEF (14496-11
+coding order). Feature points are listed group by group, point by point (2.1 ... 11.6). FaceDefMesh
 displacements are vertex-major: for each coordIndex entry, one vector per interval.
 Body: ``Body { bdp BDP { bodySceneGraph [Transform HumanoidRoot {...}] } }``, one Transform per
 H-Anim joint (DEF = joint name, center = joint centre), each holding its segment's Shape.

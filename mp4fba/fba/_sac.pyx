@@ -1,7 +1,7 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
 """The arithmetic coder's inner loops over numpy arrays, compiled ahead of time (Cython).
 
-The same arithmetic as arith.py (fba_stream.md §2), written bit by bit as the reference does:
+The same arithmetic as arith.py (14496-2 FBA arithmetic coding), written bit by bit as the reference does:
 a compiled loop needs no bulk tricks. One call codes a whole part of a frame: its segments
 and the fixed bits between them, so that Python pays one call per part. arith.py falls back to
 its pure-Python coder where this extension was not built; both give the same bits.

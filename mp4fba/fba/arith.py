@@ -2,7 +2,7 @@
 
 16-bit registers, one adaptive frequency model per parameter, models halved when their total
 reaches 16383, a 2-bit flush ending each segment, and a stuffed '1' after 22 zeros in the coded
-bits (fba_stream.md §2, refstreams/README.md §3.10). The arithmetic is exactly the reference
+bits (as the reference codec codes them). The arithmetic is exactly the reference
 one; only its bookkeeping is fast:
 
 * a renormalisation is done in two bulk steps (the bits `low` and `high` agree on, then the

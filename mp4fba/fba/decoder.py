@@ -1,6 +1,6 @@
 """Decoder of the FBA elementary stream, predictive mode.
 
-Follows 14496-2 FBA, fba_stream.md and refstreams/README.md §4. The decoder itself needs no
+Follows 14496-2 fba_object() and the reference decoder. The decoder itself needs no
 numpy (so that `mp4fba info` starts quickly): a part's values live in `array.array`s that the
 compiled coder updates in place, and the Track (numpy arrays) is built when first asked for.
 """
@@ -518,7 +518,8 @@ class _Decoder:
         return Fraction(self.anchor_num + self.ticks * self.tick_num, self.clock_den)
 
     def timestamps(self, info: FrameInfo, paramset: int) -> None:
-        """Our pts (exact rate, time code) and the reference decoder's (refstreams §4)."""
+        """Our pts (exact rate, time code) and the reference decoder's (its double sum of
+        1000/rate, docs/reference/standards.md)."""
         if info.is_intra:
             r, c, o = self.frame_rate
             if paramset & 1 or self.face.seen:

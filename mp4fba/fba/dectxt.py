@@ -1,5 +1,5 @@
 """The `.dec.txt` listing of a decoded stream, character for character as fbaref writes it
-(refstreams/README.md §5): the reference decoder's view, quirky timestamps included.
+(docs/reference/standards.md): the reference decoder's view, quirky timestamps included.
 
 Written from the decoder's own rows (no numpy, no Track): a mask line once per I frame, the
 values of each frame from its coding-order row, BAPs put in ascending number.

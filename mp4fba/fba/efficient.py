@@ -1,7 +1,7 @@
 """The efficient encoder policy: the cheapest stream whose every decoded value is within a bound.
 
 The bound is given in steps at quant 1 (`max_error`); by default it is half a step at the chosen
-quantiser, the reference policy's own guarantee. Within the syntax of refstreams/README.md §3-§4
+quantiser, the reference policy's own guarantee. Within the syntax the reference codec uses
 (masks only in I frames, tight ranges, no other fields), the policy:
 - leaves out of each I frame's mask what the decoder's fill rules give back (`mp4fba.fba.fill`:
   left/right and inner/outer lip partners) and parameters that stay within the bound of what the
@@ -536,7 +536,7 @@ def lists_to_send(
 ) -> dict[int, tuple[bool, bool, bool, bool]]:
     """Per I frame, which FAP range lists it must send. A list goes unsent (its is_*_new_* flag
     0) when each of its values is the default and the decoder still holds the default for it:
-    a decoder that starts at this frame has the defaults (refstreams §1.5), one that went on
+    a decoder that starts at this frame has the defaults (14496-2), one that went on
     from the start holds what was last sent. A mask without low-level FAPs sends none."""
     defaults = default_lists(kind)
     held = [d.copy() for d in defaults]

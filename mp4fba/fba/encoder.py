@@ -1,6 +1,6 @@
 """Encoder of the FBA elementary stream, predictive mode.
 
-By default it makes exactly fbaref's choices (refstreams/README.md §3), so that the reference
+By default it makes exactly fbaref's choices (docs/reference/standards.md), so that the reference
 streams come out byte for byte; `ranges="tight"`, `intra_period` and `start_codes` are the
 options beyond it. A value that leaves the P ranges starts an I frame; one that no 5-bit range
 can hold at the chosen quantiser is an Mp4fbaError that says which quantiser would do.
@@ -104,7 +104,7 @@ class EncoderSettings:
 
 
 def frame_rate_fields(fps: float, settings: EncoderSettings) -> tuple[int, int, int]:
-    """frame_rate, seconds, frequency_offset for a frame rate (refstreams §3.2): the codable
+    """frame_rate, seconds, frequency_offset for a frame rate (14496-2 plane header): the codable
     rate nearest to `fps` (fba.rate: 29.97 is 30 x 1000/1001), or, when the settings give the
     1000/1001 bit, `fps` in sixteenths with that bit; the settings' fields override."""
     if settings.frequency_offset is None:

@@ -33,7 +33,8 @@ BLEND_MAX = 63
 
 # Ranges (5-bit values v, limit = v*60 // scaler; index = parameter number) used before any are
 # sent: FAPs from the default I/P limits of the FAP table rounded up to a multiple of 60
-# (fba_stream.md §1.5); BAPs 31, from visage's +-1859 (NOT FOUND in the standard; decisions.md).
+# (14496-2 decode_new_minmax()); BAPs 31, from visage's +-1859 (NOT FOUND in the standard;
+# decisions.md).
 DEFAULT_FAP_I_RANGE = (0, 0, 0, *(-(-FAPS[n - 1].i_range // RANGE_DELTA) for n in LOW_LEVEL_FAPS))
 DEFAULT_FAP_P_RANGE = (0, 0, 0, *(-(-FAPS[n - 1].p_range // RANGE_DELTA) for n in LOW_LEVEL_FAPS))
 DEFAULT_BAP_RANGE = RANGE_MAX

@@ -1,7 +1,7 @@
 """Skipped frames (skip_frames, number_of_frames_to_skip): what a decoder shows in them.
 
 A plane whose header says "K frames skipped" stands for itself and the K frames after it: the
-decoder advances its clock by K + 1 frames (refstreams/README.md §4, pts) and, sending nothing
+decoder advances its clock by K + 1 frames (the reference decoder's pts) and, sending nothing
 new, holds every value meanwhile (14496-2: a parameter that is not sent keeps its value). The
 efficient policy writes no plane for a frame that would change nothing; `held_track` gives the
 decoded animation back at one row per frame, as the compositor's timeline shows it.

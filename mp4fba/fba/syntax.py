@@ -1,4 +1,4 @@
-"""Fixed-length syntax of the FBA stream (14496-2 FBA, fba_stream.md §1) as construct grammars.
+"""Fixed-length syntax of the FBA stream (14496-2 fba_object()) as construct grammars.
 
 The grammars run over the bit-expanded stream (one byte per bit, as numpy.unpackbits gives),
 so that `stream.tell()` is the bit offset and frames need not be byte aligned. The
@@ -79,7 +79,7 @@ class BapMaskType(Construct):  # type: ignore[misc]
 
 
 class RangeList(Construct):  # type: ignore[misc]
-    """One list of new min/max ranges (decode_new_minmax, fba_stream.md §1.5).
+    """One list of new min/max ranges (14496-2 decode_new_minmax()).
 
     For each group, position j = 0..n-1 in coding order: a marker_bit when j % 4 == 0, then
     5 bits if that parameter is masked. The mask (indexed by parameter number - 1) comes from

@@ -1,6 +1,6 @@
 """The layout the ASCII .fap and .bap files share: header line, then mask/data line pairs.
 
-Reading rules (refstreams/README.md §3.1, made strict where fbaref only warns; see
+Reading rules (the reference encoder's, made strict where fbaref only warns; see
 docs/decisions.md): a line holding only whitespace, or whose first other character is ``#``, is
 skipped; LF and CRLF read the same; tokens are separated by whitespace. The first kept line is
 the header ``version name fps nframes``, the name being whatever lies between the version and

@@ -1,4 +1,4 @@
-"""ASCII .bap files (visage, Greta, VREng dialects; fba_stream.md §5.2).
+"""ASCII .bap files (visage, Greta, VREng dialects; a de facto format).
 
 Layout: header ``version name fps nframes``, then per frame a mask line of 186 values (3.1, and
 VREng's "3.2") or 296 values (visage's 3.2) and a data line: the frame number, then one value per

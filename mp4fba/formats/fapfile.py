@@ -1,4 +1,4 @@
-"""ASCII .fap files (Xface, Greta, VREng, visage dialects; fba_stream.md §5.1).
+"""ASCII .fap files (Xface, Greta, VREng, visage dialects; a de facto format).
 
 Layout: header ``version name fps nframes``, then per frame a mask line of 68 values (Greta
 writes 69; the 69th is surplus) and a data line: the frame number, then

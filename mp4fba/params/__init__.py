@@ -1,4 +1,4 @@
-"""FAP and BAP tables (ISO/IEC 14496-2 Annex C, as gathered in ../shared/spec), FAPU, visemes.
+"""FAP and BAP tables (ISO/IEC 14496-2 Annex C), FAPU, visemes.
 
 The tables are TSV files in this package, made by ``generate.py`` from the spec folder and
 loaded once on import. Look-ups:
@@ -276,7 +276,7 @@ def bap_group_of(number: int) -> int:
     return bap(number).group
 
 
-# FAPU from the neutral face (fba_stream.md §3, points as used by vAcademia's calculate_FAPU).
+# FAPU from the neutral face (14496-2 Annex C, points as used by vAcademia's calculate_FAPU).
 FAPU_POINTS: Mapping[str, tuple[str, str]] = {
     "irisd": ("3.1", "3.3"),
     "es": ("3.1", "3.2"),

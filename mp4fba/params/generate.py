@@ -132,7 +132,7 @@ def bap_group_rows(spec: Path) -> list[dict[str, str]]:
         group = int(row["group"])
         members.setdefault(group, []).append(int(row["bap"]))
         names[group] = row["group_name(inferred)"].strip()
-    # fba_stream.md §4.2 and refstreams/README.md §3.7: within a group the coding order is the
+    # 14496-2 Annex C (the notes' BAP groups): within a group the coding order is the
     # listed order, which is ascending BAP number in every group.
     return [
         {"group": str(g), "name": names[g], "baps": " ".join(map(str, sorted(members[g])))}

@@ -1,9 +1,9 @@
 """DecoderSpecificInfo contents for the FBA (14496-2) and TTSI (14496-3) elementary streams.
 
-FBA: no public example exists (../shared/spec/systems.md §4.5, NOT FOUND); the DSI is the
+FBA: no public example exists (docs/reference/standards.md); the DSI is the
 visual object sequence header and the visual object header with visual_object_type = FBA, as
 for any 14496-2 object (docs/decisions.md). TTSI: AudioSpecificConfig with audioObjectType 12
-followed by TTSSpecificConfig = TTS_Sequence (systems.md §4.6, §5.1), whose one grammar is
+followed by TTSSpecificConfig = TTS_Sequence (14496-3 §1.6.2.1, subpart 6), whose one grammar is
 in mp4fba.tts.ttsi.
 """
 
@@ -23,8 +23,8 @@ from mp4fba.tts.ttsi import (
 
 VISUAL_OBJECT_SEQUENCE_START_CODE = b"\x00\x00\x01\xb0"
 VISUAL_OBJECT_START_CODE = b"\x00\x00\x01\xb5"
-VISUAL_OBJECT_TYPE_FBA = 0x4  # systems.md §4.5, "FBA ID"
-SIMPLE_FBA_L1 = 0x63  # profile_and_level_indication, systems.md §4.5
+VISUAL_OBJECT_TYPE_FBA = 0x4  # 14496-2 §6.2.2 visual_object_type "FBA ID"
+SIMPLE_FBA_L1 = 0x63  # profile_and_level_indication, 14496-2 Annex G
 SIMPLE_FBA_L2 = 0x64
 
 TTS_SAMPLING_FREQUENCY_INDEX = 7  # 22050 Hz, espeak-ng's rate (docs/decisions.md)
@@ -35,7 +35,7 @@ def fba_decoder_specific_info(profile_and_level_indication: int = SIMPLE_FBA_L1)
     """VisualObjectSequence header + VisualObject header (visual_object_type FBA), 14496-2 §6.2.2.
 
     The VisualObject byte is is_visual_object_identifier = 0, visual_object_type = 0100 and
-    next_start_code() stuffing 0 11: 0x23 (the bytes MP4Box and Bento4 accept, validators.md).
+    next_start_code() stuffing 0 11: 0x23 (the bytes MP4Box and Bento4 accept).
     """
     visual_object = BitWriter()
     visual_object.write(0, 1)  # is_visual_object_identifier

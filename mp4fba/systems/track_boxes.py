@@ -43,7 +43,7 @@ def _esds(track: MuxTrack) -> Box:
         else None,
     )
     scene = track.scene_esd
-    # GPAC writes ES_ID 0 and no OCR_ES_ID in esds: the track ID names the stream (§4.7).
+    # GPAC writes ES_ID 0 and no OCR_ES_ID in esds: the track ID names the stream (14496-14).
     esd = od.ES_Descriptor(
         ES_ID=0,
         streamPriority=scene.streamPriority if scene else 0,

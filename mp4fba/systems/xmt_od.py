@@ -4,8 +4,8 @@
 The attributes are the model's fields: each field's XMT-A spelling and the child element holding
 it are metadata of the field (`descriptors.xmt`), so the reader and the writer below walk the
 model's fields instead of keeping name tables of their own. The element wrappers (`Descr`,
-`esDescr`, `decConfigDescr`, `slConfigDescr`, `Profiles`) are GPAC's, as ISO/IEC 14496-11
-§10.4's XMT-A schema names them (docs/reference/standards.md). Names such as
+`esDescr`, `decConfigDescr`, `slConfigDescr`, `Profiles`) are GPAC's, as ISO/IEC 14496-11's
+XMT-A schema names them (docs/reference/standards.md). Names such as
 `od20` / `es20` resolve through `binaryID`, else through their digits; a name with neither gets
 the next free number (docs/decisions.md). The BIFSConfig inside a decSpecificInfo is not coded
 here: the muxer puts the BIFS stream's own config into its track.

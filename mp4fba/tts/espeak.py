@@ -1,7 +1,7 @@
 """espeak-ng through ctypes: audio, phonemes with their times, and the time of each bookmark.
 
 The synthesizer of paper §2.2 with its second output. libespeak-ng.so.1 runs in synchronous
-mode with phoneme events (spec/espeak.md). The text goes in as SSML: every FAP bookmark
+mode with phoneme events (espeak-ng's speak_lib.h API). The text goes in as SSML: every FAP bookmark
 becomes ``<mark name="bN"/>`` and every sentence is wrapped in ``<s>`` so that a mark right
 after a full stop is not dropped (espeak-ng issue #920). Times count from the first sample.
 """
@@ -33,7 +33,7 @@ DEFAULT_VOICE = "en"
 DEFAULT_RATE_WPM = 175
 ESPEAK_SAMPLE_RATE = 22050  # what espeak-ng gives; used for an empty text, which is not spoken
 
-# espeak_ng.h / speak_lib.h constants (spec/espeak.md).
+# espeak_ng.h / speak_lib.h constants.
 _AUDIO_OUTPUT_SYNCHRONOUS = 2
 _INITIALIZE_PHONEME_EVENTS = 0x0001
 _POS_CHARACTER = 1
@@ -60,7 +60,7 @@ class _EventId(ctypes.Union):
 
 
 class _Event(ctypes.Structure):
-    """espeak_EVENT (40 bytes on x86-64, spec/espeak.md)."""
+    """espeak_EVENT of speak_lib.h (40 bytes on x86-64)."""
 
     _fields_ = [
         ("type", ctypes.c_int),

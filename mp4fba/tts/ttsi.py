@@ -1,14 +1,14 @@
 """TTSI elementary stream (ISO/IEC 14496-3 subpart 6): TTS_Sequence, TTS_Sentence, .ttsi files.
 
 The grammars run over the bit-expanded stream (one byte per bit, as numpy.unpackbits gives),
-so fields of any width follow each other as in the syntax tables (spec/systems.md §5).
-TTS_Sequence is complete in the notes; TTS_Sentence is complete up to Energy_Contour_Enable,
-and the rest (phonemes, prosody, video, lip shapes) follows the field names of the semantics
-with widths the project chose (docs/decisions.md). Each access unit is one TTS_Sentence,
-padded with zero bits to a whole byte.
+so fields of any width follow each other as in the syntax tables of 14496-3 subpart 6.
+TTS_Sequence is complete in the public sources; TTS_Sentence is complete up to
+Energy_Contour_Enable, and the rest (phonemes, prosody, video, lip shapes) follows the field
+names of the semantics with widths the project chose (docs/decisions.md). Each access unit is
+one TTS_Sentence, padded with zero bits to a whole byte.
 
 The decoder configuration is an AudioSpecificConfig with audioObjectType 12 (TTSI) whose
-TTSSpecificConfig is the TTS_Sequence (systems.md §4.6), padded with zero bits to whole bytes.
+TTSSpecificConfig is the TTS_Sequence (14496-3 §1.6.2.1), padded with zero bits to whole bytes.
 
 The ``.ttsi`` file is in `mp4fba.tts.ttsi_file`; a stream of synthesized speech is made in
 `mp4fba.tts.ttsi_speech`.
@@ -94,7 +94,7 @@ def _byte_string(length: Callable[[Any], int]) -> _BitBytes:
     return _BitBytes(Bytes(lambda ctx: 8 * length(ctx)))
 
 
-# 14496-3 TTSSpecificConfig() = TTS_Sequence() (systems.md §5.1).
+# 14496-3 subpart 6: TTSSpecificConfig() = TTS_Sequence().
 TTS_Sequence = Struct(
     "TTS_Sequence_ID" / BitsInteger(5),
     "Language_Code" / BitsInteger(18),
@@ -107,7 +107,7 @@ TTS_Sequence = Struct(
     "Trick_Mode_Enable" / Flag,
 )
 
-# 14496-3 AudioSpecificConfig() for audioObjectType 12 (systems.md §4.6).
+# 14496-3 §1.6.2.1 AudioSpecificConfig() for audioObjectType 12.
 AudioSpecificConfig = Struct(
     "audioObjectType" / BitsInteger(5),
     "samplingFrequencyIndex" / BitsInteger(4),
@@ -163,7 +163,7 @@ Lip_Shapes = Struct(
     ),
 )
 
-# 14496-3 TTS_Sentence() (systems.md §5.2; parse with the TTS_Sequence flags as parameters).
+# 14496-3 subpart 6 TTS_Sentence() (parse with the TTS_Sequence flags as parameters).
 TTS_Sentence = Struct(
     "TTS_Sentence_ID" / BitsInteger(10),
     "Silence" / Flag,

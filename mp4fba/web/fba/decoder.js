@@ -283,7 +283,7 @@ class Decoder {
     return timeCode;
   }
 
-  /** Our pts (exact rate, time code) and the reference decoder's (refstreams README §4). */
+  /** Our pts (exact rate, time code) and the reference decoder's (docs/reference/standards.md). */
   timestamps(info, paramset) {
     if (info.isIntra) {
       const [r, c, o] = this.frameRate;

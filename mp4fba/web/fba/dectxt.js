@@ -1,5 +1,5 @@
 // The `.dec.txt` listing of a decoded stream, character for character as the reference
-// streams' decoder writes it (refstreams README §5; mp4fba/fba/dectxt.py).
+// streams' decoder writes it (docs/reference/standards.md; mp4fba/fba/dectxt.py).
 
 const HEADER =
   "# FRAME <n> intra=<0|1> set=<paramset> pts=<ms> fap_quant bap_quant frame_rate seconds " +

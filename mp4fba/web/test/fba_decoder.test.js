@@ -31,7 +31,7 @@ test("there are reference streams to decode", { skip }, () => {
 });
 
 for (const name of streams) {
-  // a BAP stream without __std was made with the visage step table (refstreams README §1)
+  // a BAP stream without __std was made with the visage step table (the reference streams' README)
   const bapSteps = name.includes("__bq") && !name.includes("__std") ? "visage" : "std";
   test(`${name} decodes to its .dec.txt`, () => {
     const decoded = decodeFba(readFileSync(join(REFSTREAMS, name)), tables, { bapSteps });
