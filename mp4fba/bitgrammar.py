@@ -9,6 +9,10 @@ check of the zero bits that pad its last field to a whole byte.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
 from mp4fba.errors import Mp4fbaError
 
 _DIGITS_TO_BITS = bytes.maketrans(b"01", b"\x00\x01")
@@ -42,3 +46,25 @@ def check_padding(bits: bytes, end: int, what: str) -> None:
         raise Mp4fbaError(f"{len(rest) // 8} bytes follow the end of the {what}", bit=end)
     if any(rest):
         raise Mp4fbaError(f"the bits that pad the {what} to a whole byte must be 0", bit=end)
+
+
+_Record = TypeVar("_Record")
+
+
+def record_of(cls: type[_Record], parsed: Mapping[str, Any], **given: Any) -> _Record:
+    """The dataclass `cls` from what a grammar parsed, the dataclass's fields having the
+    grammar's names: a field the syntax left out (None) keeps its default, a list becomes a
+    tuple, and the fields the grammar rebuilds (lengths, presence flags) are not the
+    dataclass's. `given` fills fields the bits do not hold."""
+    names = {f.name for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
+    values = {
+        name: tuple(value) if isinstance(value, list) else value
+        for name, value in parsed.items()
+        if name in names and value is not None
+    }
+    return cls(**values, **given)
+
+
+def fields_of(record: Any) -> dict[str, Any]:
+    """A dataclass's fields by name: what the grammar named alike builds from."""
+    return {f.name: getattr(record, f.name) for f in dataclasses.fields(record)}

@@ -73,9 +73,9 @@ def test_reading_past_the_end_names_the_bit() -> None:
 
 
 def test_config_v1_matches_gpac_dsi() -> None:
-    config = BIFSConfig(node_id_bits=3, pixel_width=320, pixel_height=240)
+    config = BIFSConfig(nodeIDbits=3, pixelWidth=320, pixelHeight=240)
     assert encode_config(config).hex() == "18280a000780"
-    assert decode_config(bytes.fromhex("1830")) == BIFSConfig(node_id_bits=3, pixel_metric=True)
+    assert decode_config(bytes.fromhex("1830")) == BIFSConfig(nodeIDbits=3, pixelMetric=True)
 
 
 @given(
@@ -98,14 +98,14 @@ def test_config_v2_round_trip(
 ) -> None:
     config = BIFSConfig(
         version=2,
-        node_id_bits=nodes,
-        route_id_bits=routes,
-        proto_id_bits=protos,
-        use_3d_mesh_coding=mesh,
-        use_predictive_mf_field=pmf,
-        pixel_metric=metric,
-        pixel_width=size[0] if size else None,
-        pixel_height=size[1] if size else None,
+        nodeIDbits=nodes,
+        routeIDbits=routes,
+        protoIDbits=protos,
+        use3DMeshCoding=mesh,
+        usePredictiveMFField=pmf,
+        pixelMetric=metric,
+        pixelWidth=size[0] if size else None,
+        pixelHeight=size[1] if size else None,
     )
     data = encode_config(config)
     assert decode_config(data, 2) == config
@@ -113,12 +113,10 @@ def test_config_v2_round_trip(
 
 
 def test_anim_config_round_trip_and_bad_configs() -> None:
-    config = BIFSConfig(
-        node_id_bits=4, is_command_stream=False, random_access=True, anim_node_ids=(3, 7)
-    )
+    config = BIFSConfig(nodeIDbits=4, isCommandStream=False, randomAccess=True, animNodeIDs=(3, 7))
     assert decode_config(encode_config(config)) == config
     with pytest.raises(Mp4fbaError):
-        encode_config(BIFSConfig(version=1, proto_id_bits=2))
+        encode_config(BIFSConfig(version=1, protoIDbits=2))
     with pytest.raises(Mp4fbaError) as caught:
         decode_config(b"\x18")
     assert caught.value.bit is not None
@@ -231,7 +229,7 @@ def test_worked_layout_of_systems_md_2_9() -> None:
     coded = encode_scene(doc)
     assert coded.access_units == [(0.0, bytes.fromhex("c005a1c02700"))]
     assert coded.object_type_indication == 1
-    assert decode_config(coded.config).node_id_bits == 1
+    assert decode_config(coded.config).nodeIDbits == 1
 
 
 def test_v2_escape_sample_of_systems_md_2_10() -> None:
@@ -250,7 +248,7 @@ def test_v2_escape_sample_of_systems_md_2_10() -> None:
     assert coded.access_units[0][1].hex() == (
         "c005a00e69a4c5b9b2b3d0000000080000000a1550000000000b40"
     )
-    assert decode_config(coded.config).node_id_bits == 2
+    assert decode_config(coded.config).nodeIDbits == 2
     assert encode_scene(doc).object_type_indication == 2
 
 
@@ -308,17 +306,17 @@ def test_config_version_follows_the_content(name: str) -> None:
     ours = decode_config(coded.config, coded.object_type_indication)
     gpacs = decode_config(dsi, 1)
     assert (
-        ours.node_id_bits,
-        ours.route_id_bits,
-        ours.pixel_metric,
-        ours.pixel_width,
-        ours.pixel_height,
+        ours.nodeIDbits,
+        ours.routeIDbits,
+        ours.pixelMetric,
+        ours.pixelWidth,
+        ours.pixelHeight,
     ) == (
-        gpacs.node_id_bits,
-        gpacs.route_id_bits,
-        gpacs.pixel_metric,
-        gpacs.pixel_width,
-        gpacs.pixel_height,
+        gpacs.nodeIDbits,
+        gpacs.routeIDbits,
+        gpacs.pixelMetric,
+        gpacs.pixelWidth,
+        gpacs.pixelHeight,
     )
     if has_v2_nodes:  # GPAC writes v1 here; we do not (docs/decisions.md)
         assert coded.config != dsi and ours.version == 2

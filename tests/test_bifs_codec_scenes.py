@@ -352,8 +352,8 @@ def test_use_of_an_unknown_node_and_trailing_garbage() -> None:
         decode_scene(bytes.fromhex("18280a000780"), [(0.0, data)])
     good = bytes.fromhex("c005a1c02700")
     with pytest.raises(Mp4fbaError, match="left after the last command"):
-        decode_scene(encode_config(BIFSConfig(node_id_bits=1)), [(0.0, good + b"\x00")])
-    assert decode_scene(encode_config(BIFSConfig(node_id_bits=1)), [(0.0, good)])
+        decode_scene(encode_config(BIFSConfig(nodeIDbits=1)), [(0.0, good + b"\x00")])
+    assert decode_scene(encode_config(BIFSConfig(nodeIDbits=1)), [(0.0, good)])
 
 
 def test_encoder_refuses_what_bifs_cannot_hold() -> None:
@@ -674,7 +674,7 @@ def test_decoded_node_ids_are_kept_when_re_encoding() -> None:
     doc.node_ids = {"HEAD": 5, "JAW": 12}  # sparse IDs, as another encoder may choose
     face.node_id, face.fields["fap"].node_id = 5, 12
     coded = encode_scene(doc)
-    assert decode_config(coded.config).node_id_bits == 4
+    assert decode_config(coded.config).nodeIDbits == 4
     back = decode_scene(coded.config, coded.access_units)
     assert back.node_ids == {"HEAD": 5, "JAW": 12}
     assert encode_scene(back).access_units == coded.access_units

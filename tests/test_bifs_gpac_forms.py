@@ -441,11 +441,11 @@ def test_3d_mesh_coding_and_predictive_mf_fields_are_refused_where_they_start() 
         + TAIL
     )
     coded = encode_scene(read_xmt(text))
-    mesh = dataclasses.replace(coded.bifs_config, version=2, use_3d_mesh_coding=True)
+    mesh = dataclasses.replace(coded.bifs_config, version=2, use3DMeshCoding=True)
     with pytest.raises(Mp4fbaError, match="3D mesh coded IndexedFaceSet") as caught:
         decode_scene(encode_config(mesh), coded.access_units, object_type_indication=2)
     assert caught.value.bit is not None and "access unit 1" in str(caught.value.path)
-    predictive = dataclasses.replace(coded.bifs_config, version=2, use_predictive_mf_field=True)
+    predictive = dataclasses.replace(coded.bifs_config, version=2, usePredictiveMFField=True)
     decoder = NodeDecoder(predictive)
     with pytest.raises(Mp4fbaError, match="predictive MF field coding is not supported") as bad:
         decoder.read_field(BitReader(bytes([0x80])), NODE_TYPES["Coordinate"].field("point"))

@@ -123,32 +123,32 @@ def scene_config(doc: SceneDocument, *, version: int | None = None) -> BIFSConfi
     height = _attr_int(size, "pixelHeight")
     return BIFSConfig(
         version=chosen,
-        node_id_bits=node_bits,
-        route_id_bits=route_bits,
-        proto_id_bits=proto_bits if chosen == 2 else 0,
-        pixel_metric=bool(_attr_bool(command, "pixelMetric")),
-        pixel_width=width if height is not None else None,
-        pixel_height=height if width is not None else None,
+        nodeIDbits=node_bits,
+        routeIDbits=route_bits,
+        protoIDbits=proto_bits if chosen == 2 else 0,
+        pixelMetric=bool(_attr_bool(command, "pixelMetric")),
+        pixelWidth=width if height is not None else None,
+        pixelHeight=height if width is not None else None,
     )
 
 
 def config_descriptor(config: BIFSConfig) -> Descriptor:
     """The XMT-A element for a BIFSConfig (`BIFSConfig` or `BIFSv2Config`)."""
-    attributes = {"nodeIDbits": str(config.node_id_bits), "routeIDbits": str(config.route_id_bits)}
+    attributes = {"nodeIDbits": str(config.nodeIDbits), "routeIDbits": str(config.routeIDbits)}
     if config.version == 2:
-        attributes["protoIDbits"] = str(config.proto_id_bits)
-        attributes["use3DMeshCoding"] = str(config.use_3d_mesh_coding).lower()
-        attributes["usePredictiveMFField"] = str(config.use_predictive_mf_field).lower()
+        attributes["protoIDbits"] = str(config.protoIDbits)
+        attributes["use3DMeshCoding"] = str(config.use3DMeshCoding).lower()
+        attributes["usePredictiveMFField"] = str(config.usePredictiveMFField).lower()
     children = []
-    if config.is_command_stream:
-        command = Descriptor("commandStream", {"pixelMetric": str(config.pixel_metric).lower()})
-        if config.pixel_width is not None:
+    if config.isCommandStream:
+        command = Descriptor("commandStream", {"pixelMetric": str(config.pixelMetric).lower()})
+        if config.pixelWidth is not None:
             command.children.append(
                 Descriptor(
                     "size",
                     {
-                        "pixelWidth": str(config.pixel_width),
-                        "pixelHeight": str(config.pixel_height),
+                        "pixelWidth": str(config.pixelWidth),
+                        "pixelHeight": str(config.pixelHeight),
                     },
                 )
             )
@@ -250,7 +250,7 @@ def decode_scene(
         bifs_config = decode_config(config, object_type_indication)
     except Mp4fbaError as error:
         raise error.located(path="BIFSConfig") from None
-    if not bifs_config.is_command_stream:
+    if not bifs_config.isCommandStream:
         raise Mp4fbaError(
             "BIFS-Anim streams are not supported; only command streams", path="BIFSConfig"
         )

@@ -98,7 +98,7 @@ def write_route_id(enc: NodeEncoder, out: BitWriter, name: str) -> None:
     route_id = enc.ids.routes.get(name)
     if route_id is None:
         raise Mp4fbaError(f"route {name!r} is not DEF'd")
-    bits = enc.config.route_id_bits
+    bits = enc.config.routeIDbits
     if not 1 <= route_id <= (1 << bits):
         raise Mp4fbaError(f"route ID {route_id} does not fit routeIDbits={bits}")
     out.write(route_id - 1, bits)
@@ -388,7 +388,7 @@ def read_route(
     def_name = None
     route_id = None
     if with_def and reader.read_bool("a route isDEF flag"):
-        route_id = reader.read(dec.config.route_id_bits, "a route ID") + 1
+        route_id = reader.read(dec.config.routeIDbits, "a route ID") + 1
         def_name = dec.read_name(reader) if dec.use_names else f"R{route_id - 1}"
         routes[route_id] = def_name
     from_name, from_node = _read_target(dec, reader)
@@ -401,7 +401,7 @@ def read_route(
 
 
 def _read_route_name(dec: NodeDecoder, reader: BitReader, routes: dict[int, str]) -> str:
-    route_id = reader.read(dec.config.route_id_bits, "a route ID") + 1
+    route_id = reader.read(dec.config.routeIDbits, "a route ID") + 1
     return routes.get(route_id, f"R{route_id - 1}")
 
 

@@ -14,38 +14,45 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from construct import (
+    Adapter,
     BitsInteger,
     Construct,
     ConstructError,
     Flag,
     If,
-    IfThenElse,
+    Rebuild,
     RepeatUntil,
     Struct,
     Tell,
     this,
 )
 
-from mp4fba.bitgrammar import check_padding, expand_bits, pack_bits
+from mp4fba.bitgrammar import check_padding, expand_bits, fields_of, pack_bits, record_of
 from mp4fba.errors import Mp4fbaError
 
 
 @dataclass(frozen=True)
 class BIFSConfig:
-    """The fields of a BIFSConfig / BIFSv2Config."""
+    """A BIFSConfig (version 1) or BIFSv2Config (version 2), its fields under the syntax's names.
+
+    `version` is not coded: the stream's objectTypeIndication gives it. A command stream has
+    pixelMetric and the optional pixelWidth/pixelHeight (hasSize is whether they are given); an
+    animation stream randomAccess and the IDs of its animated nodes (`animNodeIDs`, the nodeID
+    of each ElementaryMask plus 1, as every node ID in BIFS).
+    """
 
     version: int = 1
-    node_id_bits: int = 1
-    route_id_bits: int = 0
-    proto_id_bits: int = 0
-    use_3d_mesh_coding: bool = False
-    use_predictive_mf_field: bool = False
-    is_command_stream: bool = True
-    pixel_metric: bool = False
-    pixel_width: int | None = None
-    pixel_height: int | None = None
-    random_access: bool = False
-    anim_node_ids: tuple[int, ...] = field(default_factory=tuple)
+    use3DMeshCoding: bool = False
+    usePredictiveMFField: bool = False
+    nodeIDbits: int = 1
+    routeIDbits: int = 0
+    protoIDbits: int = 0
+    isCommandStream: bool = True
+    pixelMetric: bool = False
+    pixelWidth: int | None = None
+    pixelHeight: int | None = None
+    randomAccess: bool = False
+    animNodeIDs: tuple[int, ...] = field(default_factory=tuple)
 
     @property
     def object_type_indication(self) -> int:
@@ -56,58 +63,79 @@ class BIFSConfig:
 def _check(config: BIFSConfig) -> None:
     if config.version not in (1, 2):
         raise Mp4fbaError(f"BIFSConfig version {config.version} does not exist (only 1 and 2)")
-    for name in ("node_id_bits", "route_id_bits", "proto_id_bits"):
+    for name in ("nodeIDbits", "routeIDbits", "protoIDbits"):
         value = getattr(config, name)
         if not 0 <= value <= 31:
             raise Mp4fbaError(f"BIFSConfig {name} is {value}, but the field has 5 bits (0..31)")
     if config.version == 1 and (
-        config.proto_id_bits or config.use_3d_mesh_coding or config.use_predictive_mf_field
+        config.protoIDbits or config.use3DMeshCoding or config.usePredictiveMFField
     ):
         raise Mp4fbaError(
             "protoIDbits, use3DMeshCoding and usePredictiveMFField need a "
             "BIFSv2Config; a version 1 BIFSConfig has no room for them"
         )
-    if (config.pixel_width is None) != (config.pixel_height is None):
+    if (config.pixelWidth is None) != (config.pixelHeight is None):
         raise Mp4fbaError("BIFSConfig needs both pixelWidth and pixelHeight, or neither")
-    for size in (config.pixel_width, config.pixel_height):
+    for size in (config.pixelWidth, config.pixelHeight):
         if size is not None and not 0 <= size <= 0xFFFF:
             raise Mp4fbaError(f"BIFSConfig pixel size {size} does not fit in 16 bits")
-    if not config.is_command_stream:
-        if not config.anim_node_ids:
+    if not config.isCommandStream:
+        if not config.animNodeIDs:
             raise Mp4fbaError("a BIFS-Anim BIFSConfig needs at least one animated node")
-        for node_id in config.anim_node_ids:
-            if not 1 <= node_id <= 1 << config.node_id_bits:
+        for node_id in config.animNodeIDs:
+            if not 1 <= node_id <= 1 << config.nodeIDbits:
                 raise Mp4fbaError(
-                    f"animated node ID {node_id} does not fit nodeIDbits {config.node_id_bits}"
+                    f"animated node ID {node_id} does not fit nodeIDbits {config.nodeIDbits}"
                 )
 
 
 # The grammars run over the bit-expanded config (one byte per bit, as numpy.unpackbits gives).
-CommandStream = Struct(
-    "pixelMetric" / Flag,
-    "hasSize" / Flag,
-    "pixelWidth" / If(this.hasSize, BitsInteger(16)),
-    "pixelHeight" / If(this.hasSize, BitsInteger(16)),
-)
-
 ElementaryMask = Struct(
-    "nodeID" / BitsInteger(this._._.nodeIDbits),  # nodeID - 1, as every node ID in BIFS
+    "nodeID" / BitsInteger(this._.nodeIDbits),  # nodeID - 1, as every node ID in BIFS
     "moreMasks" / Flag,
 )
 
-AnimationMask = Struct(
-    "randomAccess" / Flag,
-    "masks" / RepeatUntil(lambda mask, masks, ctx: not mask["moreMasks"], ElementaryMask),
-)
 
-_StreamPart = IfThenElse(this.isCommandStream, CommandStream, AnimationMask)
+class _AnimatedNodes(Adapter):  # type: ignore[misc]
+    """The ElementaryMasks of an AnimationMask as the node IDs they animate."""
+
+    def _decode(self, obj: list[Any], context: Any, path: str) -> tuple[int, ...]:
+        return tuple(mask.nodeID + 1 for mask in obj)
+
+    def _encode(self, obj: tuple[int, ...], context: Any, path: str) -> list[dict[str, Any]]:
+        return [
+            {"nodeID": node_id - 1, "moreMasks": index + 1 < len(obj)}
+            for index, node_id in enumerate(obj)
+        ]
+
+
+def _command(subcon: Construct) -> Construct:
+    return If(this.isCommandStream, subcon)
+
+
+def _animation(subcon: Construct) -> Construct:
+    return If(lambda ctx: not ctx.isCommandStream, subcon)
+
+
+# after isCommandStream: CommandStream (pixelMetric, hasSize, size) or AnimationMask
+_STREAM_PART = (
+    "pixelMetric" / _command(Flag),
+    "hasSize" / _command(Rebuild(Flag, lambda ctx: ctx.pixelWidth is not None)),
+    "pixelWidth" / If(lambda ctx: ctx.isCommandStream and ctx.hasSize, BitsInteger(16)),
+    "pixelHeight" / If(lambda ctx: ctx.isCommandStream and ctx.hasSize, BitsInteger(16)),
+    "randomAccess" / _animation(Flag),
+    "animNodeIDs"
+    / _animation(
+        _AnimatedNodes(RepeatUntil(lambda mask, masks, ctx: not mask["moreMasks"], ElementaryMask))
+    ),
+    "bits_used" / Tell,
+)
 
 BIFSConfigV1 = Struct(
     "nodeIDbits" / BitsInteger(5),
     "routeIDbits" / BitsInteger(5),
     "isCommandStream" / Flag,
-    "stream" / _StreamPart,
-    "bits_used" / Tell,
+    *_STREAM_PART,
 )
 
 BIFSv2Config = Struct(
@@ -117,45 +145,16 @@ BIFSv2Config = Struct(
     "routeIDbits" / BitsInteger(5),
     "protoIDbits" / BitsInteger(5),
     "isCommandStream" / Flag,
-    "stream" / _StreamPart,
-    "bits_used" / Tell,
+    *_STREAM_PART,
 )
 
 GRAMMARS: dict[int, Construct] = {1: BIFSConfigV1, 2: BIFSv2Config}
 
 
-def _fields_of(config: BIFSConfig) -> dict[str, Any]:
-    if config.is_command_stream:
-        stream: dict[str, Any] = {
-            "pixelMetric": config.pixel_metric,
-            "hasSize": config.pixel_width is not None,
-            "pixelWidth": config.pixel_width,
-            "pixelHeight": config.pixel_height,
-        }
-    else:
-        ids = config.anim_node_ids
-        stream = {
-            "randomAccess": config.random_access,
-            "masks": [
-                {"nodeID": node_id - 1, "moreMasks": index + 1 < len(ids)}
-                for index, node_id in enumerate(ids)
-            ],
-        }
-    return {
-        "use3DMeshCoding": config.use_3d_mesh_coding,
-        "usePredictiveMFField": config.use_predictive_mf_field,
-        "nodeIDbits": config.node_id_bits,
-        "routeIDbits": config.route_id_bits,
-        "protoIDbits": config.proto_id_bits,
-        "isCommandStream": config.is_command_stream,
-        "stream": stream,
-    }
-
-
 def encode_config(config: BIFSConfig) -> bytes:
     """The BIFSConfig bytes (DecoderSpecificInfo payload) for `config`, zero-padded."""
     _check(config)
-    bits = GRAMMARS[config.version].build(_fields_of(config))
+    bits = GRAMMARS[config.version].build(fields_of(config))
     return pack_bits(bits)
 
 
@@ -173,19 +172,4 @@ def decode_config(data: bytes, version: int = 1) -> BIFSConfig:
             bit=8 * len(data),
         ) from None
     check_padding(bits, parsed.bits_used, "BIFSConfig")
-    stream = parsed.stream
-    command = bool(parsed.isCommandStream)
-    return BIFSConfig(
-        version=version,
-        node_id_bits=parsed.nodeIDbits,
-        route_id_bits=parsed.routeIDbits,
-        proto_id_bits=parsed.get("protoIDbits") or 0,
-        use_3d_mesh_coding=bool(parsed.get("use3DMeshCoding")),
-        use_predictive_mf_field=bool(parsed.get("usePredictiveMFField")),
-        is_command_stream=command,
-        pixel_metric=bool(stream.pixelMetric) if command else False,
-        pixel_width=stream.pixelWidth if command else None,
-        pixel_height=stream.pixelHeight if command else None,
-        random_access=False if command else bool(stream.randomAccess),
-        anim_node_ids=() if command else tuple(m.nodeID + 1 for m in stream.masks),
-    )
+    return record_of(BIFSConfig, parsed, version=version)

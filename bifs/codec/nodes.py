@@ -279,7 +279,7 @@ class NodeEncoder:
     def write_null(self, out: BitWriter) -> None:
         """NULL node: a USE of the all-ones ID."""
         out.write(1, 1)
-        out.write((1 << self.config.node_id_bits) - 1, self.config.node_id_bits)
+        out.write((1 << self.config.nodeIDbits) - 1, self.config.nodeIDbits)
 
     def node_id_of(self, name: str) -> int:
         """The binary ID of the DEF name `name`."""
@@ -290,7 +290,7 @@ class NodeEncoder:
 
     def write_node_id(self, out: BitWriter, node_id: int) -> None:
         """nodeID-1 in nodeIDbits."""
-        bits = self.config.node_id_bits
+        bits = self.config.nodeIDbits
         if not 1 <= node_id < (1 << bits):
             raise Mp4fbaError(
                 f"node ID {node_id} does not fit nodeIDbits={bits} (the all-ones value is NULL)"
@@ -447,7 +447,7 @@ class NodeEncoder:
 
         from .script import encode_script
 
-        if self.config.use_predictive_mf_field:
+        if self.config.usePredictiveMFField:
             out.write(0, 1)
         use_list = write_mf_header(out, len(urls))
         interface = script_interface(node)
@@ -500,7 +500,7 @@ class NodeEncoder:
 
     def write_proto_id(self, out: BitWriter, proto_id: int) -> None:
         """A protoID in protoIDbits (GPAC writes the ID itself, not ID-1)."""
-        bits = self.config.proto_id_bits
+        bits = self.config.protoIDbits
         if self.config.version < 2 or not 0 <= proto_id < (1 << bits):
             raise Mp4fbaError(
                 f"protoID {proto_id} does not fit protoIDbits={bits} (PROTOs need a BIFSv2Config)"
@@ -616,7 +616,7 @@ class NodeEncoder:
         if not fdef.is_mf:
             self.write_sf(out, fdef, fdef.type, value)
             return
-        if self.config.use_predictive_mf_field:
+        if self.config.usePredictiveMFField:
             out.write(0, 1)  # usePredictive: GPAC never writes predictive MF fields
         self.write_mf(out, fdef, value)
 
@@ -707,11 +707,11 @@ class NodeDecoder:
 
     def read_node_ref(self, reader: BitReader, what: str) -> int:
         """A nodeID-1 field, returned as the node ID."""
-        return reader.read(self.config.node_id_bits, what) + 1
+        return reader.read(self.config.nodeIDbits, what) + 1
 
     def is_null_id(self, node_id: int) -> bool:
         """The all-ones ID is the NULL node."""
-        return node_id == 1 << self.config.node_id_bits
+        return node_id == 1 << self.config.nodeIDbits
 
     def read_name(self, reader: BitReader) -> str:
         """A zero-terminated DEF name."""
@@ -792,7 +792,7 @@ class NodeDecoder:
             raise reader.error(
                 f"{ntype.name} nodes use a special syntax this decoder does not support", bit=start
             )
-        if self.config.use_3d_mesh_coding and ntype.name == "IndexedFaceSet":
+        if self.config.use3DMeshCoding and ntype.name == "IndexedFaceSet":
             raise reader.error("3D mesh coded IndexedFaceSet (use3DMeshCoding) is not supported")
         node = Node(ntype)
         if reader.read_bool("an isDEF flag"):
@@ -865,7 +865,7 @@ class NodeDecoder:
 
         from .script import decode_script
 
-        if self.config.use_predictive_mf_field and reader.read_bool("usePredictive"):
+        if self.config.usePredictiveMFField and reader.read_bool("usePredictive"):
             raise reader.error("predictive MF field coding is not supported by this decoder")
         count = read_mf_header(reader)
         urls: list[str] = []
@@ -917,7 +917,7 @@ class NodeDecoder:
         """A protoID (protoIDbits; GPAC codes the ID itself)."""
         if self.config.version < 2:
             raise reader.error("a protoID in a stream whose BIFSConfig is version 1")
-        return reader.read(self.config.proto_id_bits, "a protoID")
+        return reader.read(self.config.protoIDbits, "a protoID")
 
     def proto_name(self, proto_id: int) -> str:
         """The name of a declared PROTO, else its number."""
@@ -1039,7 +1039,7 @@ class NodeDecoder:
         """One field value (SF or MF)."""
         if not fdef.is_mf:
             return self.read_sf(reader, fdef, fdef.type)
-        if self.config.use_predictive_mf_field and reader.read_bool("usePredictive"):
+        if self.config.usePredictiveMFField and reader.read_bool("usePredictive"):
             raise reader.error("predictive MF field coding is not supported by this decoder")
         return self.read_mf(reader, fdef)
 
