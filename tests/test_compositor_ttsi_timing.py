@@ -263,7 +263,7 @@ def test_gender_and_age_are_said_to_be_unused(espeak) -> None:
     from mp4fba.compositor.sources import speech_from_ttsi
     from mp4fba.tts.ttsi import TtsSequence, language_code
 
-    sequence = TtsSequence(language_code=language_code("eng"), gender_enable=True, age_enable=True)
+    sequence = TtsSequence(Language_Code=language_code("eng"), Gender_Enable=True, Age_Enable=True)
     config = encode_sequence(sequence, 22050)
     unit = encode_sentence(TtsSentence(gender=True, age=3, text="Hello."), sequence)
     notes: list[str] = []

@@ -84,8 +84,8 @@ def test_tts_config_matches_the_ttsi_module() -> None:
     from mp4fba.tts.ttsi import DEFAULT_SEQUENCE, encode_sequence
 
     sequence = dict(
-        TTS_Sequence_ID=DEFAULT_SEQUENCE.sequence_id,
-        Language_Code=DEFAULT_SEQUENCE.language_code,
+        TTS_Sequence_ID=DEFAULT_SEQUENCE.TTS_Sequence_ID,
+        Language_Code=DEFAULT_SEQUENCE.Language_Code,
         **DEFAULT_SEQUENCE.flags(),
     )
     assert tts_audio_specific_config(sequence) == encode_sequence(DEFAULT_SEQUENCE)

@@ -86,21 +86,21 @@ def sentences_for(draw: st.DrawFn, sequence: TtsSequence) -> TtsSentence:
         sentence_id,
         False,
         None,
-        gender=draw(FLAGS) if sequence.gender_enable else None,
-        age=draw(bits(3)) if sequence.age_enable else None,
+        gender=draw(FLAGS) if sequence.Gender_Enable else None,
+        age=draw(bits(3)) if sequence.Age_Enable else None,
         speech_rate=(
-            draw(bits(4)) if sequence.speech_rate_enable and not sequence.video_enable else None
+            draw(bits(4)) if sequence.Speech_Rate_Enable and not sequence.Video_Enable else None
         ),
         text=text,
-        prosody=draw(prosodies()) if sequence.prosody_enable else None,
+        prosody=draw(prosodies()) if sequence.Prosody_Enable else None,
         video=(
             draw(st.builds(TtsVideo, bits(16), bits(16), bits(10)))
-            if sequence.video_enable
+            if sequence.Video_Enable
             else None
         ),
         lip_shapes=(
             tuple(draw(st.lists(st.tuples(bits(16), bits(8)), max_size=5)))
-            if sequence.lip_shape_enable
+            if sequence.Lip_Shape_Enable
             else None
         ),
     )

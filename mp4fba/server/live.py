@@ -110,7 +110,7 @@ def tts_sequence(settings: LiveSettings) -> TtsSequence:
     from mp4fba.tts.ttsi_speech import voice_language
 
     return TtsSequence(
-        language_code=language_code(voice_language(settings.voice)), speech_rate_enable=True
+        Language_Code=language_code(voice_language(settings.voice)), Speech_Rate_Enable=True
     )
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mp4fba.bitgrammar import fields_of
 from mp4fba.bits import BitReader, BitWriter
 from mp4fba.errors import Mp4fbaError
 from mp4fba.tts.ttsi import (
@@ -81,8 +82,8 @@ def tts_audio_specific_config(tts_sequence: dict[str, int | bool]) -> bytes:
     """AudioSpecificConfig (AOT 12, 22050 Hz mono) carrying `tts_sequence` (the TTS_Sequence
     field names); the syntax is mp4fba.tts.ttsi's."""
     try:
-        sequence = TtsSequence.from_syntax(tts_sequence)
-    except KeyError as error:
+        sequence = TtsSequence(**tts_sequence)  # type: ignore[arg-type]
+    except TypeError as error:
         raise Mp4fbaError(f"cannot write the TTS_Sequence: {error}") from None
     return encode_sequence(
         sequence, SAMPLING_FREQUENCIES[TTS_SAMPLING_FREQUENCY_INDEX], TTS_CHANNEL_CONFIGURATION
@@ -108,7 +109,7 @@ def parse_audio_specific_config(data: bytes) -> dict[str, int | bool]:
         audioObjectType=aot,
         samplingFrequencyIndex=index,
         channelConfiguration=config.channels,
-        **config.sequence.syntax_fields(),
+        **fields_of(config.sequence),
     )
 
 

@@ -47,8 +47,8 @@ def info_report(data: bytes, name: str, **_options: Any) -> dict[str, Any]:
         "file": name,
         "kind": "ttsi",
         "sequence": {
-            "TTS_Sequence_ID": sequence.sequence_id,
-            "Language_Code": sequence.language_code,
+            "TTS_Sequence_ID": sequence.TTS_Sequence_ID,
+            "Language_Code": sequence.Language_Code,
             "language": sequence.language,
             **sequence.flags(),
         },

@@ -16,7 +16,7 @@ The ``.ttsi`` file is in `mp4fba.tts.ttsi_file`; a stream of synthesized speech 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,7 +34,7 @@ from construct import (
     this,
 )
 
-from mp4fba.bitgrammar import check_padding, expand_bits, pack_bits
+from mp4fba.bitgrammar import check_padding, expand_bits, fields_of, pack_bits, record_of
 from mp4fba.errors import Mp4fbaError
 from mp4fba.tts.bookmarks import Bookmark, parse_text
 
@@ -202,52 +202,27 @@ def language_letters(code: int) -> str | None:
 
 @dataclass(frozen=True)
 class TtsSequence:
-    """TTS_Sequence: the decoder configuration of a TTSI stream."""
+    """TTS_Sequence, the decoder configuration of a TTSI stream: the fields of the grammar
+    `TTS_Sequence` under its names."""
 
-    sequence_id: int = 0
-    language_code: int = 0
-    gender_enable: bool = False
-    age_enable: bool = False
-    speech_rate_enable: bool = False
-    prosody_enable: bool = False
-    video_enable: bool = False
-    lip_shape_enable: bool = False
-    trick_mode_enable: bool = False
+    TTS_Sequence_ID: int = 0
+    Language_Code: int = 0
+    Gender_Enable: bool = False
+    Age_Enable: bool = False
+    Speech_Rate_Enable: bool = False
+    Prosody_Enable: bool = False
+    Video_Enable: bool = False
+    Lip_Shape_Enable: bool = False
+    Trick_Mode_Enable: bool = False
 
     @property
     def language(self) -> str | None:
         """The ISO 639-2 letters of Language_Code (None when it holds none)."""
-        return language_letters(self.language_code)
+        return language_letters(self.Language_Code)
 
     def flags(self) -> dict[str, bool]:
-        """The seven *_Enable flags under their syntax names."""
-        values = (
-            self.gender_enable,
-            self.age_enable,
-            self.speech_rate_enable,
-            self.prosody_enable,
-            self.video_enable,
-            self.lip_shape_enable,
-            self.trick_mode_enable,
-        )
-        return dict(zip(SEQUENCE_FLAGS, values, strict=True))
-
-    def syntax_fields(self) -> dict[str, int | bool]:
-        """All fields of TTS_Sequence under their syntax names."""
-        return {
-            "TTS_Sequence_ID": self.sequence_id,
-            "Language_Code": self.language_code,
-            **self.flags(),
-        }
-
-    @classmethod
-    def from_syntax(cls, fields: Mapping[str, Any]) -> TtsSequence:
-        """The TTS_Sequence whose fields (under their syntax names) are `fields`."""
-        return cls(
-            int(fields["TTS_Sequence_ID"]),
-            int(fields["Language_Code"]),
-            *(bool(fields[name]) for name in SEQUENCE_FLAGS),
-        )
+        """The seven *_Enable flags (the parameters TTS_Sentence is parsed with)."""
+        return {name: getattr(self, name) for name in SEQUENCE_FLAGS}
 
 
 @dataclass(frozen=True)
@@ -320,8 +295,8 @@ def encode_sequence(
     sequence: TtsSequence, sampling_frequency: int = 22050, channels: int = 1
 ) -> bytes:
     """The AudioSpecificConfig (decoder specific info) carrying `sequence`."""
-    _ranged(sequence.sequence_id, 5, "TTS_Sequence_ID")
-    _ranged(sequence.language_code, 18, "Language_Code")
+    _ranged(sequence.TTS_Sequence_ID, 5, "TTS_Sequence_ID")
+    _ranged(sequence.Language_Code, 18, "Language_Code")
     _ranged(channels, 4, "channelConfiguration")
     index = (
         SAMPLING_FREQUENCIES.index(sampling_frequency)
@@ -335,7 +310,7 @@ def encode_sequence(
             "samplingFrequencyIndex": index,
             "samplingFrequency": sampling_frequency if index == 15 else None,
             "channelConfiguration": channels,
-            "TTSSpecificConfig": sequence.syntax_fields(),
+            "TTSSpecificConfig": fields_of(sequence),
         }
     )
     return pack_bits(bits)
@@ -365,7 +340,7 @@ def decode_config(config: bytes) -> TtsConfig:
     else:
         raise Mp4fbaError(f"samplingFrequencyIndex {index} is reserved", bit=5)
     check_padding(bits, parsed.end, "AudioSpecificConfig")
-    sequence = TtsSequence.from_syntax(parsed.TTSSpecificConfig)
+    sequence = record_of(TtsSequence, parsed.TTSSpecificConfig)
     return TtsConfig(sequence, frequency, parsed.channelConfiguration)
 
 
@@ -385,15 +360,15 @@ def _check_sentence(sentence: TtsSentence, sequence: TtsSequence) -> bytes | Non
             raise Mp4fbaError("a silent TTS_Sentence needs its Silence_Duration")
         return None
     present = {
-        "Gender": (sentence.gender, sequence.gender_enable),
-        "Age": (sentence.age, sequence.age_enable),
+        "Gender": (sentence.gender, sequence.Gender_Enable),
+        "Age": (sentence.age, sequence.Age_Enable),
         "Speech_Rate": (
             sentence.speech_rate,
-            sequence.speech_rate_enable and not sequence.video_enable,
+            sequence.Speech_Rate_Enable and not sequence.Video_Enable,
         ),
-        "the prosody part": (sentence.prosody, sequence.prosody_enable),
-        "the video part": (sentence.video, sequence.video_enable),
-        "the lip shapes": (sentence.lip_shapes, sequence.lip_shape_enable),
+        "the prosody part": (sentence.prosody, sequence.Prosody_Enable),
+        "the video part": (sentence.video, sequence.Video_Enable),
+        "the lip shapes": (sentence.lip_shapes, sequence.Lip_Shape_Enable),
     }
     for name, (value, wanted) in present.items():
         if (value is not None) != wanted:
@@ -573,4 +548,4 @@ def decode_sentence(au: bytes, config: TtsSequence | bytes | None = None) -> Tts
     )
 
 
-DEFAULT_SEQUENCE = TtsSequence(language_code=language_code("eng"), speech_rate_enable=True)
+DEFAULT_SEQUENCE = TtsSequence(Language_Code=language_code("eng"), Speech_Rate_Enable=True)

@@ -120,7 +120,7 @@ def ttsi_stream(speech: Speech) -> TtsiStream:
     The sentences' texts, bookmarks included, join up to the whole input text.
     """
     sequence = TtsSequence(
-        language_code=language_code(voice_language(speech.voice)), speech_rate_enable=True
+        Language_Code=language_code(voice_language(speech.voice)), Speech_Rate_Enable=True
     )
     rate = speech.sample_rate
 
