@@ -13,6 +13,8 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
+from construct import Adapter
+
 from mp4fba.errors import Mp4fbaError
 
 _DIGITS_TO_BITS = bytes.maketrans(b"01", b"\x00\x01")
@@ -68,3 +70,17 @@ def record_of(cls: type[_Record], parsed: Mapping[str, Any], **given: Any) -> _R
 def fields_of(record: Any) -> dict[str, Any]:
     """A dataclass's fields by name: what the grammar named alike builds from."""
     return {f.name: getattr(record, f.name) for f in dataclasses.fields(record)}
+
+
+class Record(Adapter):  # type: ignore[misc]
+    """A grammar whose fields are the dataclass `cls`'s, parsed into and built from it."""
+
+    def __init__(self, cls: type, subcon: Any) -> None:
+        super().__init__(subcon)
+        self.cls = cls
+
+    def _decode(self, obj: Mapping[str, Any], context: Any, path: str) -> Any:
+        return record_of(self.cls, obj)
+
+    def _encode(self, obj: Any, context: Any, path: str) -> dict[str, Any]:
+        return fields_of(obj)

@@ -58,7 +58,7 @@ def sound_onsets(samples: np.ndarray, rate: int, pause: float = 0.15) -> list[fl
 
 
 def said(text: str, index: int = 0, rate: int = 8) -> TtsSentence:
-    return TtsSentence(sentence_id=index, speech_rate=rate, text=text)
+    return TtsSentence(TTS_Sentence_ID=index, Speech_Rate=rate, TTS_Text=text)
 
 
 def test_sentences_sound_at_their_times_with_a_silence_between(espeak, tmp_path) -> None:
@@ -66,7 +66,7 @@ def test_sentences_sound_at_their_times_with_a_silence_between(espeak, tmp_path)
         tmp_path,
         [
             (0.0, said("Hello there.")),
-            (1500.0, TtsSentence(sentence_id=1, silence=True, silence_duration=800)),
+            (1500.0, TtsSentence(TTS_Sentence_ID=1, Silence=True, Silence_Duration=800)),
             (3000.0, said("Good morning.", 2)),
         ],
     )
@@ -85,7 +85,7 @@ def test_a_silent_sentence_holds_back_the_next_one(espeak, tmp_path) -> None:
     presentation = mp4_of(
         tmp_path,
         [
-            (0.0, TtsSentence(silence=True, silence_duration=1000)),
+            (0.0, TtsSentence(Silence=True, Silence_Duration=1000)),
             (500.0, said("Good morning.", 1)),
         ],
     )
@@ -265,7 +265,7 @@ def test_gender_and_age_are_said_to_be_unused(espeak) -> None:
 
     sequence = TtsSequence(Language_Code=language_code("eng"), Gender_Enable=True, Age_Enable=True)
     config = encode_sequence(sequence, 22050)
-    unit = encode_sentence(TtsSentence(gender=True, age=3, text="Hello."), sequence)
+    unit = encode_sentence(TtsSentence(Gender=True, Age=3, TTS_Text="Hello."), sequence)
     notes: list[str] = []
     speech = speech_from_ttsi(config, [(0.0, unit)], "x.mp4", None, notes)
     assert speech.duration > 0.2

@@ -149,8 +149,8 @@ def test_a_session_speaks_and_its_segments_make_a_valid_file(caplog) -> None:
         decode_sentence(s.data, mp4.tracks[1].decoder_specific_info)
         for s in samples(mp4, mp4.tracks[1])
     ]
-    assert any("how are you?" in s.text for s in sentences)
-    assert any(s.silence for s in sentences)  # the rest before the speech
+    assert any("how are you?" in s.TTS_Text for s in sentences)
+    assert any(s.Silence for s in sentences)  # the rest before the speech
     no_tracebacks(caplog)
 
 

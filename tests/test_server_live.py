@@ -77,12 +77,12 @@ def test_ttsi_has_no_gap_and_carries_the_text(session) -> None:
     ends = layout.dts[:-1] + np.diff(layout.dts)
     assert np.array_equal(ends, layout.dts[1:]) and layout.dts[0] == 0
     sentences = [decode_sentence(s.data, track.decoder_specific_info) for s in samples(mp4, track)]
-    assert [s.text for s in sentences if not s.silence] == [
+    assert [s.TTS_Text for s in sentences if not s.Silence] == [
         "Hello <FAP 2 1 40 400>there. ",
         "I am glad to see you.",
-    ] or "glad to see you" in "".join(s.text for s in sentences)
-    silences = [s for s in sentences if s.silence]
-    assert silences and silences[0].silence_duration == 500
+    ] or "glad to see you" in "".join(s.TTS_Text for s in sentences)
+    silences = [s for s in sentences if s.Silence]
+    assert silences and silences[0].Silence_Duration == 500
 
 
 def test_speech_starts_on_the_frame_after_the_rest_and_the_audio_follows(session) -> None:

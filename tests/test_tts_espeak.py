@@ -98,7 +98,9 @@ def test_non_ascii_text_and_other_voices() -> None:
     speech = synthesize(text, voice="de")
     assert speech.duration > 1.0 and speech.bookmarks[0].heard
     stream = ttsi_stream(speech)
-    assert "".join(decode_sentence(au, stream.config).text for _t, au in stream.sentences) == text
+    assert (
+        "".join(decode_sentence(au, stream.config).TTS_Text for _t, au in stream.sentences) == text
+    )
     assert stream.sequence.language == "deu"
     english = synthesize(text)  # English voice, foreign text: spoken somehow, never a crash
     assert english.duration > 1.0
@@ -147,7 +149,9 @@ def test_ten_thousand_words() -> None:
     assert speech.duration > 1000  # over a quarter of an hour of speech
     assert speech.bookmarks[0].heard
     stream = ttsi_stream(speech)
-    assert "".join(decode_sentence(au, stream.config).text for _t, au in stream.sentences) == text
+    assert (
+        "".join(decode_sentence(au, stream.config).TTS_Text for _t, au in stream.sentences) == text
+    )
     track = speech_to_track(speech, 30.0)
     assert abs(track.duration - speech.duration) <= 1 / 30
     assert track.face is not None and track.face.mask[:, 30].any()

@@ -46,7 +46,7 @@ def test_speak_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixture
     track = read_fap(out["fap"])
     assert track.fps == 25 and abs(track.n_frames / 25 - seconds) <= 1 / 25
     stream = read_ttsi_file(out["ttsi"])
-    assert "".join(s.text for _t, s in stream.decoded()) == text
+    assert "".join(s.TTS_Text for _t, s in stream.decoded()) == text
     assert stream.duration_ms == pytest.approx(seconds * 1000)
     from mp4fba.fba import decode
     from mp4fba.fba.skips import held_track
@@ -149,4 +149,4 @@ def test_demo_step_speaks_the_bundled_text(tmp_path: Path) -> None:
         assert (tmp_path / f"speech.{kind}").stat().st_size > 0
     assert any("bookmarks" in line for line in lines)
     stream = read_ttsi_file(tmp_path / "speech.ttsi")
-    assert "".join(s.text for _t, s in stream.decoded()) == text
+    assert "".join(s.TTS_Text for _t, s in stream.decoded()) == text

@@ -14,6 +14,8 @@ from hypothesis import strategies as st
 from mp4fba.errors import Mp4fbaError
 from mp4fba.tts.ttsi import (
     DEFAULT_SEQUENCE,
+    F0Point,
+    LipShape,
     PhonemeProsody,
     TtsProsody,
     TtsSentence,
@@ -65,7 +67,7 @@ def prosodies(draw: st.DrawFn) -> TtsProsody:
                 st.just(None) if not dur else bits(12),
                 st.just(None)
                 if not f0
-                else st.lists(st.tuples(bits(8), bits(12)), max_size=4).map(tuple),
+                else st.lists(st.builds(F0Point, bits(8), bits(12)), max_size=4).map(tuple),
                 st.just(None) if not energy else st.tuples(bits(8), bits(8), bits(8)),
             ),
             max_size=6,
@@ -86,20 +88,20 @@ def sentences_for(draw: st.DrawFn, sequence: TtsSequence) -> TtsSentence:
         sentence_id,
         False,
         None,
-        gender=draw(FLAGS) if sequence.Gender_Enable else None,
-        age=draw(bits(3)) if sequence.Age_Enable else None,
-        speech_rate=(
+        Gender=draw(FLAGS) if sequence.Gender_Enable else None,
+        Age=draw(bits(3)) if sequence.Age_Enable else None,
+        Speech_Rate=(
             draw(bits(4)) if sequence.Speech_Rate_Enable and not sequence.Video_Enable else None
         ),
-        text=text,
+        TTS_Text=text,
         prosody=draw(prosodies()) if sequence.Prosody_Enable else None,
         video=(
             draw(st.builds(TtsVideo, bits(16), bits(16), bits(10)))
             if sequence.Video_Enable
             else None
         ),
-        lip_shapes=(
-            tuple(draw(st.lists(st.tuples(bits(16), bits(8)), max_size=5)))
+        lip_shape=(
+            tuple(draw(st.lists(st.builds(LipShape, bits(16), bits(8)), max_size=5)))
             if sequence.Lip_Shape_Enable
             else None
         ),
@@ -127,7 +129,7 @@ def test_encode_then_decode_gives_back_every_field(
         back = decode_sentence(au, config)
         assert back == sentence
         assert [m.tag() for m in back.bookmarks] == [
-            tag for tag in ("<FAP 3 200 300>", "<FAP 2 4 10 50>") if tag in sentence.text
+            tag for tag in ("<FAP 3 200 300>", "<FAP 2 4 10 50>") if tag in sentence.TTS_Text
         ]
         assert decode_sentence(au, sequence) == back
 
@@ -143,7 +145,9 @@ def test_a_tts_sequence_is_30_bits_in_a_6_byte_config() -> None:
 
 
 def test_a_text_sentence_has_the_standard_bit_layout() -> None:
-    au = encode_sentence(TtsSentence(sentence_id=5, speech_rate=8, text="Hi"), DEFAULT_SEQUENCE)
+    au = encode_sentence(
+        TtsSentence(TTS_Sentence_ID=5, Speech_Rate=8, TTS_Text="Hi"), DEFAULT_SEQUENCE
+    )
     # TTS_Sentence_ID 10 | Silence 1 | Speech_Rate 4 | Length_of_Text 12 | "Hi" | 5 pad bits
     expected = (5 << 33) | (0 << 32) | (8 << 28) | (2 << 16) | (ord("H") << 8) | ord("i")
     assert au == (expected << 5).to_bytes(6, "big")
@@ -163,12 +167,12 @@ def test_language_codes() -> None:
 @pytest.mark.parametrize(
     ("sentence", "words"),
     [
-        (TtsSentence(text="x" * 4096, speech_rate=8), "4095"),
-        (TtsSentence(text="x"), "Speech_Rate"),
-        (TtsSentence(text="x", speech_rate=8, age=3), "Age"),
-        (TtsSentence(text="x", speech_rate=16), "Speech_Rate = 16"),
-        (TtsSentence(sentence_id=1024, text="x", speech_rate=8), "TTS_Sentence_ID"),
-        (TtsSentence(silence=True), "Silence_Duration"),
+        (TtsSentence(TTS_Text="x" * 4096, Speech_Rate=8), "4095"),
+        (TtsSentence(TTS_Text="x"), "Speech_Rate"),
+        (TtsSentence(TTS_Text="x", Speech_Rate=8, Age=3), "Age"),
+        (TtsSentence(TTS_Text="x", Speech_Rate=16), "Speech_Rate = 16"),
+        (TtsSentence(TTS_Sentence_ID=1024, TTS_Text="x", Speech_Rate=8), "TTS_Sentence_ID"),
+        (TtsSentence(Silence=True), "Silence_Duration"),
     ],
 )
 def test_sentences_that_do_not_fit_the_sequence_are_refused(
@@ -180,7 +184,7 @@ def test_sentences_that_do_not_fit_the_sequence_are_refused(
 
 
 def test_truncated_padded_and_bad_access_units_are_errors() -> None:
-    au = encode_sentence(TtsSentence(text="Hello there.", speech_rate=8))
+    au = encode_sentence(TtsSentence(TTS_Text="Hello there.", Speech_Rate=8))
     for cut in range(len(au)):
         with pytest.raises(Mp4fbaError):
             decode_sentence(au[:cut])
@@ -192,7 +196,7 @@ def test_truncated_padded_and_bad_access_units_are_errors() -> None:
     with pytest.raises(Mp4fbaError, match="UTF-8"):
         decode_sentence(not_utf8.to_bytes(6, "big"))
     with pytest.raises(Mp4fbaError, match="in TTS_Text"):
-        decode_sentence(encode_sentence(TtsSentence(text="<FAP 99 1 1>", speech_rate=8)))
+        decode_sentence(encode_sentence(TtsSentence(TTS_Text="<FAP 99 1 1>", Speech_Rate=8)))
     with pytest.raises(Mp4fbaError, match="audioObjectType is 2"):
         decode_config(b"\x12\x10")
 
@@ -212,7 +216,7 @@ def test_random_bytes_decode_or_fail_cleanly(data: bytes, sequence: TtsSequence)
 def _stream() -> TtsiStream:
     config = encode_sequence(DEFAULT_SEQUENCE)
     aus = [
-        encode_sentence(TtsSentence(i, text=t, speech_rate=8))
+        encode_sentence(TtsSentence(i, TTS_Text=t, Speech_Rate=8))
         for i, t in enumerate(["Hello <FAP 3 100 200>world. ", "Grüße! "])
     ]
     return TtsiStream(config, [(0.0, aus[0]), (1234.5, aus[1])], 2500.25)
@@ -224,7 +228,7 @@ def test_ttsi_file_round_trip(tmp_path: Path) -> None:
     write_ttsi_file(path, stream)
     back = read_ttsi_file(path)
     assert back == stream
-    assert [s.text for _t, s in back.decoded()] == ["Hello <FAP 3 100 200>world. ", "Grüße! "]
+    assert [s.TTS_Text for _t, s in back.decoded()] == ["Hello <FAP 3 100 200>world. ", "Grüße! "]
     assert back.sequence == DEFAULT_SEQUENCE
     unknown = TtsiStream(stream.config, stream.sentences, None)
     assert parse_ttsi(format_ttsi(unknown)).duration_ms is None

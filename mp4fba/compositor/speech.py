@@ -108,12 +108,12 @@ def lay_out(
     pieces: list[np.ndarray] = []
     rate = sample_rate
     for index, (_time, sentence) in enumerate(sentences):
-        if sentence.silence:
+        if sentence.Silence:
             spoken.append(None)
             continue
         try:
             speech = espeak.synthesize(
-                sentence.text, voice=voice, rate_wpm=rate_wpm_for(sentence.speech_rate)
+                sentence.TTS_Text, voice=voice, rate_wpm=rate_wpm_for(sentence.Speech_Rate)
             )
         except Mp4fbaError as error:
             raise error.located(file=name, path=f"TTS_Sentence {index + 1}") from None
@@ -121,7 +121,7 @@ def lay_out(
         rate = speech.sample_rate
     for (_time, sentence), said in zip(sentences, spoken, strict=True):
         if said is None:
-            pieces.append(np.zeros(round((sentence.silence_duration or 0) * rate / 1000), np.int16))
+            pieces.append(np.zeros(round((sentence.Silence_Duration or 0) * rate / 1000), np.int16))
         else:
             pieces.append(np.asarray(said.samples, np.int16))
     sounding = [
@@ -216,11 +216,11 @@ def _notes(sentences: Sequence[tuple[float, TtsSentence]], placed: Sequence[Plac
             field
             for _time, s in sentences
             for field, value in (
-                ("Gender", s.gender),
-                ("Age", s.age),
+                ("Gender", s.Gender),
+                ("Age", s.Age),
                 ("prosody", s.prosody),
                 ("Video", s.video),
-                ("lip shapes", s.lip_shapes),
+                ("lip shapes", s.lip_shape),
             )
             if value is not None
         }

@@ -362,9 +362,9 @@ class LiveStream:
             out.append(
                 self._tts_sample(
                     TtsSentence(
-                        sentence_id=self._next_id(),
-                        silence=True,
-                        silence_duration=round(ticks / 30),
+                        TTS_Sentence_ID=self._next_id(),
+                        Silence=True,
+                        Silence_Duration=round(ticks / 30),
                     ),
                     ticks,
                 )

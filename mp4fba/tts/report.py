@@ -35,9 +35,9 @@ def info_report(data: bytes, name: str, **_options: Any) -> dict[str, Any]:
             {
                 "time_ms": time,
                 "bytes": len(au),
-                "id": sentence.sentence_id,
-                "silence": sentence.silence,
-                "text": sentence.text,
+                "id": sentence.TTS_Sentence_ID,
+                "silence": sentence.Silence,
+                "text": sentence.TTS_Text,
                 "bookmarks": [mark.tag() for mark in sentence.bookmarks],
             }
         )

@@ -28,13 +28,14 @@ from construct import (
     ConstructError,
     Flag,
     If,
+    PrefixedArray,
     Rebuild,
     Struct,
     Tell,
     this,
 )
 
-from mp4fba.bitgrammar import check_padding, expand_bits, fields_of, pack_bits, record_of
+from mp4fba.bitgrammar import Record, check_padding, expand_bits, fields_of, pack_bits, record_of
 from mp4fba.errors import Mp4fbaError
 from mp4fba.tts.bookmarks import Bookmark, parse_text
 
@@ -117,70 +118,6 @@ AudioSpecificConfig = Struct(
     "end" / Tell,
 )
 
-# Per phoneme, inside the prosody part (widths chosen by the project, decisions.md).
-Phoneme_Prosody = Struct(
-    "Dur_each_phoneme" / If(this._.Dur_Enable, BitsInteger(12)),
-    "Num_F0" / If(this._.F0_Contour_Enable, Rebuild(BitsInteger(5), lambda c: len(c.F0))),
-    "F0"
-    / If(
-        this._.F0_Contour_Enable,
-        Array(
-            this.Num_F0,
-            Struct(
-                "F0_contour_each_phoneme" / BitsInteger(8),
-                "F0_contour_time" / BitsInteger(12),
-            ),
-        ),
-    ),
-    "Energy_contour_each_phoneme" / If(this._.Energy_Contour_Enable, Array(3, BitsInteger(8))),
-)
-
-Prosody = Struct(
-    "Dur_Enable" / Flag,
-    "F0_Contour_Enable" / Flag,
-    "Energy_Contour_Enable" / Flag,
-    "Number_of_Phonemes" / Rebuild(BitsInteger(10), lambda c: len(c.phonemes)),
-    "Phonemes_Symbols_Length" / Rebuild(BitsInteger(13), lambda c: len(c.Phoneme_Symbols)),
-    "Phoneme_Symbols" / _byte_string(this.Phonemes_Symbols_Length),
-    "phonemes" / Array(this.Number_of_Phonemes, Phoneme_Prosody),
-)
-
-Video_Sync = Struct(
-    "Sentence_Duration" / BitsInteger(16),
-    "Position_in_Sentence" / BitsInteger(16),
-    "Offset" / BitsInteger(10),
-)
-
-Lip_Shapes = Struct(
-    "Number_of_Lip_Shape" / Rebuild(BitsInteger(10), lambda c: len(c.shapes)),
-    "shapes"
-    / Array(
-        this.Number_of_Lip_Shape,
-        Struct(
-            "Lip_Shape_in_Sentence" / BitsInteger(16),
-            "Lip_Shape" / BitsInteger(8),
-        ),
-    ),
-)
-
-# 14496-3 subpart 6 TTS_Sentence() (parse with the TTS_Sequence flags as parameters).
-TTS_Sentence = Struct(
-    "TTS_Sentence_ID" / BitsInteger(10),
-    "Silence" / Flag,
-    "Silence_Duration" / If(this.Silence, BitsInteger(12)),
-    "Gender" / If(_speaking_and("Gender_Enable"), Flag),
-    "Age" / If(_speaking_and("Age_Enable"), BitsInteger(3)),
-    "Speech_Rate" / If(_speaking_and("Speech_Rate_Enable", unless="Video_Enable"), BitsInteger(4)),
-    "Length_of_Text"
-    / If(lambda c: not c.Silence, Rebuild(BitsInteger(12), lambda c: len(c.TTS_Text))),
-    "TTS_Text" / If(lambda c: not c.Silence, _byte_string(this.Length_of_Text)),
-    "prosody" / If(_speaking_and("Prosody_Enable"), Prosody),
-    "video" / If(_speaking_and("Video_Enable"), Video_Sync),
-    "lip_shape" / If(_speaking_and("Lip_Shape_Enable"), Lip_Shapes),
-    "end" / Tell,
-)
-
-
 # ---- the Python model ------------------------------------------------------------------
 
 
@@ -226,22 +163,31 @@ class TtsSequence:
 
 
 @dataclass(frozen=True)
-class PhonemeProsody:
-    """One phoneme's prosody: duration (ms), F0 points (value, time) and 3 energy values."""
+class F0Point:
+    """One point of a phoneme's F0 contour."""
 
-    duration: int | None = None
-    f0: tuple[tuple[int, int], ...] | None = None
-    energy: tuple[int, int, int] | None = None
+    F0_contour_each_phoneme: int
+    F0_contour_time: int
+
+
+@dataclass(frozen=True)
+class PhonemeProsody:
+    """One phoneme's prosody: duration (ms), F0 points and 3 energy values (start, middle,
+    end); each is there when the prosody part enables it."""
+
+    Dur_each_phoneme: int | None = None
+    F0: tuple[F0Point, ...] | None = None
+    Energy_contour_each_phoneme: tuple[int, int, int] | None = None
 
 
 @dataclass(frozen=True)
 class TtsProsody:
     """The prosody part of a TTS_Sentence: phoneme symbols and per-phoneme values."""
 
-    dur_enable: bool
-    f0_contour_enable: bool
-    energy_contour_enable: bool
-    phoneme_symbols: bytes
+    Dur_Enable: bool
+    F0_Contour_Enable: bool
+    Energy_Contour_Enable: bool
+    Phoneme_Symbols: bytes
     phonemes: tuple[PhonemeProsody, ...]
 
 
@@ -249,30 +195,119 @@ class TtsProsody:
 class TtsVideo:
     """The Video_Enable part of a TTS_Sentence."""
 
-    sentence_duration: int
-    position_in_sentence: int
-    offset: int
+    Sentence_Duration: int
+    Position_in_Sentence: int
+    Offset: int
+
+
+@dataclass(frozen=True)
+class LipShape:
+    """One lip shape of the Lip_Shape_Enable part: its time in the sentence and its shape."""
+
+    Lip_Shape_in_Sentence: int
+    Lip_Shape: int
 
 
 @dataclass(frozen=True)
 class TtsSentence:
-    """TTS_Sentence: one access unit. ``bookmarks`` are the FAP bookmarks in ``text``.
+    """TTS_Sentence: one access unit, its fields under the syntax's names. ``bookmarks`` are
+    the FAP bookmarks in ``TTS_Text`` (the text, UTF-8 in the stream).
 
     Fields the TTS_Sequence does not enable are None. Units (decisions.md): Silence_Duration
     in ms, Gender True = female, Speech_Rate 0..15 with 8 normal, Age the code of Table 6.3.
     """
 
-    sentence_id: int = 0
-    silence: bool = False
-    silence_duration: int | None = None
-    gender: bool | None = None
-    age: int | None = None
-    speech_rate: int | None = None
-    text: str = ""
+    TTS_Sentence_ID: int = 0
+    Silence: bool = False
+    Silence_Duration: int | None = None
+    Gender: bool | None = None
+    Age: int | None = None
+    Speech_Rate: int | None = None
+    TTS_Text: str = ""
     prosody: TtsProsody | None = None
     video: TtsVideo | None = None
-    lip_shapes: tuple[tuple[int, int], ...] | None = None
+    lip_shape: tuple[LipShape, ...] | None = None
     bookmarks: tuple[Bookmark, ...] = field(default=(), compare=False)
+
+
+class _Utf8(Adapter):  # type: ignore[misc]
+    """TTS_Text: UTF-8 bytes in the stream, text in the model."""
+
+    def _decode(self, obj: bytes, context: Any, path: str) -> str:
+        try:
+            return obj.decode("utf-8")
+        except UnicodeDecodeError as error:
+            raise Mp4fbaError(
+                f"TTS_Text is not UTF-8 text ({error.reason})", byte=error.start
+            ) from None
+
+    def _encode(self, obj: str, context: Any, path: str) -> bytes:
+        return obj.encode("utf-8")
+
+
+# Per phoneme, inside the prosody part (widths chosen by the project, decisions.md).
+Phoneme_Prosody = Struct(
+    "Dur_each_phoneme" / If(this._.Dur_Enable, BitsInteger(12)),
+    "F0"
+    / If(
+        this._.F0_Contour_Enable,
+        PrefixedArray(  # Num_F0, then the points
+            BitsInteger(5),
+            Record(
+                F0Point,
+                Struct(
+                    "F0_contour_each_phoneme" / BitsInteger(8),
+                    "F0_contour_time" / BitsInteger(12),
+                ),
+            ),
+        ),
+    ),
+    "Energy_contour_each_phoneme" / If(this._.Energy_Contour_Enable, Array(3, BitsInteger(8))),
+)
+
+Prosody = Struct(
+    "Dur_Enable" / Flag,
+    "F0_Contour_Enable" / Flag,
+    "Energy_Contour_Enable" / Flag,
+    "Number_of_Phonemes" / Rebuild(BitsInteger(10), lambda c: len(c.phonemes)),
+    "Phonemes_Symbols_Length" / Rebuild(BitsInteger(13), lambda c: len(c.Phoneme_Symbols)),
+    "Phoneme_Symbols" / _byte_string(this.Phonemes_Symbols_Length),
+    "phonemes" / Array(this.Number_of_Phonemes, Record(PhonemeProsody, Phoneme_Prosody)),
+)
+
+Video_Sync = Struct(
+    "Sentence_Duration" / BitsInteger(16),
+    "Position_in_Sentence" / BitsInteger(16),
+    "Offset" / BitsInteger(10),
+)
+
+# Number_of_Lip_Shape, then the lip shapes
+Lip_Shapes = PrefixedArray(
+    BitsInteger(10),
+    Record(
+        LipShape, Struct("Lip_Shape_in_Sentence" / BitsInteger(16), "Lip_Shape" / BitsInteger(8))
+    ),
+)
+
+# 14496-3 subpart 6 TTS_Sentence() (parse with the TTS_Sequence flags as parameters).
+TTS_Sentence = Struct(
+    "TTS_Sentence_ID" / BitsInteger(10),
+    "Silence" / Flag,
+    "Silence_Duration" / If(this.Silence, BitsInteger(12)),
+    "Gender" / If(_speaking_and("Gender_Enable"), Flag),
+    "Age" / If(_speaking_and("Age_Enable"), BitsInteger(3)),
+    "Speech_Rate" / If(_speaking_and("Speech_Rate_Enable", unless="Video_Enable"), BitsInteger(4)),
+    "Length_of_Text"
+    / If(
+        lambda c: not c.Silence,
+        Rebuild(BitsInteger(12), lambda c: len(c.TTS_Text.encode("utf-8"))),
+    ),
+    "TTS_Text" / If(lambda c: not c.Silence, _Utf8(_byte_string(this.Length_of_Text))),
+    "prosody" / If(_speaking_and("Prosody_Enable"), Record(TtsProsody, Prosody)),
+    "video" / If(_speaking_and("Video_Enable"), Record(TtsVideo, Video_Sync)),
+    "lip_shape" / If(_speaking_and("Lip_Shape_Enable"), Lip_Shapes),
+    "end" / Tell,
+)
 
 
 def _ranged(value: int | None, bits: int, name: str) -> None:
@@ -352,23 +387,23 @@ def _sequence_of(config: TtsSequence | bytes | None) -> TtsSequence:
     return decode_config(config).sequence
 
 
-def _check_sentence(sentence: TtsSentence, sequence: TtsSequence) -> bytes | None:
-    _ranged(sentence.sentence_id, 10, "TTS_Sentence_ID")
-    if sentence.silence:
-        _ranged(sentence.silence_duration, 12, "Silence_Duration")
-        if sentence.silence_duration is None:
+def _check_sentence(sentence: TtsSentence, sequence: TtsSequence) -> None:
+    _ranged(sentence.TTS_Sentence_ID, 10, "TTS_Sentence_ID")
+    if sentence.Silence:
+        _ranged(sentence.Silence_Duration, 12, "Silence_Duration")
+        if sentence.Silence_Duration is None:
             raise Mp4fbaError("a silent TTS_Sentence needs its Silence_Duration")
-        return None
+        return
     present = {
-        "Gender": (sentence.gender, sequence.Gender_Enable),
-        "Age": (sentence.age, sequence.Age_Enable),
+        "Gender": (sentence.Gender, sequence.Gender_Enable),
+        "Age": (sentence.Age, sequence.Age_Enable),
         "Speech_Rate": (
-            sentence.speech_rate,
+            sentence.Speech_Rate,
             sequence.Speech_Rate_Enable and not sequence.Video_Enable,
         ),
         "the prosody part": (sentence.prosody, sequence.Prosody_Enable),
         "the video part": (sentence.video, sequence.Video_Enable),
-        "the lip shapes": (sentence.lip_shapes, sequence.Lip_Shape_Enable),
+        "the lip shapes": (sentence.lip_shape, sequence.Lip_Shape_Enable),
     }
     for name, (value, wanted) in present.items():
         if (value is not None) != wanted:
@@ -377,124 +412,57 @@ def _check_sentence(sentence: TtsSentence, sequence: TtsSequence) -> bytes | Non
                 f"the TTS_Sequence {state} {name}, and the sentence "
                 f"{'lacks' if wanted else 'has'} it"
             )
-    _ranged(sentence.age, 3, "Age")
-    _ranged(sentence.speech_rate, 4, "Speech_Rate")
-    text = sentence.text.encode("utf-8")
-    if len(text) > 4095:
-        raise Mp4fbaError(f"TTS_Text is {len(text)} bytes; Length_of_Text allows 4095")
-    return text
+    _ranged(sentence.Age, 3, "Age")
+    _ranged(sentence.Speech_Rate, 4, "Speech_Rate")
+    length = len(sentence.TTS_Text.encode("utf-8"))
+    if length > 4095:
+        raise Mp4fbaError(f"TTS_Text is {length} bytes; Length_of_Text allows 4095")
+    if sentence.prosody is not None:
+        _check_prosody(sentence.prosody)
+    if sentence.video is not None:
+        _ranged(sentence.video.Sentence_Duration, 16, "Sentence_Duration")
+        _ranged(sentence.video.Position_in_Sentence, 16, "Position_in_Sentence")
+        _ranged(sentence.video.Offset, 10, "Offset")
+    if sentence.lip_shape is not None:
+        _ranged(len(sentence.lip_shape), 10, "Number_of_Lip_Shape")
+        for shape in sentence.lip_shape:
+            _ranged(shape.Lip_Shape_in_Sentence, 16, "Lip_Shape_in_Sentence")
+            _ranged(shape.Lip_Shape, 8, "Lip_Shape")
 
 
-def _prosody_container(prosody: TtsProsody) -> dict[str, Any]:
+def _check_prosody(prosody: TtsProsody) -> None:
     _ranged(len(prosody.phonemes), 10, "Number_of_Phonemes")
-    _ranged(len(prosody.phoneme_symbols), 13, "Phonemes_Symbols_Length")
-    phonemes = []
+    _ranged(len(prosody.Phoneme_Symbols), 13, "Phonemes_Symbols_Length")
     for phoneme in prosody.phonemes:
         for flag, value, name in (
-            (prosody.dur_enable, phoneme.duration, "Dur_each_phoneme"),
-            (prosody.f0_contour_enable, phoneme.f0, "the F0 contour"),
-            (prosody.energy_contour_enable, phoneme.energy, "the energy contour"),
+            (prosody.Dur_Enable, phoneme.Dur_each_phoneme, "Dur_each_phoneme"),
+            (prosody.F0_Contour_Enable, phoneme.F0, "the F0 contour"),
+            (
+                prosody.Energy_Contour_Enable,
+                phoneme.Energy_contour_each_phoneme,
+                "the energy contour",
+            ),
         ):
             if flag != (value is not None):
                 raise Mp4fbaError(f"{name} of a phoneme must be given exactly when it is enabled")
-        _ranged(phoneme.duration, 12, "Dur_each_phoneme")
-        f0 = None
-        if phoneme.f0 is not None:
-            _ranged(len(phoneme.f0), 5, "Num_F0")
-            for value, time in phoneme.f0:
-                _ranged(value, 8, "F0_contour_each_phoneme")
-                _ranged(time, 12, "F0_contour_time")
-            f0 = [{"F0_contour_each_phoneme": v, "F0_contour_time": t} for v, t in phoneme.f0]
-        if phoneme.energy is not None:
-            if len(phoneme.energy) != 3:
+        _ranged(phoneme.Dur_each_phoneme, 12, "Dur_each_phoneme")
+        if phoneme.F0 is not None:
+            _ranged(len(phoneme.F0), 5, "Num_F0")
+            for point in phoneme.F0:
+                _ranged(point.F0_contour_each_phoneme, 8, "F0_contour_each_phoneme")
+                _ranged(point.F0_contour_time, 12, "F0_contour_time")
+        if phoneme.Energy_contour_each_phoneme is not None:
+            if len(phoneme.Energy_contour_each_phoneme) != 3:
                 raise Mp4fbaError("a phoneme's energy contour has 3 values (start, middle, end)")
-            for value in phoneme.energy:
+            for value in phoneme.Energy_contour_each_phoneme:
                 _ranged(value, 8, "Energy_contour_each_phoneme")
-        phonemes.append(
-            {
-                "Dur_each_phoneme": phoneme.duration,
-                "F0": f0,
-                "Energy_contour_each_phoneme": (list(phoneme.energy) if phoneme.energy else None),
-            }
-        )
-    return {
-        "Dur_Enable": prosody.dur_enable,
-        "F0_Contour_Enable": prosody.f0_contour_enable,
-        "Energy_Contour_Enable": prosody.energy_contour_enable,
-        "Phoneme_Symbols": prosody.phoneme_symbols,
-        "phonemes": phonemes,
-    }
 
 
 def encode_sentence(sentence: TtsSentence, config: TtsSequence | bytes | None = None) -> bytes:
     """One access unit: `sentence` as TTS_Sentence under the sequence flags, byte-padded."""
     sequence = _sequence_of(config)
-    text = _check_sentence(sentence, sequence)
-    video = lip = prosody = None
-    if sentence.video is not None:
-        for value, bits, name in (
-            (sentence.video.sentence_duration, 16, "Sentence_Duration"),
-            (sentence.video.position_in_sentence, 16, "Position_in_Sentence"),
-            (sentence.video.offset, 10, "Offset"),
-        ):
-            _ranged(value, bits, name)
-        video = {
-            "Sentence_Duration": sentence.video.sentence_duration,
-            "Position_in_Sentence": sentence.video.position_in_sentence,
-            "Offset": sentence.video.offset,
-        }
-    if sentence.lip_shapes is not None:
-        _ranged(len(sentence.lip_shapes), 10, "Number_of_Lip_Shape")
-        for time, shape in sentence.lip_shapes:
-            _ranged(time, 16, "Lip_Shape_in_Sentence")
-            _ranged(shape, 8, "Lip_Shape")
-        lip = {
-            "shapes": [{"Lip_Shape_in_Sentence": t, "Lip_Shape": s} for t, s in sentence.lip_shapes]
-        }
-    if sentence.prosody is not None:
-        prosody = _prosody_container(sentence.prosody)
-    bits = TTS_Sentence.build(
-        {
-            "TTS_Sentence_ID": sentence.sentence_id,
-            "Silence": sentence.silence,
-            "Silence_Duration": sentence.silence_duration if sentence.silence else None,
-            "Gender": sentence.gender,
-            "Age": sentence.age,
-            "Speech_Rate": sentence.speech_rate,
-            "TTS_Text": text,
-            "prosody": prosody,
-            "video": video,
-            "lip_shape": lip,
-        },
-        **sequence.flags(),
-    )
-    return pack_bits(bits)
-
-
-def _prosody_of(parsed: Any) -> TtsProsody:
-    phonemes = tuple(
-        PhonemeProsody(
-            duration=p.Dur_each_phoneme,
-            f0=(
-                tuple((f.F0_contour_each_phoneme, f.F0_contour_time) for f in p.F0)
-                if p.F0 is not None
-                else None
-            ),
-            energy=(
-                tuple(p.Energy_contour_each_phoneme)
-                if p.Energy_contour_each_phoneme is not None
-                else None
-            ),
-        )
-        for p in parsed.phonemes
-    )
-    return TtsProsody(
-        bool(parsed.Dur_Enable),
-        bool(parsed.F0_Contour_Enable),
-        bool(parsed.Energy_Contour_Enable),
-        bytes(parsed.Phoneme_Symbols),
-        phonemes,
-    )
+    _check_sentence(sentence, sequence)
+    return pack_bits(TTS_Sentence.build(fields_of(sentence), **sequence.flags()))
 
 
 def decode_sentence(au: bytes, config: TtsSequence | bytes | None = None) -> TtsSentence:
@@ -506,46 +474,14 @@ def decode_sentence(au: bytes, config: TtsSequence | bytes | None = None) -> Tts
     bits = expand_bits(au)
     parsed = _parse(TTS_Sentence, bits, "TTS_Sentence", **sequence.flags())
     check_padding(bits, parsed.end, "TTS_Sentence")
-    text = ""
     bookmarks: tuple[Bookmark, ...] = ()
     if not parsed.Silence:
-        raw = bytes(parsed.TTS_Text)
         try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as error:
-            raise Mp4fbaError(
-                f"TTS_Text is not UTF-8 text ({error.reason})", byte=error.start
-            ) from None
-        try:
-            bookmarks = parse_text(text).bookmarks
+            bookmarks = parse_text(parsed.TTS_Text).bookmarks
         except Mp4fbaError as error:
             error.message = f"in TTS_Text: {error.message}"
             raise
-    return TtsSentence(
-        sentence_id=parsed.TTS_Sentence_ID,
-        silence=bool(parsed.Silence),
-        silence_duration=parsed.Silence_Duration,
-        gender=None if parsed.Gender is None else bool(parsed.Gender),
-        age=parsed.Age,
-        speech_rate=parsed.Speech_Rate,
-        text=text,
-        prosody=None if parsed.prosody is None else _prosody_of(parsed.prosody),
-        video=(
-            None
-            if parsed.video is None
-            else TtsVideo(
-                parsed.video.Sentence_Duration,
-                parsed.video.Position_in_Sentence,
-                parsed.video.Offset,
-            )
-        ),
-        lip_shapes=(
-            None
-            if parsed.lip_shape is None
-            else tuple((s.Lip_Shape_in_Sentence, s.Lip_Shape) for s in parsed.lip_shape.shapes)
-        ),
-        bookmarks=bookmarks,
-    )
+    return record_of(TtsSentence, parsed, bookmarks=bookmarks)
 
 
 DEFAULT_SEQUENCE = TtsSequence(Language_Code=language_code("eng"), Speech_Rate_Enable=True)

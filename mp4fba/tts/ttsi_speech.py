@@ -104,7 +104,9 @@ def text_stream(
             float(time_ms),
             encode_sentence(
                 TtsSentence(
-                    sentence_id=(first_id + index) % 1024, speech_rate=speech_rate, text=text
+                    TTS_Sentence_ID=(first_id + index) % 1024,
+                    Speech_Rate=speech_rate,
+                    TTS_Text=text,
                 ),
                 sequence,
             ),
