@@ -1,6 +1,6 @@
 """ISO/IEC 14496-1 object descriptors, ES descriptors and the OD commands of an OD stream.
 
-One model: each descriptor (14496-1 §7.2.6, Table 1 of §7.2.2.1) and each OD command (§7.2.5)
+One model: each descriptor (14496-1 §7.2.6, tags in §7.2.2) and each OD command (§7.2.5)
 is one dataclass, registered by its tag, whose fields carry the standard's syntax names. The
 fixed part of a body is the class's construct grammar `syntax`, whose field names are the
 dataclass's; the descriptors nested after it fill the class's `slots` in syntax order. The
@@ -41,7 +41,7 @@ from construct import (
 from mp4fba.bitgrammar import expand_bits, pack_bits
 from mp4fba.errors import Mp4fbaError
 
-# 14496-1 §7.2.2.1 Table 1 (descriptor tags) and 14496-14 §3.1.2 (the MP4 file forms)
+# 14496-1 §7.2.2 (descriptor tags) and 14496-14 §3.1.2 (the MP4 file forms)
 OBJECT_DESCRIPTOR_TAG = 0x01
 INITIAL_OBJECT_DESCRIPTOR_TAG = 0x02
 ES_DESCRIPTOR_TAG = 0x03
@@ -53,13 +53,13 @@ ES_ID_REF_TAG = 0x0F
 MP4_IOD_TAG = 0x10
 MP4_OD_TAG = 0x11
 
-# OD command tags (14496-1 §7.2.2.1 Table 2)
+# OD command tags (14496-1 §7.2.2, the tags of commands)
 OBJECT_DESCRIPTOR_UPDATE_TAG = 0x01
 OBJECT_DESCRIPTOR_REMOVE_TAG = 0x02
 ES_DESCRIPTOR_UPDATE_TAG = 0x03
 ES_DESCRIPTOR_REMOVE_TAG = 0x04
 
-# SLConfigDescriptor.predefined (14496-1 §7.3.2.3.2 Table 12)
+# SLConfigDescriptor.predefined (14496-1 §7.3.2.3)
 SL_PREDEFINED_CUSTOM = 0x00
 SL_PREDEFINED_NULL = 0x01
 SL_PREDEFINED_MP4 = 0x02
@@ -362,7 +362,7 @@ class ES_Descriptor(BaseDescriptor):
 @register(DESCRIPTORS)
 @dataclass
 class ES_ID_Inc(BaseDescriptor):
-    """ES_ID_Inc (14496-14 §3.1.2.3, MP4 files only): a track of the file, by its Track_ID."""
+    """ES_ID_Inc (14496-14 §3.1.2.1, MP4 files only): a track of the file, by its Track_ID."""
 
     tag: ClassVar[int] = ES_ID_INC_TAG
     syntax: ClassVar[Construct] = Struct("Track_ID" / BitsInteger(32))
@@ -373,7 +373,7 @@ class ES_ID_Inc(BaseDescriptor):
 @register(DESCRIPTORS)
 @dataclass
 class ES_ID_Ref(BaseDescriptor):
-    """ES_ID_Ref (14496-14 §3.1.2.4, MP4 files only): 1-based index into the OD track's 'mpod'
+    """ES_ID_Ref (14496-14 §3.1.2.2, MP4 files only): 1-based index into the OD track's 'mpod'
     track references."""
 
     tag: ClassVar[int] = ES_ID_REF_TAG
@@ -415,7 +415,7 @@ class ObjectDescriptor(BaseDescriptor):
 @register(DESCRIPTORS)
 @dataclass
 class MP4_OD(ObjectDescriptor):
-    """MP4_OD (14496-14 §3.1.2.2): an ObjectDescriptor in an MP4 OD track, whose streams are
+    """MP4_OD (14496-14 §3.1.2): an ObjectDescriptor in an MP4 OD track, whose streams are
     ES_ID_Refs."""
 
     tag: ClassVar[int] = MP4_OD_TAG
@@ -467,7 +467,7 @@ class InitialObjectDescriptor(BaseDescriptor):
 @register(DESCRIPTORS)
 @dataclass
 class MP4_IOD(InitialObjectDescriptor):
-    """MP4_IOD (14496-14 §3.1.2.1): the InitialObjectDescriptor of an 'iods' box, whose streams
+    """MP4_IOD (14496-14 §3.1.2): the InitialObjectDescriptor of an 'iods' box, whose streams
     are ES_ID_Incs."""
 
     tag: ClassVar[int] = MP4_IOD_TAG
@@ -488,7 +488,7 @@ def mp4_form(item: Any, mp4: bool = True) -> Any:
     return target(**values)
 
 
-# --- OD commands (14496-1 §7.2.5.5) ---------------------------------------------------------------
+# --- OD commands (14496-1 §7.2.5) -----------------------------------------------------------------
 
 _ANY_DESCRIPTOR = (BaseDescriptor, RawDescriptor)
 
@@ -511,7 +511,7 @@ def _es_id_count(ctx: Any) -> int:
 @register(COMMANDS)
 @dataclass
 class ObjectDescriptorUpdate(BaseDescriptor):
-    """ObjectDescriptorUpdate (14496-1 §7.2.5.5.1): ODs (MP4_ODs in a file) to add or replace."""
+    """ObjectDescriptorUpdate (14496-1 §7.2.5): ODs (MP4_ODs in a file) to add or replace."""
 
     tag: ClassVar[int] = OBJECT_DESCRIPTOR_UPDATE_TAG
     slots: ClassVar[tuple[Slot, ...]] = (Slot("OD", _ANY_DESCRIPTOR, many=True),)
@@ -522,7 +522,7 @@ class ObjectDescriptorUpdate(BaseDescriptor):
 @register(COMMANDS)
 @dataclass
 class ObjectDescriptorRemove(BaseDescriptor):
-    """ObjectDescriptorRemove (14496-1 §7.2.5.5.2): ODs to remove, by 10-bit id."""
+    """ObjectDescriptorRemove (14496-1 §7.2.5): ODs to remove, by 10-bit id."""
 
     tag: ClassVar[int] = OBJECT_DESCRIPTOR_REMOVE_TAG
     syntax: ClassVar[Construct] = Struct(
@@ -536,7 +536,7 @@ class ObjectDescriptorRemove(BaseDescriptor):
 @register(COMMANDS)
 @dataclass
 class ES_DescriptorUpdate(BaseDescriptor):
-    """ES_DescriptorUpdate (14496-1 §7.2.5.5.3): ES descriptors (ES_ID_Refs in a file) of one
+    """ES_DescriptorUpdate (14496-1 §7.2.5): ES descriptors (ES_ID_Refs in a file) of one
     OD."""
 
     tag: ClassVar[int] = ES_DESCRIPTOR_UPDATE_TAG
@@ -553,7 +553,7 @@ class ES_DescriptorUpdate(BaseDescriptor):
 @register(COMMANDS)
 @dataclass
 class ES_DescriptorRemove(BaseDescriptor):
-    """ES_DescriptorRemove (14496-1 §7.2.5.5.4): ES_IDs (mpod indices in a file) removed from
+    """ES_DescriptorRemove (14496-1 §7.2.5): ES_IDs (mpod indices in a file) removed from
     one OD."""
 
     tag: ClassVar[int] = ES_DESCRIPTOR_REMOVE_TAG
