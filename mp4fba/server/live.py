@@ -110,7 +110,7 @@ def tts_sequence(settings: LiveSettings) -> TtsSequence:
     from mp4fba.tts.ttsi_speech import voice_language
 
     return TtsSequence(
-        language_code=language_code(voice_language(settings.voice)), speech_rate_enable=True
+        Language_Code=language_code(voice_language(settings.voice)), Speech_Rate_Enable=True
     )
 
 
@@ -362,9 +362,9 @@ class LiveStream:
             out.append(
                 self._tts_sample(
                     TtsSentence(
-                        sentence_id=self._next_id(),
-                        silence=True,
-                        silence_duration=round(ticks / 30),
+                        TTS_Sentence_ID=self._next_id(),
+                        Silence=True,
+                        Silence_Duration=round(ticks / 30),
                     ),
                     ticks,
                 )

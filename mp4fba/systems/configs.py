@@ -1,9 +1,9 @@
 """DecoderSpecificInfo contents for the FBA (14496-2) and TTSI (14496-3) elementary streams.
 
-FBA: no public example exists (../shared/spec/systems.md §4.5, NOT FOUND); the DSI is the
+FBA: no public example exists (docs/reference/standards.md); the DSI is the
 visual object sequence header and the visual object header with visual_object_type = FBA, as
 for any 14496-2 object (docs/decisions.md). TTSI: AudioSpecificConfig with audioObjectType 12
-followed by TTSSpecificConfig = TTS_Sequence (systems.md §4.6, §5.1), whose one grammar is
+followed by TTSSpecificConfig = TTS_Sequence (14496-3 §1.6.2.1, subpart 6), whose one grammar is
 in mp4fba.tts.ttsi.
 """
 
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mp4fba.bitgrammar import fields_of
 from mp4fba.bits import BitReader, BitWriter
 from mp4fba.errors import Mp4fbaError
 from mp4fba.tts.ttsi import (
@@ -23,8 +24,8 @@ from mp4fba.tts.ttsi import (
 
 VISUAL_OBJECT_SEQUENCE_START_CODE = b"\x00\x00\x01\xb0"
 VISUAL_OBJECT_START_CODE = b"\x00\x00\x01\xb5"
-VISUAL_OBJECT_TYPE_FBA = 0x4  # systems.md §4.5, "FBA ID"
-SIMPLE_FBA_L1 = 0x63  # profile_and_level_indication, systems.md §4.5
+VISUAL_OBJECT_TYPE_FBA = 0x4  # 14496-2 §6.2.2 visual_object_type "FBA ID"
+SIMPLE_FBA_L1 = 0x63  # profile_and_level_indication, 14496-2 Annex G
 SIMPLE_FBA_L2 = 0x64
 
 TTS_SAMPLING_FREQUENCY_INDEX = 7  # 22050 Hz, espeak-ng's rate (docs/decisions.md)
@@ -35,7 +36,7 @@ def fba_decoder_specific_info(profile_and_level_indication: int = SIMPLE_FBA_L1)
     """VisualObjectSequence header + VisualObject header (visual_object_type FBA), 14496-2 §6.2.2.
 
     The VisualObject byte is is_visual_object_identifier = 0, visual_object_type = 0100 and
-    next_start_code() stuffing 0 11: 0x23 (the bytes MP4Box and Bento4 accept, validators.md).
+    next_start_code() stuffing 0 11: 0x23 (the bytes MP4Box and Bento4 accept).
     """
     visual_object = BitWriter()
     visual_object.write(0, 1)  # is_visual_object_identifier
@@ -81,8 +82,8 @@ def tts_audio_specific_config(tts_sequence: dict[str, int | bool]) -> bytes:
     """AudioSpecificConfig (AOT 12, 22050 Hz mono) carrying `tts_sequence` (the TTS_Sequence
     field names); the syntax is mp4fba.tts.ttsi's."""
     try:
-        sequence = TtsSequence.from_syntax(tts_sequence)
-    except KeyError as error:
+        sequence = TtsSequence(**tts_sequence)  # type: ignore[arg-type]
+    except TypeError as error:
         raise Mp4fbaError(f"cannot write the TTS_Sequence: {error}") from None
     return encode_sequence(
         sequence, SAMPLING_FREQUENCIES[TTS_SAMPLING_FREQUENCY_INDEX], TTS_CHANNEL_CONFIGURATION
@@ -108,7 +109,7 @@ def parse_audio_specific_config(data: bytes) -> dict[str, int | bool]:
         audioObjectType=aot,
         samplingFrequencyIndex=index,
         channelConfiguration=config.channels,
-        **config.sequence.syntax_fields(),
+        **fields_of(config.sequence),
     )
 
 

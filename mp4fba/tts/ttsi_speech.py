@@ -104,7 +104,9 @@ def text_stream(
             float(time_ms),
             encode_sentence(
                 TtsSentence(
-                    sentence_id=(first_id + index) % 1024, speech_rate=speech_rate, text=text
+                    TTS_Sentence_ID=(first_id + index) % 1024,
+                    Speech_Rate=speech_rate,
+                    TTS_Text=text,
                 ),
                 sequence,
             ),
@@ -120,7 +122,7 @@ def ttsi_stream(speech: Speech) -> TtsiStream:
     The sentences' texts, bookmarks included, join up to the whole input text.
     """
     sequence = TtsSequence(
-        language_code=language_code(voice_language(speech.voice)), speech_rate_enable=True
+        Language_Code=language_code(voice_language(speech.voice)), Speech_Rate_Enable=True
     )
     rate = speech.sample_rate
 
