@@ -3,9 +3,13 @@
 
 Times the whole per-frame path (FAP/BAP values at the frame's time, face deformation, the
 skeleton's pose and the skinning palette, normals, the skinned body and face drawn by the
-vertex shader, reading the pixels back) on a talking avatar with a body and fingers, with the
-CPU time per frame and the load average (the machine may be shared), then once with the H.264
-encoding. Run: .venv/bin/python benchmarks/render_bench.py [--frames N] [--sizes WxH,...]
+vertex shader, reading the pixels back) on a talking avatar with a body and fingers: each
+stage's wall and CPU time (user+sys, the rasterizer threads included) one after the other,
+then frames/s of ``Player.frames``, which poses the next frame while the rasterizer threads
+fill this one, with its CPU time and the load average (the machine may be shared), then once
+with the H.264 encoding. llvmpipe reads LP_NUM_THREADS (rasterizer threads, default one per
+CPU); the figures here are with the defaults.
+Run: .venv/bin/python benchmarks/render_bench.py [--frames N] [--sizes WxH,...]
 """
 
 from __future__ import annotations
@@ -51,39 +55,59 @@ def talking_presentation(frames: int, fps: float) -> Presentation:
     return Presentation(face=default_face(), body=default_body(), track=track, times=t)
 
 
+def stage_times(player: Player, frames: int, fps: float) -> dict[str, tuple[float, float]]:
+    """Each stage of a frame one after the other: (wall, CPU of the process) seconds a frame.
+
+    CPU counts llvmpipe's rasterizer threads too: ``draw`` is the vertex work and binning on
+    the calling thread, ``raster+read`` waits for the threads and copies the pixels."""
+    renderer = player.renderer
+    totals = {name: [0.0, 0.0] for name in ("values", "deform+pose", "draw", "raster+read")}
+    for k in range(frames):
+        t = k / fps
+        marks = [(time.perf_counter(), time.process_time())]
+        faps, baps, mask = player.parameters(t)
+        high_level = player.face_schedule.high_level_at(t) if player.face_schedule else []
+        marks.append((time.perf_counter(), time.process_time()))
+        pose = player.figure.pose(faps, baps, mask, high_level)
+        marks.append((time.perf_counter(), time.process_time()))
+        renderer.draw(pose.points, pose.normals, pose.palette)
+        marks.append((time.perf_counter(), time.process_time()))
+        renderer.read()
+        marks.append((time.perf_counter(), time.process_time()))
+        for name, before, after in zip(totals, marks, marks[1:]):
+            totals[name][0] += after[0] - before[0]
+            totals[name][1] += after[1] - before[1]
+    return {name: (wall / frames, cpu / frames) for name, (wall, cpu) in totals.items()}
+
+
 def render_figures(
     presentation: Presentation, size: tuple[int, int], frames: int, fps: float
 ) -> None:
-    """Time each stage of the frames at one size and print ms/frame, CPU and frames/s."""
+    """Print the stages' ms/frame, then frames/s and CPU ms/frame of ``Player.frames`` (the
+    renderer's own path: the next frame is posed while this one is rasterized)."""
     width, height = size
     player = Player(presentation, (width, height), fps)
     player.frame(0.0)  # compile shaders, warm the caches
-    stages = {"values": 0.0, "deform+pose": 0.0, "raster+readback": 0.0}
-    cpu = time.process_time()
-    for k in range(frames):
-        t = k / fps
-        t0 = time.perf_counter()
-        faps, baps, mask = player.parameters(t)
-        high_level = player.face_schedule.high_level_at(t) if player.face_schedule else []
-        t1 = time.perf_counter()
-        pose = player.figure.pose(faps, baps, mask, high_level)
-        t2 = time.perf_counter()
-        player.renderer.render(pose.points, pose.normals, pose.palette)
-        t3 = time.perf_counter()
-        stages["values"] += t1 - t0
-        stages["deform+pose"] += t2 - t1
-        stages["raster+readback"] += t3 - t2
-    cpu = time.process_time() - cpu
-    total = sum(stages.values())
+    load = os.getloadavg()[0]
+    stages = stage_times(player, frames, fps)
+    wall, cpu = time.perf_counter(), time.process_time()
+    for _ in player.frames(0.0, frames / fps):
+        pass
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     print(
         f"figure: {player.figure.n_points} points, {len(player.figure.triangles)} triangles, "
         f"{player.figure.palette_size} skinning matrices, {width}x{height}, "
-        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"
+        f"load average {load:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"
     )
-    for name, seconds in stages.items():
-        print(f"  {name:16s} {seconds / frames * 1000:7.2f} ms/frame")
-    print(f"  CPU time (user+sys, all threads) {cpu / frames * 1000:7.2f} ms/frame")
-    print(f"frames/s without encoding at {width}x{height}: {frames / total:.1f}")
+    print("  stage, one after the other   wall ms/frame   CPU ms/frame (user+sys, all threads)")
+    for name, (stage_wall, stage_cpu) in stages.items():
+        print(f"  {name:28s} {stage_wall * 1000:10.2f} {stage_cpu * 1000:14.2f}")
+    serial = sum(stage_wall for stage_wall, _ in stages.values())
+    print(f"  frames/s one after the other: {1 / serial:.1f}")
+    print(
+        f"  CPU time of Player.frames (user+sys, all threads): {cpu / frames * 1000:.2f} ms/frame"
+    )
+    print(f"frames/s without encoding at {width}x{height} (Player.frames): {frames / wall:.1f}")
     player.close()
 
 

@@ -153,7 +153,7 @@ def test_a_failure_mid_render_leaves_no_file(
     spoken, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     calls = {"n": 0}
-    original = Player.frame
+    original = Player.pose  # each frame is posed once, in frames() as in frame()
 
     def failing(self, t):
         calls["n"] += 1
@@ -161,7 +161,7 @@ def test_a_failure_mid_render_leaves_no_file(
             raise Mp4fbaError("stop here")
         return original(self, t)
 
-    monkeypatch.setattr(Player, "frame", failing)
+    monkeypatch.setattr(Player, "pose", failing)
     with pytest.raises(Mp4fbaError, match="stop here"):
         render_to_files(
             speech_presentation(spoken),

@@ -172,6 +172,11 @@ class Skeleton:
         values = _bap_vector(bap_values, mask)
         transforms: dict[str, np.ndarray] = {}
         for joint, rotations, translations in self._pose_order:
+            if not any(values[index] for index, _ in rotations + translations):
+                # at rest, the joint's local matrix is the identity: its parent's frame
+                at_rest = transforms[joint.parent] if joint.parent is not None else np.eye(4)
+                transforms[joint.name] = at_rest.copy()
+                continue
             rotation = np.eye(3)
             translation = np.zeros(3)
             for index, axis in rotations:

@@ -11,7 +11,7 @@ from mp4fba.compositor.avatar import default_face
 from mp4fba.compositor.body import BodyPoser
 from mp4fba.compositor.face import FaceDeformer, FacePose
 from mp4fba.compositor.model import BodyModel, FaceModel, Mesh
-from mp4fba.compositor.render import vertex_normals
+from mp4fba.compositor.render import corner_columns, summed_normals, unit_rows, vertex_normals
 from mp4fba.compositor.skinning import Influences, blend, smooth_weights
 from mp4fba.errors import Mp4fbaError
 
@@ -59,7 +59,7 @@ class Figure:
         self.rest_normals = [vertex_normals(m.points, m.triangles) for m in meshes]
         self._touching: dict[int, np.ndarray] = {}  # FaceDefMesh id -> triangles using its vertices
         # (mesh, FaceDefMesh ids) -> the vertices they move and the triangles touching them
-        self._moving: dict[tuple[object, ...], tuple[np.ndarray, ...]] = {}
+        self._moving: dict[tuple[object, ...], tuple[np.ndarray, tuple[np.ndarray, ...]]] = {}
         if face is not None:
             for table in [*face.tables.values(), *face.high_level_tables.values()]:
                 for fdm in table.meshes:
@@ -206,30 +206,12 @@ class Figure:
                 self._moving.clear()
             vertices = np.unique(np.concatenate([fdm.coord_index for fdm in tables]))
             touching = np.unique(np.concatenate([self._touching[id(fdm)] for fdm in tables]))
-            # the touched triangles over their own vertices only, and where the moved ones are
-            used, local = np.unique(mesh.triangles[touching], return_inverse=True)
-            self._moving[key] = (
-                vertices,
-                used,
-                local.reshape(-1, 3),
-                np.searchsorted(used, vertices),
-            )
-        vertices, used, tris, moved = self._moving[key]
+            self._moving[key] = (vertices, corner_columns(mesh.triangles[touching]))
+        vertices, columns = self._moving[key]
         if len(vertices) > len(points) * 9 // 10:
             return vertex_normals(points, mesh.triangles)
-        p = points[used]
-        a, b, c = p[tris[:, 0]], p[tris[:, 1]], p[tris[:, 2]]
-        face = np.cross(b - a, c - a)
-        flat = tris.reshape(-1)
-        sums = np.stack(
-            [
-                np.bincount(flat, np.repeat(face[:, i], 3), minlength=len(used))[moved]
-                for i in range(3)
-            ],
-            axis=1,
-        )
         normals = self.rest_normals[k].copy()
-        normals[vertices] = sums / np.maximum(np.linalg.norm(sums, axis=1, keepdims=True), 1e-12)
+        normals[vertices] = unit_rows(summed_normals(points, columns)[vertices])
         return normals
 
     def points_with_rest_face(

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mp4fba.compositor.figure import Figure
+from mp4fba.compositor.figure import Figure, FigurePose
 from mp4fba.compositor.framing import DEFAULT_CAMERA, frame_figure
 from mp4fba.compositor.render import Renderer
 from mp4fba.compositor.sources import Presentation, load_mp4, load_parts
@@ -119,11 +119,15 @@ class Player:
         high_level = self.face_schedule.high_level_at(t) if self.face_schedule else []
         return self.figure.points_and_normals(faps, baps, mask, high_level)[0]
 
-    def frame(self, t: float) -> np.ndarray:
-        """The image at time t (height, width, 3) uint8."""
+    def pose(self, t: float) -> FigurePose:
+        """The figure's pose at time t, before skinning (``Figure.pose``)."""
         faps, baps, mask = self.parameters(t)
         high_level = self.face_schedule.high_level_at(t) if self.face_schedule else []
-        pose = self.figure.pose(faps, baps, mask, high_level)
+        return self.figure.pose(faps, baps, mask, high_level)
+
+    def frame(self, t: float) -> np.ndarray:
+        """The image at time t (height, width, 3) uint8."""
+        pose = self.pose(t)
         return self.renderer.render(pose.points, pose.normals, pose.palette)
 
     def frame_times(self, start: float = 0.0, duration: float | None = None) -> np.ndarray:
@@ -141,9 +145,22 @@ class Player:
     def frames(
         self, start: float = 0.0, duration: float | None = None
     ) -> Iterator[tuple[int, np.ndarray]]:
-        """(frame number, image) for every output frame."""
-        for k, t in enumerate(self.frame_times(start, duration)):
-            yield k, self.frame(float(t))
+        """(frame number, image) for every output frame, the same images as ``frame`` gives.
+
+        Pipelined: the next frame is posed while the rasterizer threads fill this one, and
+        the caller's work on an image runs while the next one is rasterized; so the renderer
+        is the generator's until it ends (render nothing else in between)."""
+        times = [float(t) for t in self.frame_times(start, duration)]
+        self._draw(self.pose(times[0]))
+        for k in range(len(times)):
+            following = self.pose(times[k + 1]) if k + 1 < len(times) else None
+            image = self.renderer.read()
+            if following is not None:
+                self._draw(following)
+            yield k, image
+
+    def _draw(self, pose: FigurePose) -> None:
+        self.renderer.draw(pose.points, pose.normals, pose.palette)
 
     def close(self) -> None:
         """Free the renderer."""
@@ -208,8 +225,7 @@ def render_to_files(
             writer = Mp4Writer(output, size, fps, audio_path)
         if frames_dir is not None:
             Path(frames_dir).mkdir(parents=True, exist_ok=True)
-        for k, t in enumerate(times):
-            image = player.frame(float(t))
+        for k, image in player.frames(start, duration):
             if writer is not None:
                 writer.write(image)
             if frames_dir is not None:

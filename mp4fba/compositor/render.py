@@ -13,7 +13,10 @@ coordinates would sit beside ``in_color``.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,6 +93,20 @@ def _headless_environment() -> None:
     os.environ.setdefault("LIBGL_ALWAYS_SOFTWARE", "1")
 
 
+def gl_flush() -> Callable[[], None] | None:
+    """glFlush of the current EGL context (None where EGL does not give it). moderngl has no
+    flush: without one, llvmpipe's rasterizer threads would start on a frame only when its
+    pixels are read, so nothing could run beside them."""
+    try:
+        egl = ctypes.CDLL(ctypes.util.find_library("EGL") or "libEGL.so.1")
+        egl.eglGetProcAddress.restype = ctypes.c_void_p
+        egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+        address = egl.eglGetProcAddress(b"glFlush")
+    except (OSError, AttributeError):
+        return None
+    return ctypes.CFUNCTYPE(None)(address) if address else None
+
+
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
     """The 4x4 view matrix of a camera at `eye` looking at `target`."""
     up = np.array([0.0, 1.0, 0.0]) if up is None else up
@@ -160,16 +177,36 @@ class Camera:
 
 def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Area-weighted vertex normals of a triangle mesh."""
-    a, b, c = points[triangles[:, 0]], points[triangles[:, 1]], points[triangles[:, 2]]
-    face = np.cross(b - a, c - a)
-    n = len(points)
-    normals = np.empty((n, 3))
-    flat = triangles.reshape(-1)
-    for k in range(3):
-        weights = np.repeat(face[:, k], 3)
-        normals[:, k] = np.bincount(flat, weights, minlength=n)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return np.asarray(normals / np.maximum(length, 1e-12))
+    return unit_rows(summed_normals(points, corner_columns(triangles)))
+
+
+def unit_rows(vectors: np.ndarray) -> np.ndarray:
+    """Each row scaled to length 1 (rows of length 0 stay 0)."""
+    length = np.linalg.norm(vectors, axis=1, keepdims=True)
+    return np.asarray(vectors / np.maximum(length, 1e-12))
+
+
+def corner_columns(triangles: np.ndarray) -> tuple[np.ndarray, ...]:
+    """For ``summed_normals``: the triangles' first, second and third corners, and every
+    corner in order, each as one contiguous index array."""
+    triangles = np.asarray(triangles, np.intp)
+    return (*(np.ascontiguousarray(triangles[:, c]) for c in range(3)), triangles.reshape(-1))
+
+
+def summed_normals(points: np.ndarray, columns: tuple[np.ndarray, ...]) -> np.ndarray:
+    """(len(points), 3): the sum of the (twice area-long) normals of the triangles at each
+    vertex, added in triangle order; `columns` is ``corner_columns`` of the triangles.
+    Worked one coordinate at a time (contiguous arrays: three times faster than rows), the
+    same terms as np.cross and np.bincount over rows."""
+    first, second, third, flat = columns
+    x, y, z = (np.ascontiguousarray(points[:, k]) for k in range(3))
+    ax, ay, az = x.take(first), y.take(first), z.take(first)
+    ux, uy, uz = x.take(second) - ax, y.take(second) - ay, z.take(second) - az
+    vx, vy, vz = x.take(third) - ax, y.take(third) - ay, z.take(third) - az
+    sums = np.empty((len(points), 3))
+    for k, face in enumerate((uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx)):
+        sums[:, k] = np.bincount(flat, np.repeat(face, 3), minlength=len(points))
+    return sums
 
 
 class Renderer:
@@ -255,6 +292,7 @@ class Renderer:
         assert isinstance(mvp, moderngl.Uniform) and isinstance(eye, moderngl.Uniform)
         mvp.write(camera.matrix(aspect).T.astype("f4").tobytes())
         eye.value = tuple(float(v) for v in camera.eye)
+        self._flush = gl_flush()
 
     def render(
         self,
@@ -264,6 +302,18 @@ class Renderer:
     ) -> np.ndarray:
         """One frame as an (height, width, 3) uint8 array, top row first. Without a palette
         the points (and normals) are drawn where they are."""
+        self.draw(points, normals, palette)
+        return self.read()
+
+    def draw(
+        self,
+        points: np.ndarray,
+        normals: np.ndarray | None = None,
+        palette: np.ndarray | None = None,
+    ) -> None:
+        """Start one frame (as ``render``): the vertex work is done on return, the rasterizer
+        threads fill the pixels meanwhile; ``read`` waits for them and gives the image. The
+        arrays are copied, so the caller may overwrite them at once."""
         import moderngl
 
         if normals is None:
@@ -278,6 +328,11 @@ class Renderer:
         self.ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.ctx.clear(*BACKGROUND, 1.0)
         self.textures.draw(self.vao, len(self.triangles))
+        if self._flush is not None:
+            self._flush()
+
+    def read(self) -> np.ndarray:
+        """The frame ``draw`` started, once rasterized: (height, width, 3) uint8, top row first."""
         if self.samples:
             self.ctx.copy_framebuffer(self.resolved, self.msaa)
             raw = self.resolved.read(components=4)
