@@ -320,9 +320,9 @@ class Renderer:
             normals = vertex_normals(points, self.triangles)
         data = np.empty((self.n_points, 6), np.float32)
         data[:, :3], data[:, 3:] = points, normals
-        self.dynamic.write(data.tobytes())
+        self.dynamic.write(data)
         matrices = self._identity if palette is None else np.asarray(palette, np.float32)
-        self.palette_buffer.write(np.ascontiguousarray(matrices.transpose(0, 2, 1)).tobytes())
+        self.palette_buffer.write(np.ascontiguousarray(matrices.transpose(0, 2, 1)))
         self.msaa.use()
         # back faces are culled: llvmpipe would shade them all; the mouth has its own dark cavity
         self.ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
