@@ -9,6 +9,10 @@ matrices and their weights (linear blend skinning, ``skinning.py``); the palette
 block written once a frame. Points given already posed use one identity matrix.
 Attributes are named ``in_*`` per vertex, uniforms by what they hold; a texture sampler and its
 coordinates would sit beside ``in_color``.
+
+``render`` is ``draw`` (upload, the vertex work, then a glFlush that sets llvmpipe's rasterizer
+threads going) and ``read`` (wait for them, copy the pixels); ``Player.frames`` poses the next
+frame between the two.
 """
 
 from __future__ import annotations
