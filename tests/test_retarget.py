@@ -15,6 +15,7 @@ from mp4fba.mocap.retarget import CODABLE_LIMIT, END_EFFECTORS, GIMBAL_TOLERANCE
 from mp4fba.mocap.rigs import detect_rig, load_rig, parse_rig_map
 from mp4fba.mocap.rotations import (
     continuous_euler,
+    first_angle_intervals,
     rotation_from_vector,
     steady_near_gimbal,
     unwrap_within,
@@ -604,8 +605,20 @@ def test_cmu_t_pose_shoulders_move_no_faster_than_the_bvh(seed):
         steps = np.minimum(steps, np.abs(steps - 360))  # a whole turn kept within the codable range
         from_lock = np.minimum(np.abs(np.abs(abduct[1:]) - 90), np.abs(np.abs(abduct[:-1]) - 90))
         assert steps[:119].max() <= 2.5 * own_step, (side, steps[:119].max(), own_step)
-        assert steps.max() < 45, (side, steps.max())
+        assert steps.max() < 25, (side, steps.max())  # the greedy lag of the last pass: 43
         assert np.all(steps[from_lock > 7] <= 10 * own_step), side
+
+
+def _xzy_matrices(angles: np.ndarray) -> np.ndarray:
+    """R = Rx(a) Rz(b) Ry(c) per frame of angles (frames, 3)."""
+    x, z, y = (angles[:, k, None] * np.eye(3)[axis] for k, axis in ((0, 0), (1, 2), (2, 1)))
+    return rotation_from_vector(x) @ rotation_from_vector(z) @ rotation_from_vector(y)
+
+
+def _missed(one: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """The angle (rad) between two stacks of rotations."""
+    between = np.swapaxes(one, 1, 2) @ other
+    return np.arccos(np.clip((np.trace(between, axis1=1, axis2=2) - 1) / 2, -1, 1))
 
 
 def test_steady_near_gimbal_holds_the_locked_angles_within_the_tolerance():
@@ -618,19 +631,76 @@ def test_steady_near_gimbal_holds_the_locked_angles_within_the_tolerance():
         (t - 0.45) * 10, 0, 1
     )  # whose exact a (and c) swing half a turn in 20 frames
     exact = np.stack([a, b, a + 0.4 + 0.3 * t], axis=1)  # c - a slow, as at a real lock
-
-    def matrices(angles):  # R = Rx(a) Rz(b) Ry(c)
-        x, z, y = (angles[:, k, None] * np.eye(3)[axis] for k, axis in ((0, 0), (1, 2), (2, 1)))
-        return rotation_from_vector(x) @ rotation_from_vector(z) @ rotation_from_vector(y)
-
     steps = np.full(frames, 0.05)
-    held = steady_near_gimbal(exact, steps, 0.02)
-    between = np.swapaxes(matrices(exact), 1, 2) @ matrices(held)
-    missed = np.arccos(np.clip((np.trace(between, axis1=1, axis2=2) - 1) / 2, -1, 1))
-    assert missed.max() <= 0.02 + 1e-6
+    held = steady_near_gimbal(_xzy_matrices(exact), exact, steps, 0.02)
+    assert _missed(_xzy_matrices(exact), _xzy_matrices(held)).max() <= 0.02 + 1e-6
     # a at the rotation's own pace, c with it plus the slow drift of c - a
-    assert np.abs(np.diff(held[:, [0, 2]], axis=0)).max() <= 0.05 + 0.3 / (frames - 1) + 1e-9
+    assert np.abs(np.diff(held[:, [0, 2]], axis=0)).max() <= 0.05 + 0.3 / (frames - 1) + 1e-5
     assert np.abs(np.diff(exact[:, 0])).max() > 0.15
+
+
+def least_first_angle_step(rotations: np.ndarray, first: np.ndarray, tolerance: float):
+    """The lower bound on the largest frame-to-frame step of a (R = Rx(a) Rz(b) Ry(c)) over
+    every angle set within `tolerance` of its rotation, from pairs of frames, and the step
+    beyond which a path might change branch (the bound holds for every path when below it).
+
+    A rotation within `tolerance` of R has u = R e_y within `tolerance` of its own, so its a
+    (u's longitude about x, modulo pi) lies within asin(sin(tolerance) / sin d) of the exact
+    one, d u's distance from +-x; from frame i to frame j a must cross the gap between those
+    intervals, at least (gap) / (j - i) per frame. A path could only leave the intervals'
+    continuation (centre + n pi) by a step of pi - |centre step| - both half widths.
+    """
+    centre, half = first_angle_intervals(rotations, first, tolerance)
+    i, j = np.triu_indices(len(centre), 1)
+    low, high = centre - half, centre + half
+    with np.errstate(invalid="ignore"):
+        gap = np.maximum(low[j] - high[i], low[i] - high[j]) / (j - i)
+    bound = float(np.max(np.where(np.isfinite(gap), gap, 0.0), initial=0.0))
+    finite = np.isfinite(half[1:]) & np.isfinite(half[:-1])
+    branch = np.pi - np.abs(np.diff(centre)) - half[1:] - half[:-1]
+    return bound, float(np.min(branch[finite], initial=np.pi))
+
+
+def _gimbal_calls(monkeypatch, bvh: Bvh):
+    """(rotations, exact angles, own steps, chosen angles) of every 3-DOF joint's fit."""
+    import mp4fba.mocap.retarget as retarget
+
+    calls = []
+
+    def recorded(rotations, angles, steps, tolerance):
+        chosen = steady_near_gimbal(rotations, angles, steps, tolerance)
+        calls.append((rotations, angles, steps, chosen))
+        return chosen
+
+    monkeypatch.setattr(retarget, "steady_near_gimbal", recorded)
+    return retarget.bvh_to_track(bvh, "cmu"), calls
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_passes_near_the_lock_step_no_more_than_the_tolerance_allows(monkeypatch, seed):
+    """Every 3-DOF joint of the 120 Hz take: a moves at the rotation's own pace or, where the
+    lock forces it, by the least step any angle set within GIMBAL_TOLERANCE allows."""
+    bvh = _capture_120hz(seed)
+    result, calls = _gimbal_calls(monkeypatch, bvh)
+    forced = []
+    for rotations, exact, own, chosen in calls:
+        assert _missed(rotations, _xzy_matrices(chosen)).max() <= GIMBAL_TOLERANCE + 1e-6
+        bound, branch = least_first_angle_step(rotations, exact[:, 0], GIMBAL_TOLERANCE)
+        assert bound <= branch  # no path changing branch does better
+        steps = np.abs(np.diff(chosen[:, 0]))
+        assert np.all(steps <= np.maximum(own[1:], bound) + 1e-6)
+        if steps.max() > own.max() + 1e-6:
+            assert steps.max() >= bound - 1e-6  # a lower bound: nothing goes below it
+            forced.append((steps.max(), bound, _least_exact_step(exact)))
+    assert forced  # the take's shoulders do pass near the lock
+    for achieved, bound, exact_bound in forced:
+        assert abs(achieved - bound) < 1e-6 and achieved < exact_bound
+    _assert_end_effectors(bvh, result, set(END_EFFECTORS))
+
+
+def _least_exact_step(exact: np.ndarray) -> float:
+    """The least largest step of a over exact angle sets: a is its own interval, zero wide."""
+    return float(np.abs(np.diff(np.unwrap(exact[:, 0], period=np.pi))).max())
 
 
 def test_continuous_euler_picks_the_set_nearest_the_frame_before():

@@ -263,7 +263,7 @@ def _fit_angles(target: np.ndarray, joint: str, bone: np.ndarray) -> dict[str, n
     used = (("x" in letters), ("z" in letters), ("y" in letters))
     full = continuous_euler(np.radians(euler_angles(target, "XZY")), used)  # R = Rx Rz Ry
     if all(used):
-        full = steady_near_gimbal(full, _turn_per_frame(target), GIMBAL_TOLERANCE)
+        full = steady_near_gimbal(target, full, _turn_per_frame(target), GIMBAL_TOLERANCE)
     by_letter = {letter: full[:, k] for k, letter in enumerate("xzy")}
     angles = {d.role: by_letter[d.axis_letter] * d.axis_sign for d in dofs}
     if len(dofs) == 3 or not dofs:

@@ -221,42 +221,117 @@ def _wrapped_array(angles: np.ndarray) -> np.ndarray:
     return np.asarray((angles + math.pi) % TURN - math.pi)
 
 
-def steady_near_gimbal(angles: np.ndarray, steps: np.ndarray, tolerance: float) -> np.ndarray:
-    """Euler angles (frames, 3) of R = Rx(a) Rz(b) Ry(c), radians, whose a and c move no faster
-    than the rotation itself where b nears +-90 degrees, missing it by at most `tolerance`.
+def steady_near_gimbal(
+    rotations: np.ndarray, angles: np.ndarray, steps: np.ndarray, tolerance: float
+) -> np.ndarray:
+    """Euler angles (frames, 3) of rotations R = Rx(a) Rz(b) Ry(c) (frames, 3, 3), radians,
+    each within `tolerance` of its rotation, whose first angle a moves as little per frame as
+    that allows where b nears +-90 degrees (a shoulder raised sideways to the horizontal).
 
-    Near that lock (a shoulder raised sideways to the horizontal, whose abduction is b) only
-    c - a (at +90) or c + a (at -90) sets the rotation: the exact a and c swing by up to half a
-    turn in a few frames for a small move. Turning a by d and c by +-d turns the rotation by
-    d * sqrt(2 - 2 |sin b|) only, and the other angle set (a + pi, pi - b, c + pi) lies on that
-    line too; so each frame takes, of the exact sets and their whole turns, the a nearest the a
-    before, follows it with steps no larger than `steps` (per frame: how far the rotation
-    itself turns), and lags behind it as far as `tolerance` (radians of rotation) allows.
+    `angles` are exact sets of the rotations (continuous), `steps` how far each rotation turns
+    from the frame before. a is the longitude about x of u = R e_y, and the lock is where u
+    meets +-x: the rotations within `tolerance` of R take every a with
+    |sin(a - longitude)| <= sin(tolerance) / sin(d), d the angular distance of u from +-x (any
+    a when d <= tolerance). Through those intervals a follows its exact value at most as fast
+    as the rotation turns (so a hold stays calm), faster only by the least amount that some
+    path through every interval needs (`least_forced_step`); b and c then come from the
+    nearest rotation having that a.
     """
-    chosen = np.array(angles, float)
-    if len(chosen) < 2:
-        return chosen
-    sin_b = np.sin(chosen[:, 1])
-    cost = np.sqrt(np.maximum(2.0 - 2.0 * np.abs(sin_b), 0.0))  # rotation per radian of d
-    reaches = (tolerance / np.maximum(cost, 1e-300)).tolist()  # the other set: the same cost
-    signs = np.where(sin_b >= 0, 1.0, -1.0).tolist()
-    limits = np.asarray(steps, float).tolist()
-    rows = chosen.tolist()
-    previous = rows[0][0]
-    for k in range(1, len(rows)):
-        a, b, c = _nearest_set(rows[k][0], rows[k][1], rows[k][2], previous)
-        reach, limit = reaches[k], limits[k]
-        followed = previous + min(max(a - previous, -limit), limit)
-        held = min(max(followed, a - reach), a + reach)
-        rows[k] = [held, b, c + signs[k] * (held - a)]
-        previous = held
-    return np.array(rows)
+    exact = np.array(angles, float)
+    if len(exact) < 2:
+        return exact
+    matrices = np.asarray(rotations, float)
+    centre, half_width = first_angle_intervals(matrices, exact[:, 0], tolerance)
+    own = np.asarray(steps, float)
+    forced = least_forced_step(centre - half_width, centre + half_width, own)
+    allowed = np.maximum(own, forced)
+    reachable = _still_reachable(centre - half_width, centre + half_width, allowed)
+    assert reachable is not None  # `forced` is the least step that reaches every interval
+    chosen = _follow(centre, *reachable, own, allowed)
+    return _sets_with_first_angle(matrices, chosen, exact[0])
 
 
-def _nearest_set(a: float, b: float, c: float, reference: float) -> tuple[float, float, float]:
-    """Of the two Euler sets of (a, b, c) and their whole turns, the one whose a is nearest
-    `reference` (b of the other set taken nearest b)."""
-    if abs(_nearest(a, reference) - reference) > math.pi / 2:
-        a, b, c = a + math.pi, _nearest(math.pi - b, b), c + math.pi
-    turned = _nearest(a, reference) - a
-    return a + turned, b, c + (turned if math.sin(b) >= 0 else -turned)
+def first_angle_intervals(
+    rotations: np.ndarray, first: np.ndarray, tolerance: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, half width) per frame of the a that rotations within `tolerance` of each
+    R = Rx(a) Rz(b) Ry(c) can take: centre the exact `first` angles continued modulo half a
+    turn (the other angle set adds pi), half width inf where the lock itself is that near."""
+    u = np.asarray(rotations, float)[:, :, 1]
+    sin_d = np.hypot(u[:, 1], u[:, 2])
+    ratio = math.sin(tolerance) / np.maximum(sin_d, 1e-300)
+    half_width = np.where(ratio >= 1.0, np.inf, np.arcsin(np.minimum(ratio, 1.0)))
+    return np.unwrap(np.asarray(first, float), period=math.pi), half_width
+
+
+def least_forced_step(lower: np.ndarray, upper: np.ndarray, own: np.ndarray) -> float:
+    """The least s such that a path through the intervals [lower, upper] (per frame) moves
+    at most max(own, s) per frame (0 when `own` suffices), to 1e-9 rad."""
+    if _still_reachable(lower, upper, own) is not None:
+        return 0.0
+    low, high = 0.0, math.pi
+    while high - low > 1e-9:
+        middle = (low + high) / 2
+        if _still_reachable(lower, upper, np.maximum(own, middle)) is None:
+            low = middle
+        else:
+            high = middle
+    return high
+
+
+def _still_reachable(
+    lower: np.ndarray, upper: np.ndarray, allowed: np.ndarray
+) -> tuple[list[float], list[float]] | None:
+    """Per frame, the values from which every later interval stays reachable with steps of at
+    most `allowed` (each frame's step from the one before); None if some frame has none."""
+    low, high = np.asarray(lower, float).tolist(), np.asarray(upper, float).tolist()
+    step = np.asarray(allowed, float).tolist()
+    for k in range(len(low) - 2, -1, -1):
+        low[k] = max(low[k], low[k + 1] - step[k + 1])
+        high[k] = min(high[k], high[k + 1] + step[k + 1])
+        if low[k] > high[k]:
+            return None
+    return low, high
+
+
+def _follow(
+    centre: np.ndarray,
+    lower: list[float],
+    upper: list[float],
+    own: np.ndarray,
+    allowed: np.ndarray,
+) -> np.ndarray:
+    """a per frame: towards `centre` by at most `own`, by more (up to `allowed`) only where
+    staying within [lower, upper] asks it."""
+    wanted, calm, most = (np.asarray(x, float).tolist() for x in (centre, own, allowed))
+    chosen = [min(max(wanted[0], lower[0]), upper[0])]
+    for k in range(1, len(wanted)):
+        previous = chosen[-1]
+        followed = previous + min(max(wanted[k] - previous, -calm[k]), calm[k])
+        low = max(lower[k], previous - most[k])
+        high = min(upper[k], previous + most[k])
+        chosen.append(min(max(followed, low), high))
+    return np.array(chosen)
+
+
+def _sets_with_first_angle(
+    rotations: np.ndarray, first: np.ndarray, start: np.ndarray
+) -> np.ndarray:
+    """(a, b, c) per frame of the rotation nearest each R whose a is `first`: R turned by the
+    least rotation that takes u = R e_y into the plane through x at angle a, where
+    Rz(b) Ry(c) = Rx(-a) Q R; b and c continued from frame to frame, from `start`'s turns."""
+    u = rotations[:, :, 1]
+    normal = np.stack([np.zeros_like(first), -np.sin(first), np.cos(first)], axis=1)
+    into = u - np.sum(u * normal, axis=1, keepdims=True) * normal
+    into /= np.linalg.norm(into, axis=1, keepdims=True)
+    axis = np.cross(u, into)
+    sin = np.linalg.norm(axis, axis=1, keepdims=True)
+    angle = np.arctan2(sin, np.sum(u * into, axis=1, keepdims=True))
+    turn = rotation_from_vector(axis * np.where(sin > 1e-15, angle / np.maximum(sin, 1e-300), 0.0))
+    back = rotation_from_vector(-first[:, None] * np.array([1.0, 0.0, 0.0]))
+    rest = back @ turn @ rotations  # Rz(b) Ry(c)
+    middle = np.unwrap(np.arctan2(-rest[:, 0, 1], rest[:, 1, 1]))
+    last = np.unwrap(np.arctan2(-rest[:, 2, 0], rest[:, 2, 2]))
+    middle += TURN * np.round((start[1] - middle[0]) / TURN)
+    last += TURN * np.round((start[2] - last[0]) / TURN)
+    return np.stack([first, middle, last], axis=1)
