@@ -23,7 +23,7 @@ from mp4fba.fba.efficient import held_body
 from mp4fba.fba.fill import FitRule, after_fill
 from mp4fba.fba.layout import FAP_QP
 from mp4fba.fba.skips import held_track
-from mp4fba.inputs import read_input, sniff_kind
+from mp4fba.inputs import print_warnings, read_input, sniff_kind
 from mp4fba.params import NUM_BAPS, NUM_FAPS, bap, bap_steps, fap
 
 
@@ -84,9 +84,11 @@ def load(
         from mp4fba.mocap.retarget import bvh_to_track
 
         return bvh_to_track(read_bvh(data)).track, None
-    from mp4fba.formats import read_animation
+    from mp4fba.formats import parse_animation
 
-    return read_animation(path, bap_units=bap_units), None
+    parsed = parse_animation(path, bap_units=bap_units)
+    print_warnings(parsed.warnings)
+    return parsed.track, None
 
 
 def compare_tracks(

@@ -72,6 +72,23 @@ def test_frame_counts_must_agree(capsys: pytest.CaptureFixture[str]) -> None:
     assert "108 frames" in capsys.readouterr().err
 
 
+def test_the_readers_warnings_are_printed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A .fap whose header promises more frames than it holds: compare says so on stderr, as
+    encode and plot do, and compares the frames it has."""
+    lines = shared_path("data", "fap", "xface_joy.fap").read_text().splitlines()
+    version, name, fps, frames = lines[0].split()[:4]
+    fap = tmp_path / "short.fap"
+    fap.write_text("\n".join([f"{version} {name} {fps} 200", *lines[1:]]) + "\n")
+    stream = tmp_path / "short.fba"
+    assert main(["encode", str(fap), "-o", str(stream)]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(fap), str(stream)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"warning: {fap}:1: the header announces 200 frames, the file holds {frames}"]
+
+
 def test_plot_rd_draws_both_policies(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("matplotlib")
     fap = shared_path("data", "fap", "vreng_eyes.fap")

@@ -453,3 +453,16 @@ def test_a_bifs_scene_exports_like_its_xmt(tmp_path):
     sampled = sample(from_bifs)
     glb = read_glb(export_glb(from_bifs, sampled), "bifs.glb")
     assert _compare_with_compositor(from_xmt, sample(from_xmt), glb, every=20) < 1e-4
+
+
+def test_an_anim_files_reader_warnings_are_printed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mp4fba.export.source import animation_file
+
+    fap = tmp_path / "short.fap"
+    fap.write_text("2.1 short 25 5\n" + " ".join(["0", "0", "1"] + ["0"] * 65) + "\n0 40\n")
+    track, times = animation_file(fap)
+    assert track.n_frames == 1 and times.tolist() == [0.0]
+    warning = f"warning: {fap}:1: the header announces 5 frames, the file holds 1"
+    assert capsys.readouterr().err.splitlines() == [warning]

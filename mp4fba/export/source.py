@@ -24,7 +24,7 @@ from mp4fba.compositor.sources import (
 )
 from mp4fba.compositor.timeline import BodySchedule, FaceSchedule, frame_count
 from mp4fba.errors import Mp4fbaError
-from mp4fba.inputs import read_input
+from mp4fba.inputs import print_warnings, read_input
 from mp4fba.params import NUM_BAPS, NUM_FAPS
 
 STREAM = "stream"  # --anim without a file: the input's own animation
@@ -88,10 +88,11 @@ def animation_file(path: Path) -> tuple[Track, np.ndarray]:
     if suffix == ".fba":
         return decode_fba(read_input(path), str(path))
     if suffix in (".fap", ".bap"):
-        from mp4fba.formats import read_animation
+        from mp4fba.formats import parse_animation
 
-        track = read_animation(path)
-        return track, np.arange(track.n_frames) / track.fps
+        parsed = parse_animation(path)
+        print_warnings(parsed.warnings)
+        return parsed.track, np.arange(parsed.track.n_frames) / parsed.track.fps
     raise Mp4fbaError(
         f"--anim takes a .fba, .fap or .bap file, not {suffix or 'a file without suffix'}",
         file=str(path),
