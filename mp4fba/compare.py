@@ -23,7 +23,7 @@ from mp4fba.fba.efficient import held_body
 from mp4fba.fba.fill import FitRule, after_fill
 from mp4fba.fba.layout import FAP_QP
 from mp4fba.fba.skips import held_track
-from mp4fba.inputs import print_warnings, read_input, sniff_kind
+from mp4fba.inputs import kind_or_suffix, print_warnings, read_input, sniff_kind
 from mp4fba.params import NUM_BAPS, NUM_FAPS, bap, bap_steps, fap
 
 
@@ -71,14 +71,15 @@ def load(
 
     data = read_input(path)
     name = str(path)
-    kind = sniff_kind(data)
-    if kind == "fba":
-        return held_track(decode(data, bap_steps=bap_steps_table, name=name)), data
-    if kind == "mp4":
+    kind = kind_or_suffix(path, sniff_kind(data))
+    if kind in ("fba", "mp4"):
         from mp4fba.plot import fba_stream_of_mp4
 
-        stream = fba_stream_of_mp4(path)
-        return held_track(decode(stream, bap_steps=bap_steps_table, name=name)), stream
+        stream = data if kind == "fba" else fba_stream_of_mp4(path)
+        try:
+            return held_track(decode(stream, bap_steps=bap_steps_table, name=name)), stream
+        except Mp4fbaError as error:
+            raise error.located(file=name) from None
     if Path(path).suffix.lower() == ".bvh":
         from mp4fba.formats.bvh import read_bvh
         from mp4fba.mocap.retarget import bvh_to_track

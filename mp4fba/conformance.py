@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mp4fba.errors import Mp4fbaError
+from mp4fba.inputs import looks_like
 from mp4fba.systems.files import CHECKERS  # which module checks which kind of file
 
 EXIT_CLEAN = 0  # every file conforms
@@ -64,9 +65,10 @@ class FileResult:
 def check_data(data: bytes, name: str, kind: str, **options: Any) -> FileResult:
     """Run the checker of `kind` (a key of CHECKERS) over a file's bytes."""
     if kind not in CHECKERS:
-        return FileResult(
-            name, kind, unreadable="not an XMT-A scene, an FBA stream, a .ttsi file or an MP4 file"
-        )
+        what = looks_like(data)
+        if len(data):
+            what = f"not an XMT-A scene, an FBA stream, a .ttsi file or an MP4 file: {what}"
+        return FileResult(name, kind, unreadable=what)
     checker = importlib.import_module(CHECKERS[kind])
     problems: list[Mp4fbaError] = checker.check(data, name, **options)
     return FileResult(name, kind, [problem.located(file=name) for problem in problems])

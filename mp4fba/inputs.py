@@ -26,6 +26,38 @@ MP4_TOP_BOXES = (b"ftyp", b"moov", b"mdat", b"free", b"skip", b"wide")
 FileKind = Literal["fba", "ttsi", "bifs", "mp4", "xml", "text"]
 
 
+# What a file of each kind is, for a sentence that says what a command was given instead.
+KIND_NAMES: dict[str, str] = {
+    "fba": "an FBA stream (.fba)",
+    "ttsi": "a .ttsi speech file",
+    "bifs": "a .bifs scene file",
+    "mp4": "an MP4 file",
+    "xml": "an XML document",
+    "text": "a text file (.fap, .bap or .bvh)",
+}
+
+
+def looks_like(data: Any) -> str:
+    """What a file (its bytes, or the first of them) looks like, as the end of a sentence."""
+    head = bytes(data[:SNIFF_BYTES])
+    if not head:
+        return "the file is empty"
+    kind = sniff_kind(head)
+    if kind == "text" and not _is_text(head):
+        return f"its first bytes ({head[:4].hex(' ').upper()}) begin none of them"
+    return f"it looks like {KIND_NAMES[kind]}"
+
+
+def _is_text(head: bytes) -> bool:
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError as error:
+        text = head[: error.start].decode("utf-8")
+        if len(head) - error.start > 3:  # not just a character cut at the end
+            return False
+    return all(c.isprintable() or c in "\t\r\n" for c in text)
+
+
 def read_input(path: str | os.PathLike[str], limit: int = MAX_INPUT_BYTES) -> bytes:
     """Read a whole input file, refusing missing files, folders and files over `limit` bytes."""
     file = Path(path)
@@ -74,6 +106,26 @@ def sniff_kind(data: bytes) -> FileKind:
     if head.startswith(b"<"):
         return "xml"
     return "text"
+
+
+# Suffixes that name a binary stream, whose reader says best what is wrong with such a file.
+STREAM_SUFFIXES: dict[str, FileKind] = {
+    ".fba": "fba",
+    ".mp4": "mp4",
+    ".m4v": "mp4",
+    ".m4a": "mp4",
+    ".mov": "mp4",
+    ".3gp": "mp4",
+}
+
+
+def kind_or_suffix(path: str | os.PathLike[str], kind: FileKind) -> FileKind:
+    """`kind` (from the content), except that a file named as an FBA stream or an MP4 file
+    whose content is not recognised is taken for what its name says, so that reading it says
+    what is wrong with it (not that it is neither a .fap nor a .bap)."""
+    if kind == "text":
+        return STREAM_SUFFIXES.get(Path(path).suffix.lower(), kind)
+    return kind
 
 
 def map_file(path: str | os.PathLike[str]) -> Any:

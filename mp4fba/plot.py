@@ -118,10 +118,10 @@ def load_animation(
 ) -> Animation:
     """Read a .fap/.bap file, or decode an .fba stream or the first FBA track of an MP4 file."""
     from mp4fba.formats import parse_animation
-    from mp4fba.inputs import read_input, sniff_file
+    from mp4fba.inputs import kind_or_suffix, read_input, sniff_file
 
     name = str(path)
-    kind = sniff_file(path)
+    kind = kind_or_suffix(path, sniff_file(path))
     if kind == "fba":
         return _decoded_animation(read_input(Path(path)), name, bap_steps)
     if kind == "mp4":
@@ -162,10 +162,13 @@ def fba_stream_of_mp4(path: str | os.PathLike[str]) -> bytes:
     from mp4fba.systems.kinds.fba import fba_stream_of
     from mp4fba.systems.stream import StreamKind
 
+    from mp4fba.inputs import sniff_file
+
     try:
         mp4 = open_mp4(path)
     except Mp4fbaError as error:
-        error.message = f"this looks like an MP4 file but it cannot be read: {error.message}"
+        if sniff_file(path) == "mp4":  # else its sentence says what it looks like instead
+            error.message = f"this looks like an MP4 file but it cannot be read: {error.message}"
         raise
     track = next((t for t in mp4.tracks if t.kind == StreamKind.FBA), None)
     if track is None:
@@ -181,7 +184,10 @@ def fba_stream_of_mp4(path: str | os.PathLike[str]) -> bytes:
 def _decoded_animation(data: bytes, name: str, bap_steps: str) -> Animation:
     from mp4fba.fba import decode
 
-    decoded = decode(data, bap_steps=bap_steps, name=name)
+    try:
+        decoded = decode(data, bap_steps=bap_steps, name=name)
+    except Mp4fbaError as error:
+        raise error.located(file=name) from None
     frames = decoded.frames
     times = np.array([frame.pts_ms / 1000.0 for frame in frames], np.float64)
     intra = np.array([frame.is_intra for frame in frames], bool)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mp4fba.errors import Mp4fbaError
-from mp4fba.inputs import map_file
+from mp4fba.inputs import SNIFF_BYTES, looks_like, map_file, sniff_kind
 from mp4fba.systems import descriptors as od
 from mp4fba.systems.boxes import Box, read_boxes
 from mp4fba.systems.fragments import TrackFragment, extend_layouts
@@ -155,6 +155,9 @@ def _read_track(trak: Box, movie_timescale: int, file_size: int) -> Mp4Track:
 
 def read_mp4(data: Any) -> Mp4File:
     """Parse an MP4 file held in `data` (bytes, memoryview or mmap)."""
+    reason = _plainly_not_mp4(data)
+    if reason is not None:
+        raise Mp4fbaError(reason, byte=0)
     boxes = read_boxes(data)
     top = {b.name for b in boxes}
     if "moov" not in top:
@@ -181,6 +184,22 @@ def read_mp4(data: Any) -> Mp4File:
             rule="ISO/IEC 14496-12 §8.8.1",
         )
     return result
+
+
+def _plainly_not_mp4(data: Any) -> str | None:
+    """Why `data` cannot be an MP4 file when it is plainly something else (None when it may
+    be one: a known first box, or any box whose size fits the file and whose type is text)."""
+    head = bytes(data[:SNIFF_BYTES])
+    kind = sniff_kind(head)
+    if kind == "mp4":
+        return None
+    size = int.from_bytes(head[:4], "big")
+    named = len(head) >= 8 and all(0x20 <= b < 0x7F for b in head[4:8])
+    if kind == "text" and named and (size in (0, 1) or 8 <= size <= len(data)):
+        return None
+    if not head:
+        return "the file is empty"
+    return f"this is not an MP4 file (which begins with a box such as ftyp): {looks_like(head)}"
 
 
 def _add_fragments(mp4: Mp4File, moov: Box) -> None:

@@ -8,7 +8,7 @@ import importlib
 from typing import Any
 
 from mp4fba.errors import Mp4fbaError
-from mp4fba.inputs import sniff_kind
+from mp4fba.inputs import looks_like, sniff_kind
 from mp4fba.systems.kinds import REGISTERED
 
 # kind -> module whose `check(data: bytes, name: str, **options) -> list[Mp4fbaError]` returns
@@ -53,12 +53,13 @@ def describe_file(
     """What an FBA stream, a .ttsi file or an MP4 file holds: the report and its text."""
     kind = sniff_kind(data)
     if kind not in REPORTERS:
-        raise Mp4fbaError(
-            "this is not an FBA stream (starts with 000001BA), a .ttsi file or an "
-            "MP4 file (a box such as ftyp first)",
-            file=name,
-            byte=0,
-        )
+        what = looks_like(data)
+        if len(data):
+            what = (
+                "info describes FBA streams (which begin with 000001BA), .ttsi files and MP4 "
+                f"files (a box such as ftyp first); {what}"
+            )
+        raise Mp4fbaError(what, file=name, byte=0)
     module = importlib.import_module(REPORTERS[kind])
     report: dict[str, Any] = module.info_report(data, name, bap_steps=bap_steps)
     return report, str(module.format_report(report))

@@ -178,9 +178,14 @@ def _error(message: str, path: str, offset: int) -> Mp4fbaError:
     return Mp4fbaError(message, path=path, byte=offset, rule=RULE)
 
 
+def printable_type(box_type: bytes) -> str:
+    """A box type as text, with bytes outside printable ASCII as \\xNN."""
+    return "".join(chr(b) if 0x20 <= b < 0x7F else f"\\x{b:02x}" for b in box_type)
+
+
 def _child_path(parent: str, box_type: bytes, seen: dict[bytes, int]) -> str:
     seen[box_type] = seen.get(box_type, 0) + 1
-    name = box_type.decode("latin-1")
+    name = printable_type(box_type)
     index = seen[box_type]
     step = f"{name}[{index}]" if index > 1 or box_type == b"trak" else name
     return f"{parent}/{step}" if parent else step
@@ -210,7 +215,7 @@ def read_box_header(
         raise _error(f"box size {size} is smaller than its own header", path, offset)
     if size > end - offset:
         raise _error(
-            f"box '{box_type.decode('latin-1')}' claims {size} bytes but its parent "
+            f"box '{printable_type(box_type)}' claims {size} bytes but its parent "
             f"has only {end - offset} left",
             path,
             offset,
