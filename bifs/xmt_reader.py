@@ -167,6 +167,9 @@ class _Context:
 # ---------------------------------------------------------------- reading
 
 
+_BOMS = (b"\xef\xbb\xbf", b"\xff\xfe", b"\xfe\xff")  # UTF-8, UTF-16 LE and BE
+
+
 def parse_xml(
     data: bytes, name: str = "<xmt>", max_bytes: int = MAX_DOCUMENT_BYTES
 ) -> tuple[etree._Element, _Source]:
@@ -175,6 +178,17 @@ def parse_xml(
         raise Mp4fbaError(
             f"the document is {len(data)} bytes, more than the {max_bytes} this reader accepts",
             file=name,
+            rule=RULE,
+        )
+    if not data.lstrip(b" \t\r\n").startswith((b"<", *_BOMS)):
+        from mp4fba.inputs import looks_like  # what it is instead: an FBA stream, a .bifs ...
+
+        raise Mp4fbaError(
+            f"this is not an XML document (an XMT-A scene begins with '<'): {looks_like(data)}"
+            if data.strip()
+            else "the document is empty: an XMT-A scene begins with '<XMT-A'",
+            file=name,
+            byte=0,
             rule=RULE,
         )
     match = _DOCTYPE.search(data)

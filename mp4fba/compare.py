@@ -23,7 +23,7 @@ from mp4fba.fba.efficient import held_body
 from mp4fba.fba.fill import FitRule, after_fill
 from mp4fba.fba.layout import FAP_QP
 from mp4fba.fba.skips import held_track
-from mp4fba.inputs import kind_or_suffix, print_warnings, read_input, sniff_kind
+from mp4fba.inputs import kind_or_suffix, looks_like, print_warnings, read_input, sniff_kind
 from mp4fba.params import NUM_BAPS, NUM_FAPS, bap, bap_steps, fap
 
 
@@ -80,6 +80,13 @@ def load(
             return held_track(decode(stream, bap_steps=bap_steps_table, name=name)), stream
         except Mp4fbaError as error:
             raise error.located(file=name) from None
+    if kind != "text":
+        raise Mp4fbaError(
+            "compare reads .fap, .bap and .bvh files, FBA streams (.fba) and MP4 files with an "
+            f"FBA track; {looks_like(data)}",
+            file=name,
+            byte=0,
+        )
     if Path(path).suffix.lower() == ".bvh":
         from mp4fba.formats.bvh import read_bvh
         from mp4fba.mocap.retarget import bvh_to_track

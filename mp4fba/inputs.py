@@ -42,10 +42,20 @@ def looks_like(data: Any) -> str:
     head = bytes(data[:SNIFF_BYTES])
     if not head:
         return "the file is empty"
+    name = recognised(head)
+    return (
+        f"it looks like {name}"
+        if name
+        else f"its first bytes ({head[:4].hex(' ').upper()}) begin none of them"
+    )
+
+
+def recognised(data: Any) -> str | None:
+    """The kind a file's first bytes look like (a KIND_NAMES entry), None when they are none
+    we know and not text either."""
+    head = bytes(data[:SNIFF_BYTES])
     kind = sniff_kind(head)
-    if kind == "text" and not _is_text(head):
-        return f"its first bytes ({head[:4].hex(' ').upper()}) begin none of them"
-    return f"it looks like {KIND_NAMES[kind]}"
+    return KIND_NAMES[kind] if head and (kind != "text" or _is_text(head)) else None
 
 
 def _is_text(head: bytes) -> bool:

@@ -118,7 +118,7 @@ def load_animation(
 ) -> Animation:
     """Read a .fap/.bap file, or decode an .fba stream or the first FBA track of an MP4 file."""
     from mp4fba.formats import parse_animation
-    from mp4fba.inputs import kind_or_suffix, read_input, sniff_file
+    from mp4fba.inputs import KIND_NAMES, kind_or_suffix, read_input, sniff_file
 
     name = str(path)
     kind = kind_or_suffix(path, sniff_file(path))
@@ -129,7 +129,7 @@ def load_animation(
     if kind != "text":
         raise Mp4fbaError(
             "mp4fba plot reads .fap and .bap files, FBA streams (.fba) and MP4 "
-            f"files with an FBA track; this looks like {_KIND_NAMES.get(kind, kind)}",
+            f"files with an FBA track; this looks like {_KIND_NAMES.get(kind, KIND_NAMES[kind])}",
             file=name,
             byte=0,
         )

@@ -81,3 +81,40 @@ def test_plot_and_compare_read_a_bad_fba_or_mp4_as_its_name_says(
         assert main([command, *args]) == 1
         err = capsys.readouterr().err
         assert f"{bad}, {says}" in err and ".fap or .bap" not in err, err
+
+
+def test_a_scene_reader_given_a_stream_says_what_it_is(tmp_path: Path) -> None:
+    from bifs.xmt import read_xmt
+
+    stream = shared_path("refstreams", "vreng_hi__bq01.fba").read_bytes()
+    with pytest.raises(Mp4fbaError) as caught:  # was "not well-formed XML: Document is empty"
+        read_xmt(stream, "s.fba")
+    assert caught.value.message.endswith("it looks like an FBA stream (.fba)")
+    assert caught.value.file == "s.fba" and caught.value.byte == 0
+    with pytest.raises(Mp4fbaError, match="the document is empty"):
+        read_xmt(b"  \n", "empty.xmt")
+    bom = b"\xef\xbb\xbf<XMT-A><Body><Replace><Scene><Group/></Scene></Replace></Body></XMT-A>"
+    assert read_xmt(bom, "bom.xmt") is not None  # a byte order mark before '<' is fine
+
+
+def test_the_fba_decoder_names_the_file_and_what_it_looks_like(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mp4fba.fba import decode
+
+    with pytest.raises(Mp4fbaError) as caught:
+        decode(b"TTSI" + bytes(40), name="s.ttsi")
+    error = caught.value
+    assert error.bit == 0
+    assert error.message.endswith("0x000001BA: it looks like a .ttsi speech file")
+    with pytest.raises(Mp4fbaError) as caught:  # bytes of no kind we know: no guess
+        decode(bytes([0xF9, 0x34, 0x87, 0x85]) * 20, name="x.fba")
+    assert caught.value.message.endswith("fba_object_start_code 0x000001BA")
+    ttsi = tmp_path / "s.ttsi"
+    ttsi.write_bytes(b"TTSI" + bytes(40))
+    assert main(["render", "--fba", str(ttsi), "-o", str(tmp_path / "x.mp4")]) == 1
+    assert f"{ttsi}, bit 0" in capsys.readouterr().err  # the place names the file
+    for command in (["compare", str(ttsi), str(ttsi)], ["plot", str(ttsi), "-o", "x.png"]):
+        assert main(command) == 1
+        err = capsys.readouterr().err
+        assert "looks like a .ttsi speech file" in err and ".fap or .bap" not in err, err

@@ -20,7 +20,10 @@ def decode_fba(
     in seconds."""
     from mp4fba.fba.decoder import decode
 
-    decoded = decode(data, name=name, bap_steps=bap_steps)
+    try:
+        decoded = decode(data, name=name, bap_steps=bap_steps)
+    except Mp4fbaError as error:
+        raise error.located(file=name) from None
     pts = np.array([f.pts_ms for f in decoded.frames], np.float64) / 1000.0
     if len(pts) and pts[0] != 0:
         pts = pts - pts[0]

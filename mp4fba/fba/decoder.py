@@ -22,6 +22,7 @@ from mp4fba.errors import Mp4fbaError
 from mp4fba.fba import layout, syntax
 from mp4fba.fba.arith import PartModels, apply_levels
 from mp4fba.fba.rate import FrameRate
+from mp4fba.inputs import SNIFF_BYTES, recognised
 from mp4fba.params import BAP_GROUPS, FAP_GROUPS, NUM_BAPS, NUM_FAPS
 
 if TYPE_CHECKING:
@@ -342,9 +343,11 @@ class _Decoder:
             )
         first = int.from_bytes(self.data[:4], "big")
         if first not in syntax.OBJECT_START_CODES:
+            instead = recognised(self.data[:SNIFF_BYTES])
             raise Mp4fbaError(
                 f"the stream starts with 0x{first:08X}, not with the "
-                "fba_object_start_code 0x000001BA",
+                "fba_object_start_code 0x000001BA"
+                + (f": it looks like {instead}" if instead else ""),
                 bit=0,
                 rule=syntax.RULE,
             )
