@@ -59,7 +59,7 @@ def test_info_refuses_an_unknown_file(tmp_path: Path, capsys: pytest.CaptureFixt
     other = tmp_path / "x.bin"
     other.write_bytes(b"\x12\x34not a stream")
     assert main(["info", str(other)]) == 1
-    assert "not an FBA stream" in capsys.readouterr().err
+    assert "info describes FBA streams" in capsys.readouterr().err
 
 
 def test_demo_check_step_reports_each_file(tmp_path: Path) -> None:
