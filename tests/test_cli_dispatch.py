@@ -87,7 +87,7 @@ def test_the_library_tells_which_layer_checks_and_describes_a_file(tmp_path: Pat
     problems = check_file(speech[:-3], "bad.ttsi")
     assert problems and all(p.file == "bad.ttsi" for p in problems)
     for call in (check_file, describe_file):
-        with pytest.raises(Mp4fbaError, match="not an"):
+        with pytest.raises(Mp4fbaError, match="FBA stream"):
             call(b"\x12\x34not a stream", "x.bin")
 
 

@@ -641,8 +641,10 @@ def test_steady_near_gimbal_holds_the_locked_angles_within_the_tolerance():
 
 def least_first_angle_step(rotations: np.ndarray, first: np.ndarray, tolerance: float):
     """The lower bound on the largest frame-to-frame step of a (R = Rx(a) Rz(b) Ry(c)) over
-    every angle set within `tolerance` of its rotation, from pairs of frames, and the step
-    beyond which a path might change branch (the bound holds for every path when below it).
+    every angle set within `tolerance` of its rotation, from pairs of frames; the step beyond
+    which a path might change branch (the bound holds for every path when below it); and
+    whether some frame comes within `tolerance` of the lock (there a path may change branch
+    at no cost, and the bound is only that of paths keeping theirs).
 
     A rotation within `tolerance` of R has u = R e_y within `tolerance` of its own, so its a
     (u's longitude about x, modulo pi) lies within asin(sin(tolerance) / sin d) of the exact
@@ -658,7 +660,7 @@ def least_first_angle_step(rotations: np.ndarray, first: np.ndarray, tolerance: 
     bound = float(np.max(np.where(np.isfinite(gap), gap, 0.0), initial=0.0))
     finite = np.isfinite(half[1:]) & np.isfinite(half[:-1])
     branch = np.pi - np.abs(np.diff(centre)) - half[1:] - half[:-1]
-    return bound, float(np.min(branch[finite], initial=np.pi))
+    return bound, float(np.min(branch[finite], initial=np.pi)), bool(np.isinf(half).any())
 
 
 def _gimbal_calls(monkeypatch, bvh: Bvh):
@@ -685,8 +687,8 @@ def test_passes_near_the_lock_step_no_more_than_the_tolerance_allows(monkeypatch
     forced = []
     for rotations, exact, own, chosen in calls:
         assert _missed(rotations, _xzy_matrices(chosen)).max() <= GIMBAL_TOLERANCE + 1e-6
-        bound, branch = least_first_angle_step(rotations, exact[:, 0], GIMBAL_TOLERANCE)
-        assert bound <= branch  # no path changing branch does better
+        bound, branch, free = least_first_angle_step(rotations, exact[:, 0], GIMBAL_TOLERANCE)
+        assert bound <= branch and not free  # no path changing branch does better
         steps = np.abs(np.diff(chosen[:, 0]))
         assert np.all(steps <= np.maximum(own[1:], bound) + 1e-6)
         if steps.max() > own.max() + 1e-6:

@@ -256,12 +256,21 @@ def first_angle_intervals(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(centre, half width) per frame of the a that rotations within `tolerance` of each
     R = Rx(a) Rz(b) Ry(c) can take: centre the exact `first` angles continued modulo half a
-    turn (the other angle set adds pi), half width inf where the lock itself is that near."""
+    turn (the other angle set adds pi), half width inf where the lock itself is that near.
+
+    Through such frames a is free, so the frames after them may continue from any branch
+    (centre + n pi): the centre continues from the last frame before them, as the least move.
+    """
     u = np.asarray(rotations, float)[:, :, 1]
     sin_d = np.hypot(u[:, 1], u[:, 2])
     ratio = math.sin(tolerance) / np.maximum(sin_d, 1e-300)
     half_width = np.where(ratio >= 1.0, np.inf, np.arcsin(np.minimum(ratio, 1.0)))
-    return np.unwrap(np.asarray(first, float), period=math.pi), half_width
+    centre = np.unwrap(np.asarray(first, float), period=math.pi)
+    bound = np.flatnonzero(np.isfinite(half_width))
+    if 0 < len(bound) < len(centre):
+        continued = np.unwrap(centre[bound], period=math.pi)  # across the free frames
+        centre = np.interp(np.arange(len(centre)), bound, continued)
+    return centre, half_width
 
 
 def least_forced_step(lower: np.ndarray, upper: np.ndarray, own: np.ndarray) -> float:
