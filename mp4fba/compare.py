@@ -23,7 +23,7 @@ from mp4fba.fba.efficient import held_body
 from mp4fba.fba.fill import FitRule, after_fill
 from mp4fba.fba.layout import FAP_QP
 from mp4fba.fba.skips import held_track
-from mp4fba.inputs import read_input, sniff_kind
+from mp4fba.inputs import kind_or_suffix, looks_like, print_warnings, read_input, sniff_kind
 from mp4fba.params import NUM_BAPS, NUM_FAPS, bap, bap_steps, fap
 
 
@@ -71,22 +71,32 @@ def load(
 
     data = read_input(path)
     name = str(path)
-    kind = sniff_kind(data)
-    if kind == "fba":
-        return held_track(decode(data, bap_steps=bap_steps_table, name=name)), data
-    if kind == "mp4":
+    kind = kind_or_suffix(path, sniff_kind(data))
+    if kind in ("fba", "mp4"):
         from mp4fba.plot import fba_stream_of_mp4
 
-        stream = fba_stream_of_mp4(path)
-        return held_track(decode(stream, bap_steps=bap_steps_table, name=name)), stream
+        stream = data if kind == "fba" else fba_stream_of_mp4(path)
+        try:
+            return held_track(decode(stream, bap_steps=bap_steps_table, name=name)), stream
+        except Mp4fbaError as error:
+            raise error.located(file=name) from None
+    if kind != "text":
+        raise Mp4fbaError(
+            "compare reads .fap, .bap and .bvh files, FBA streams (.fba) and MP4 files with an "
+            f"FBA track; {looks_like(data)}",
+            file=name,
+            byte=0,
+        )
     if Path(path).suffix.lower() == ".bvh":
         from mp4fba.formats.bvh import read_bvh
         from mp4fba.mocap.retarget import bvh_to_track
 
         return bvh_to_track(read_bvh(data)).track, None
-    from mp4fba.formats import read_animation
+    from mp4fba.formats import parse_animation
 
-    return read_animation(path, bap_units=bap_units), None
+    parsed = parse_animation(path, bap_units=bap_units)
+    print_warnings(parsed.warnings)
+    return parsed.track, None
 
 
 def compare_tracks(

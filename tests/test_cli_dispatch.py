@@ -59,7 +59,7 @@ def test_info_refuses_an_unknown_file(tmp_path: Path, capsys: pytest.CaptureFixt
     other = tmp_path / "x.bin"
     other.write_bytes(b"\x12\x34not a stream")
     assert main(["info", str(other)]) == 1
-    assert "not an FBA stream" in capsys.readouterr().err
+    assert "info describes FBA streams" in capsys.readouterr().err
 
 
 def test_demo_check_step_reports_each_file(tmp_path: Path) -> None:
@@ -87,7 +87,7 @@ def test_the_library_tells_which_layer_checks_and_describes_a_file(tmp_path: Pat
     problems = check_file(speech[:-3], "bad.ttsi")
     assert problems and all(p.file == "bad.ttsi" for p in problems)
     for call in (check_file, describe_file):
-        with pytest.raises(Mp4fbaError, match="not an"):
+        with pytest.raises(Mp4fbaError, match="FBA stream"):
             call(b"\x12\x34not a stream", "x.bin")
 
 
