@@ -244,3 +244,37 @@ def test_compiled_models_halve_as_the_pure_python_ones():
         got, _, pos = reader.decode(data, sinks[0].tell(), pos)
         assert [int(v) for v in got[0]] == symbols[0]
     assert pos == sinks[0].tell()
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(st.lists(st.integers(1, 400), min_size=1, max_size=4), min_size=1, max_size=3),
+    st.integers(1, 4),
+    st.integers(0, 2**32),
+)
+def test_compiled_and_pure_python_coders_report_a_cut_part_alike(segments, frames, seed):
+    """Wherever a part is cut (inside a segment or in the fixed bits after one), both coders
+    raise the same sentence at the same bit."""
+    require_compiled_coder()
+    from mp4fba.fba.arith import PartModels
+
+    rng = random.Random(seed)
+    gaps = [rng.randint(0, 3) for _ in segments]
+    writer_models = PartModels(segments, gaps, True, fast=False)
+    sink = BitWriter()
+    for _ in range(frames):
+        symbols = [[rng.randrange(n) for n in seg] for seg in segments]
+        writer_models.encode(sink, symbols, [rng.randint(0, 1) for _ in range(sum(gaps))])
+    data, total = sink.getvalue() + bytes(16), sink.tell()
+    for nbits in range(total):
+        answers = []
+        for backend in (True, False):
+            reader = PartModels(segments, gaps, True, fast=backend)
+            pos = 0
+            try:
+                for _ in range(frames):
+                    pos = reader.decode(data, nbits, pos)[2]
+                answers.append(("clean", pos))
+            except Mp4fbaError as error:
+                answers.append((error.message, error.bit))
+        assert answers[0] == answers[1], nbits

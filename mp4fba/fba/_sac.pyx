@@ -31,9 +31,11 @@ cdef enum:
     BLOCK_BITS = 6
     BLOCK = 64
 
-# out[-2] after a failed decode_part: 1 = the stream ends inside a segment, 2 = bad stuffing
+# out[-2] after a failed decode_part: 1 = the stream ends inside a segment, 2 = bad stuffing,
+# 3 = the stream ends in the fixed-length bits between two segments (inside the plane)
 TRUNCATED = 1
 STUFFING = 2
+PLANE_ENDS = 3
 
 
 def new_state(sizes, bint adaptive):
@@ -275,7 +277,7 @@ def decode_part(const unsigned char[::1] data_view, i64 nbits, i64 start, i32[::
         pos = end
         for g in range(gaps[seg]):
             if pos >= nbits:
-                out[last - 1] = TRUNCATED
+                out[last - 1] = PLANE_ENDS
                 out[last] = nbits
                 return -1
             out[nout_gap] = _bit(data, pos)

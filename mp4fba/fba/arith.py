@@ -425,6 +425,10 @@ class PartModels:
                 bit=int(out[-1]),
                 rule="14496-2 FBA marker bit stuffing",
             )
+        if out[-2] == 3:  # in the fixed-length bits after a segment, as _decode_python says
+            return Mp4fbaError(
+                "the stream ends inside a plane", bit=int(out[-1]), rule="14496-2 FBA syntax"
+            )
         return Mp4fbaError(
             "the stream ends inside an arithmetic-coded segment",
             bit=int(out[-1]),
