@@ -158,11 +158,10 @@ _KIND_NAMES = {
 
 def fba_stream_of_mp4(path: str | os.PathLike[str]) -> bytes:
     """The FBA elementary stream of the first FBA track of an MP4 file (either sample layout)."""
+    from mp4fba.inputs import sniff_file
     from mp4fba.systems.demux import open_mp4, samples
     from mp4fba.systems.kinds.fba import fba_stream_of
     from mp4fba.systems.stream import StreamKind
-
-    from mp4fba.inputs import sniff_file
 
     try:
         mp4 = open_mp4(path)
