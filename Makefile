@@ -71,7 +71,7 @@ fuzz: $(FUZZ_STAMP)
 			echo "fuzz $$target: a crash, hang or out-of-memory input (build/fuzz/$$target.log)"; \
 			exit 1; \
 		fi; \
-		grep -E '^(#[0-9]+ +DONE|stat::number_of_executed_units|stat::peak_rss_mb)' \
+		grep -E '^(#[0-9]+[[:space:]]+DONE|stat::number_of_executed_units|stat::peak_rss_mb)' \
 			build/fuzz/$$target.log; \
 	done
 

@@ -14,6 +14,7 @@ one; only its bookkeeping is fast:
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import os
@@ -370,6 +371,17 @@ def kernels() -> ModuleType:
     return _KERNELS
 
 
+# an I frame starts fresh models: their state is made once per model layout, then copied
+# (a FAP layout's adaptive state is about 160 000 ints; at most 31 * 60 * 2 + 1 symbols a model)
+FRESH_STATES_KEPT = 8
+
+
+@functools.lru_cache(maxsize=FRESH_STATES_KEPT)
+def _fresh_kernel_state(sizes: tuple[int, ...], adaptive: bool) -> array[int]:
+    """The compiled coder's state of fresh models of these sizes (never handed out itself)."""
+    return kernels().new_state(list(sizes), adaptive)  # type: ignore[no-any-return]
+
+
 class PartModels:
     """The models of one part of a frame: its segments in order, each followed by fixed bits.
 
@@ -408,9 +420,8 @@ class PartModels:
 
     def _kernel_state(self) -> array[int]:
         if self._state is None:
-            self._state = kernels().new_state(
-                [n for seg in self.segments for n in seg], self.adaptive
-            )
+            sizes = tuple(n for seg in self.segments for n in seg)
+            self._state = _fresh_kernel_state(sizes, self.adaptive)[:]  # the kernels adapt it
         return self._state
 
     def _kernel_out(self) -> array[int]:

@@ -196,17 +196,25 @@ class _Part:
 
 
 def decode(
-    data: bytes, *, bap_steps: str = "std", name: str = "", group_bits: bool = False
+    data: bytes,
+    *,
+    bap_steps: str = "std",
+    name: str = "",
+    group_bits: bool = False,
+    pure_python: bool = False,
 ) -> DecodedStream:
     """Decode a whole FBA stream (bytes) into a Track and per-frame FrameInfo.
 
     `bap_steps` is the BAP step table ("std" or "visage"): the stream does not say which one
     its encoder used. With `group_bits`, `stats["group_bits"]` shares each segment's bits
-    among parameter groups by the ideal code length of their symbols. Bad input raises
-    Mp4fbaError with the bit offset.
+    among parameter groups by the ideal code length of their symbols. `pure_python` runs the
+    pure-Python arithmetic decoder even where the compiled one is built (same result). Bad
+    input raises Mp4fbaError with the bit offset.
     """
     decoder = _Decoder(data, layout.check_bap_table(bap_steps), name)
     decoder.group_bits = {} if group_bits else None
+    if pure_python:
+        decoder.fast = False
     return decoder.run()
 
 

@@ -93,7 +93,7 @@ class RangeList(Construct):  # type: ignore[misc]
 
     def layout(self, mask: Any) -> tuple[int, list[int], list[int], list[int]]:
         """(bits, marker offsets, value offsets, parameter numbers) of the list for a mask."""
-        key = bytes(1 if m else 0 for m in mask)
+        key = mask if isinstance(mask, bytes) else bytes(1 if m else 0 for m in mask)
         cached = self._layouts.get(key)
         if cached is None:
             markers: list[int] = []

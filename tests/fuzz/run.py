@@ -2,6 +2,7 @@
 
     python tests/fuzz/run.py fba -max_total_time=60
     python tests/fuzz/run.py --list
+    nice -n 19 python tests/fuzz/run.py --long [TARGET ...]
 
 The working corpus is build/fuzz/TARGET/: the committed seeds of tests/fuzz/corpus/TARGET/, the
 real files of ../shared/ for that reader (when beside the repository, up to MAX_SEED_BYTES each)
@@ -9,12 +10,20 @@ and whatever the fuzzer adds. An input that escapes with anything but Mp4fbaErro
 libFuzzer writes it to build/fuzz/TARGET-crash-*; keep it in tests/fuzz/regressions/TARGET/
 once fixed. Needs `pip install 'mp4fba[fuzz]'`. Every further argument goes to libFuzzer
 (defaults: -rss_limit_mb=1024 -timeout=10).
+
+`--long` runs the given targets (all by default) one after another for LONG_RUNS executions
+each (fewer for the slow variants of SHORT_RUNS), with a 5 s timeout and a 1 GB memory limit,
+logs each to build/fuzz/TARGET.long.log and prints a table: executions, coverage, corpus, peak
+memory and CPU time per target. Further libFuzzer flags are passed on to every run.
 """
 
 from __future__ import annotations
 
 import os
+import re
+import resource
 import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -33,24 +42,32 @@ SHARED_SEEDS = {
     "mp4": ["**/*.mp4"],
 }
 LIBFUZZER_DEFAULTS = ["-rss_limit_mb=1024", "-timeout=10"]
-# per target: the pure-Python FBA decoder takes milliseconds per frame, so its inputs are kept
-# short (a few frames) to keep the rate up; a BIFS access unit or MP4 of 4 KB holds every
-# command, node or box kind (the longer GPAC seeds are cut there); the others take their
-# longest seed
+# per target: a BIFS access unit or MP4 of 4 KB holds every command, node or box kind (the
+# longer GPAC seeds are cut there); the compiled FBA decoder takes a few seconds of stream
+# (the refstreams' first frames), the pure-Python one a few frames to keep its rate up; the
+# others take their longest seed
 TARGET_DEFAULTS = {
-    "fba": ["-max_len=768"],
+    "fba": ["-max_len=2048"],
+    "fba_python": ["-max_len=768"],
     "mp4": ["-max_len=4096"],
+    "mp4_streams": ["-max_len=4096"],
     "bifs_au": ["-max_len=4096"],
 }
+LONG_RUNS = 1_000_000
+# variants that run the same reader slower (all of its inner decoders instrumented)
+SHORT_RUNS = {"fba_python": 100_000, "mp4_streams": 100_000}
+LONG_FLAGS = ["-rss_limit_mb=1024", "-timeout=5", "-max_total_time=14400", "-print_final_stats=1"]
 
 
 def prepare_corpus(target: str) -> Path:
     """build/fuzz/TARGET/ holding the committed and the shared seeds."""
+    from tests.fuzz.targets import SEEDS_OF, seed_files
+
     work = BUILD / target
     work.mkdir(parents=True, exist_ok=True)
-    seeds = sorted((REPO / "tests" / "fuzz" / "corpus" / target).glob("*"))
+    seeds = seed_files(target)
     if SHARED.is_dir():
-        for pattern in SHARED_SEEDS.get(target, []):
+        for pattern in SHARED_SEEDS.get(SEEDS_OF.get(target, target), []):
             seeds += sorted(SHARED.glob(pattern))
     for seed in seeds:
         if seed.is_file() and seed.stat().st_size <= MAX_SEED_BYTES:
@@ -58,15 +75,50 @@ def prepare_corpus(target: str) -> Path:
     return work
 
 
+def long_runs(targets: list[str], flags: list[str]) -> int:
+    """Fuzz each target for its long run in turn; print the table; 1 if any run failed."""
+    rows = []
+    for target in targets:
+        runs = SHORT_RUNS.get(target, LONG_RUNS)
+        log = BUILD / f"{target}.long.log"
+        log.parent.mkdir(parents=True, exist_ok=True)
+        print(f"== {target}: {runs} executions, log in {log.relative_to(REPO)}", flush=True)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        with log.open("w") as out:
+            command = [sys.executable, __file__, target, f"-runs={runs}", *LONG_FLAGS, *flags]
+            code = subprocess.run(command, stdout=out, stderr=subprocess.STDOUT).returncode
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+        rows.append(run_summary(target, runs, log.read_text(errors="replace"), code, cpu))
+        print(rows[-1], flush=True)
+    print("| target | executions | cov | ft | corpus | peak RSS MB | CPU s | result |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    print("\n".join(rows))
+    return 0 if all(row.endswith("| clean |") for row in rows) else 1
+
+
+def run_summary(target: str, runs: int, log: str, code: int, cpu: float) -> str:
+    """One table row from a libFuzzer log: its last status line and final statistics."""
+    status = re.findall(r"^#(\d+)\s+\w+\s+cov: (\d+) ft: (\d+) corp: (\d+)/", log, re.M)
+    executed = re.search(r"^stat::number_of_executed_units: *(\d+)", log, re.M)
+    peak = re.search(r"^stat::peak_rss_mb: *(\d+)", log, re.M)
+    _, cov, ft, corpus = status[-1] if status else ("0", "-", "-", "-")
+    count = int(executed.group(1)) if executed else int(status[-1][0]) if status else 0
+    if code != 0:
+        found = re.findall(r"(?:crash|timeout|oom|leak)-[0-9a-f]+", log)
+        result = f"FAILED ({found[-1] if found else f'exit {code}'})"
+    elif count < runs:
+        result = f"stopped at {count} of {runs}"
+    else:
+        result = "clean"
+    rss = peak.group(1) if peak else "-"
+    return f"| {target} | {count} | {cov} | {ft} | {corpus} | {rss} | {cpu:.0f} | {result} |"
+
+
 def main(argv: list[str]) -> int:
     """Fuzz the target named in argv[1]; the rest goes to libFuzzer."""
     sys.path.insert(0, str(REPO))
-    if argv[1:2] == ["fba"]:
-        # the FBA decoder's own target runs the pure-Python arithmetic decoder, so that its
-        # branches are instrumented and guide the fuzzer; the other targets reach FBA payloads
-        # only on their way (MP4 samples) and run the compiled coder, several times faster
-        os.environ.setdefault("MP4FBA_PURE_PYTHON", "1")
-    from tests.fuzz.targets import TARGETS, run_target
+    from tests.fuzz.targets import TARGETS, run_target, seed_files
 
     if len(argv) < 2 or argv[1] in ("-h", "--help"):
         print(__doc__)
@@ -74,6 +126,13 @@ def main(argv: list[str]) -> int:
     if argv[1] == "--list":
         print("\n".join(TARGETS))
         return 0
+    if argv[1] == "--long":
+        names = [a for a in argv[2:] if not a.startswith("-")] or list(TARGETS)
+        unknown = [name for name in names if name not in TARGETS]
+        if unknown:
+            print(f"unknown fuzz target {unknown[0]!r}", file=sys.stderr)
+            return 2
+        return long_runs(names, [a for a in argv[2:] if a.startswith("-")])
     target = argv[1]
     if target not in TARGETS:
         print(
@@ -90,7 +149,7 @@ def main(argv: list[str]) -> int:
         # the readers import lazily: running the committed seeds imports (and so instruments)
         # every module they reach
         run_target(target, b"")
-        for seed in sorted((REPO / "tests" / "fuzz" / "corpus" / target).glob("*")):
+        for seed in seed_files(target):
             run_target(target, seed.read_bytes())
 
     def one_input(data: bytes) -> None:

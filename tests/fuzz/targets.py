@@ -17,13 +17,33 @@ from typing import Any
 MAX_RETARGET_JOINTS = 64  # a parsed BVH this small is also retargeted (and its FK run)
 MAX_RETARGET_FRAMES = 40
 CORPUS = Path(__file__).resolve().parent / "corpus"
+# targets that read the same files as another one share its seeds
+SEEDS_OF = {"fba_python": "fba", "mp4_streams": "mp4"}
+
+
+def seed_files(target: str) -> list[Path]:
+    """The committed seeds of `target` (tests/fuzz/corpus/FOLDER/)."""
+    return sorted((CORPUS / SEEDS_OF.get(target, target)).glob("*"))
 
 
 def fba(data: bytes) -> None:
-    """The FBA decoder, then `check`'s value rules (both step tables decode the same syntax)."""
-    from mp4fba.fba.check import check
+    """The FBA decoder (the compiled arithmetic decoder), then `check`'s value rules."""
+    _fba(data, pure_python=False)
 
-    _raise_first(check(data, "fuzz.fba", bap_steps="visage"))
+
+def fba_python(data: bytes) -> None:
+    """The FBA decoder with the pure-Python arithmetic decoder, whose branches then guide the
+    fuzzer (several times slower than `fba`: run for fewer executions)."""
+    _fba(data, pure_python=True)
+
+
+def _fba(data: bytes, pure_python: bool) -> None:
+    # `mp4fba check`'s steps: decode (both step tables decode the same syntax), value rules
+    from mp4fba.fba.check import decoded_problems
+    from mp4fba.fba.decoder import decode
+
+    decoded = decode(data, bap_steps="visage", name="fuzz.fba", pure_python=pure_python)
+    _raise_first(decoded_problems(decoded, "fuzz.fba"))
 
 
 def fap(data: bytes) -> None:
@@ -106,11 +126,22 @@ def od(data: bytes) -> None:
 
 
 def mp4(data: bytes) -> None:
-    """ISO BMFF boxes, the tracks' sample tables and samples, then `check` of the file read.
+    """ISO BMFF boxes (plain and fragmented), the tracks' sample tables and samples, then
+    `check`'s container rules (boxes, tables, descriptors, fragments, the OD stream).
 
-    `check` reports a reader that fails with anything but Mp4fbaError as a problem of the
-    file (so that a user still sees the rest): here that is a bug, raised as such.
+    The FBA, BIFS and TTSI samples have their own targets; `mp4_streams` decodes them too.
     """
+    _mp4(data, streams=False)
+
+
+def mp4_streams(data: bytes) -> None:
+    """`mp4` with every stream's samples decoded and checked, as `mp4fba check` does."""
+    _mp4(data, streams=True)
+
+
+def _mp4(data: bytes, streams: bool) -> None:
+    # `check` reports a reader that fails with anything but Mp4fbaError as a problem of the
+    # file (so that a user still sees the rest): here that is a bug, raised as such
     from mp4fba.systems.check import READER_FAILURE, check_file
     from mp4fba.systems.demux import read_mp4, samples
 
@@ -118,7 +149,7 @@ def mp4(data: bytes) -> None:
     with contextlib.suppress(_project_error()):
         for track in parsed.tracks:
             samples(parsed, track)
-    problems = check_file(parsed, "fuzz.mp4")
+    problems = check_file(parsed, "fuzz.mp4", streams=streams)
     failures = [p for p in problems if p.rule == READER_FAILURE]
     if failures:
         raise AssertionError(failures[0].message)
@@ -157,6 +188,7 @@ def _project_error() -> type[Exception]:
 
 TARGETS: dict[str, Callable[[bytes], None]] = {
     "fba": fba,
+    "fba_python": fba_python,
     "fap": fap,
     "bap": bap,
     "bvh": bvh,
@@ -166,6 +198,7 @@ TARGETS: dict[str, Callable[[bytes], None]] = {
     "bifs_file": bifs_file,
     "od": od,
     "mp4": mp4,
+    "mp4_streams": mp4_streams,
     "ttsi": ttsi,
     "ttsi_file": ttsi_file,
 }

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from mp4fba.errors import Mp4fbaError
-from tests.fuzz.targets import CORPUS, TARGETS
+from tests.fuzz.targets import TARGETS, seed_files
 
 MUTATIONS_PER_SEED = 40
 
@@ -43,7 +43,7 @@ def mutations(data: bytes, rng: random.Random) -> list[bytes]:
 
 
 def _seeds() -> list[tuple[str, Path]]:
-    return [(target, path) for target in TARGETS for path in sorted((CORPUS / target).glob("*"))]
+    return [(target, path) for target in TARGETS for path in seed_files(target)]
 
 
 @pytest.mark.parametrize("target, seed", _seeds(), ids=lambda v: getattr(v, "name", v))
