@@ -53,6 +53,10 @@ TARGET_DEFAULTS = {
     "mp4_streams": ["-max_len=4096"],
     "bifs_au": ["-max_len=4096"],
 }
+# run but not instrumented: the bit reader's few lines are called for every field, and their
+# instrumentation made the BIFS decoder 1.5 to 2.5 times slower; its one outcome that matters
+# (reading past the end) is seen by the fuzzer through the callers' error paths
+UNINSTRUMENTED = ["mp4fba.bits"]
 LONG_RUNS = 1_000_000
 # variants that run the same reader slower (all of its inner decoders instrumented)
 SHORT_RUNS = {"fba_python": 100_000, "mp4_streams": 100_000}
@@ -145,7 +149,7 @@ def main(argv: list[str]) -> int:
         print("fuzzing needs atheris: pip install 'mp4fba[fuzz]'", file=sys.stderr)
         return 2
     corpus = prepare_corpus(target)
-    with atheris.instrument_imports(include=["mp4fba", "bifs"]):
+    with atheris.instrument_imports(include=["mp4fba", "bifs"], exclude=UNINSTRUMENTED):
         # the readers import lazily: running the committed seeds imports (and so instruments)
         # every module they reach
         run_target(target, b"")
