@@ -120,6 +120,25 @@ def _mp4_seeds(folder: Path) -> None:
     _write("mp4", "small.mp4", target.read_bytes())
     for name, descriptor in _descriptors_of(target):
         _write("od", name, descriptor)
+    _fragmented_seeds(folder)
+
+
+def _fragmented_seeds(folder: Path) -> None:
+    """A fragmented file (mvex, moof/traf/tfdt/trun, sidx, mfra) and an init segment followed
+    by its first media segment (styp), each under the 4 KB the mp4 targets take."""
+    from mp4fba.systems.sources import mux_files
+
+    streams = {
+        "scene": REPO / "examples" / "face_body_tts.xmt",
+        "fba": CORPUS / "fba" / "both_sc.fba",
+    }
+    target = folder / "fragmented.mp4"
+    mux_files(target, **streams, tts=CORPUS / "ttsi_file" / "hello.ttsi", fragment_ms=100)
+    _write("mp4", "fragmented.mp4", target.read_bytes())
+    segments = folder / "segments"
+    mux_files(folder / "unused.mp4", **streams, segments=segments, fragment_ms=100)
+    first = (segments / "init.mp4").read_bytes() + (segments / "seg-00001.m4s").read_bytes()
+    _write("mp4", "init_segment.mp4", first)
 
 
 def _descriptors_of(path: Path) -> list[tuple[str, bytes]]:
