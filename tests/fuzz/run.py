@@ -58,8 +58,9 @@ TARGET_DEFAULTS = {
 # (reading past the end) is seen by the fuzzer through the callers' error paths
 UNINSTRUMENTED = ["mp4fba.bits"]
 LONG_RUNS = 1_000_000
-# variants that run the same reader slower (all of its inner decoders instrumented)
-SHORT_RUNS = {"fba_python": 100_000, "mp4_streams": 100_000}
+# variants that run the same reader and the slow work after it (the decoders of every
+# stream, the pure-Python coder, retargeting)
+SHORT_RUNS = {"fba_python": 100_000, "mp4_streams": 100_000, "bvh_retarget": 50_000}
 LONG_FLAGS = ["-rss_limit_mb=1024", "-timeout=5", "-max_total_time=14400", "-print_final_stats=1"]
 
 

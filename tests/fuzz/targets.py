@@ -18,7 +18,7 @@ MAX_RETARGET_JOINTS = 64  # a parsed BVH this small is also retargeted (and its 
 MAX_RETARGET_FRAMES = 40
 CORPUS = Path(__file__).resolve().parent / "corpus"
 # targets that read the same files as another one share its seeds
-SEEDS_OF = {"fba_python": "fba", "mp4_streams": "mp4"}
+SEEDS_OF = {"fba_python": "fba", "mp4_streams": "mp4", "bvh_retarget": "bvh"}
 
 
 def seed_files(target: str) -> list[Path]:
@@ -63,7 +63,15 @@ def bap(data: bytes) -> None:
 
 
 def bvh(data: bytes) -> None:
-    """The BVH reader; a small file is also retargeted onto the H-Anim skeleton."""
+    """The BVH reader."""
+    from mp4fba.formats.bvh import read_bvh
+
+    read_bvh(data, "fuzz.bvh")
+
+
+def bvh_retarget(data: bytes) -> None:
+    """The BVH reader; a small file read is then retargeted onto the H-Anim skeleton (and its
+    FK run), some hundred times slower than reading: run for fewer executions."""
     from mp4fba.formats.bvh import read_bvh
     from mp4fba.mocap.retarget import bvh_to_track
 
@@ -192,6 +200,7 @@ TARGETS: dict[str, Callable[[bytes], None]] = {
     "fap": fap,
     "bap": bap,
     "bvh": bvh,
+    "bvh_retarget": bvh_retarget,
     "xmt": xmt,
     "bifs_au": bifs_au,
     "bifs_config": bifs_config,
