@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint setup system-deps clean docs fuzz
+.PHONY: demo test lint setup system-deps clean docs fuzz fuzz-long
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -74,6 +74,12 @@ fuzz: $(FUZZ_STAMP)
 		grep -E '^(#[0-9]+[[:space:]]+DONE|stat::number_of_executed_units|stat::peak_rss_mb)' \
 			build/fuzz/$$target.log; \
 	done
+
+# the long runs of docs/fuzzing.md (a million executions per target: hours) at the lowest
+# priority, one target after another, then a table; FUZZ_TARGETS="mp4 fba" picks some
+FUZZ_TARGETS ?=
+fuzz-long: $(FUZZ_STAMP)
+	nice -n 19 $(BIN)/python tests/fuzz/run.py --long $(FUZZ_TARGETS)
 
 # ruff over package, benchmarks and tests; mypy --strict over package and benchmarks
 lint: $(STAMP)
