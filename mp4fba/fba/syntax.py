@@ -9,6 +9,7 @@ grammars (arith.py).
 from __future__ import annotations
 
 import io
+import itertools
 from collections.abc import Sequence
 from typing import Any
 
@@ -33,6 +34,7 @@ RANGE_LISTS = ("is_i_new_max", "is_i_new_min", "is_p_new_max", "is_p_new_min")
 RULE = "14496-2 FBA syntax"
 
 Bit = BitsInteger(1)
+_BINARY_DIGITS = bytes.maketrans(b"\x00\x01", b"01")
 
 
 class MarkerBit(Construct):  # type: ignore[misc]
@@ -118,23 +120,18 @@ class RangeList(Construct):  # type: ignore[misc]
         size, markers, starts, numbers = self.layout(lookup(context, "mask"))
         offset = stream.tell()
         bits = stream_read(stream, size, path)
-        for at in markers:
-            if bits[at] != 1:
-                raise Mp4fbaError(
-                    "marker_bit before a range value is '0'; it must be '1'",
-                    bit=context_base(context) + offset + at,
-                    rule=RULE,
-                )
-        return {
-            number: (
-                bits[at] << 4
-                | bits[at + 1] << 3
-                | bits[at + 2] << 2
-                | bits[at + 3] << 1
-                | bits[at + 4]
+        # whole-list steps (map, find, int of 5 digits) rather than a test per bit: up to 296
+        # values a list, and the fuzzer's instrumentation weighs on every Python-level test
+        zero = bytes(map(bits.__getitem__, markers)).find(0)
+        if zero >= 0:
+            raise Mp4fbaError(
+                "marker_bit before a range value is '0'; it must be '1'",
+                bit=context_base(context) + offset + markers[zero],
+                rule=RULE,
             )
-            for number, at in zip(numbers, starts)
-        }
+        digits = bits.translate(_BINARY_DIGITS)
+        fields = map(slice, starts, [at + 5 for at in starts])
+        return dict(zip(numbers, map(int, map(digits.__getitem__, fields), itertools.repeat(2))))
 
     def _build(self, obj: dict[int, int], stream: io.BytesIO, context: Any, path: str) -> Any:
         size, _markers, starts, numbers = self.layout(lookup(context, "mask"))
