@@ -109,7 +109,9 @@ def run_summary(target: str, runs: int, log: str, code: int, cpu: float) -> str:
     peak = re.search(r"^stat::peak_rss_mb: *(\d+)", log, re.M)
     _, cov, ft, corpus = status[-1] if status else ("0", "-", "-", "-")
     count = int(executed.group(1)) if executed else int(status[-1][0]) if status else 0
-    if code != 0:
+    if "libFuzzer: run interrupted" in log:  # Ctrl-C (libFuzzer exits 72): not a finding
+        result = f"interrupted at {count} of {runs}"
+    elif code != 0:
         found = re.findall(r"(?:crash|timeout|oom|leak)-[0-9a-f]+", log)
         result = f"FAILED ({found[-1] if found else f'exit {code}'})"
     elif count < runs:

@@ -50,6 +50,12 @@ def test_every_target_has_seeds_and_its_flags_name_targets() -> None:
     assert set(SHORT_RUNS) | set(TARGET_DEFAULTS) <= set(TARGETS)
 
 
+def test_an_interrupted_run_is_no_finding() -> None:
+    log = CLEAN_LOG.replace("Done 1000000 runs", "==9== libFuzzer: run interrupted; exiting")
+    row = run_summary("od", 1_000_000, log.replace("1000000", "640000"), 72, 500.0)
+    assert row.endswith("| interrupted at 640000 of 1000000 |")
+
+
 @pytest.mark.parametrize("target", sorted(TARGETS))
 def test_every_seed_is_read_cleanly_or_refused_with_a_place(target: str) -> None:
     from mp4fba.errors import Mp4fbaError
