@@ -52,6 +52,9 @@ TARGET_DEFAULTS = {
     "mp4": ["-max_len=4096"],
     "mp4_streams": ["-max_len=4096"],
     "bifs_au": ["-max_len=4096"],
+    # the seeds' OD access units and descriptor lists are under 64 bytes; without a limit the
+    # inputs grew to 2.8 KB in the long run (and each run slowed with them)
+    "od": ["-max_len=1024"],
 }
 # run but not instrumented: the bit reader's few lines are called for every field, and their
 # instrumentation made the BIFS decoder 1.5 to 2.5 times slower; its one outcome that matters
