@@ -290,8 +290,11 @@ class _Decoder:
                     "the stream ends inside a plane", bit=self.nbits, rule=syntax.RULE
                 ) from None
             except Mp4fbaError as error:
-                # a marker bit read from the zero padding past the end: the stream was cut there
-                if error.bit is not None and error.bit >= self.nbits:
+                # a field read from the zero padding past the end (a marker bit, a 2-bit
+                # bap_mask_type, a range list): the stream was cut there, whatever its value
+                if (error.bit is not None and error.bit >= self.nbits) or (
+                    base + stream.tell() > self.nbits
+                ):
                     raise Mp4fbaError(
                         "the stream ends inside a plane", bit=self.nbits, rule=syntax.RULE
                     ) from None
