@@ -42,17 +42,7 @@ AU_MS: tuple[int | None, ...] = (500, 1000, None)  # None: the default, the intr
 TARGET = 0.05
 
 
-SEQUENCE = dict(
-    TTS_Sequence_ID=0,
-    Language_Code=0,
-    Gender_Enable=False,
-    Age_Enable=False,
-    Speech_Rate_Enable=True,
-    Prosody_Enable=False,
-    Video_Enable=False,
-    Lip_Shape_Enable=False,
-    Trick_Mode_Enable=False,
-)
+SEQUENCE: dict[str, int | bool] = dict(Speech_Rate_Enable=True)  # other fields: their defaults
 
 
 def session(minutes: float, fps: int) -> list[ElementaryStream]:

@@ -18,17 +18,7 @@ from mp4fba.systems.stream import ElementaryStream, Sample
 from tests.conftest import REPO, missing, need_tool
 
 PYMP4 = REPO / ".venv-pymp4" / "bin" / "python"
-SEQUENCE = dict(
-    TTS_Sequence_ID=1,
-    Language_Code=5,
-    Gender_Enable=False,
-    Age_Enable=False,
-    Speech_Rate_Enable=True,
-    Prosody_Enable=False,
-    Video_Enable=False,
-    Lip_Shape_Enable=False,
-    Trick_Mode_Enable=False,
-)
+SEQUENCE = dict(TTS_Sequence_ID=1, Language_Code=5, Speech_Rate_Enable=True)
 
 
 def session(with_tts: bool) -> list[ElementaryStream]:

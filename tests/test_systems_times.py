@@ -21,17 +21,7 @@ from mp4fba.tts.ttsi_file import format_ttsi, read_ttsi_file
 from mp4fba.tts.ttsi_speech import ttsi_stream
 from tests.test_systems_judges import tool
 
-SEQUENCE = dict(
-    TTS_Sequence_ID=0,
-    Language_Code=0,
-    Gender_Enable=False,
-    Age_Enable=False,
-    Speech_Rate_Enable=True,
-    Prosody_Enable=False,
-    Video_Enable=False,
-    Lip_Shape_Enable=False,
-    Trick_Mode_Enable=False,
-)
+SEQUENCE = dict(Speech_Rate_Enable=True)  # the other TTS_Sequence fields at their defaults
 
 
 @settings(max_examples=60, deadline=None)
